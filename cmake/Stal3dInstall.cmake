@@ -1,0 +1,24 @@
+# Install rules and the exported CMake package: find_package(stal3d) + stal3d::stal3d.
+include(CMakePackageConfigHelpers)
+
+foreach(_dir ops modules trainers)
+  install(DIRECTORY "${CMAKE_SOURCE_DIR}/${_dir}/"
+          DESTINATION "${CMAKE_INSTALL_INCLUDEDIR}/stal3d/${_dir}"
+          FILES_MATCHING PATTERN "*.h")
+endforeach()
+install(DIRECTORY "${CMAKE_SOURCE_DIR}/stal3d/"
+        DESTINATION "${CMAKE_INSTALL_INCLUDEDIR}/stal3d"
+        FILES_MATCHING PATTERN "*.h" PATTERN "cli" EXCLUDE)
+install(FILES "${STAL3D_GENERATED_INCLUDE_DIR}/stal3d/version.h"
+        DESTINATION "${CMAKE_INSTALL_INCLUDEDIR}/stal3d")
+install(DIRECTORY "${CMAKE_SOURCE_DIR}/configs/"
+        DESTINATION "${CMAKE_INSTALL_DATADIR}/stal3d/configs")
+
+set(STAL3D_CMAKE_DIR "${CMAKE_INSTALL_LIBDIR}/cmake/stal3d")
+install(EXPORT stal3dTargets NAMESPACE stal3d:: DESTINATION "${STAL3D_CMAKE_DIR}")
+configure_package_config_file("${CMAKE_SOURCE_DIR}/cmake/stal3dConfig.cmake.in"
+  "${CMAKE_BINARY_DIR}/stal3dConfig.cmake" INSTALL_DESTINATION "${STAL3D_CMAKE_DIR}")
+write_basic_package_version_file("${CMAKE_BINARY_DIR}/stal3dConfigVersion.cmake"
+  VERSION ${PROJECT_VERSION} COMPATIBILITY SameMinorVersion)
+install(FILES "${CMAKE_BINARY_DIR}/stal3dConfig.cmake" "${CMAKE_BINARY_DIR}/stal3dConfigVersion.cmake"
+        DESTINATION "${STAL3D_CMAKE_DIR}")

@@ -1,0 +1,25 @@
+# libstal3d_ops.so: the dispatcher ops. Shared on purpose: the TORCH_LIBRARY registrations are
+# static initialisers that a static archive would let the linker drop.
+add_library(stal3d_ops SHARED
+  library.cpp
+  check.cpp
+  voxelize.cpp
+  iou3d.cpp
+  nms.cpp
+  points_in_boxes.cpp
+  cpu/voxelize_kernel.cpp
+  cpu/iou3d_kernel.cpp
+  cpu/nms_kernel.cpp
+  cpu/points_in_boxes_kernel.cpp)
+add_library(stal3d::ops ALIAS stal3d_ops)
+set_target_properties(stal3d_ops PROPERTIES EXPORT_NAME ops VERSION ${PROJECT_VERSION}
+                                            SOVERSION ${PROJECT_VERSION_MAJOR})
+stal3d_configure_target(stal3d_ops)
+stal3d_use_torch_pch(stal3d_ops)
+target_link_libraries(stal3d_ops PUBLIC torch PRIVATE OpenMP::OpenMP_CXX)
+# Keep the library on the link line of consumers that only reach the ops through the dispatcher.
+target_link_options(stal3d_ops INTERFACE "LINKER:--no-as-needed")
+
+install(TARGETS stal3d_ops EXPORT stal3dTargets
+        LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
+        ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})

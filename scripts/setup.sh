@@ -1,0 +1,48 @@
+#!/usr/bin/env bash
+# Installs what stal3d needs on a fresh Debian 12 machine (idempotent), then configures and builds
+# in Release. Usage: scripts/setup.sh [--no-build]   Environment: STAL3D_BUILD_DIR (default build),
+# STAL3D_JOBS (default: number of cores).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+packages=(
+  build-essential cmake ninja-build ccache pkg-config git
+  libtorch-dev libgloo-dev libdnnl-dev
+  # OpenMP OpenBLAS: the pthread build runs its own threads against LibTorch's OpenMP pool.
+  libopenblas0-openmp
+  libeigen3-dev nlohmann-json3-dev libgtest-dev libbenchmark-dev
+  libcli11-dev libspdlog-dev libfmt-dev libstb-dev robin-map-dev
+  # Python sees the ops through torch.ops.load_library (tests/python).
+  python3 python3-torch
+)
+
+missing=()
+for p in "${packages[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if ((${#missing[@]})); then
+  echo "setup: installing ${missing[*]}"
+  SUDO=""
+  [ "$(id -u)" -eq 0 ] || SUDO="sudo"
+  $SUDO apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+fi
+# Prefer the OpenMP OpenBLAS when several BLAS builds are installed.
+if [ -e /usr/lib/x86_64-linux-gnu/openblas-openmp/libblas.so.3 ] && [ "$(id -u)" -eq 0 ]; then
+  update-alternatives --set libblas.so.3-x86_64-linux-gnu \
+    /usr/lib/x86_64-linux-gnu/openblas-openmp/libblas.so.3 >/dev/null 2>&1 || true
+  update-alternatives --set liblapack.so.3-x86_64-linux-gnu \
+    /usr/lib/x86_64-linux-gnu/openblas-openmp/liblapack.so.3 >/dev/null 2>&1 || true
+fi
+
+[ "${1:-}" = "--no-build" ] && exit 0
+
+build_dir="${STAL3D_BUILD_DIR:-build}"
+jobs="${STAL3D_JOBS:-$(nproc)}"
+# ccache must not reject the precompiled headers.
+export CCACHE_SLOPPINESS="pch_defines,time_macros,include_file_mtime,include_file_ctime"
+export CCACHE_MAXSIZE="${CCACHE_MAXSIZE:-5G}"
+if [ ! -f "$build_dir/build.ninja" ]; then
+  cmake -S . -B "$build_dir" -G Ninja -DCMAKE_BUILD_TYPE=Release
+fi
+cmake --build "$build_dir" -j "$jobs"

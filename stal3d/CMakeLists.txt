@@ -1,0 +1,31 @@
+# libstal3d.so: the framework (I/O, visualisation, runtime; later data, eval, trainers).
+add_library(stal3d SHARED
+  common/runtime.cpp
+  common/atomic_file.cpp
+  io/point_cloud_io.cpp
+  viz/bev_image.cpp
+  data/kitti_calib.cpp
+  data/kitti_label.cpp)
+add_library(stal3d::stal3d ALIAS stal3d)
+set_target_properties(stal3d PROPERTIES EXPORT_NAME stal3d VERSION ${PROJECT_VERSION}
+                                        SOVERSION ${PROJECT_VERSION_MAJOR})
+stal3d_configure_target(stal3d)
+stal3d_use_torch_pch(stal3d)
+find_library(STAL3D_STB_LIBRARY stb REQUIRED)
+find_path(STAL3D_STB_INCLUDE_DIR stb_image_write.h PATH_SUFFIXES stb REQUIRED)
+target_include_directories(stal3d PRIVATE ${STAL3D_STB_INCLUDE_DIR})
+target_link_libraries(stal3d PUBLIC stal3d_ops torch Eigen3::Eigen nlohmann_json::nlohmann_json
+                             PRIVATE OpenMP::OpenMP_CXX ${STAL3D_STB_LIBRARY})
+
+add_executable(stal3d_cli
+  cli/main.cpp
+  cli/ops_demo_command.cpp)
+set_target_properties(stal3d_cli PROPERTIES OUTPUT_NAME stal3d)
+stal3d_configure_target(stal3d_cli)
+stal3d_use_torch_pch(stal3d_cli)
+target_link_libraries(stal3d_cli PRIVATE stal3d CLI11::CLI11 fmt::fmt)
+
+install(TARGETS stal3d EXPORT stal3dTargets
+        LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
+        ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
+install(TARGETS stal3d_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

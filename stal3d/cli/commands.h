@@ -1,0 +1,14 @@
+#pragma once
+// Each subcommand registers its options on the app and, when parsing selects it, stores the job
+// to run in `*action`; main() initialises the runtime first and then runs that job.
+#include <CLI/App.hpp>
+
+#include <functional>
+
+namespace stal3d::cli {
+
+using Action = std::function<void()>;
+
+void register_ops_demo(CLI::App& app, Action* action);
+
+}  // namespace stal3d::cli

@@ -1,0 +1,31 @@
+#pragma once
+// KITTI object labels (label_2/*.txt) and result files: one object per line,
+// type truncated occluded alpha x1 y1 x2 y2 h w l x y z ry [score].
+
+#include <array>
+#include <string>
+#include <vector>
+
+namespace stal3d::data {
+
+struct KittiObject {
+  std::string type;
+  double truncated = 0;
+  int occluded = 0;
+  double alpha = 0;
+  std::array<double, 4> bbox{};  // x1 y1 x2 y2, pixels
+  double h = 0, w = 0, l = 0;
+  double x = 0, y = 0, z = 0;    // bottom centre, rectified camera frame
+  double ry = 0;
+  double score = 1;              // 16th field of result files; 1 for ground truth
+  bool has_score = false;
+
+  // (x, y, z, l, h, w, ry) as camera_box_to_lidar expects it.
+  std::array<double, 7> camera_box() const { return {x, y, z, l, h, w, ry}; }
+};
+
+// Parses a label or result file; errors name the file, the line and the field.
+std::vector<KittiObject> load_kitti_objects(const std::string& path);
+KittiObject parse_kitti_object(const std::string& line, const std::string& file, int line_no);
+
+}  // namespace stal3d::data

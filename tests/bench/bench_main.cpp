@@ -1,0 +1,90 @@
+// stal3d_bench: the performance figures of the ops, printed as BENCH lines (see scripts/bench.sh).
+// Inputs follow cpu_performance.md section 6.2 so the figures compare with the peers measured
+// there (spconv 1.2.1, OpenPCDet, mmcv).
+
+#include <ATen/ATen.h>
+#include <CLI/CLI.hpp>
+#include <c10/util/Exception.h>
+
+#include <fstream>
+#include <iostream>
+#include <nlohmann/json.hpp>
+
+#include "random_boxes.h"
+#include "bench_util.h"
+#include "stal3d/common/atomic_file.h"
+#include "stal3d/common/runtime.h"
+#include "stal3d/io/point_cloud_io.h"
+#include "stal3d/ops/ops.h"
+
+namespace sb = stal3d::bench;
+
+namespace {
+
+void bench_voxelize(sb::Report& report, const std::string& frame) {
+  const at::Tensor points = stal3d::io::load_points_bin(frame, 4);
+  const at::Tensor x = points.select(1, 0), y = points.select(1, 1);
+  const at::Tensor wedge = points.index({(x > 0) & (y.abs() < x)}).contiguous();
+  const std::vector<double> vs{0.05, 0.05, 0.1}, range{0, -40, -3, 70.4, 40, 1};
+  const double full = sb::median_ms([&] { stal3d::ops::voxelize(points, vs, range, 5, 40000); }, 41);
+  const double cut = sb::median_ms([&] { stal3d::ops::voxelize(wedge, vs, range, 5, 40000); }, 41);
+  auto [vox, coords, num] = stal3d::ops::voxelize(wedge, vs, range, 5, 40000);
+  std::cerr << "# voxelize: full frame " << points.size(0) << " points, wedge " << wedge.size(0)
+            << " points -> " << vox.size(0) << " voxels\n";
+  report.add("voxelize_kitti_full_frame", full, "ms", 0.6);
+  report.add("voxelize_kitti_wedge", cut, "ms", 0.6);
+}
+
+void bench_iou(sb::Report& report) {
+  for (const bool clustered : {false, true}) {
+    const at::Tensor a = sb::random_boxes(2000, 1, clustered), b = sb::random_boxes(2000, 2, clustered);
+    const double ms = sb::median_ms([&] { stal3d::ops::boxes_iou_bev(a, b); }, 11, 2);
+    report.add(std::string("iou_bev_2000x2000_") + (clustered ? "clustered" : "uniform"),
+               ms * 1e6 / (2000.0 * 2000.0), "ns", 30);
+  }
+}
+
+void bench_nms(sb::Report& report) {
+  const at::Tensor boxes = sb::random_boxes(2000, 1, false);
+  const at::Tensor scores = at::rand({2000}, at::TensorOptions(at::kFloat));
+  const double ms = sb::median_ms([&] { stal3d::ops::nms_rotated(boxes, scores, 0.7); });
+  report.add("nms_rotated_2000_at_0.7", ms, "ms", 20);
+  // SECOND-IoU training proposals: 9000 boxes packed like anchor-head outputs (clustered), 512 kept.
+  const at::Tensor props = sb::random_boxes(9000, 4, true);
+  const at::Tensor pscores = at::rand({9000}, at::TensorOptions(at::kFloat));
+  const double ms2 = sb::median_ms([&] { stal3d::ops::nms_rotated(props, pscores, 0.8, 9000, 512); });
+  report.add("nms_rotated_9000_to_512_at_0.8", ms2, "ms", 25);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  stal3d::RuntimeOptions runtime = stal3d::runtime_options_from_env();
+  std::string json_path, frame = "../shared/data/real/kitti_object/training/velodyne/000000.bin";
+  std::string only;
+  CLI::App app{"stal3d op benchmarks"};
+  app.add_option("--threads", runtime.num_threads, "threads (0 = all cores)");
+  app.add_option("--json", json_path, "also write the figures to this JSON file");
+  app.add_option("--frame", frame, "KITTI velodyne frame for the voxelization figures");
+  app.add_option("--only", only, "run only the group with this name (voxelize, iou, nms)");
+  CLI11_PARSE(app, argc, argv);
+  try {
+    stal3d::init_runtime(runtime);
+    at::manual_seed(0);
+    std::cerr << "# " << stal3d::describe_runtime() << "\n";
+    sb::Report report;
+    if (only.empty() || only == "voxelize") bench_voxelize(report, frame);
+    if (only.empty() || only == "iou") bench_iou(report);
+    if (only.empty() || only == "nms") bench_nms(report);
+    if (!json_path.empty()) {
+      nlohmann::json j = nlohmann::json::array();
+      for (const auto& f : report.figures())
+        j.push_back({{"name", f.name}, {"value", f.value}, {"unit", f.unit}, {"target", f.target}});
+      stal3d::write_file_atomic(json_path, j.dump(2) + "\n");
+    }
+  } catch (const c10::Error& e) {
+    std::cerr << "stal3d_bench: " << e.what_without_backtrace() << "\n";
+    return 1;
+  }
+  return 0;
+}

@@ -1,0 +1,35 @@
+"""The stal3d ops through the dispatcher from Python: torch.ops.load_library + torch.ops.stal3d."""
+import math
+import sys
+
+try:
+    import torch
+except ImportError:
+    print("python3-torch is not installed; skipping")
+    sys.exit(77)
+
+torch.ops.load_library(sys.argv[1])
+ops = torch.ops.stal3d
+assert isinstance(ops.version(), str)
+
+a = torch.tensor([[0, 0, 0, 4, 2, 1, 0]], dtype=torch.float64)
+b = torch.tensor([[1, 0, 0, 4, 2, 1, 0], [0, 0, 0, 4, 2, 1, math.pi / 2]], dtype=torch.float64)
+iou = ops.boxes_iou_bev(a, b)
+assert abs(iou[0, 0].item() - 0.6) < 1e-9, iou
+assert abs(iou[0, 1].item() - 1.0 / 3.0) < 1e-9, iou
+
+keep = ops.nms_rotated(torch.cat([a, b]), torch.tensor([0.9, 0.8, 0.7], dtype=torch.float64), 0.5)
+assert keep.tolist() == [0, 2], keep
+
+points = torch.tensor([[0.5, 0.5, 0.5, 1.0], [0.6, 0.6, 0.6, 3.0], [1.5, 0.5, 0.5, 5.0]])
+voxels, coords, num = ops.voxelize(points, [1.0, 1.0, 1.0], [0, 0, 0, 2, 2, 2], 5, 10)
+assert num.tolist() == [2, 1] and coords.tolist() == [[0, 0, 0], [0, 0, 1]], (num, coords)
+assert ops.mean_vfe(voxels, num)[0, 3].item() == 2.0
+
+try:
+    ops.boxes_iou_bev(torch.zeros(3), b)
+except RuntimeError as e:
+    assert "boxes_a must be a 2-D tensor" in str(e), e
+else:
+    raise AssertionError("bad input was accepted")
+print("python load_library: ok")
