@@ -36,6 +36,7 @@ include(Stal3dTargets)
 
 add_subdirectory(ops)
 add_subdirectory(stal3d)
+add_subdirectory(modules)
 
 if(STAL3D_BUILD_TESTS)
   enable_testing()

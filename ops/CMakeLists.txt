@@ -10,13 +10,19 @@ add_library(stal3d_ops SHARED
   cpu/voxelize_kernel.cpp
   cpu/iou3d_kernel.cpp
   cpu/nms_kernel.cpp
-  cpu/points_in_boxes_kernel.cpp)
+  cpu/points_in_boxes_kernel.cpp
+  sparse_conv.cpp
+  cpu/sparse_rulebook_kernel.cpp
+  cpu/sparse_conv_kernel.cpp
+  autograd/sparse_conv_autograd.cpp)
 add_library(stal3d::ops ALIAS stal3d_ops)
 set_target_properties(stal3d_ops PROPERTIES EXPORT_NAME ops VERSION ${PROJECT_VERSION}
                                             SOVERSION ${PROJECT_VERSION_MAJOR})
 stal3d_configure_target(stal3d_ops)
 stal3d_use_torch_pch(stal3d_ops)
-target_link_libraries(stal3d_ops PUBLIC torch PRIVATE OpenMP::OpenMP_CXX)
+# oneDNN's sgemm for the sparse-convolution tiles (libdnnl is already a LibTorch dependency).
+find_library(STAL3D_DNNL_LIBRARY dnnl REQUIRED)
+target_link_libraries(stal3d_ops PUBLIC torch PRIVATE OpenMP::OpenMP_CXX ${STAL3D_DNNL_LIBRARY})
 # Keep the library on the link line of consumers that only reach the ops through the dispatcher.
 target_link_options(stal3d_ops INTERFACE "LINKER:--no-as-needed")
 

@@ -5,4 +5,5 @@
 #include "stal3d/ops/iou3d.h"
 #include "stal3d/ops/nms.h"
 #include "stal3d/ops/points_in_boxes.h"
+#include "stal3d/ops/sparse_conv.h"
 #include "stal3d/ops/voxelize.h"

@@ -5,7 +5,14 @@ add_library(stal3d SHARED
   io/point_cloud_io.cpp
   viz/bev_image.cpp
   data/kitti_calib.cpp
-  data/kitti_label.cpp)
+  data/kitti_label.cpp
+  eval/difficulty.cpp
+  eval/overlaps.cpp
+  eval/kitti_eval.cpp
+  eval/eval_io.cpp
+  eval/eval_table.cpp
+  eval/prediction_export.cpp
+  eval/closed_gap.cpp)
 add_library(stal3d::stal3d ALIAS stal3d)
 set_target_properties(stal3d PROPERTIES EXPORT_NAME stal3d VERSION ${PROJECT_VERSION}
                                         SOVERSION ${PROJECT_VERSION_MAJOR})
@@ -19,7 +26,8 @@ target_link_libraries(stal3d PUBLIC stal3d_ops torch Eigen3::Eigen nlohmann_json
 
 add_executable(stal3d_cli
   cli/main.cpp
-  cli/ops_demo_command.cpp)
+  cli/ops_demo_command.cpp
+  cli/eval_command.cpp)
 set_target_properties(stal3d_cli PROPERTIES OUTPUT_NAME stal3d)
 stal3d_configure_target(stal3d_cli)
 stal3d_use_torch_pch(stal3d_cli)

@@ -8,7 +8,9 @@ add_executable(stal3d_tests
   ops/test_nms.cpp
   ops/test_voxelize.cpp
   ops/test_points_in_boxes.cpp
-  data/test_kitti_io.cpp)
+  data/test_kitti_io.cpp
+  sparse/test_sparse_conv.cpp
+  sparse/test_sparse_modules.cpp)
 stal3d_configure_target(stal3d_tests)
 stal3d_use_torch_pch(stal3d_tests)
 target_include_directories(stal3d_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
@@ -16,6 +18,19 @@ target_compile_definitions(stal3d_tests PRIVATE STAL3D_SHARED_DATA="${STAL3D_SHA
 target_link_libraries(stal3d_tests PRIVATE stal3d GTest::gtest)
 include(GoogleTest)
 gtest_discover_tests(stal3d_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
+
+# The KITTI evaluation layer (issue 7), a separate binary so it builds without the other suites.
+add_executable(stal3d_eval_tests
+  test_main.cpp
+  eval/test_kitti_eval.cpp
+  eval/test_kitti_eval_real.cpp
+  eval/test_eval_io_export.cpp)
+stal3d_configure_target(stal3d_eval_tests)
+stal3d_use_torch_pch(stal3d_eval_tests)
+target_include_directories(stal3d_eval_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_compile_definitions(stal3d_eval_tests PRIVATE STAL3D_SHARED_DATA="${STAL3D_SHARED_DATA}")
+target_link_libraries(stal3d_eval_tests PRIVATE stal3d GTest::gtest)
+gtest_discover_tests(stal3d_eval_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
 
 # The `stal3d` binary.
 add_test(NAME cli.version COMMAND stal3d_cli --version)
@@ -26,6 +41,18 @@ add_test(NAME cli.ops_demo COMMAND stal3d_cli --threads 1 ops-demo
 set_tests_properties(cli.ops_demo PROPERTIES PASS_REGULAR_EXPRESSION "3 labelled objects.*Cyclist.*wrote")
 add_test(NAME cli.bad_frame COMMAND stal3d_cli ops-demo --data "${CMAKE_CURRENT_BINARY_DIR}/missing")
 set_tests_properties(cli.bad_frame PROPERTIES WILL_FAIL TRUE)
+# `stal3d eval` on the 100 real KITTI val frames: Car R40 rows as the official devkit prints them
+# (bbox 94.508156 / 89.626434 / 87.632210, 3d 80.064262 / 73.972305 / 68.855469).
+set(_eval_sample "${STAL3D_SHARED_DATA}/real/kitti_eval_sample")
+add_test(NAME cli.eval_kitti_sample
+         COMMAND stal3d_cli --threads 1 eval --gt "${_eval_sample}/gt" --frames "${_eval_sample}/frame_ids.txt"
+                 --pred "${_eval_sample}/det/data" --classes Car
+                 --json "${CMAKE_CURRENT_BINARY_DIR}/cli_eval_sample.json")
+set_tests_properties(cli.eval_kitti_sample PROPERTIES PASS_REGULAR_EXPRESSION
+  "Car AP_R40@0.70, 0.70, 0.70:\nbbox AP:94\\.5082, 89\\.6264, 87\\.6322\nbev  AP:[0-9.]+, [0-9.]+, [0-9.]+\n3d   AP:80\\.0643, 73\\.9723, 68\\.8555")
+add_test(NAME cli.eval_unknown_frame COMMAND stal3d_cli eval --gt "${_eval_sample}/gt"
+         --frames "${CMAKE_CURRENT_SOURCE_DIR}/eval/two_frame_ids.txt" --pred "${_eval_sample}/det/data")
+set_tests_properties(cli.eval_unknown_frame PROPERTIES PASS_REGULAR_EXPRESSION "not in the ground truth")
 
 # An outside project builds against the installed package (find_package(stal3d) + stal3d::stal3d).
 add_test(NAME install.consumer
@@ -48,8 +75,8 @@ if(STAL3D_SYSTEM_PYTHON)
 endif()
 
 if(STAL3D_BUILD_BENCH)
-  add_executable(stal3d_bench bench/bench_main.cpp)
+  add_executable(stal3d_bench bench/bench_main.cpp bench/bench_sparse_conv.cpp)
   stal3d_configure_target(stal3d_bench)
   stal3d_use_torch_pch(stal3d_bench)
-  target_link_libraries(stal3d_bench PRIVATE stal3d CLI11::CLI11)
+  target_link_libraries(stal3d_bench PRIVATE stal3d CLI11::CLI11 ${STAL3D_DNNL_LIBRARY})
 endif()

@@ -10,5 +10,6 @@ namespace stal3d::cli {
 using Action = std::function<void()>;
 
 void register_ops_demo(CLI::App& app, Action* action);
+void register_eval(CLI::App& app, Action* action);
 
 }  // namespace stal3d::cli

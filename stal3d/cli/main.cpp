@@ -24,6 +24,7 @@ int main(int argc, char** argv) {
 
   stal3d::cli::Action action;
   stal3d::cli::register_ops_demo(app, &action);
+  stal3d::cli::register_eval(app, &action);
 
   try {
     app.parse(argc, argv);

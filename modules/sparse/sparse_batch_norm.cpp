@@ -1,0 +1,41 @@
+#include "stal3d/modules/sparse/sparse_batch_norm.h"
+
+#include <ATen/ATen.h>
+
+#include <c10/util/Exception.h>
+#include <torch/utils.h>
+
+#include <ostream>
+
+namespace stal3d::nn {
+
+void SparseBatchNormImpl::reset() {
+  const int64_t c = options.num_features();
+  TORCH_CHECK(c > 0, "SparseBatchNormOptions: num_features must be positive, got ", c);
+  weight = register_parameter("weight", at::ones({c}));
+  bias = register_parameter("bias", at::zeros({c}));
+  running_mean = register_buffer("running_mean", at::zeros({c}));
+  running_var = register_buffer("running_var", at::ones({c}));
+  num_batches_tracked = register_buffer("num_batches_tracked", at::zeros({}, at::kLong));
+}
+
+void SparseBatchNormImpl::pretty_print(std::ostream& stream) const {
+  stream << "stal3d::nn::SparseBatchNorm(" << options.num_features() << ", eps=" << options.eps()
+         << ", momentum=" << options.momentum() << (options.relu() ? ", relu" : "") << ")";
+}
+
+SparseTensor SparseBatchNormImpl::forward(const SparseTensor& input) {
+  TORCH_CHECK(input.channels() == options.num_features(), "SparseBatchNorm: input has ", input.channels(),
+              " channels, expected ", options.num_features());
+  const bool training = is_training();
+  if (training) {
+    torch::NoGradGuard no_grad;
+    num_batches_tracked.add_(1);
+  }
+  at::Tensor f = at::batch_norm(input.features, weight, bias, running_mean, running_var, training,
+                                options.momentum(), options.eps(), /*cudnn_enabled=*/false);
+  if (options.relu()) f = at::relu(f);
+  return input.with_features(f);
+}
+
+}  // namespace stal3d::nn

@@ -1,0 +1,105 @@
+#include "stal3d/modules/sparse/sparse_conv.h"
+
+#include <ATen/ATen.h>
+#include <c10/util/Exception.h>
+#include <torch/utils.h>
+
+#include <cmath>
+#include <ostream>
+
+#include "stal3d/ops/sparse_conv.h"
+
+namespace stal3d::nn {
+
+template <typename Derived, bool Subm>
+void SparseConvImplBase<Derived, Subm>::reset() {
+  TORCH_CHECK(options.in_channels() > 0 && options.out_channels() > 0,
+              "SparseConvOptions: in_channels and out_channels must be positive, got ", options.in_channels(), " and ",
+              options.out_channels());
+  const auto& k = *options.kernel_size();
+  weight = this->register_parameter(
+      "weight", at::empty({options.out_channels(), k[0], k[1], k[2], options.in_channels()}));
+  if (options.bias()) {
+    bias = this->register_parameter("bias", at::empty({options.out_channels()}));
+  } else {
+    bias = at::Tensor();
+  }
+  reset_parameters();
+}
+
+template <typename Derived, bool Subm>
+void SparseConvImplBase<Derived, Subm>::reset_parameters() {
+  // spconv's default: kaiming_uniform(a = sqrt 5) with fan_in = Cin * kernel volume, i.e.
+  // U(-1/sqrt(fan_in), 1/sqrt(fan_in)); the same bound for the bias.
+  const auto& k = *options.kernel_size();
+  const double fan_in = static_cast<double>(options.in_channels() * k[0] * k[1] * k[2]);
+  const double bound = 1.0 / std::sqrt(fan_in);
+  torch::NoGradGuard no_grad;
+  weight.uniform_(-bound, bound);
+  if (bias.defined()) bias.uniform_(-bound, bound);
+}
+
+template <typename Derived, bool Subm>
+void SparseConvImplBase<Derived, Subm>::pretty_print(std::ostream& stream) const {
+  stream << "stal3d::nn::" << (Subm ? "SubMConv3d" : "SparseConv3d") << "(" << options.in_channels() << ", "
+         << options.out_channels() << ", kernel_size=" << options.kernel_size() << ", stride=" << options.stride()
+         << ", padding=" << options.padding() << ", indice_key=" << options.indice_key() << ")";
+}
+
+template <typename Derived, bool Subm>
+SparseTensor SparseConvImplBase<Derived, Subm>::forward(const SparseTensor& input) {
+  TORCH_CHECK(input.channels() == options.in_channels(), (Subm ? "SubMConv3d" : "SparseConv3d"), "(",
+              options.indice_key(), "): input has ", input.channels(), " channels, expected ",
+              options.in_channels());
+  const std::vector<int64_t> kernel(options.kernel_size()->begin(), options.kernel_size()->end());
+  const std::vector<int64_t> stride(options.stride()->begin(), options.stride()->end());
+  const std::vector<int64_t> padding(options.padding()->begin(), options.padding()->end());
+  const std::vector<int64_t> dilation(options.dilation()->begin(), options.dilation()->end());
+  std::vector<int64_t> geometry = kernel;
+  geometry.insert(geometry.end(), stride.begin(), stride.end());
+  geometry.insert(geometry.end(), padding.begin(), padding.end());
+  geometry.insert(geometry.end(), dilation.begin(), dilation.end());
+  geometry.push_back(Subm ? 1 : 0);
+
+  Rulebook built;
+  const Rulebook* rb = nullptr;
+  const std::string& key = options.indice_key();
+  if (!key.empty()) {
+    auto it = input.rulebooks->find(key);
+    if (it != input.rulebooks->end()) {
+      TORCH_CHECK(it->second.geometry == geometry, "indice_key '", key,
+                  "' is shared by layers of different kernel/stride/padding/dilation");
+      TORCH_CHECK(it->second.input_sites == input.indices.unsafeGetTensorImpl(), "indice_key '", key,
+                  "' is reused on different input sites");
+      rb = &it->second;
+    }
+  }
+  if (rb == nullptr) {
+    auto [out_indices, in_rows, out_rows, splits] = ops::sparse_conv_rulebook(
+        input.indices, input.spatial_shape, input.batch_size, kernel, stride, padding, dilation, Subm);
+    built = Rulebook{out_indices, in_rows, out_rows, splits,
+                     Subm ? input.spatial_shape
+                          : ops::sparse_conv_output_shape(input.spatial_shape, kernel, stride, padding, dilation),
+                     geometry, input.indices.unsafeGetTensorImpl()};
+    if (!key.empty()) {
+      rb = &input.rulebooks->emplace(key, std::move(built)).first->second;
+    } else {
+      rb = &built;
+    }
+  }
+  at::Tensor out = ops::sparse_conv(input.features, weight, rb->in_rows, rb->out_rows, rb->offset_splits,
+                                    rb->out_indices.size(0), Subm);
+  if (bias.defined()) out = out + bias;
+  SparseTensor result;
+  result.features = out;
+  result.indices = rb->out_indices;
+  result.spatial_shape = rb->out_shape;
+  result.batch_size = input.batch_size;
+  result.rulebooks = input.rulebooks;
+  return result;
+}
+
+template class SparseConvImplBase<SubMConv3dImpl, true>;
+template class SparseConvImplBase<SparseConv3dImpl, false>;
+
+}  // namespace stal3d::nn

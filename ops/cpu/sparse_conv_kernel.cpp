@@ -1,0 +1,298 @@
+// CPU kernels of stal3d::sparse_conv and stal3d::sparse_conv_backward: gather -> GEMM -> scatter-add
+// per kernel offset, in tiles of kTile rows.
+//
+// One parallel region per layer: each thread owns a contiguous range of destination rows and walks
+// every offset restricted to that range (pairs are sorted by destination row, so the sub-range is
+// two binary searches). Within one offset a destination row receives at most one source row, so
+// there are no atomics and no barriers between offsets. The submanifold centre offset is the
+// identity and runs as one dense GEMM that also initialises the output.
+//
+// Backward: dX is the same kernel on the transposed rulebook with W_k^T (for submanifold layers the
+// transposed rulebook is the rulebook itself with offsets mirrored, k <-> K-1-k); dW_k = X[in]^T dY[out]
+// per offset, offsets distributed over threads (each offset's gradient has a single writer).
+
+#include <ATen/ATen.h>
+#include <ATen/Parallel.h>
+#include <c10/util/Exception.h>
+#include <torch/library.h>
+
+#include <algorithm>
+#include <numeric>
+#include <vector>
+
+#include "ops/check.h"
+#include "ops/sparse/gemm.h"
+#include "stal3d/ops/sparse_conv.h"
+
+namespace stal3d::ops {
+namespace {
+
+constexpr int64_t kTile = 256;
+
+template <typename T>
+struct TileBuffers {
+  std::vector<T> a, c;
+};
+
+template <typename T>
+TileBuffers<T>& tile_buffers() {
+  thread_local TileBuffers<T> b;
+  return b;
+}
+
+// A rulebook view: pairs (src_rows[p], dst_rows[p]) of offset k are p in [splits[k], splits[k+1]),
+// sorted by dst row; weights[k] is a [Cs, Cd] row-major block.
+struct RuleView {
+  const int32_t* src_rows;
+  const int32_t* dst_rows;
+  const int64_t* splits;
+  int64_t volume;
+};
+
+// dst[rows r0..r1) += sum_k src[src_rows] W_k over the pairs of those rows (identity_centre: the
+// centre offset multiplies src rows r0..r1 directly and initialises dst; otherwise dst is zeroed).
+template <typename T>
+void gather_gemm_scatter(const T* src, int64_t cs, const T* weights, T* dst, int64_t cd, const RuleView& rb,
+                         int64_t identity_centre, int64_t r0, int64_t r1) {
+  if (r1 <= r0) return;
+  if (identity_centre >= 0) {
+    sparse::gemm(false, false, r1 - r0, cd, cs, T(1), src + r0 * cs, cs, weights + identity_centre * cs * cd, cd,
+                 T(0), dst + r0 * cd, cd);
+  } else {
+    std::fill(dst + r0 * cd, dst + r1 * cd, T(0));
+  }
+  TileBuffers<T>& buf = tile_buffers<T>();
+  if (static_cast<int64_t>(buf.a.size()) < kTile * cs) buf.a.resize(kTile * cs);
+  if (static_cast<int64_t>(buf.c.size()) < kTile * cd) buf.c.resize(kTile * cd);
+  T* a = buf.a.data();
+  T* c = buf.c.data();
+  for (int64_t k = 0; k < rb.volume; ++k) {
+    if (k == identity_centre) continue;
+    const int32_t* first = rb.dst_rows + rb.splits[k];
+    const int32_t* last = rb.dst_rows + rb.splits[k + 1];
+    const int64_t lo = std::lower_bound(first, last, static_cast<int32_t>(r0)) - rb.dst_rows;
+    const int64_t hi = std::lower_bound(first, last, static_cast<int32_t>(r1)) - rb.dst_rows;
+    const T* w = weights + k * cs * cd;
+    for (int64_t p0 = lo; p0 < hi; p0 += kTile) {
+      const int64_t t = std::min(kTile, hi - p0);
+      for (int64_t i = 0; i < t; ++i) {
+        const T* s = src + static_cast<int64_t>(rb.src_rows[p0 + i]) * cs;
+        std::copy(s, s + cs, a + i * cs);
+      }
+      sparse::gemm(false, false, t, cd, cs, T(1), a, cs, w, cd, T(0), c, cd);
+      for (int64_t i = 0; i < t; ++i) {
+        T* d = dst + static_cast<int64_t>(rb.dst_rows[p0 + i]) * cd;
+        const T* ci = c + i * cd;
+        for (int64_t j = 0; j < cd; ++j) d[j] += ci[j];
+      }
+    }
+  }
+}
+
+// Runs gather_gemm_scatter over all destination rows, one contiguous range per thread.
+template <typename T>
+void run_partitioned(const T* src, int64_t cs, const T* weights, T* dst, int64_t cd, int64_t num_dst,
+                     const RuleView& rb, int64_t identity_centre) {
+  const int64_t threads = std::max<int64_t>(1, std::min<int64_t>(at::get_num_threads(), num_dst / 64 + 1));
+  at::parallel_for(0, threads, 1, [&](int64_t b, int64_t e) {
+    for (int64_t t = b; t < e; ++t) {
+      gather_gemm_scatter(src, cs, weights, dst, cd, rb, identity_centre, num_dst * t / threads,
+                          num_dst * (t + 1) / threads);
+    }
+  });
+}
+
+struct ConvShapes {
+  int64_t cout, volume, cin;
+};
+
+ConvShapes check_conv_inputs(const at::Tensor& features, const at::Tensor& weight, const at::Tensor& in_rows,
+                             const at::Tensor& out_rows, const at::Tensor& splits, const char* op) {
+  detail::check_shape(features, op, "features", 2, -1, -1, "[N, Cin]");
+  detail::check_floating(features, op, "features");
+  TORCH_CHECK(weight.dim() == 5, "stal3d::", op, ": weight must be [Cout, kD, kH, kW, Cin], got shape ",
+              weight.sizes());
+  detail::check_same_dtype(features, "features", weight, "weight", op);
+  const ConvShapes s{weight.size(0), weight.size(1) * weight.size(2) * weight.size(3), weight.size(4)};
+  TORCH_CHECK(features.size(1) == s.cin, "stal3d::", op, ": features have ", features.size(1),
+              " channels but the weight expects Cin = ", s.cin);
+  detail::check_shape(in_rows, op, "in_rows", 1);
+  detail::check_shape(out_rows, op, "out_rows", 1);
+  detail::check_shape(splits, op, "offset_splits", 1);
+  TORCH_CHECK(in_rows.scalar_type() == at::kInt && out_rows.scalar_type() == at::kInt &&
+                  splits.scalar_type() == at::kLong,
+              "stal3d::", op, ": in_rows/out_rows must be int32 and offset_splits int64 (from sparse_conv_rulebook)");
+  TORCH_CHECK(splits.size(0) == s.volume + 1, "stal3d::", op, ": offset_splits has ", splits.size(0),
+              " entries but the kernel has ", s.volume, " offsets (expected ", s.volume + 1, ")");
+  TORCH_CHECK(in_rows.size(0) == out_rows.size(0), "stal3d::", op, ": in_rows and out_rows differ in length");
+  return s;
+}
+
+void check_rows(const at::Tensor& rows, int64_t limit, const char* op, const char* name) {
+  if (rows.numel() == 0) return;
+  const int64_t lo = rows.min().item<int64_t>(), hi = rows.max().item<int64_t>();
+  TORCH_CHECK(lo >= 0 && hi < limit, "stal3d::", op, ": ", name, " must lie in [0, ", limit, "), got [", lo, ", ",
+              hi, "]: the rulebook does not belong to these features");
+}
+
+at::Tensor sparse_conv_cpu(const at::Tensor& features_in, const at::Tensor& weight, const at::Tensor& in_rows_in,
+                           const at::Tensor& out_rows_in, const at::Tensor& splits_in, int64_t num_out, bool subm) {
+  const ConvShapes s = check_conv_inputs(features_in, weight, in_rows_in, out_rows_in, splits_in, "sparse_conv");
+  const at::Tensor features = features_in.contiguous(), in_rows = in_rows_in.contiguous(),
+                   out_rows = out_rows_in.contiguous(), splits = splits_in.contiguous();
+  TORCH_CHECK(num_out >= 0, "stal3d::sparse_conv: num_out must be >= 0");
+  TORCH_CHECK(!subm || num_out == features.size(0), "stal3d::sparse_conv: a submanifold layer keeps its ",
+              features.size(0), " sites, but num_out = ", num_out);
+  TORCH_CHECK(splits[s.volume].item<int64_t>() == in_rows.size(0),
+              "stal3d::sparse_conv: offset_splits ends at ", splits[s.volume].item<int64_t>(), " but there are ",
+              in_rows.size(0), " pairs");
+  check_rows(in_rows, features.size(0), "sparse_conv", "in_rows");
+  check_rows(out_rows, num_out, "sparse_conv", "out_rows");
+  // [K, Cin, Cout] copy of the weight for the per-offset GEMMs.
+  const at::Tensor w = weight.reshape({s.cout, s.volume, s.cin}).permute({1, 2, 0}).contiguous();
+  at::Tensor out = at::empty({num_out, s.cout}, features.options());
+  const RuleView rb{in_rows.data_ptr<int32_t>(), out_rows.data_ptr<int32_t>(), splits.data_ptr<int64_t>(),
+                    s.volume};
+  AT_DISPATCH_FLOATING_TYPES(features.scalar_type(), "sparse_conv", [&] {
+    run_partitioned<scalar_t>(features.data_ptr<scalar_t>(), s.cin, w.data_ptr<scalar_t>(),
+                              out.data_ptr<scalar_t>(), s.cout, num_out, rb, subm ? s.volume / 2 : -1);
+  });
+  return out;
+}
+
+// Per offset, the pairs re-sorted by input row (the destination of dX), for strided layers.
+struct Transposed {
+  at::Tensor src_rows, dst_rows;  // src = output row (of dY), dst = input row (of dX)
+};
+
+Transposed transpose_rulebook(const at::Tensor& in_rows, const at::Tensor& out_rows, const at::Tensor& splits,
+                              int64_t volume) {
+  const int64_t p = in_rows.size(0);
+  Transposed t{at::empty({p}, at::kInt), at::empty({p}, at::kInt)};
+  const int32_t* in = in_rows.data_ptr<int32_t>();
+  const int32_t* out = out_rows.data_ptr<int32_t>();
+  const int64_t* s = splits.data_ptr<int64_t>();
+  int32_t* ts = t.src_rows.data_ptr<int32_t>();
+  int32_t* td = t.dst_rows.data_ptr<int32_t>();
+  at::parallel_for(0, volume, 1, [&](int64_t b, int64_t e) {
+    std::vector<uint64_t> packed;
+    for (int64_t k = b; k < e; ++k) {
+      packed.clear();
+      for (int64_t q = s[k]; q < s[k + 1]; ++q)
+        packed.push_back((static_cast<uint64_t>(in[q]) << 32) | static_cast<uint32_t>(out[q]));
+      std::sort(packed.begin(), packed.end());
+      for (size_t q = 0; q < packed.size(); ++q) {
+        td[s[k] + q] = static_cast<int32_t>(packed[q] >> 32);
+        ts[s[k] + q] = static_cast<int32_t>(packed[q] & 0xffffffffu);
+      }
+    }
+  });
+  return t;
+}
+
+// dW_k += X[in]^T dY[out] for the offsets assigned to one thread.
+template <typename T>
+void weight_grad_offsets(const T* x, int64_t cin, const T* dy, int64_t cout, const RuleView& rb,
+                         const std::vector<int64_t>& offsets, int64_t identity_centre, int64_t num_rows, T* dw) {
+  TileBuffers<T>& buf = tile_buffers<T>();
+  if (static_cast<int64_t>(buf.a.size()) < kTile * cin) buf.a.resize(kTile * cin);
+  if (static_cast<int64_t>(buf.c.size()) < kTile * cout) buf.c.resize(kTile * cout);
+  T* a = buf.a.data();
+  T* g = buf.c.data();
+  for (const int64_t k : offsets) {
+    T* w = dw + k * cin * cout;
+    if (k == identity_centre) {
+      sparse::gemm(true, false, cin, cout, num_rows, T(1), x, cin, dy, cout, T(0), w, cout);
+      continue;
+    }
+    std::fill(w, w + cin * cout, T(0));
+    for (int64_t p0 = rb.splits[k]; p0 < rb.splits[k + 1]; p0 += kTile) {
+      const int64_t t = std::min(kTile, rb.splits[k + 1] - p0);
+      for (int64_t i = 0; i < t; ++i) {
+        const T* xs = x + static_cast<int64_t>(rb.src_rows[p0 + i]) * cin;
+        std::copy(xs, xs + cin, a + i * cin);
+        const T* gs = dy + static_cast<int64_t>(rb.dst_rows[p0 + i]) * cout;
+        std::copy(gs, gs + cout, g + i * cout);
+      }
+      sparse::gemm(true, false, cin, cout, t, T(1), a, cin, g, cout, T(1), w, cout);
+    }
+  }
+}
+
+std::tuple<at::Tensor, at::Tensor> sparse_conv_backward_cpu(const at::Tensor& grad_in, const at::Tensor& features_in,
+                                                            const at::Tensor& weight, const at::Tensor& in_rows_in,
+                                                            const at::Tensor& out_rows_in,
+                                                            const at::Tensor& splits_in, bool subm,
+                                                            std::array<bool, 2> mask) {
+  const ConvShapes s =
+      check_conv_inputs(features_in, weight, in_rows_in, out_rows_in, splits_in, "sparse_conv_backward");
+  detail::check_shape(grad_in, "sparse_conv_backward", "grad_out", 2, s.cout, -1, "[N_out, Cout]");
+  detail::check_same_dtype(grad_in, "grad_out", features_in, "features", "sparse_conv_backward");
+  const at::Tensor dy = grad_in.contiguous(), x = features_in.contiguous(), in_rows = in_rows_in.contiguous(),
+                   out_rows = out_rows_in.contiguous(), splits = splits_in.contiguous();
+  const int64_t n_in = x.size(0), n_out = dy.size(0);
+  check_rows(in_rows, n_in, "sparse_conv_backward", "in_rows");
+  check_rows(out_rows, n_out, "sparse_conv_backward", "out_rows");
+  const int64_t centre = subm ? s.volume / 2 : -1;
+  at::Tensor grad_x, grad_w;
+  AT_DISPATCH_FLOATING_TYPES(x.scalar_type(), "sparse_conv_backward", [&] {
+    using T = scalar_t;
+    if (mask[0]) {
+      grad_x = at::empty({n_in, s.cin}, x.options());
+      // [K, Cout, Cin]: W_k^T per offset.
+      at::Tensor wt = weight.reshape({s.cout, s.volume, s.cin}).permute({1, 0, 2});
+      if (subm) {
+        // Forward offset k holds pairs (in = j, out = i); the mirrored offset K-1-k holds (in = i, out = j)
+        // sorted by j. Read as (source dY row i, destination dX row j) it is offset k seen from the input
+        // side, already sorted by destination, so the rulebook serves as its own transpose with the
+        // weights flipped along the offset axis.
+        wt = wt.flip({0});
+        const RuleView mirrored{in_rows.data_ptr<int32_t>(), out_rows.data_ptr<int32_t>(),
+                                splits.data_ptr<int64_t>(), s.volume};
+        const at::Tensor wtc = wt.contiguous();
+        run_partitioned<T>(dy.data_ptr<T>(), s.cout, wtc.data_ptr<T>(), grad_x.data_ptr<T>(), s.cin, n_in,
+                           mirrored, centre);
+      } else {
+        const Transposed tr = transpose_rulebook(in_rows, out_rows, splits, s.volume);
+        const RuleView rb{tr.src_rows.data_ptr<int32_t>(), tr.dst_rows.data_ptr<int32_t>(),
+                          splits.data_ptr<int64_t>(), s.volume};
+        const at::Tensor wtc = wt.contiguous();
+        run_partitioned<T>(dy.data_ptr<T>(), s.cout, wtc.data_ptr<T>(), grad_x.data_ptr<T>(), s.cin, n_in, rb, -1);
+      }
+    }
+    if (mask[1]) {
+      at::Tensor dw = at::empty({s.volume, s.cin, s.cout}, x.options());
+      const int64_t* sp = splits.data_ptr<int64_t>();
+      // Longest-processing-time assignment of offsets to threads: face offsets carry most pairs.
+      std::vector<int64_t> order(s.volume);
+      std::iota(order.begin(), order.end(), 0);
+      auto work = [&](int64_t k) { return k == centre ? n_in : sp[k + 1] - sp[k]; };
+      std::sort(order.begin(), order.end(), [&](int64_t a, int64_t b) { return work(a) > work(b); });
+      const int64_t threads = std::max<int64_t>(1, std::min<int64_t>(at::get_num_threads(), s.volume));
+      std::vector<std::vector<int64_t>> assigned(threads);
+      std::vector<int64_t> load(threads, 0);
+      for (const int64_t k : order) {
+        const int64_t t = std::min_element(load.begin(), load.end()) - load.begin();
+        assigned[t].push_back(k);
+        load[t] += work(k) + 1;
+      }
+      const RuleView rb{in_rows.data_ptr<int32_t>(), out_rows.data_ptr<int32_t>(), sp, s.volume};
+      at::parallel_for(0, threads, 1, [&](int64_t b, int64_t e) {
+        for (int64_t t = b; t < e; ++t)
+          weight_grad_offsets<T>(x.data_ptr<T>(), s.cin, dy.data_ptr<T>(), s.cout, rb, assigned[t], centre, n_in,
+                                 dw.data_ptr<T>());
+      });
+      grad_w = dw.permute({2, 0, 1}).reshape(weight.sizes()).contiguous();
+    }
+  });
+  return {grad_x, grad_w};
+}
+
+}  // namespace
+
+TORCH_LIBRARY_IMPL(stal3d, CPU, m) {
+  m.impl("sparse_conv", &sparse_conv_cpu);
+  m.impl("sparse_conv_backward", &sparse_conv_backward_cpu);
+}
+
+}  // namespace stal3d::ops

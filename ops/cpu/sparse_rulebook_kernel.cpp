@@ -1,0 +1,281 @@
+// CPU kernel of stal3d::sparse_conv_rulebook.
+//
+// Both builders work on linear keys ((b * D + z) * H + y) * W + x of sorted indices instead of a hash
+// table: sort-and-merge was measured 3x faster than hashing on this class of machine, because a
+// hash table over a LiDAR level does not fit L2 and every probe misses.
+//  - Submanifold: for each of the K/2 offsets before the centre, a two-pointer merge of the sorted
+//    keys against the keys shifted by the offset finds the neighbour pairs; each match also gives
+//    the mirrored pair of the opposite offset. Matches are confirmed on the coordinates, so a
+//    shift that wraps across the x or y border (same linear key, different row) never aliases.
+//  - Strided: every input emits the (output key, input row, offset) tuples it reaches (1-8 per
+//    input for k3 s2); a radix sort by output key gives the output sites in (b, z, y, x) order and
+//    a counting pass buckets the pairs per offset, already sorted by output row.
+
+#include <ATen/ATen.h>
+#include <ATen/Parallel.h>
+#include <c10/util/Exception.h>
+#include <torch/library.h>
+
+#include <array>
+#include <vector>
+
+#include "ops/check.h"
+#include "ops/sparse/radix_sort.h"
+#include "stal3d/ops/sparse_conv.h"
+
+namespace stal3d::ops {
+namespace {
+
+using Shape3 = std::array<int64_t, 3>;
+
+Shape3 to3(c10::IntArrayRef v) { return {v[0], v[1], v[2]}; }
+
+// Validates indices [N, 4] int32 (b, z, y, x): in range and strictly increasing in key order.
+void check_indices(const at::Tensor& indices, const Shape3& shape, int64_t batch_size) {
+  detail::check_shape(indices, "sparse_conv_rulebook", "indices", 2, 4, -1, "[N, 4] = (b, z, y, x)");
+  TORCH_CHECK(indices.scalar_type() == at::kInt, "stal3d::sparse_conv_rulebook: indices must be int32, got ",
+              indices.scalar_type());
+  TORCH_CHECK(batch_size > 0, "stal3d::sparse_conv_rulebook: batch_size must be positive, got ", batch_size);
+  const int64_t n = indices.size(0);
+  const int32_t* idx = indices.data_ptr<int32_t>();
+  int64_t prev = -1;
+  for (int64_t i = 0; i < n; ++i) {
+    const int32_t* r = idx + 4 * i;
+    TORCH_CHECK(r[0] >= 0 && r[0] < batch_size && r[1] >= 0 && r[1] < shape[0] && r[2] >= 0 &&
+                    r[2] < shape[1] && r[3] >= 0 && r[3] < shape[2],
+                "stal3d::sparse_conv_rulebook: indices row ", i, " = (", r[0], ", ", r[1], ", ", r[2], ", ",
+                r[3], ") is outside batch ", batch_size, " x spatial shape (", shape[0], ", ", shape[1],
+                ", ", shape[2], ")");
+    const int64_t key = ((int64_t(r[0]) * shape[0] + r[1]) * shape[1] + r[2]) * shape[2] + r[3];
+    TORCH_CHECK(key > prev, "stal3d::sparse_conv_rulebook: indices must be sorted by (b, z, y, x) without "
+                "duplicates; row ", i, " ", key == prev ? "duplicates" : "comes before", " row ", i - 1,
+                " (sort once with SparseTensor::from_unsorted)");
+    prev = key;
+  }
+}
+
+struct Pairs {
+  std::vector<int32_t> in, out;
+};
+
+std::tuple<at::Tensor, at::Tensor, at::Tensor, at::Tensor> pack(const at::Tensor& out_indices,
+                                                              const std::vector<Pairs>& per_offset) {
+  const int64_t k = static_cast<int64_t>(per_offset.size());
+  at::Tensor splits = at::empty({k + 1}, at::kLong);
+  int64_t* s = splits.data_ptr<int64_t>();
+  s[0] = 0;
+  for (int64_t i = 0; i < k; ++i) s[i + 1] = s[i] + static_cast<int64_t>(per_offset[i].in.size());
+  at::Tensor in_rows = at::empty({s[k]}, at::kInt), out_rows = at::empty({s[k]}, at::kInt);
+  int32_t* ip = in_rows.data_ptr<int32_t>();
+  int32_t* op = out_rows.data_ptr<int32_t>();
+  at::parallel_for(0, k, 1, [&](int64_t b, int64_t e) {
+    for (int64_t i = b; i < e; ++i) {
+      std::copy(per_offset[i].in.begin(), per_offset[i].in.end(), ip + s[i]);
+      std::copy(per_offset[i].out.begin(), per_offset[i].out.end(), op + s[i]);
+    }
+  });
+  return {out_indices, in_rows, out_rows, splits};
+}
+
+// Scratch reused across calls (per calling thread): the rulebook of each frame is rebuilt, and
+// fresh vectors would page-fault on every build.
+struct RulebookScratch {
+  std::vector<int64_t> keys;
+  std::vector<Pairs> pairs;
+  std::vector<uint64_t> tuples, sort_buffer;
+  std::vector<int64_t> tuple_count;
+};
+
+RulebookScratch& scratch() {
+  thread_local RulebookScratch s;
+  return s;
+}
+
+std::tuple<at::Tensor, at::Tensor, at::Tensor, at::Tensor> build_subm(const at::Tensor& indices,
+                                                                    const Shape3& shape,
+                                                                    const Shape3& kernel,
+                                                                    const Shape3& dilation) {
+  for (int a = 0; a < 3; ++a) {
+    TORCH_CHECK(kernel[a] % 2 == 1, "stal3d::sparse_conv_rulebook: submanifold kernels must be odd, got ",
+                kernel[a], " on axis ", a);
+  }
+  const int64_t n = indices.size(0);
+  const int32_t* idx = indices.data_ptr<int32_t>();
+  RulebookScratch& ws = scratch();
+  ws.keys.resize(n);
+  for (int64_t i = 0; i < n; ++i) {
+    const int32_t* r = idx + 4 * i;
+    ws.keys[i] = ((int64_t(r[0]) * shape[0] + r[1]) * shape[1] + r[2]) * shape[2] + r[3];
+  }
+  const int64_t volume = kernel[0] * kernel[1] * kernel[2];
+  const int64_t centre = volume / 2;
+  ws.pairs.resize(volume);
+  for (auto& p : ws.pairs) {
+    p.in.clear();
+    p.out.clear();
+  }
+  const int64_t* key = ws.keys.data();
+  at::parallel_for(0, centre, 1, [&](int64_t begin, int64_t end) {
+    for (int64_t k = begin; k < end; ++k) {
+      const int64_t dz = (k / (kernel[1] * kernel[2]) - kernel[0] / 2) * dilation[0];
+      const int64_t dy = ((k / kernel[2]) % kernel[1] - kernel[1] / 2) * dilation[1];
+      const int64_t dx = (k % kernel[2] - kernel[2] / 2) * dilation[2];
+      const int64_t delta = (dz * shape[1] + dy) * shape[2] + dx;  // < 0 before the centre
+      Pairs& fwd = ws.pairs[k];
+      Pairs& mirror = ws.pairs[volume - 1 - k];
+      int64_t j = 0;
+      for (int64_t i = 0; i < n; ++i) {
+        const int64_t target = key[i] + delta;
+        while (j < n && key[j] < target) ++j;
+        if (j == n) break;
+        if (key[j] != target) continue;
+        const int32_t* ri = idx + 4 * i;
+        const int32_t* rj = idx + 4 * j;
+        if (rj[0] != ri[0] || rj[1] != ri[1] + dz || rj[2] != ri[2] + dy || rj[3] != ri[3] + dx) continue;
+        fwd.in.push_back(static_cast<int32_t>(j));
+        fwd.out.push_back(static_cast<int32_t>(i));
+        mirror.in.push_back(static_cast<int32_t>(i));
+        mirror.out.push_back(static_cast<int32_t>(j));
+      }
+    }
+  });
+  return pack(indices, ws.pairs);
+}
+
+std::tuple<at::Tensor, at::Tensor, at::Tensor, at::Tensor> build_strided(const at::Tensor& indices,
+                                                                       const Shape3& shape,
+                                                                       int64_t batch_size,
+                                                                       const Shape3& kernel,
+                                                                       const Shape3& stride,
+                                                                       const Shape3& padding,
+                                                                       const Shape3& dilation) {
+  const std::vector<int64_t> out_shape_v = sparse_conv_output_shape(shape, kernel, stride, padding, dilation);
+  const Shape3 out_shape{out_shape_v[0], out_shape_v[1], out_shape_v[2]};
+  const int64_t n = indices.size(0);
+  const int32_t* idx = indices.data_ptr<int32_t>();
+  const int64_t volume = kernel[0] * kernel[1] * kernel[2];
+  const uint64_t max_out_key = static_cast<uint64_t>(batch_size * out_shape[0] * out_shape[1] * out_shape[2]);
+  const int key_bits = sparse::bits_for(max_out_key);
+  const int offset_bits = sparse::bits_for(static_cast<uint64_t>(volume));
+  const int row_bits = sparse::bits_for(static_cast<uint64_t>(n));
+  TORCH_CHECK(key_bits + offset_bits + row_bits <= 64, "stal3d::sparse_conv_rulebook: output grid of ",
+              max_out_key, " sites with ", n, " inputs is too large to pack into 64-bit sort keys");
+
+  // Taps per axis that land on an output site: (p + pad - t * dil) divisible by the stride and in range.
+  auto taps = [&](int axis, int64_t p, int64_t* tap, int64_t* pos) {
+    int count = 0;
+    for (int64_t t = 0; t < kernel[axis]; ++t) {
+      const int64_t num = p + padding[axis] - t * dilation[axis];
+      if (num < 0 || num % stride[axis] != 0) continue;
+      const int64_t o = num / stride[axis];
+      if (o >= out_shape[axis]) continue;
+      tap[count] = t;
+      pos[count] = o;
+      ++count;
+    }
+    return count;
+  };
+  // The tuple (output key, offset, input row) packed so that sorting by the whole word orders by
+  // output key first; offset and row ride along.
+  auto emit = [&](int64_t i, auto&& sink) {
+    const int32_t* r = idx + 4 * i;
+    int64_t tz[64], pz[64], ty[64], py[64], tx[64], px[64];
+    const int nz = taps(0, r[1], tz, pz), ny = taps(1, r[2], ty, py), nx = taps(2, r[3], tx, px);
+    for (int a = 0; a < nz; ++a)
+      for (int b = 0; b < ny; ++b)
+        for (int c = 0; c < nx; ++c) {
+          const uint64_t okey = static_cast<uint64_t>(((r[0] * out_shape[0] + pz[a]) * out_shape[1] + py[b]) *
+                                                          out_shape[2] + px[c]);
+          const uint64_t k = static_cast<uint64_t>((tz[a] * kernel[1] + ty[b]) * kernel[2] + tx[c]);
+          sink((okey << (offset_bits + row_bits)) | (k << row_bits) | static_cast<uint64_t>(i));
+        }
+  };
+  for (int a = 0; a < 3; ++a) {
+    TORCH_CHECK(kernel[a] <= 64, "stal3d::sparse_conv_rulebook: kernel sizes above 64 are not supported, got ",
+                kernel[a]);
+  }
+
+  RulebookScratch& ws = scratch();
+  // Count, prefix-sum, then fill in parallel so the tuple array is written once.
+  ws.tuple_count.assign(n + 1, 0);
+  at::parallel_for(0, n, 2048, [&](int64_t b, int64_t e) {
+    for (int64_t i = b; i < e; ++i) {
+      int64_t c = 0;
+      emit(i, [&](uint64_t) { ++c; });
+      ws.tuple_count[i + 1] = c;
+    }
+  });
+  for (int64_t i = 0; i < n; ++i) ws.tuple_count[i + 1] += ws.tuple_count[i];
+  ws.tuples.resize(ws.tuple_count[n]);
+  at::parallel_for(0, n, 2048, [&](int64_t b, int64_t e) {
+    for (int64_t i = b; i < e; ++i) {
+      uint64_t* out = ws.tuples.data() + ws.tuple_count[i];
+      emit(i, [&](uint64_t t) { *out++ = t; });
+    }
+  });
+  // Sorting on the key bits alone keeps the (offset, row) order of equal keys (stable LSD passes).
+  const int shift = offset_bits + row_bits;
+  for (auto& t : ws.tuples) t = (t >> shift) | (t << (64 - shift));  // rotate: key to the low bits
+  sparse::radix_sort_u64(ws.tuples, ws.sort_buffer, key_bits);
+  for (auto& t : ws.tuples) t = (t << shift) | (t >> (64 - shift));
+
+  // Unique output keys -> output rows; per-offset buckets in output order.
+  const uint64_t row_mask = (uint64_t(1) << row_bits) - 1;
+  const uint64_t k_mask = (uint64_t(1) << offset_bits) - 1;
+  std::vector<int64_t> out_keys;
+  out_keys.reserve(ws.tuples.size() / 2 + 1);
+  ws.pairs.resize(volume);
+  for (auto& p : ws.pairs) {
+    p.in.clear();
+    p.out.clear();
+  }
+  uint64_t last = ~uint64_t(0);
+  for (const uint64_t t : ws.tuples) {
+    const uint64_t okey = t >> shift;
+    if (okey != last) {
+      out_keys.push_back(static_cast<int64_t>(okey));
+      last = okey;
+    }
+    Pairs& p = ws.pairs[(t >> row_bits) & k_mask];
+    p.in.push_back(static_cast<int32_t>(t & row_mask));
+    p.out.push_back(static_cast<int32_t>(out_keys.size() - 1));
+  }
+  const int64_t num_out = static_cast<int64_t>(out_keys.size());
+  at::Tensor out_indices = at::empty({num_out, 4}, at::kInt);
+  int32_t* oi = out_indices.data_ptr<int32_t>();
+  for (int64_t o = 0; o < num_out; ++o) {
+    int64_t key = out_keys[o];
+    oi[4 * o + 3] = static_cast<int32_t>(key % out_shape[2]);
+    key /= out_shape[2];
+    oi[4 * o + 2] = static_cast<int32_t>(key % out_shape[1]);
+    key /= out_shape[1];
+    oi[4 * o + 1] = static_cast<int32_t>(key % out_shape[0]);
+    oi[4 * o + 0] = static_cast<int32_t>(key / out_shape[0]);
+  }
+  return pack(out_indices, ws.pairs);
+}
+
+std::tuple<at::Tensor, at::Tensor, at::Tensor, at::Tensor> sparse_conv_rulebook_cpu(
+    const at::Tensor& indices_in, c10::IntArrayRef spatial_shape, int64_t batch_size,
+    c10::IntArrayRef kernel_size, c10::IntArrayRef stride, c10::IntArrayRef padding,
+    c10::IntArrayRef dilation, bool subm) {
+  // Validates the geometry arguments as a side effect.
+  sparse_conv_output_shape(spatial_shape, kernel_size, stride, padding, dilation);
+  const at::Tensor indices = indices_in.contiguous();
+  const Shape3 shape = to3(spatial_shape);
+  check_indices(indices, shape, batch_size);
+  if (subm) {
+    for (int a = 0; a < 3; ++a) {
+      TORCH_CHECK(stride[a] == 1, "stal3d::sparse_conv_rulebook: submanifold convolution needs stride 1, got ",
+                  stride[a], " on axis ", a);
+    }
+    return build_subm(indices, shape, to3(kernel_size), to3(dilation));
+  }
+  return build_strided(indices, shape, batch_size, to3(kernel_size), to3(stride), to3(padding), to3(dilation));
+}
+
+}  // namespace
+
+TORCH_LIBRARY_IMPL(stal3d, CPU, m) { m.impl("sparse_conv_rulebook", &sparse_conv_rulebook_cpu); }
+
+}  // namespace stal3d::ops

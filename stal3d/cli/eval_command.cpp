@@ -1,0 +1,86 @@
+// `stal3d eval`: the KITTI evaluation of a result folder against KITTI labels; prints the
+// OpenPCDet-style table and optionally writes every number as JSON.
+
+#include <c10/util/Exception.h>
+#include <fmt/format.h>
+
+#include <chrono>
+#include <iostream>
+#include <sstream>
+
+#include "stal3d/cli/commands.h"
+#include "stal3d/eval/eval_io.h"
+#include "stal3d/eval/eval_table.h"
+#include "stal3d/eval/kitti_eval.h"
+
+namespace stal3d::cli {
+namespace {
+
+struct EvalCommandOptions {
+  std::string gt_root;
+  std::string split = "val";
+  std::string frames_file;
+  std::string pred_dir;
+  std::string classes = "Car,Pedestrian,Cyclist";
+  std::string json_path;
+  bool quirk_r11_height = false;
+};
+
+std::vector<std::string> split_list(const std::string& s) {
+  std::vector<std::string> out;
+  std::stringstream in(s);
+  for (std::string item; std::getline(in, item, ',');) {
+    const auto b = item.find_first_not_of(" \t");
+    if (b == std::string::npos) continue;
+    out.push_back(item.substr(b, item.find_last_not_of(" \t") - b + 1));
+  }
+  return out;
+}
+
+void run_eval(const EvalCommandOptions& o) {
+  const auto start = std::chrono::steady_clock::now();
+  const std::vector<std::string> ids = o.frames_file.empty()
+                                           ? eval::split_frame_ids(o.gt_root, o.split)
+                                           : eval::read_frame_ids(o.frames_file);
+  const auto gt = eval::load_ground_truth(eval::resolve_label_dir(o.gt_root), ids);
+  const auto pred = eval::load_predictions(o.pred_dir);
+  eval::EvalOptions options;
+  options.classes = split_list(o.classes);
+  TORCH_CHECK(!options.classes.empty(), "--classes: no class names in '", o.classes, "'");
+  options.gt_min_height_inclusive = !o.quirk_r11_height;
+  const auto result = eval::evaluate_kitti(gt, pred, options);
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  std::cout << eval::format_eval_table(result);
+  size_t num_det = 0;
+  for (const auto& [id, d] : pred) num_det += d.size();
+  std::cout << fmt::format("evaluated {} frames, {} detections in {:.2f} s\n", gt.size(), num_det,
+                           seconds);
+  if (!o.json_path.empty()) {
+    eval::write_eval_json(o.json_path, result);
+    std::cout << "wrote " << o.json_path << "\n";
+  }
+}
+
+}  // namespace
+
+void register_eval(CLI::App& app, Action* action) {
+  auto options = std::make_shared<EvalCommandOptions>();
+  CLI::App* sub = app.add_subcommand("eval", "KITTI AP (R11/R40; bbox, BEV, 3D, AOS) of a result folder");
+  sub->add_option("--gt", options->gt_root,
+                  "KITTI data root (training/label_2 or label_2 inside, and ImageSets/) or a label folder")
+      ->required();
+  auto* split = sub->add_option("--split", options->split, "split name: <gt>/ImageSets/<split>.txt")
+                    ->capture_default_str();
+  sub->add_option("--frames", options->frames_file, "frame-id list (one id per line) instead of --split")
+      ->excludes(split);
+  sub->add_option("--pred", options->pred_dir, "KITTI result folder (<frame id>.txt, 16 fields)")
+      ->required();
+  sub->add_option("--classes", options->classes, "comma-separated classes")->capture_default_str();
+  sub->add_option("--json", options->json_path, "also write every number to this JSON file");
+  sub->add_flag("--r11-height-quirk", options->quirk_r11_height,
+                "GT minimum height test with '<' as prclibo/kitti_eval (official: '<=')");
+  sub->callback([options, action] { *action = [options] { run_eval(*options); }; });
+}
+
+}  // namespace stal3d::cli

@@ -1,0 +1,11 @@
+#pragma once
+// Benchmark groups that live in their own files.
+#include <string>
+
+#include "bench_util.h"
+
+namespace stal3d::bench {
+
+void bench_sparse_conv(Report& report, const std::string& frame);
+
+}  // namespace stal3d::bench
