@@ -75,7 +75,7 @@ if(STAL3D_SYSTEM_PYTHON)
 endif()
 
 if(STAL3D_BUILD_BENCH)
-  add_executable(stal3d_bench bench/bench_main.cpp bench/bench_sparse_conv.cpp)
+  add_executable(stal3d_bench bench/bench_main.cpp bench/bench_sparse_conv.cpp bench/bench_eval.cpp)
   stal3d_configure_target(stal3d_bench)
   stal3d_use_torch_pch(stal3d_bench)
   target_link_libraries(stal3d_bench PRIVATE stal3d CLI11::CLI11 ${STAL3D_DNNL_LIBRARY})

@@ -17,6 +17,7 @@
 #include <torch/library.h>
 
 #include <algorithm>
+#include <cstring>
 #include <numeric>
 #include <vector>
 
@@ -38,6 +39,20 @@ template <typename T>
 TileBuffers<T>& tile_buffers() {
   thread_local TileBuffers<T> b;
   return b;
+}
+
+// Row copy without a libc call per row: rows are 16-128 channels, and a memmove call per row cost
+// more than the copy itself here. GCC turns a plain copy loop back into memmove, hence the
+// attribute; the loop vectorizes to a few 64-byte moves.
+template <typename T>
+__attribute__((optimize("no-tree-loop-distribute-patterns"))) inline void copy_row(const T* __restrict s,
+                                                                                   T* __restrict d, int64_t c) {
+  for (int64_t j = 0; j < c; ++j) d[j] = s[j];
+}
+
+template <typename T>
+inline void add_row(const T* __restrict s, T* __restrict d, int64_t c) {
+  for (int64_t j = 0; j < c; ++j) d[j] += s[j];
 }
 
 // A rulebook view: pairs (src_rows[p], dst_rows[p]) of offset k are p in [splits[k], splits[k+1]),
@@ -76,14 +91,11 @@ void gather_gemm_scatter(const T* src, int64_t cs, const T* weights, T* dst, int
     for (int64_t p0 = lo; p0 < hi; p0 += kTile) {
       const int64_t t = std::min(kTile, hi - p0);
       for (int64_t i = 0; i < t; ++i) {
-        const T* s = src + static_cast<int64_t>(rb.src_rows[p0 + i]) * cs;
-        std::copy(s, s + cs, a + i * cs);
+        copy_row(src + static_cast<int64_t>(rb.src_rows[p0 + i]) * cs, a + i * cs, cs);
       }
       sparse::gemm(false, false, t, cd, cs, T(1), a, cs, w, cd, T(0), c, cd);
       for (int64_t i = 0; i < t; ++i) {
-        T* d = dst + static_cast<int64_t>(rb.dst_rows[p0 + i]) * cd;
-        const T* ci = c + i * cd;
-        for (int64_t j = 0; j < cd; ++j) d[j] += ci[j];
+        add_row(c + i * cd, dst + static_cast<int64_t>(rb.dst_rows[p0 + i]) * cd, cd);
       }
     }
   }
@@ -128,11 +140,18 @@ ConvShapes check_conv_inputs(const at::Tensor& features, const at::Tensor& weigh
   return s;
 }
 
+// One pass over the int32 rows (ATen's min and max would be two parallel reductions per layer).
 void check_rows(const at::Tensor& rows, int64_t limit, const char* op, const char* name) {
-  if (rows.numel() == 0) return;
-  const int64_t lo = rows.min().item<int64_t>(), hi = rows.max().item<int64_t>();
-  TORCH_CHECK(lo >= 0 && hi < limit, "stal3d::", op, ": ", name, " must lie in [0, ", limit, "), got [", lo, ", ",
-              hi, "]: the rulebook does not belong to these features");
+  const int32_t* r = rows.data_ptr<int32_t>();
+  const int64_t n = rows.numel();
+  int32_t lo = 0, hi = -1;
+  if (n > 0) lo = hi = r[0];
+  for (int64_t i = 1; i < n; ++i) {
+    lo = std::min(lo, r[i]);
+    hi = std::max(hi, r[i]);
+  }
+  TORCH_CHECK(n == 0 || (lo >= 0 && hi < limit), "stal3d::", op, ": ", name, " must lie in [0, ", limit, "), got [",
+              lo, ", ", hi, "]: the rulebook does not belong to these features");
 }
 
 at::Tensor sparse_conv_cpu(const at::Tensor& features_in, const at::Tensor& weight, const at::Tensor& in_rows_in,
@@ -143,9 +162,9 @@ at::Tensor sparse_conv_cpu(const at::Tensor& features_in, const at::Tensor& weig
   TORCH_CHECK(num_out >= 0, "stal3d::sparse_conv: num_out must be >= 0");
   TORCH_CHECK(!subm || num_out == features.size(0), "stal3d::sparse_conv: a submanifold layer keeps its ",
               features.size(0), " sites, but num_out = ", num_out);
-  TORCH_CHECK(splits[s.volume].item<int64_t>() == in_rows.size(0),
-              "stal3d::sparse_conv: offset_splits ends at ", splits[s.volume].item<int64_t>(), " but there are ",
-              in_rows.size(0), " pairs");
+  const int64_t last_split = splits.data_ptr<int64_t>()[s.volume];
+  TORCH_CHECK(last_split == in_rows.size(0), "stal3d::sparse_conv: offset_splits ends at ", last_split,
+              " but there are ", in_rows.size(0), " pairs");
   check_rows(in_rows, features.size(0), "sparse_conv", "in_rows");
   check_rows(out_rows, num_out, "sparse_conv", "out_rows");
   // [K, Cin, Cout] copy of the weight for the per-offset GEMMs.
@@ -175,7 +194,7 @@ Transposed transpose_rulebook(const at::Tensor& in_rows, const at::Tensor& out_r
   int32_t* ts = t.src_rows.data_ptr<int32_t>();
   int32_t* td = t.dst_rows.data_ptr<int32_t>();
   at::parallel_for(0, volume, 1, [&](int64_t b, int64_t e) {
-    std::vector<uint64_t> packed;
+    thread_local std::vector<uint64_t> packed;
     for (int64_t k = b; k < e; ++k) {
       packed.clear();
       for (int64_t q = s[k]; q < s[k + 1]; ++q)
@@ -209,10 +228,8 @@ void weight_grad_offsets(const T* x, int64_t cin, const T* dy, int64_t cout, con
     for (int64_t p0 = rb.splits[k]; p0 < rb.splits[k + 1]; p0 += kTile) {
       const int64_t t = std::min(kTile, rb.splits[k + 1] - p0);
       for (int64_t i = 0; i < t; ++i) {
-        const T* xs = x + static_cast<int64_t>(rb.src_rows[p0 + i]) * cin;
-        std::copy(xs, xs + cin, a + i * cin);
-        const T* gs = dy + static_cast<int64_t>(rb.dst_rows[p0 + i]) * cout;
-        std::copy(gs, gs + cout, g + i * cout);
+        copy_row(x + static_cast<int64_t>(rb.src_rows[p0 + i]) * cin, a + i * cin, cin);
+        copy_row(dy + static_cast<int64_t>(rb.dst_rows[p0 + i]) * cout, g + i * cout, cout);
       }
       sparse::gemm(true, false, cin, cout, t, T(1), a, cin, g, cout, T(1), w, cout);
     }

@@ -3,9 +3,9 @@
 // Both builders work on linear keys ((b * D + z) * H + y) * W + x of sorted indices instead of a hash
 // table: sort-and-merge was measured 3x faster than hashing on this class of machine, because a
 // hash table over a LiDAR level does not fit L2 and every probe misses.
-//  - Submanifold: for each of the K/2 offsets before the centre, a two-pointer merge of the sorted
-//    keys against the keys shifted by the offset finds the neighbour pairs; each match also gives
-//    the mirrored pair of the opposite offset. Matches are confirmed on the coordinates, so a
+//  - Submanifold: for each kernel row (kd, kh) before the centre, a two-pointer merge of the sorted
+//    keys against the keys shifted by that row's offset finds the neighbour pairs of all its kw
+//    taps; each match also gives the mirrored pair of the opposite offset. Matches are confirmed on the coordinates, so a
 //    shift that wraps across the x or y border (same linear key, different row) never aliases.
 //  - Strided: every input emits the (output key, input row, offset) tuples it reaches (1-8 per
 //    input for k3 s2); a radix sort by output key gives the output sites in (b, z, y, x) order and
@@ -84,6 +84,7 @@ struct RulebookScratch {
   std::vector<Pairs> pairs;
   std::vector<uint64_t> tuples, sort_buffer;
   std::vector<int64_t> tuple_count;
+  std::vector<int64_t> out_keys;
 };
 
 RulebookScratch& scratch() {
@@ -108,34 +109,56 @@ std::tuple<at::Tensor, at::Tensor, at::Tensor, at::Tensor> build_subm(const at::
     ws.keys[i] = ((int64_t(r[0]) * shape[0] + r[1]) * shape[1] + r[2]) * shape[2] + r[3];
   }
   const int64_t volume = kernel[0] * kernel[1] * kernel[2];
-  const int64_t centre = volume / 2;
   ws.pairs.resize(volume);
   for (auto& p : ws.pairs) {
     p.in.clear();
     p.out.clear();
   }
   const int64_t* key = ws.keys.data();
-  at::parallel_for(0, centre, 1, [&](int64_t begin, int64_t end) {
-    for (int64_t k = begin; k < end; ++k) {
-      const int64_t dz = (k / (kernel[1] * kernel[2]) - kernel[0] / 2) * dilation[0];
-      const int64_t dy = ((k / kernel[2]) % kernel[1] - kernel[1] / 2) * dilation[1];
-      const int64_t dx = (k % kernel[2] - kernel[2] / 2) * dilation[2];
-      const int64_t delta = (dz * shape[1] + dy) * shape[2] + dx;  // < 0 before the centre
-      Pairs& fwd = ws.pairs[k];
-      Pairs& mirror = ws.pairs[volume - 1 - k];
-      int64_t j = 0;
-      for (int64_t i = 0; i < n; ++i) {
-        const int64_t target = key[i] + delta;
-        while (j < n && key[j] < target) ++j;
-        if (j == n) break;
-        if (key[j] != target) continue;
-        const int32_t* ri = idx + 4 * i;
-        const int32_t* rj = idx + 4 * j;
-        if (rj[0] != ri[0] || rj[1] != ri[1] + dz || rj[2] != ri[2] + dy || rj[3] != ri[3] + dx) continue;
-        fwd.in.push_back(static_cast<int32_t>(j));
-        fwd.out.push_back(static_cast<int32_t>(i));
-        mirror.in.push_back(static_cast<int32_t>(i));
-        mirror.out.push_back(static_cast<int32_t>(j));
+  const int64_t kd_n = kernel[0], kh_n = kernel[1], kw_n = kernel[2];
+  const int64_t cz = kd_n / 2, cy = kh_n / 2, cx = kw_n / 2;
+  const int64_t reach_x = cx * dilation[2];
+  // One merge per (kd, kh) row of the kernel handles all its kw taps at once: the candidates of a
+  // site lie in one key window [key + delta - reach_x, key + delta + reach_x]. Rows before the
+  // centre row emit their pairs and the mirrored ones; the centre row itself only looks left.
+  const int64_t centre_row = cz * kh_n + cy;
+  auto emit = [&](int64_t k, int64_t in, int64_t out) {
+    ws.pairs[k].in.push_back(static_cast<int32_t>(in));
+    ws.pairs[k].out.push_back(static_cast<int32_t>(out));
+    ws.pairs[volume - 1 - k].in.push_back(static_cast<int32_t>(out));
+    ws.pairs[volume - 1 - k].out.push_back(static_cast<int32_t>(in));
+  };
+  at::parallel_for(0, centre_row + 1, 1, [&](int64_t begin, int64_t end) {
+    for (int64_t row = begin; row < end; ++row) {
+      const int64_t kd = row / kh_n, kh = row % kh_n;
+      const int64_t dz = (kd - cz) * dilation[0], dy = (kh - cy) * dilation[1];
+      const int64_t delta = (dz * shape[1] + dy) * shape[2];
+      if (row < centre_row) {
+        int64_t j = 0;
+        for (int64_t i = 0; i < n; ++i) {
+          const int64_t base = key[i] + delta;
+          while (j < n && key[j] < base - reach_x) ++j;
+          const int32_t* ri = idx + 4 * i;
+          for (int64_t m = j; m < n && key[m] <= base + reach_x; ++m) {
+            const int64_t dx = key[m] - base;
+            if (dx % dilation[2] != 0) continue;
+            const int32_t* rm = idx + 4 * m;
+            // Same linear key offset but another row of the grid: a shift across the border.
+            if (rm[0] != ri[0] || rm[1] != ri[1] + dz || rm[2] != ri[2] + dy || rm[3] != ri[3] + dx) continue;
+            emit((kd * kh_n + kh) * kw_n + dx / dilation[2] + cx, m, i);
+          }
+        }
+      } else {
+        for (int64_t i = 0; i < n; ++i) {
+          const int32_t* ri = idx + 4 * i;
+          for (int64_t m = i - 1; m >= 0 && key[i] - key[m] <= reach_x; --m) {
+            const int64_t dx = key[m] - key[i];
+            if (dx % dilation[2] != 0) continue;
+            const int32_t* rm = idx + 4 * m;
+            if (rm[0] != ri[0] || rm[1] != ri[1] || rm[2] != ri[2] || rm[3] != ri[3] + dx) continue;
+            emit((kd * kh_n + kh) * kw_n + dx / dilation[2] + cx, m, i);
+          }
+        }
       }
     }
   });
@@ -222,8 +245,8 @@ std::tuple<at::Tensor, at::Tensor, at::Tensor, at::Tensor> build_strided(const a
   // Unique output keys -> output rows; per-offset buckets in output order.
   const uint64_t row_mask = (uint64_t(1) << row_bits) - 1;
   const uint64_t k_mask = (uint64_t(1) << offset_bits) - 1;
-  std::vector<int64_t> out_keys;
-  out_keys.reserve(ws.tuples.size() / 2 + 1);
+  std::vector<int64_t>& out_keys = ws.out_keys;
+  out_keys.clear();
   ws.pairs.resize(volume);
   for (auto& p : ws.pairs) {
     p.in.clear();

@@ -48,6 +48,10 @@ void run_eval(const EvalCommandOptions& o) {
   options.classes = split_list(o.classes);
   TORCH_CHECK(!options.classes.empty(), "--classes: no class names in '", o.classes, "'");
   options.gt_min_height_inclusive = !o.quirk_r11_height;
+  // As the devkit: AOS only when the detector gives orientations (alpha -10 marks "none").
+  for (const auto& [id, dets] : pred)
+    for (const auto& d : dets)
+      if (d.alpha == -10) options.compute_aos = false;
   const auto result = eval::evaluate_kitti(gt, pred, options);
   const double seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
@@ -66,13 +70,16 @@ void run_eval(const EvalCommandOptions& o) {
 
 void register_eval(CLI::App& app, Action* action) {
   auto options = std::make_shared<EvalCommandOptions>();
-  CLI::App* sub = app.add_subcommand("eval", "KITTI AP (R11/R40; bbox, BEV, 3D, AOS) of a result folder");
-  sub->add_option("--gt", options->gt_root,
-                  "KITTI data root (training/label_2 or label_2 inside, and ImageSets/) or a label folder")
+  CLI::App* sub =
+      app.add_subcommand("eval", "KITTI AP (R11/R40; bbox, BEV, 3D, AOS) of a result folder");
+  sub->add_option(
+         "--gt", options->gt_root,
+         "KITTI data root (training/label_2 or label_2 inside, and ImageSets/) or a label folder")
       ->required();
   auto* split = sub->add_option("--split", options->split, "split name: <gt>/ImageSets/<split>.txt")
                     ->capture_default_str();
-  sub->add_option("--frames", options->frames_file, "frame-id list (one id per line) instead of --split")
+  sub->add_option("--frames", options->frames_file,
+                  "frame-id list (one id per line) instead of --split")
       ->excludes(split);
   sub->add_option("--pred", options->pred_dir, "KITTI result folder (<frame id>.txt, 16 fields)")
       ->required();

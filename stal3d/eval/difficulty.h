@@ -12,7 +12,7 @@ namespace stal3d::eval {
 constexpr int kNumDifficulties = 3;  // 0 Easy, 1 Moderate, 2 Hard
 
 struct DifficultyLimits {
-  double min_height;     // 2-D box height in pixels
+  double min_height;  // 2-D box height in pixels
   int max_occlusion;
   double max_truncation;
 };

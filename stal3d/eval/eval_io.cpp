@@ -35,8 +35,9 @@ std::string resolve_label_dir(const std::string& data_root) {
 
 std::vector<std::string> split_frame_ids(const std::string& data_root, const std::string& split) {
   const fs::path path = fs::path(data_root) / "ImageSets" / (split + ".txt");
-  TORCH_CHECK(fs::is_regular_file(path), "split file '", path.string(),
-              "' not found (expected <data root>/ImageSets/<split>.txt; use a frame-id list instead)");
+  TORCH_CHECK(
+      fs::is_regular_file(path), "split file '", path.string(),
+      "' not found (expected <data root>/ImageSets/<split>.txt; use a frame-id list instead)");
   return read_frame_ids(path.string());
 }
 
@@ -46,8 +47,8 @@ std::vector<FrameAnnotations> load_ground_truth(const std::string& label_dir,
   frames.reserve(frame_ids.size());
   for (const auto& id : frame_ids) {
     const fs::path p = fs::path(label_dir) / (id + ".txt");
-    TORCH_CHECK(fs::is_regular_file(p), "ground truth of frame '", id, "' not found: '",
-                p.string(), "'");
+    TORCH_CHECK(fs::is_regular_file(p), "ground truth of frame '", id, "' not found: '", p.string(),
+                "'");
     frames.push_back({id, data::load_kitti_objects(p.string())});
   }
   return frames;

@@ -67,7 +67,8 @@ nlohmann::json eval_result_to_json(const EvalResult& r) {
   nlohmann::json results = nlohmann::json::object(), flat = nlohmann::json::object();
   for (const auto& c : r.results) {
     nlohmann::json e;
-    e["min_overlaps"] = {{"bbox", c.min_overlap[0]}, {"bev", c.min_overlap[1]}, {"3d", c.min_overlap[2]}};
+    e["min_overlaps"] = {
+        {"bbox", c.min_overlap[0]}, {"bev", c.min_overlap[1]}, {"3d", c.min_overlap[2]}};
     e["num_gt"] = {{"easy", c.num_gt[0]}, {"moderate", c.num_gt[1]}, {"hard", c.num_gt[2]}};
     for (int m = 0; m < kNumMetrics; ++m) {
       if (m == kMetricAos && !r.has_aos) continue;

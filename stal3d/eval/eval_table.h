@@ -20,7 +20,8 @@ std::string format_eval_table(const EvalResult& result);
 
 // {"num_frames", "classes", "results": {cls: {"strict"|"loose": {"min_overlaps", "num_gt",
 //  "AP_R11"|"AP_R40": {metric: {difficulty}}, "precision": {metric: {difficulty: [41]}},
-//  "thresholds": {metric: {difficulty: [...]}}}}}, "mean": {...}, "flat": {"Car_3d/moderate_R40": ..}}
+//  "thresholds": {metric: {difficulty: [...]}}}}}, "mean": {...}, "flat": {"Car_3d/moderate_R40":
+//  ..}}
 nlohmann::json eval_result_to_json(const EvalResult& result);
 
 // Writes eval_result_to_json atomically (stal3d::write_file_atomic).

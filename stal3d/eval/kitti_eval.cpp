@@ -64,10 +64,9 @@ FrameStats frame_statistics(const PreparedFrame& f, const FrameLabels& lab, int 
   s.below_threshold.assign(nd, 0);
   s.delta.clear();
   if (compute_fp) {
-    for (size_t k = 0; k < nd; ++k)
-      s.below_threshold[k] = det[lab.det_index[k]].score < threshold;
+    for (size_t k = 0; k < nd; ++k) s.below_threshold[k] = det[lab.det_index[k]].score < threshold;
   }
-  const std::vector<double>& ov = metric == kMetricBbox ? f.overlaps.bbox
+  const std::vector<double>& ov = metric == kMetricBbox  ? f.overlaps.bbox
                                   : metric == kMetricBev ? f.overlaps.bev
                                                          : f.overlaps.box3d;
   const size_t stride = static_cast<size_t>(f.overlaps.num_gt);
@@ -123,7 +122,8 @@ FrameStats frame_statistics(const PreparedFrame& f, const FrameLabels& lab, int 
     for (int c = 0; c < f.num_dontcare; ++c) {
       for (size_t k = 0; k < nd; ++k) {
         if (s.assigned[k] || lab.det_label[k] == kIgnored || s.below_threshold[k]) continue;
-        const double o = f.dontcare_overlap[static_cast<size_t>(lab.det_index[k]) * f.num_dontcare + c];
+        const double o =
+            f.dontcare_overlap[static_cast<size_t>(lab.det_index[k]) * f.num_dontcare + c];
         if (o > min_overlap) {
           s.assigned[k] = 1;
           ++stuff;
@@ -240,7 +240,8 @@ std::vector<double> recall_thresholds(std::vector<double> scores, int64_t num_gt
   const size_t n = scores.size();
   for (size_t i = 0; i < n; ++i) {
     const double left = static_cast<double>(i + 1) / static_cast<double>(num_gt);
-    const double right = i + 1 < n ? static_cast<double>(i + 2) / static_cast<double>(num_gt) : left;
+    const double right =
+        i + 1 < n ? static_cast<double>(i + 2) / static_cast<double>(num_gt) : left;
     // Skip this score when the next one lands strictly closer to the target recall.
     if (right - target < target - left && i + 1 < n) continue;
     kept.push_back(scores[i]);
@@ -347,13 +348,15 @@ EvalResult evaluate_kitti(const std::vector<FrameAnnotations>& gt, const Predict
       r.cls = options.classes[c];
       r.overlap_set = s;
       r.min_overlap = min_ov[c][s];
-      for (int d = 0; d < kNumDifficulties; ++d) r.num_gt[d] = labels[c * kNumDifficulties + d].num_gt;
+      for (int d = 0; d < kNumDifficulties; ++d)
+        r.num_gt[d] = labels[c * kNumDifficulties + d].num_gt;
       result.results.push_back(std::move(r));
     }
   }
   // Every (class, set, difficulty, metric) is independent: one task each, results in fixed slots,
   // so the numbers do not depend on the thread count.
-  const int64_t num_tasks = static_cast<int64_t>(num_classes) * kNumOverlapSets * kNumDifficulties * 3;
+  const int64_t num_tasks =
+      static_cast<int64_t>(num_classes) * kNumOverlapSets * kNumDifficulties * 3;
 #pragma omp parallel for schedule(dynamic, 1)
   for (int64_t task = 0; task < num_tasks; ++task) {
     try {

@@ -53,17 +53,17 @@ struct EvalOptions {
 
 // One precision curve with the statistics behind it.
 struct PrCurve {
-  std::vector<double> thresholds;              // score thresholds, <= 41, descending
-  std::vector<int64_t> tp, fp, fn;             // per threshold
+  std::vector<double> thresholds;                 // score thresholds, <= 41, descending
+  std::vector<int64_t> tp, fp, fn;                // per threshold
   std::array<double, kNumSamplePts> precision{};  // interpolated, 0 beyond the thresholds
-  double ap_r11 = 0, ap_r40 = 0;               // percent
+  double ap_r11 = 0, ap_r40 = 0;                  // percent
 };
 
 struct ClassResult {
   std::string cls;
   int overlap_set = kStrict;
-  std::array<double, 3> min_overlap{};           // bbox, bev, 3d
-  std::array<int64_t, 3> num_gt{};               // valid GTs per difficulty
+  std::array<double, 3> min_overlap{};                     // bbox, bev, 3d
+  std::array<int64_t, 3> num_gt{};                         // valid GTs per difficulty
   std::array<std::array<PrCurve, 3>, kNumMetrics> curves;  // [metric][difficulty]
   std::array<std::array<double, 3>, kNumMetrics> ap_r11{}, ap_r40{};
 };
@@ -74,7 +74,8 @@ struct EvalResult {
   std::vector<ClassResult> results;  // class-major, strict then loose
   bool has_aos = true;
   // Mean over the classes: [overlap set][metric][difficulty].
-  std::array<std::array<std::array<double, 3>, kNumMetrics>, kNumOverlapSets> mean_r11{}, mean_r40{};
+  std::array<std::array<std::array<double, 3>, kNumMetrics>, kNumOverlapSets> mean_r11{},
+      mean_r40{};
 
   const ClassResult& get(const std::string& cls, int overlap_set = kStrict) const;
 };
@@ -87,6 +88,7 @@ EvalResult evaluate_kitti(const std::vector<FrameAnnotations>& gt, const Predict
 // Score thresholds sampling recall at 41 positions from the TP scores (any order).
 std::vector<double> recall_thresholds(std::vector<double> tp_scores, int64_t num_gt);
 double ap_r40(const std::array<double, kNumSamplePts>& precision);  // mean of slots 1..40, percent
-double ap_r11(const std::array<double, kNumSamplePts>& precision);  // mean of slots 0,4,..,40, percent
+double ap_r11(
+    const std::array<double, kNumSamplePts>& precision);  // mean of slots 0,4,..,40, percent
 
 }  // namespace stal3d::eval

@@ -18,8 +18,8 @@ bool in_camera_view(const std::array<double, 3>& p, const data::KittiCalib& cali
          uv.y() < image.height + margin && depth >= 0;
 }
 
-std::array<double, 4> project_camera_box(const std::array<double, 7>& b, const data::KittiCalib& calib,
-                                         const ImageSize& image) {
+std::array<double, 4> project_camera_box(const std::array<double, 7>& b,
+                                         const data::KittiCalib& calib, const ImageSize& image) {
   const double l = b[3], h = b[4], w = b[5], c = std::cos(b[6]), s = std::sin(b[6]);
   double x1 = INFINITY, y1 = INFINITY, x2 = -INFINITY, y2 = -INFINITY;
   for (int k = 0; k < 8; ++k) {
@@ -42,8 +42,9 @@ std::vector<data::KittiObject> predictions_to_kitti(const std::vector<LidarPredi
                                                     const data::KittiCalib& calib,
                                                     const ImageSize& image,
                                                     const ExportOptions& options) {
-  TORCH_CHECK(image.width > 0 && image.height > 0, "predictions_to_kitti: image size must be positive, got ",
-              image.width, "x", image.height);
+  TORCH_CHECK(image.width > 0 && image.height > 0,
+              "predictions_to_kitti: image size must be positive, got ", image.width, "x",
+              image.height);
   std::vector<data::KittiObject> out;
   out.reserve(predictions.size());
   for (const auto& p : predictions) {
@@ -83,7 +84,8 @@ std::string format_kitti_result_line(const data::KittiObject& o) {
   return buf;
 }
 
-void write_kitti_result_file(const std::string& path, const std::vector<data::KittiObject>& objects) {
+void write_kitti_result_file(const std::string& path,
+                             const std::vector<data::KittiObject>& objects) {
   std::string text;
   for (const auto& o : objects) text += format_kitti_result_line(o) + "\n";
   write_file_atomic(path, text);

@@ -15,7 +15,7 @@ namespace stal3d::eval {
 struct LidarPrediction {
   std::array<double, 7> box{};  // x, y, z (centre), dx, dy, dz, heading; in the shifted frame
   double score = 0;
-  std::string name;             // evaluated class name, e.g. "Car"
+  std::string name;  // evaluated class name, e.g. "Car"
 };
 
 struct ImageSize {
@@ -47,6 +47,7 @@ std::vector<data::KittiObject> predictions_to_kitti(const std::vector<LidarPredi
 std::string format_kitti_result_line(const data::KittiObject& o);
 
 // All lines of a frame's result file, written atomically (an empty file for no detections).
-void write_kitti_result_file(const std::string& path, const std::vector<data::KittiObject>& objects);
+void write_kitti_result_file(const std::string& path,
+                             const std::vector<data::KittiObject>& objects);
 
 }  // namespace stal3d::eval

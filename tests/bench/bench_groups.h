@@ -7,5 +7,6 @@
 namespace stal3d::bench {
 
 void bench_sparse_conv(Report& report, const std::string& frame);
+void bench_eval(Report& report);
 
 }  // namespace stal3d::bench

@@ -57,15 +57,16 @@ TEST(EvalIo, LoadsFoldersAndRejectsBadInput) {
   EXPECT_DOUBLE_EQ(pred.at("000001")[0].score, 0.9);
 
   STAL3D_EXPECT_THROWS_WITH(eval::split_frame_ids(root.string(), "test"), "ImageSets/test.txt");
-  STAL3D_EXPECT_THROWS_WITH(eval::load_ground_truth(root.string() + "/training/label_2", {"000003"}),
-                            "ground truth of frame '000003' not found");
+  STAL3D_EXPECT_THROWS_WITH(
+      eval::load_ground_truth(root.string() + "/training/label_2", {"000003"}),
+      "ground truth of frame '000003' not found");
   write(root / "pred" / "000002.txt",
         "Car -1 -1 1.85 387.63 181.54 423.81 203.12 1.67 1.87 3.69 -16.53 2.39 58.49 1.57\n");
   STAL3D_EXPECT_THROWS_WITH(eval::load_predictions((root / "pred").string()), "has no score");
   fs::remove(root / "pred" / "000002.txt");
   write(root / "pred" / "000009.txt", "");
-  STAL3D_EXPECT_THROWS_WITH(eval::evaluate_kitti(gt, eval::load_predictions((root / "pred").string())),
-                            "frame '000009'");
+  STAL3D_EXPECT_THROWS_WITH(
+      eval::evaluate_kitti(gt, eval::load_predictions((root / "pred").string())), "frame '000009'");
 }
 
 TEST(EvalTable, PrintsOpenPcdetRowsAndJsonHoldsEveryNumber) {
@@ -74,10 +75,11 @@ TEST(EvalTable, PrintsOpenPcdetRowsAndJsonHoldsEveryNumber) {
   for (auto& [id, d] : pred) d.erase(d.begin() + 1);  // no pedestrians detected
   const auto r = eval::evaluate_kitti(gt, pred);
   const std::string table = eval::format_eval_table(r);
-  EXPECT_NE(table.find("Car AP_R40@0.70, 0.70, 0.70:\nbbox AP:100.0000, 100.0000, 100.0000\n"
-                       "bev  AP:100.0000, 100.0000, 100.0000\n3d   AP:100.0000, 100.0000, 100.0000\n"
-                       "aos  AP:100.00, 100.00, 100.00\n"),
-            std::string::npos)
+  EXPECT_NE(
+      table.find("Car AP_R40@0.70, 0.70, 0.70:\nbbox AP:100.0000, 100.0000, 100.0000\n"
+                 "bev  AP:100.0000, 100.0000, 100.0000\n3d   AP:100.0000, 100.0000, 100.0000\n"
+                 "aos  AP:100.00, 100.00, 100.00\n"),
+      std::string::npos)
       << table;
   EXPECT_NE(table.find("Car AP@0.70, 0.50, 0.50:"), std::string::npos);
   EXPECT_NE(table.find("Pedestrian AP_R40@0.50, 0.25, 0.25:\nbbox AP:0.0000, 0.0000, 0.0000"),
@@ -149,6 +151,17 @@ TEST(PredictionExport, LidarBoxesBecomeTheKittiLinesTheyCameFrom) {
       // The projected box is close to the annotated one (annotators draw tight boxes).
       EXPECT_GT(eval::image_box_overlap(o.bbox, l.bbox), 0.6) << frame << " " << l.type;
     }
+    // A written result file reads back as the predictions of its frame.
+    const fs::path dir = fresh_dir(std::string("export_") + frame);
+    eval::write_kitti_result_file((dir / (std::string(frame) + ".txt")).string(), out);
+    const auto read = eval::load_predictions(dir.string()).at(frame);
+    ASSERT_EQ(read.size(), out.size());
+    for (size_t i = 0; i < out.size(); ++i) {
+      EXPECT_EQ(read[i].type, out[i].type);
+      EXPECT_NEAR(read[i].z, out[i].z, 1e-4);
+      EXPECT_NEAR(read[i].alpha, out[i].alpha, 1e-4);
+      EXPECT_NEAR(read[i].score, 0.5, 1e-4);
+    }
     // The line round-trips through the label parser.
     const auto back = data::parse_kitti_object(eval::format_kitti_result_line(out[0]), "line", 1);
     EXPECT_TRUE(back.has_score);
@@ -174,7 +187,8 @@ TEST(PredictionExport, FovFilterKeepsCentresInsideTheImagePlusMargin) {
   }
   // Behind the camera.
   preds.push_back({{-20, 0, -1, 4, 1.6, 1.5, 0}, 0.5, "Car"});
-  EXPECT_TRUE(eval::in_camera_view({preds[0].box[0], preds[0].box[1], preds[0].box[2]}, calib, image, 5));
+  EXPECT_TRUE(
+      eval::in_camera_view({preds[0].box[0], preds[0].box[1], preds[0].box[2]}, calib, image, 5));
   eval::ExportOptions opt;
   EXPECT_EQ(eval::predictions_to_kitti(preds, calib, image, opt).size(), 6u);
   opt.fov_filter = true;

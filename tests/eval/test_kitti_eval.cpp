@@ -151,8 +151,10 @@ TEST(KittiEval, OverlapExactlyAtTheThresholdIsNotATp) {
     }
     const auto res = eval::evaluate_kitti(gt, pred, car_only());
     const double expected = extra == 0.0 ? 0.0 : 100.0;
-    expect_all(res.get("Car", kStrict), expected, expected, "bbox at 0.7", {kMetricBbox, kMetricAos});
-    expect_all(res.get("Car", kLoose), expected, expected, "bev/3d at 0.5", {kMetricBev, kMetric3d});
+    expect_all(res.get("Car", kStrict), expected, expected, "bbox at 0.7",
+               {kMetricBbox, kMetricAos});
+    expect_all(res.get("Car", kLoose), expected, expected, "bev/3d at 0.5",
+               {kMetricBev, kMetric3d});
   }
 }
 
@@ -167,7 +169,7 @@ TEST(KittiEval, VanDetectedAsCarIsNeitherTpNorFp) {
     gt[3].objects.push_back(van);
     auto as_car = van;
     as_car.type = "Car";
-    pred[gt[3].frame_id].push_back(detection(as_car, 1.5));  // above every TP score (max 1.0)
+    pred[gt[3].frame_id].push_back(detection(as_car, 1.5));  // above every TP score (<= 1)
     const auto r = eval::evaluate_kitti(gt, pred, car_only()).get("Car");
     EXPECT_EQ(r.num_gt[1], 80);
     const double expected = std::string(other) == "Van" ? 100.0 : 100.0 * 80.0 / 81.0;
@@ -210,7 +212,8 @@ TEST(KittiEval, DontCareAbsorbs2dFalsePositivesButNotBevOr3d) {
   auto gt = car_frames();
   auto pred = car_detections(gt);
   gt[0].objects.push_back(dontcare({600, 50, 900, 300}));
-  pred[gt[0].frame_id].push_back(detection(gt_object("Car", 15, 30, {650, 100, 750, 200}), 1.5));  // above every TP score (max 1.0)
+  const auto fp = gt_object("Car", 15, 30, {650, 100, 750, 200});
+  pred[gt[0].frame_id].push_back(detection(fp, 1.5));  // above every TP score (<= 1)
   const auto r = eval::evaluate_kitti(gt, pred, car_only()).get("Car");
   expect_all(r, 100.0, 100.0, "2-D", {kMetricBbox, kMetricAos});
   expect_all(r, 100.0 * 80 / 81, 100.0 * 80 / 81, "BEV/3-D", {kMetricBev, kMetric3d});
@@ -223,12 +226,54 @@ TEST(KittiEval, DetectionsBelowTheHeightLimitAreIgnored) {
     auto gt = car_frames();
     auto pred = car_detections(gt);
     pred[gt[0].frame_id].push_back(
-        detection(gt_object("Car", 15, 30, {650, 100, 750, 100 + height}), 1.5));  // above every TP score (max 1.0)
+        detection(gt_object("Car", 15, 30, {650, 100, 750, 100 + height}), 1.5));
     const auto r = eval::evaluate_kitti(gt, pred, car_only()).get("Car");
     expect_all(r, 100.0, 100.0, "easy", {0, 1, 2, 3}, {0});
     const double expected = height < 25 ? 100.0 : 100.0 * 80 / 81;
     expect_all(r, expected, expected, "moderate/hard", {0, 1, 2, 3}, {1, 2});
   }
+}
+
+TEST(KittiEval, AnIgnoredDetectionOnAValidGtConsumesItWithoutTpOrFn) {
+  // Frame 4's detection keeps its 3-D box but is only 20 px high in the image: ignored at every
+  // difficulty. In BEV/3-D its GT then finds only that ignored candidate, so it is neither TP nor
+  // FN; in 2-D the shrunk box overlaps 0.4 < 0.7, so the GT is an FN there.
+  auto gt = car_frames();
+  auto pred = car_detections(gt);
+  pred[gt[4].frame_id][0].bbox = {100, 100, 200, 120};
+  const auto r = eval::evaluate_kitti(gt, pred, car_only()).get("Car");
+  for (int m = 0; m < 3; ++m)
+    for (int d = 0; d < 3; ++d) {
+      EXPECT_EQ(r.curves[m][d].tp.back(), 79);
+      EXPECT_EQ(r.curves[m][d].fn.back(), m == kMetricBbox ? 1 : 0);
+      EXPECT_EQ(r.curves[m][d].fp.back(), 0);
+    }
+}
+
+TEST(KittiEval, ObjectLabelsFollowCleanData) {
+  const auto ped = gt_object("Pedestrian", 0, 10, {0, 0, 20, 100});
+  auto sitting = ped;
+  sitting.type = "Person_sitting";
+  auto cyclist = ped;
+  cyclist.type = "Cyclist";
+  EXPECT_EQ(eval::ground_truth_label(ped, "Pedestrian", 0), eval::kValid);
+  EXPECT_EQ(eval::ground_truth_label(sitting, "Pedestrian", 0), eval::kIgnored);
+  EXPECT_EQ(eval::ground_truth_label(sitting, "Cyclist", 0), eval::kNotConsidered);
+  EXPECT_EQ(eval::ground_truth_label(ped, "Cyclist", 0), eval::kNotConsidered);  // no neighbour
+  auto occluded = ped;
+  occluded.occluded = 1;
+  EXPECT_EQ(eval::ground_truth_label(occluded, "Pedestrian", 0), eval::kIgnored);
+  EXPECT_EQ(eval::ground_truth_label(occluded, "Pedestrian", 1), eval::kValid);
+  auto truncated = ped;
+  truncated.truncated = 0.4;
+  EXPECT_EQ(eval::ground_truth_label(truncated, "Pedestrian", 1), eval::kIgnored);
+  EXPECT_EQ(eval::ground_truth_label(truncated, "Pedestrian", 2), eval::kValid);
+  // Detections: the height test first, so a small detection of another class is ignored (1).
+  auto small_cyclist = detection(cyclist, 0.5);
+  small_cyclist.bbox = {0, 0, 20, 24};
+  EXPECT_EQ(eval::detection_label(small_cyclist, "Pedestrian", 1), eval::kIgnored);
+  EXPECT_EQ(eval::detection_label(detection(cyclist, 0.5), "Pedestrian", 1), eval::kNotConsidered);
+  EXPECT_EQ(eval::detection_label(detection(ped, 0.5), "pedestrian", 1), eval::kValid);
 }
 
 TEST(KittiEval, ClassesAreMatchedCaseInsensitivelyAndMeanIsOverClasses) {
@@ -258,7 +303,8 @@ TEST(KittiEval, ConfiguredClassUsesItsOverlaps) {
   auto pred = perfect_predictions(gt);
   eval::EvalOptions o;
   o.classes = {"Tram"};
-  STAL3D_EXPECT_THROWS_WITH(eval::evaluate_kitti(gt, pred, o), "no default minimum overlaps for class 'Tram'");
+  STAL3D_EXPECT_THROWS_WITH(eval::evaluate_kitti(gt, pred, o),
+                            "no default minimum overlaps for class 'Tram'");
   o.min_overlaps["Tram"] = {{0.7, 0.7, 0.7}, {0.5, 0.5, 0.5}};
   const auto r = eval::evaluate_kitti(gt, pred, o);
   expect_all(r.get("Tram"), 100, 100, "tram");

@@ -1,6 +1,7 @@
 // The evaluator against a peer: 100 real KITTI val frames with a real detector's Car detections and
 // the numbers the public C++ evaluators print for them (kitti_eval_sample/expected), plus the real
 // kitti_object frames with perturbed label copies whose IoUs follow from geometry.
+#include <ATen/Parallel.h>
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -122,8 +123,9 @@ TEST(KittiEvalSample, PrecisionCurvesMatchTheOraclesFiles) {
   check(kMetricBbox, number_rows(dir + "stats_car_detection.txt"), "bbox");
   check(kMetricAos, number_rows(dir + "stats_car_orientation.txt"), "aos");
   // BEV and 3-D files: rows (recall, easy, moderate, hard).
-  for (const auto& [metric, file] : {std::pair<int, const char*>{kMetricBev, "car_detection_BEV_AP.txt"},
-                                     {kMetric3d, "car_detection_3D_AP.txt"}}) {
+  for (const auto& [metric, file] :
+       {std::pair<int, const char*>{kMetricBev, "car_detection_BEV_AP.txt"},
+        {kMetric3d, "car_detection_3D_AP.txt"}}) {
     const auto rows = number_rows(dir + file);
     ASSERT_EQ(rows.size(), 41u);
     std::vector<std::vector<double>> t(3, std::vector<double>(41));
@@ -163,6 +165,19 @@ TEST(KittiEvalSample, InvariantToFrameNamesFrameOrderAndDetectionOrder) {
         EXPECT_NEAR(ref.results[c].ap_r11[m][d], moved.results[c].ap_r11[m][d], 1e-9);
       }
   EXPECT_GT(ref.get("Car").ap_r40[kMetric3d][1], 50.0);
+}
+
+TEST(KittiEvalSample, SameNumbersOnTwoThreads) {
+  const auto one = evaluate_sample();
+  at::set_num_threads(2);
+  const auto two = evaluate_sample();
+  at::set_num_threads(1);
+  for (int m = 0; m < 4; ++m)
+    for (int d = 0; d < 3; ++d) {
+      EXPECT_EQ(one.get("Car").ap_r40[m][d], two.get("Car").ap_r40[m][d]);
+      EXPECT_EQ(one.get("Car", eval::kLoose).ap_r11[m][d],
+                two.get("Car", eval::kLoose).ap_r11[m][d]);
+    }
 }
 
 TEST(KittiEvalSample, BevApIsAtLeast3dAp) {
@@ -213,8 +228,10 @@ TEST(KittiEvalReal, PerturbedLabelsGiveTheGeometricIous) {
       int di = 0;
       for (size_t g = 0; g < f.objects.size(); ++g) {
         if (f.objects[g].type == "DontCare") continue;
-        EXPECT_NEAR(ov.at(kMetricBev, di, static_cast<int>(g)), expected, 1e-9) << f.frame_id << " " << g;
-        EXPECT_NEAR(ov.at(kMetric3d, di, static_cast<int>(g)), expected, 1e-9) << f.frame_id << " " << g;
+        EXPECT_NEAR(ov.at(kMetricBev, di, static_cast<int>(g)), expected, 1e-9)
+            << f.frame_id << " " << g;
+        EXPECT_NEAR(ov.at(kMetric3d, di, static_cast<int>(g)), expected, 1e-9)
+            << f.frame_id << " " << g;
         EXPECT_EQ(ov.at(kMetricBbox, di, static_cast<int>(g)), 1.0);
         ++di;
       }
@@ -224,8 +241,9 @@ TEST(KittiEvalReal, PerturbedLabelsGiveTheGeometricIous) {
 
 TEST(KittiEvalReal, PerturbedLabelsMatchOnlyAboveTheClassThreshold) {
   // Valid GTs: one Car (000002, 33 px high: Moderate/Hard; the 000001 Car is 21.6 px, too small)
-  // and one Pedestrian (000000, Easy); the Cyclist (000001) is occluded 3, in no difficulty. A single GT with a single TP gives precision 1 in slot 0
-  // only: R11 = 100/11, R40 = 0; a miss gives 0. Shift 0.1 l -> IoU 0.818; 0.2 l -> 0.667.
+  // and one Pedestrian (000000, Easy); the Cyclist (000001) is occluded 3, in no difficulty. A
+  // single GT with a single TP gives precision 1 in slot 0 only: R11 = 100/11, R40 = 0; a miss
+  // gives 0. Shift 0.1 l -> IoU 0.818; 0.2 l -> 0.667.
   for (const double frac : {0.1, 0.2}) {
     const auto p = perturbed_kitti_object(frac);
     const auto r = eval::evaluate_kitti(p.gt, p.pred);

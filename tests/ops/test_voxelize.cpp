@@ -164,6 +164,21 @@ TEST_F(VoxelizeTest, RealKittiFrameMatchesSpconvCounts) {
   expect_matches_reference(wedge, vs, r, 5, 40000);
 }
 
+TEST_F(VoxelizeTest, PartitionedPassMatchesReferenceOnTwoThreads) {
+  // Clouds above 32k points are split into cell partitions processed by separate threads and
+  // merged by first appearance; the result must not depend on it, including where the voxel cap
+  // falls between partitions.
+  const at::Tensor p =
+      io::load_points_bin(real_data("kitti_object/training/velodyne/000001.bin"), 4);
+  const std::vector<double> vs{0.05, 0.05, 0.1}, r{0, -40, -3, 70.4, 40, 1};
+  const int previous = at::get_num_threads();
+  at::set_num_threads(2);
+  expect_matches_reference(p, vs, r, 5, 40000);
+  expect_matches_reference(p, vs, r, 3, 12345);
+  expect_matches_reference(p, vs, r, 5, 1000000);
+  at::set_num_threads(previous);
+}
+
 TEST_F(VoxelizeTest, Float64AndExtraFeatureColumns) {
   const at::Tensor p = at::rand({500, 6}, at::kDouble) * 2.2 - 0.1;
   auto [voxels, coords, num] = voxelize(p, {0.5, 0.5, 0.5}, {0, 0, 0, 2, 2, 2}, 100, 1000);
