@@ -73,9 +73,9 @@ inline uint32_t hash_slot(uint64_t key, int shift) {
   return static_cast<uint32_t>((key * 0x9E3779B97F4A7C15ull) >> shift);
 }
 
-// Cells are split into stripes of 64 y-rows dealt round-robin to the partitions: consecutive LiDAR
+// Cells are split into stripes of 16 y-rows dealt round-robin to the partitions: consecutive LiDAR
 // returns stay in one stripe for long runs, so the "is this point mine" test is well predicted.
-constexpr int kStripeShift = 6;
+constexpr int kStripeShift = 4;
 
 // First-come voxel assignment restricted to one partition. The semantics only depend on the order
 // of points within a voxel and on the order of first appearances, both preserved here; the
@@ -88,11 +88,11 @@ void assign_partition(Partition<Key>& part, int t, const Key* key, const uint8_t
   while ((int64_t(1) << bits) < expected + expected / 2) ++bits;
   const int64_t capacity = int64_t(1) << bits;
   if (static_cast<int64_t>(part.table.size()) < capacity) part.table.assign(capacity, {kOutside<Key>, 0});
-  if (static_cast<int64_t>(part.voxel_key.size()) < expected) {
+  if (static_cast<int64_t>(part.voxel_key.size()) < expected || part.voxel_first.size() < size_t(expected) + 1) {
     part.voxel_key.resize(expected);
     part.voxel_slot.resize(expected);
     part.voxel_count.resize(expected);
-    part.voxel_first.resize(expected);
+    part.voxel_first.resize(expected + 1);  // + a merge sentinel
     part.global_id.resize(expected);
   }
   // A larger table from an earlier call is used with this call's mask: only its first `capacity`
@@ -230,6 +230,24 @@ std::tuple<at::Tensor, at::Tensor, at::Tensor> voxelize_impl(const at::Tensor& p
         ws.order[g] = {0, static_cast<int32_t>(g)};
       }
       head[0] = num_voxels;
+    } else if (parts == 2) {
+      // Which list holds the next first appearance is a coin flip, so the two-way merge uses
+      // selects; the sentinels past each list's end never win.
+      Partition<Key>& p0 = ws.parts[0];
+      Partition<Key>& p1 = ws.parts[1];
+      p0.voxel_first[p0.num_voxels] = std::numeric_limits<int64_t>::max();
+      p1.voxel_first[p1.num_voxels] = std::numeric_limits<int64_t>::max();
+      int64_t a = 0, b = 0;
+      for (int64_t g = 0; g < num_voxels; ++g) {
+        const bool from_b = p1.voxel_first[b] < p0.voxel_first[a];
+        const int64_t local = from_b ? b : a;
+        (from_b ? p1 : p0).global_id[local] = static_cast<int32_t>(g);
+        ws.order[g] = {static_cast<int32_t>(from_b), static_cast<int32_t>(local)};
+        a += !from_b;
+        b += from_b;
+      }
+      head[0] = a;
+      head[1] = b;
     } else {
       for (int64_t g = 0; g < num_voxels; ++g) {
         int best = 0;

@@ -22,6 +22,9 @@ struct KittiObject {
 
   // (x, y, z, l, h, w, ry) as camera_box_to_lidar expects it.
   std::array<double, 7> camera_box() const { return {x, y, z, l, h, w, ry}; }
+  void set_camera_box(const std::array<double, 7>& b) {
+    x = b[0], y = b[1], z = b[2], l = b[3], h = b[4], w = b[5], ry = b[6];
+  }
 };
 
 // Parses a label or result file; errors name the file, the line and the field.

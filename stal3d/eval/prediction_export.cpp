@@ -58,13 +58,7 @@ std::vector<data::KittiObject> predictions_to_kitti(const std::vector<LidarPredi
     o.type = p.name;
     o.truncated = -1;
     o.occluded = -1;
-    o.x = cam[0];
-    o.y = cam[1];
-    o.z = cam[2];
-    o.l = cam[3];
-    o.h = cam[4];
-    o.w = cam[5];
-    o.ry = cam[6];
+    o.set_camera_box(cam);
     // OpenPCDet's alpha: the ray angle from the LiDAR origin, not the camera's.
     o.alpha = -std::atan2(-box[1], box[0]) + o.ry;
     o.bbox = project_camera_box(cam, calib, image);

@@ -9,6 +9,7 @@
 
 #include "stal3d/modules/sparse/sparse_tensor.h"
 #include "stal3d/ops/sparse_conv.h"
+#include "sparse_test_utils.h"
 #include "support.h"
 
 namespace stal3d::test {
@@ -38,14 +39,10 @@ const std::vector<Geometry> kGeometries = {
 at::Tensor random_sites(int64_t batch, const std::vector<int64_t>& shape, double density) {
   const int64_t cells = batch * shape[0] * shape[1] * shape[2];
   const int64_t n = std::max<int64_t>(1, static_cast<int64_t>(density * cells));
-  at::Tensor lin = std::get<0>(at::randperm(cells, at::kLong).narrow(0, 0, n).sort());
-  at::Tensor x = lin % shape[2];
-  lin = lin.div(shape[2], "floor");
-  at::Tensor y = lin % shape[1];
-  lin = lin.div(shape[1], "floor");
-  at::Tensor z = lin % shape[0];
-  at::Tensor b = lin.div(shape[0], "floor");
-  return at::stack({b, z, y, x}, 1).to(at::kInt).contiguous();
+  const at::Tensor sites = random_unique_sites(n, batch, shape).to(at::kLong);
+  const at::Tensor key = ((sites.select(1, 0) * shape[0] + sites.select(1, 1)) * shape[1] + sites.select(1, 2)) *
+                             shape[2] + sites.select(1, 3);
+  return sites.index_select(0, std::get<1>(key.sort())).to(at::kInt).contiguous();
 }
 
 at::Tensor gather_sites(const at::Tensor& dense_bcdhw, const at::Tensor& sites) {
@@ -151,10 +148,14 @@ TEST_F(SparseConvTest, RulebookInvariants) {
       const int64_t tap[3] = {kd, kh, kw};
       if (g.subm) {
         EXPECT_EQ(s[k + 1] - s[k], s[volume - k] - s[volume - k - 1]) << "subm pair counts are symmetric";
-        if (k == volume / 2) EXPECT_EQ(s[k + 1] - s[k], 0) << "the centre is implicit";
+        if (k == volume / 2) {
+          EXPECT_EQ(s[k + 1] - s[k], 0) << "the centre is implicit";
+        }
       }
       for (int64_t p = s[k]; p < s[k + 1]; ++p) {
-        if (p > s[k]) ASSERT_LT(out[p - 1], out[p]) << "pairs sorted by output, one per output per offset";
+        if (p > s[k]) {
+          ASSERT_LT(out[p - 1], out[p]) << "pairs sorted by output, one per output per offset";
+        }
         const int32_t* ri = si + 4 * in[p];
         const int32_t* ro = so + 4 * out[p];
         ASSERT_EQ(ri[0], ro[0]) << "batch elements never mix";

@@ -10,6 +10,7 @@
 #include "stal3d/modules/sparse/sparse_batch_norm.h"
 #include "stal3d/modules/sparse/sparse_conv.h"
 #include "stal3d/ops/sparse_conv.h"
+#include "sparse_test_utils.h"
 #include "support.h"
 
 namespace stal3d::test {
@@ -18,15 +19,8 @@ namespace {
 using nn::SparseTensor;
 
 SparseTensor random_tensor(int64_t n, int64_t channels, std::vector<int64_t> shape, int64_t batch) {
-  const int64_t cells = batch * shape[0] * shape[1] * shape[2];
-  at::Tensor lin = at::randperm(cells, at::kLong).narrow(0, 0, n);  // unsorted on purpose
-  at::Tensor x = lin % shape[2];
-  lin = lin.div(shape[2], "floor");
-  at::Tensor y = lin % shape[1];
-  lin = lin.div(shape[1], "floor");
-  at::Tensor z = lin % shape[0];
-  at::Tensor b = lin.div(shape[0], "floor");
-  return SparseTensor::from_unsorted(at::randn({n, channels}), at::stack({b, z, y, x}, 1).to(at::kInt), shape, batch);
+  // Unsorted on purpose: from_unsorted must sort.
+  return SparseTensor::from_unsorted(at::randn({n, channels}), random_unique_sites(n, batch, shape), shape, batch);
 }
 
 class SparseModulesTest : public SeededTest {};

@@ -1,0 +1,22 @@
+#pragma once
+// Random sparse sites for the sparse-convolution tests.
+#include <ATen/ATen.h>
+
+#include <vector>
+
+namespace stal3d::test {
+
+// `n` distinct sites (b, z, y, x) of a [batch, D, H, W] grid as int32 [n, 4], in random order.
+inline at::Tensor random_unique_sites(int64_t n, int64_t batch, const std::vector<int64_t>& shape) {
+  const int64_t cells = batch * shape[0] * shape[1] * shape[2];
+  at::Tensor lin = at::randperm(cells, at::kLong).narrow(0, 0, n);
+  at::Tensor x = lin % shape[2];
+  lin = lin.div(shape[2], "floor");
+  at::Tensor y = lin % shape[1];
+  lin = lin.div(shape[1], "floor");
+  at::Tensor z = lin % shape[0];
+  at::Tensor b = lin.div(shape[0], "floor");
+  return at::stack({b, z, y, x}, 1).to(at::kInt).contiguous();
+}
+
+}  // namespace stal3d::test
