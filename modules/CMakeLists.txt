@@ -4,3 +4,9 @@ target_sources(stal3d PRIVATE
   sparse/sparse_conv.cpp
   sparse/sparse_batch_norm.cpp
   backbones_3d/voxel_backbone8x.cpp)
+target_sources(stal3d PRIVATE
+  backbones_2d/height_compression.cpp
+  backbones_2d/base_bev_backbone.cpp
+  dense_heads/anchor_generator.cpp
+  dense_heads/box_coder.cpp
+  dense_heads/anchor_head_single.cpp)
