@@ -10,3 +10,7 @@ target_sources(stal3d PRIVATE
   dense_heads/anchor_generator.cpp
   dense_heads/box_coder.cpp
   dense_heads/anchor_head_single.cpp)
+target_sources(stal3d PRIVATE
+  losses/losses.cpp
+  dense_heads/target_assigner.cpp
+  dense_heads/anchor_head_loss.cpp)
