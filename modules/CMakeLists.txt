@@ -14,3 +14,10 @@ target_sources(stal3d PRIVATE
   losses/losses.cpp
   dense_heads/target_assigner.cpp
   dense_heads/anchor_head_loss.cpp)
+target_sources(stal3d PRIVATE
+  roi_heads/proposal_layer.cpp
+  roi_heads/roi_grid_pool.cpp
+  roi_heads/roi_sampler.cpp
+  roi_heads/second_head.cpp
+  detectors/post_processing.cpp)
+target_sources(stal3d PRIVATE detectors/second_iou.cpp)

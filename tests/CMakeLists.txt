@@ -12,7 +12,8 @@ add_executable(stal3d_tests
   sparse/test_sparse_conv.cpp
   sparse/test_sparse_modules.cpp
   modules/test_detector_parts.cpp
-  modules/test_anchor_head_training.cpp)
+  modules/test_anchor_head_training.cpp
+  modules/test_second_iou.cpp)
 stal3d_configure_target(stal3d_tests)
 stal3d_use_torch_pch(stal3d_tests)
 target_include_directories(stal3d_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
@@ -33,6 +34,22 @@ target_include_directories(stal3d_eval_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}
 target_compile_definitions(stal3d_eval_tests PRIVATE STAL3D_SHARED_DATA="${STAL3D_SHARED_DATA}")
 target_link_libraries(stal3d_eval_tests PRIVATE stal3d GTest::gtest)
 gtest_discover_tests(stal3d_eval_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
+
+# The LiDAR domain simulator (issue 6), its own binary like the eval suite.
+add_executable(stal3d_sim_tests
+  test_main.cpp
+  sim/test_sim_config.cpp
+  sim/test_sim_sensor.cpp
+  sim/test_sim_objects.cpp
+  sim/test_sim_weather.cpp
+  sim/test_sim_dataset.cpp)
+stal3d_configure_target(stal3d_sim_tests)
+stal3d_use_torch_pch(stal3d_sim_tests)
+target_include_directories(stal3d_sim_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_compile_definitions(stal3d_sim_tests PRIVATE STAL3D_SHARED_DATA="${STAL3D_SHARED_DATA}"
+                                                    STAL3D_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+target_link_libraries(stal3d_sim_tests PRIVATE stal3d GTest::gtest)
+gtest_discover_tests(stal3d_sim_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
 
 # The `stal3d` binary.
 add_test(NAME cli.version COMMAND stal3d_cli --version)
@@ -55,6 +72,21 @@ set_tests_properties(cli.eval_kitti_sample PROPERTIES PASS_REGULAR_EXPRESSION
 add_test(NAME cli.eval_unknown_frame COMMAND stal3d_cli eval --gt "${_eval_sample}/gt"
          --frames "${CMAKE_CURRENT_SOURCE_DIR}/eval/two_frame_ids.txt" --pred "${_eval_sample}/det/data")
 set_tests_properties(cli.eval_unknown_frame PROPERTIES PASS_REGULAR_EXPRESSION "not in the ground truth")
+# `stal3d simulate` writes 2 kitti_like frames into the build tree (a rerun finds them complete),
+# and `stal3d dataset-stats` reads them back, as it reads the real KITTI frames.
+add_test(NAME cli.simulate
+         COMMAND stal3d_cli simulate --domain "${CMAKE_SOURCE_DIR}/configs/domains/kitti_like.json"
+                 --frames 2 --seed 3 --rain-rate 10 --threads 2 --out "${CMAKE_CURRENT_BINARY_DIR}/cli_sim")
+set_tests_properties(cli.simulate PROPERTIES FIXTURES_SETUP cli_sim PASS_REGULAR_EXPRESSION
+  "simulated [02] frames of kitti_like into .*cli_sim \\([02] already complete\\), rain 10 mm/h")
+add_test(NAME cli.dataset_stats_sim
+         COMMAND stal3d_cli dataset-stats "${CMAKE_CURRENT_BINARY_DIR}/cli_sim"
+                 --json "${CMAKE_CURRENT_BINARY_DIR}/cli_sim_stats.json")
+set_tests_properties(cli.dataset_stats_sim PROPERTIES FIXTURES_REQUIRED cli_sim PASS_REGULAR_EXPRESSION
+  "2 frames, points/frame [0-9]+.*\nCar +[0-9.]+ objects/frame")
+add_test(NAME cli.dataset_stats_real COMMAND stal3d_cli dataset-stats "${STAL3D_SHARED_DATA}/real/kitti_object")
+set_tests_properties(cli.dataset_stats_real PROPERTIES PASS_REGULAR_EXPRESSION
+  "3 frames, points/frame 120848")
 
 # An outside project builds against the installed package (find_package(stal3d) + stal3d::stal3d).
 add_test(NAME install.consumer
@@ -77,7 +109,8 @@ if(STAL3D_SYSTEM_PYTHON)
 endif()
 
 if(STAL3D_BUILD_BENCH)
-  add_executable(stal3d_bench bench/bench_main.cpp bench/bench_sparse_conv.cpp bench/bench_eval.cpp)
+  add_executable(stal3d_bench bench/bench_main.cpp bench/bench_sparse_conv.cpp bench/bench_eval.cpp
+                              bench/bench_sim.cpp)
   stal3d_configure_target(stal3d_bench)
   stal3d_use_torch_pch(stal3d_bench)
   target_link_libraries(stal3d_bench PRIVATE stal3d CLI11::CLI11 ${STAL3D_DNNL_LIBRARY})

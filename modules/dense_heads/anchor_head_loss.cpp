@@ -9,7 +9,8 @@
 namespace stal3d::nn {
 
 AnchorHeadLosses anchor_head_loss(const AnchorHeadOutput& out, const AnchorTargets& targets, const at::Tensor& anchors,
-                                  const AnchorHeadLossOptions& o, const at::Tensor& cls_enabled) {
+                                  const AnchorHeadLossOptions& o, const at::Tensor& cls_enabled,
+                                  const at::Tensor& per_sample_code_weights) {
   const at::Tensor& labels = targets.labels;
   const int64_t b = labels.size(0);
   const int64_t num_class = out.cls_preds.size(2);
@@ -35,8 +36,16 @@ AnchorHeadLosses anchor_head_loss(const AnchorHeadOutput& out, const AnchorTarge
   // Regression on positives, sin-difference on the heading, per-component code weights.
   const at::Tensor reg_weights = positives / normaliser;
   auto [preds, tgts] = add_sin_difference(out.box_preds, targets.box_targets.to(opts.dtype()));
-  const at::Tensor code_weights = at::tensor(std::vector<double>(o.code_weights.begin(), o.code_weights.end()),
-                                             opts.dtype(at::kDouble)).to(opts.dtype());
+  at::Tensor code_weights;
+  if (per_sample_code_weights.defined()) {
+    TORCH_CHECK(per_sample_code_weights.dim() == 2 && per_sample_code_weights.size(0) == b &&
+                    per_sample_code_weights.size(1) == 7,
+                "anchor_head_loss: code_weights must be [B, 7], got ", per_sample_code_weights.sizes());
+    code_weights = per_sample_code_weights.to(opts.dtype()).unsqueeze(1);  // [B, 1, 7]
+  } else {
+    code_weights = at::tensor(std::vector<double>(o.code_weights.begin(), o.code_weights.end()),
+                              opts.dtype(at::kDouble)).to(opts.dtype());
+  }
   l.loc = weighted_smooth_l1(preds, tgts, reg_weights, code_weights, o.smooth_l1_beta).sum() / b * o.loc_weight;
 
   // Direction bins of the GT heading (anchor heading + residual) on positives.

@@ -36,8 +36,11 @@ struct AnchorHeadLosses {
 // `cls_enabled` [B] bool (undefined = all samples): samples with false contribute no classification
 // loss (STAL3D trains target samples without it). Normalisation: every weight is divided by the
 // sample's number of positives (at least 1), sums are divided by the batch size.
+// `code_weights` [B, 7] (undefined = options.code_weights for every sample) sets the regression
+// components per sample, e.g. a different size mask for source and target samples.
 AnchorHeadLosses anchor_head_loss(const AnchorHeadOutput& out, const AnchorTargets& targets,
                                   const at::Tensor& anchors, const AnchorHeadLossOptions& options,
-                                  const at::Tensor& cls_enabled = at::Tensor());
+                                  const at::Tensor& cls_enabled = at::Tensor(),
+                                  const at::Tensor& code_weights = at::Tensor());
 
 }  // namespace stal3d::nn

@@ -1,0 +1,105 @@
+#include "stal3d/modules/detectors/second_iou.h"
+
+#include <ATen/ATen.h>
+#include <c10/util/Exception.h>
+#include <torch/utils.h>
+
+#include <cmath>
+
+#include "stal3d/modules/backbones_2d/height_compression.h"
+#include "stal3d/modules/dense_heads/target_assigner.h"
+#include "stal3d/ops/voxelize.h"
+
+namespace stal3d::nn {
+
+std::vector<int64_t> SecondIoUImpl::grid_size() const {
+  const auto g = ops::voxel_grid_size(options.voxel_size(), options.point_cloud_range());
+  return {g[0], g[1], g[2]};
+}
+
+void SecondIoUImpl::reset() {
+  const std::vector<int64_t> g = grid_size();
+  TORCH_CHECK(g[0] % 8 == 0 && g[1] % 8 == 0, "SecondIoU: the x/y grid (", g[0], " x ", g[1],
+              ") must be divisible by the BEV stride 8");
+  backbone_3d = register_module(
+      "backbone_3d", VoxelBackBone8x(VoxelBackBone8xOptions(options.point_features(), {g[2] + 1, g[1], g[0]})
+                                         .channels(options.backbone_channels())
+                                         .out_channels(options.backbone_out_channels())));
+  const std::vector<int64_t> out = backbone_3d->output_shape();  // (D', H', W')
+  // Channel counts flow forward from the layer above, never restated downstream.
+  const int64_t bev_in = height_compression_channels(options.backbone_out_channels(), out[0]);
+  backbone_2d = register_module("backbone_2d", BaseBEVBackbone(BaseBEVBackboneOptions(bev_in)
+                                                                   .layer_nums(options.bev_layer_nums())
+                                                                   .layer_strides(options.bev_layer_strides())
+                                                                   .num_filters(options.bev_num_filters())
+                                                                   .upsample_strides(options.bev_upsample_strides())
+                                                                   .num_upsample_filters(options.bev_num_upsample_filters())));
+  const int64_t head_in = backbone_2d->output_channels();
+  // The BEV map keeps the backbone's 8x stride only when the first level does not downsample and
+  // the upsampling restores level 0's resolution (as in every SECOND config).
+  dense_head = register_module("dense_head", AnchorHeadSingle(AnchorHeadSingleOptions(
+                                                 head_in, options.classes(), {out[2], out[1]},
+                                                 options.point_cloud_range())));
+  RoiGridPoolOptions pool;
+  pool.grid_size = options.roi_grid_size();
+  pool.point_cloud_range = options.point_cloud_range();
+  pool.voxel_size = options.voxel_size();
+  pool.downsample = g[0] / out[2];
+  roi_head = register_module("roi_head", SECONDHead(SECONDHeadOptions(head_in, pool)
+                                                        .shared_fc(options.roi_shared_fc())
+                                                        .iou_fc(options.roi_iou_fc())
+                                                        .train_proposals(options.train_proposals())
+                                                        .test_proposals(options.test_proposals())
+                                                        .sampler(options.roi_sampler())
+                                                        .iou_weight(options.iou_loss_weight())));
+  validate(options.post_processing());
+}
+
+DetectorOutput SecondIoUImpl::forward(const Batch& batch) {
+  TORCH_CHECK(batch.voxels.defined() && batch.coords.defined() && batch.num_points.defined(),
+              "SecondIoU: the batch needs voxels, coords and num_points");
+  TORCH_CHECK(batch.voxels.size(2) == options.point_features(), "SecondIoU: voxels carry ", batch.voxels.size(2),
+              " point features, the model expects ", options.point_features());
+  const std::vector<int64_t> g = grid_size();
+  const at::Tensor features = ops::mean_vfe(batch.voxels, batch.num_points);
+  const SparseTensor voxels =
+      SparseTensor::from_unsorted(features, batch.coords, {g[2] + 1, g[1], g[0]}, batch.batch_size);
+  const at::Tensor bev = backbone_2d->forward(height_compression(backbone_3d->forward(voxels)));
+  const AnchorHeadOutput head = dense_head->forward(bev);
+  DetectorOutput out;
+  out.spatial_features_2d = bev;
+  out.cls_map = head.cls_map;
+  const at::Tensor boxes = dense_head->decode(head);
+  if (is_training()) {
+    TORCH_CHECK(batch.gt_boxes.defined() && batch.gt_classes.defined(), "SecondIoU: training needs gt_boxes and gt_classes");
+    const int64_t b = batch.batch_size;
+    const at::Tensor is_target =
+        batch.is_target.defined() ? batch.is_target.to(at::kBool) : at::zeros({b}, at::kBool);
+    const AnchorTargets targets = assign_targets(dense_head->anchors, dense_head->anchor_class, options.classes(),
+                                                 batch.gt_boxes, batch.gt_classes);
+    const auto& sw = options.source_code_weights();
+    const auto& tw = options.target_code_weights();
+    const at::Tensor src_w = at::tensor(std::vector<double>(sw.begin(), sw.end()), at::kDouble);
+    const at::Tensor tgt_w = at::tensor(std::vector<double>(tw.begin(), tw.end()), at::kDouble);
+    const at::Tensor code_weights = at::where(is_target.unsqueeze(1), tgt_w.unsqueeze(0), src_w.unsqueeze(0)).to(at::kFloat);
+    const at::Tensor cls_on = at::where(is_target, at::full({b}, options.target_cls_loss(), at::kBool),
+                                        at::full({b}, options.source_cls_loss(), at::kBool));
+    const AnchorHeadLosses l = anchor_head_loss(head, targets, dense_head->anchors, options.loss(), cls_on, code_weights);
+    out.losses.cls = l.cls;
+    out.losses.loc = l.loc;
+    out.losses.dir = l.dir;
+    Proposals proposals;
+    {
+      torch::NoGradGuard no_grad;
+      proposals = propose(boxes, head.cls_preds, roi_head->options.train_proposals());
+    }
+    const SampledRois sampled = sample_rois(proposals, batch.gt_boxes, batch.gt_classes, options.roi_sampler());
+    out.losses.iou = roi_head->loss(roi_head->forward(bev, sampled.rois), sampled);
+  } else {
+    const Proposals proposals = propose(boxes, head.cls_preds, roi_head->options.test_proposals());
+    out.predictions = post_process(proposals, roi_head->forward(bev, proposals.rois), options.post_processing());
+  }
+  return out;
+}
+
+}  // namespace stal3d::nn

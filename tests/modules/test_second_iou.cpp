@@ -1,0 +1,165 @@
+// The whole SECOND-IoU detector: it overfits one small frame, its predictions survive a
+// checkpoint round trip, and eval mode returns per-frame predictions.
+#include <ATen/ATen.h>
+#include <gtest/gtest.h>
+#include <torch/optim/adam.h>
+#include <torch/serialize.h>
+#include <torch/utils.h>
+
+#include <filesystem>
+#include <random>
+
+#include "stal3d/modules/detectors/second_iou.h"
+#include "stal3d/ops/iou3d.h"
+#include "stal3d/ops/voxelize.h"
+#include "support.h"
+
+namespace stal3d::test {
+namespace {
+
+const std::vector<double> kRange{0, -12.8, -2, 25.6, 12.8, 2.8};
+const std::vector<double> kVoxel{0.2, 0.2, 0.2};
+
+nn::SecondIoUOptions lite_options() {
+  nn::AnchorClassConfig car{"Car", {{3.9, 1.6, 1.56}}, {0, 1.5708}, {-1.6}, 0.6, 0.45};
+  nn::SecondIoUOptions o(4, kVoxel, kRange, {car});
+  o.backbone_channels({8, 16, 32, 32}).backbone_out_channels(32);
+  o.bev_layer_nums({1, 1}).bev_num_filters({32, 64}).bev_num_upsample_filters({64, 64});
+  o.roi_shared_fc({64, 64}).roi_iou_fc({64, 64});
+  o.train_proposals({2000, 128, 0.8}).test_proposals({512, 50, 0.7});
+  nn::RoiSamplerOptions sampler;
+  sampler.roi_per_image = 32;
+  o.roi_sampler(sampler);
+  nn::PostProcessingOptions post;
+  post.score_type = "cls";
+  post.score_thresh = 0.3;
+  o.post_processing(post);
+  return o;
+}
+
+// A frame of points on the ground and on the visible faces of three cars.
+nn::Batch synthetic_frame(at::Tensor* gt_out) {
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> u(0, 1);
+  const std::vector<std::array<double, 7>> cars = {
+      {8.0, -3.0, -0.82, 4.0, 1.7, 1.56, 0.2}, {15.0, 4.0, -0.8, 4.4, 1.8, 1.6, -1.4}, {20.0, -6.0, -0.85, 3.8, 1.6, 1.5, 3.0}};
+  std::vector<float> pts;
+  for (int i = 0; i < 6000; ++i) {  // ground at z = -1.6
+    pts.insert(pts.end(), {static_cast<float>(25.6 * u(rng)), static_cast<float>(25.6 * u(rng) - 12.8), -1.6f, 0.1f});
+  }
+  for (const auto& c : cars) {
+    const double cs = std::cos(c[6]), sn = std::sin(c[6]);
+    for (int i = 0; i < 900; ++i) {
+      // Uniform on the box surface minus the bottom face.
+      double lx = (u(rng) - 0.5) * c[3], ly = (u(rng) - 0.5) * c[4], lz = (u(rng) - 0.5) * c[5];
+      const int face = static_cast<int>(u(rng) * 5);
+      if (face == 0) lz = c[5] / 2;
+      if (face == 1) lx = c[3] / 2;
+      if (face == 2) lx = -c[3] / 2;
+      if (face == 3) ly = c[4] / 2;
+      if (face == 4) ly = -c[4] / 2;
+      pts.insert(pts.end(), {static_cast<float>(c[0] + lx * cs - ly * sn), static_cast<float>(c[1] + lx * sn + ly * cs),
+                             static_cast<float>(c[2] + lz), 0.5f});
+    }
+  }
+  const at::Tensor points = at::tensor(pts).reshape({-1, 4});
+  auto [voxels, coords, num] = ops::voxelize(points, kVoxel, kRange, 5, 20000);
+  nn::Batch b;
+  b.voxels = voxels;
+  b.num_points = num;
+  b.coords = at::cat({at::zeros({coords.size(0), 1}, at::kInt), coords}, 1);
+  b.batch_size = 1;
+  std::vector<double> flat;
+  for (const auto& c : cars) flat.insert(flat.end(), c.begin(), c.end());
+  const at::Tensor gt = at::tensor(flat, at::kDouble).reshape({1, 3, 7}).to(at::kFloat);
+  b.gt_boxes = gt;
+  b.gt_classes = at::ones({1, 3}, at::kLong);
+  b.is_target = at::zeros({1}, at::kBool);
+  if (gt_out) *gt_out = gt[0];
+  return b;
+}
+
+TEST(SecondIoU, LiteModelOverfitsOneFrame) {
+  at::manual_seed(0);
+  nn::SecondIoU model(lite_options());
+  at::Tensor gt;
+  const nn::Batch batch = synthetic_frame(&gt);
+  torch::optim::Adam opt(model->parameters(), torch::optim::AdamOptions(3e-3));
+  model->train();
+  double first = 0, last = 0, first_iou = 0, last_iou = 0;
+  for (int step = 0; step < 200; ++step) {
+    const nn::DetectorOutput out = model->forward(batch);
+    const at::Tensor rpn = out.losses.cls + out.losses.loc + out.losses.dir;
+    if (step == 0) {
+      first = rpn.item<double>();
+      first_iou = out.losses.iou.item<double>();
+    }
+    last = rpn.item<double>();
+    last_iou = out.losses.iou.item<double>();
+    opt.zero_grad();
+    out.losses.total().backward();
+    opt.step();
+  }
+  EXPECT_LT(last, first / 10) << "dense-head loss " << first << " -> " << last;
+  // BCE on soft IoU targets has an entropy floor; it must still fall.
+  EXPECT_LT(last_iou, first_iou) << "IoU loss " << first_iou << " -> " << last_iou;
+  {
+    // Settle BatchNorm's running statistics (momentum 0.01) on the frame before eval.
+    torch::NoGradGuard no_grad;
+    for (int i = 0; i < 300; ++i) model->forward(batch);
+  }
+  model->eval();
+  torch::NoGradGuard no_grad;
+  const nn::DetectorOutput out = model->forward(batch);
+  ASSERT_EQ(out.predictions.size(), 1u);
+  const nn::FramePredictions& p = out.predictions[0];
+  ASSERT_GE(p.boxes.size(0), 3) << "expected the three cars";
+  const at::Tensor iou = ops::boxes_iou_3d(p.boxes.narrow(0, 0, 3).contiguous(), gt.contiguous());
+  const at::Tensor best = std::get<0>(iou.max(0));
+  EXPECT_TRUE((best >= 0.7).all().item<bool>()) << "best 3-D IoU per car " << best;
+  EXPECT_EQ(out.spatial_features_2d.sizes(), (at::IntArrayRef{1, 128, 16, 16}));
+  EXPECT_EQ(out.cls_map.sizes(), (at::IntArrayRef{1, 2, 16, 16}));
+}
+
+TEST(SecondIoU, CheckpointRoundTripGivesIdenticalPredictions) {
+  at::manual_seed(1);
+  nn::SecondIoU a(lite_options());
+  const nn::Batch batch = synthetic_frame(nullptr);
+  {
+    // Some non-trivial BN statistics.
+    torch::NoGradGuard no_grad;
+    a->train();
+    a->forward(batch);
+  }
+  const std::string path = (std::filesystem::temp_directory_path() / "stal3d_second_iou_ckpt.pt").string();
+  torch::save(a, path);
+  at::manual_seed(2);
+  nn::SecondIoU b(lite_options());
+  torch::load(b, path);
+  a->eval();
+  b->eval();
+  torch::NoGradGuard no_grad;
+  const auto pa = a->forward(batch), pb = b->forward(batch);
+  ASSERT_EQ(pa.predictions.size(), pb.predictions.size());
+  EXPECT_TRUE(at::equal(pa.spatial_features_2d, pb.spatial_features_2d));
+  EXPECT_TRUE(at::equal(pa.predictions[0].boxes, pb.predictions[0].boxes));
+  EXPECT_TRUE(at::equal(pa.predictions[0].scores, pb.predictions[0].scores));
+}
+
+TEST(SecondIoU, DaConfigurationShapes) {
+  // Grid 1504 x 1504 x 40 -> sparse shape 41 x 1504 x 1504 -> 2 x 188 x 188 -> BEV 256 -> 512 x 188 x 188.
+  nn::AnchorClassConfig car{"Car", {{4.2, 2.0, 1.6}}, {0, 1.57}, {0}, 0.55, 0.40};
+  nn::SecondIoU da(nn::SecondIoUOptions(3, {0.1, 0.1, 0.15}, {-75.2, -75.2, -2, 75.2, 75.2, 4}, {car}));
+  EXPECT_EQ(da->grid_size(), (std::vector<int64_t>{1504, 1504, 40}));
+  EXPECT_EQ(da->backbone_3d->options.sparse_shape(), (std::vector<int64_t>{41, 1504, 1504}));
+  EXPECT_EQ(da->backbone_3d->output_shape(), (std::vector<int64_t>{2, 188, 188}));
+  EXPECT_EQ(da->backbone_2d->options.input_channels(), 256);
+  EXPECT_EQ(da->backbone_2d->output_channels(), 512);
+  EXPECT_EQ(da->dense_head->anchors.size(0), 70688);
+  EXPECT_EQ(da->roi_head->options.pool().downsample, 8);
+  STAL3D_EXPECT_THROWS_WITH(nn::SecondIoU(nn::SecondIoUOptions(3, {0.3, 0.3, 0.15}, {-75.2, -75.2, -2, 75.2, 75.2, 4}, {car})),
+                            "divisible by the BEV stride 8");
+}
+
+}  // namespace
+}  // namespace stal3d::test
