@@ -13,7 +13,8 @@ add_executable(stal3d_tests
   sparse/test_sparse_modules.cpp
   modules/test_detector_parts.cpp
   modules/test_anchor_head_training.cpp
-  modules/test_second_iou.cpp)
+  modules/test_second_iou.cpp
+  modules/test_roi_head.cpp)
 stal3d_configure_target(stal3d_tests)
 stal3d_use_torch_pch(stal3d_tests)
 target_include_directories(stal3d_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
