@@ -37,6 +37,7 @@ include(Stal3dTargets)
 add_subdirectory(ops)
 add_subdirectory(stal3d)
 add_subdirectory(modules)
+add_subdirectory(trainers)
 
 if(STAL3D_BUILD_TESTS)
   enable_testing()

@@ -14,7 +14,8 @@ add_executable(stal3d_tests
   modules/test_detector_parts.cpp
   modules/test_anchor_head_training.cpp
   modules/test_second_iou.cpp
-  modules/test_roi_head.cpp)
+  modules/test_roi_head.cpp
+  trainers/test_one_cycle.cpp)
 stal3d_configure_target(stal3d_tests)
 stal3d_use_torch_pch(stal3d_tests)
 target_include_directories(stal3d_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
@@ -73,17 +74,23 @@ set_tests_properties(cli.eval_kitti_sample PROPERTIES PASS_REGULAR_EXPRESSION
 add_test(NAME cli.eval_unknown_frame COMMAND stal3d_cli eval --gt "${_eval_sample}/gt"
          --frames "${CMAKE_CURRENT_SOURCE_DIR}/eval/two_frame_ids.txt" --pred "${_eval_sample}/det/data")
 set_tests_properties(cli.eval_unknown_frame PROPERTIES PASS_REGULAR_EXPRESSION "not in the ground truth")
-# `stal3d simulate` writes 2 kitti_like frames into the build tree (a rerun finds them complete),
-# and `stal3d dataset-stats` reads them back, as it reads the real KITTI frames.
-add_test(NAME cli.simulate
-         COMMAND stal3d_cli simulate --domain "${CMAKE_SOURCE_DIR}/configs/domains/kitti_like.json"
-                 --frames 2 --seed 3 --rain-rate 10 --threads 2 --out "${CMAKE_CURRENT_BINARY_DIR}/cli_sim")
-set_tests_properties(cli.simulate PROPERTIES FIXTURES_SETUP cli_sim PASS_REGULAR_EXPRESSION
-  "simulated [02] frames of kitti_like into .*cli_sim \\([02] already complete\\), rain 10 mm/h")
+# `stal3d simulate` writes 2 kitti_like frames into a fresh folder of the build tree, a rerun finds
+# them complete, and `stal3d dataset-stats` reads them back, as it reads the real KITTI frames.
+set(_cli_sim_args simulate --domain "${CMAKE_SOURCE_DIR}/configs/domains/kitti_like.json"
+    --frames 2 --seed 3 --rain-rate 10 --threads 2 --out "${CMAKE_CURRENT_BINARY_DIR}/cli_sim")
+add_test(NAME cli.simulate_clean COMMAND ${CMAKE_COMMAND} -E rm -rf "${CMAKE_CURRENT_BINARY_DIR}/cli_sim")
+set_tests_properties(cli.simulate_clean PROPERTIES FIXTURES_SETUP cli_sim_clean)
+add_test(NAME cli.simulate COMMAND stal3d_cli ${_cli_sim_args})
+set_tests_properties(cli.simulate PROPERTIES FIXTURES_REQUIRED cli_sim_clean FIXTURES_SETUP cli_sim
+  PASS_REGULAR_EXPRESSION "simulated 2 frames of kitti_like into .*cli_sim \\(0 already complete\\), rain 10 mm/h")
+add_test(NAME cli.simulate_resume COMMAND stal3d_cli ${_cli_sim_args})
+set_tests_properties(cli.simulate_resume PROPERTIES FIXTURES_REQUIRED cli_sim
+  PASS_REGULAR_EXPRESSION "simulated 0 frames of kitti_like into .*cli_sim \\(2 already complete\\)")
 add_test(NAME cli.dataset_stats_sim
          COMMAND stal3d_cli dataset-stats "${CMAKE_CURRENT_BINARY_DIR}/cli_sim"
                  --json "${CMAKE_CURRENT_BINARY_DIR}/cli_sim_stats.json")
-set_tests_properties(cli.dataset_stats_sim PROPERTIES FIXTURES_REQUIRED cli_sim PASS_REGULAR_EXPRESSION
+set_tests_properties(cli.dataset_stats_sim PROPERTIES FIXTURES_REQUIRED cli_sim DEPENDS cli.simulate_resume
+  PASS_REGULAR_EXPRESSION
   "2 frames, points/frame [0-9]+.*\nCar +[0-9.]+ objects/frame")
 add_test(NAME cli.dataset_stats_real COMMAND stal3d_cli dataset-stats "${STAL3D_SHARED_DATA}/real/kitti_object")
 set_tests_properties(cli.dataset_stats_real PROPERTIES PASS_REGULAR_EXPRESSION

@@ -1,0 +1,66 @@
+// The one-cycle schedule and AdamOneCycle against the formulas of spec 1.13.
+#include <ATen/ATen.h>
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "stal3d/trainers/optim/one_cycle.h"
+#include "support.h"
+
+namespace stal3d::test {
+namespace {
+
+using trainers::OneCycleOptions;
+using trainers::OneCycleSchedule;
+
+double cos_anneal(double a, double b, double pct) { return b + (a - b) / 2 * (1 + std::cos(M_PI * pct)); }
+
+TEST(OneCycle, LearningRateAndMomentumCurves) {
+  OneCycleOptions o;
+  o.lr_max = 0.0015;
+  o.total_steps = 1000;
+  const OneCycleSchedule s(o);
+  const double low = 0.0015 / 10;
+  EXPECT_DOUBLE_EQ(s.lr(0), low);
+  EXPECT_DOUBLE_EQ(s.beta1(0), 0.95);
+  EXPECT_NEAR(s.lr(200), cos_anneal(low, 0.0015, 0.5), 1e-15);
+  EXPECT_NEAR(s.lr(200), (low + 0.0015) / 2, 1e-15);
+  EXPECT_NEAR(s.beta1(200), 0.90, 1e-12);
+  // Peak at int(0.4 T), then down to low / 1e4 at the end.
+  EXPECT_DOUBLE_EQ(s.lr(400), 0.0015);
+  EXPECT_DOUBLE_EQ(s.beta1(400), 0.85);
+  EXPECT_NEAR(s.lr(700), cos_anneal(0.0015, low / 1e4, 0.5), 1e-15);
+  EXPECT_NEAR(s.lr(1000), low / 1e4, 1e-15);
+  EXPECT_NEAR(s.beta1(1000), 0.95, 1e-12);
+  for (int64_t i = 1; i < 400; ++i) EXPECT_GT(s.lr(i), s.lr(i - 1));
+  for (int64_t i = 401; i <= 1000; ++i) EXPECT_LT(s.lr(i), s.lr(i - 1));
+  STAL3D_EXPECT_THROWS_WITH(OneCycleSchedule(OneCycleOptions{0.1, 10, 1.5}), "pct_start must lie in (0, 1)");
+}
+
+TEST(OneCycle, DecoupledWeightDecayAndClipping) {
+  OneCycleOptions o;
+  o.lr_max = 0.01;
+  o.total_steps = 10;
+  o.weight_decay = 0.5;
+  at::Tensor w = at::full({3}, 2.0).requires_grad_(true);
+  trainers::AdamOneCycle opt({w}, o);
+  // Zero gradient: Adam moves nothing, so only the decay (1 - lr wd) acts, exactly.
+  w.mutable_grad() = at::zeros({3});
+  opt.step(0);
+  EXPECT_TRUE(at::allclose(w.detach(), at::full({3}, 2.0 * (1 - 0.001 * 0.5)), 0, 1e-12));
+  // A huge gradient is clipped to norm 10. This is Adam's second step after a zero-gradient one:
+  // m_hat = g / (1 + b1), v_hat = g^2 / (1 + b2), so each weight moves by lr sqrt(1 + b2) / (1 + b1).
+  const at::Tensor before = w.detach().clone();
+  w.mutable_grad() = at::full({3}, 1e6);
+  const double norm = opt.step(1);
+  EXPECT_NEAR(norm, std::sqrt(3.0) * 1e6, 1.0);
+  EXPECT_NEAR(w.grad().norm().item<double>(), 10.0, 1e-4);
+  const double lr1 = opt.schedule().lr(1);
+  const at::Tensor moved = before * (1 - lr1 * 0.5) - w.detach();
+  const double b1 = opt.schedule().beta1(1);
+  EXPECT_TRUE(at::allclose(moved, at::full({3}, lr1 * std::sqrt(1.99) / (1 + b1)), 1e-5, 1e-9)) << moved;
+  EXPECT_NEAR(static_cast<torch::optim::AdamOptions&>(opt.adam().param_groups()[0].options()).lr(), lr1, 1e-15);
+}
+
+}  // namespace
+}  // namespace stal3d::test
