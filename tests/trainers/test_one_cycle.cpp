@@ -42,23 +42,23 @@ TEST(OneCycle, DecoupledWeightDecayAndClipping) {
   o.lr_max = 0.01;
   o.total_steps = 10;
   o.weight_decay = 0.5;
-  at::Tensor w = at::full({3}, 2.0).requires_grad_(true);
+  at::Tensor w = at::full({3}, 2.0, at::kDouble).requires_grad_(true);
   trainers::AdamOneCycle opt({w}, o);
   // Zero gradient: Adam moves nothing, so only the decay (1 - lr wd) acts, exactly.
-  w.mutable_grad() = at::zeros({3});
+  w.mutable_grad() = at::zeros({3}, at::kDouble);
   opt.step(0);
-  EXPECT_TRUE(at::allclose(w.detach(), at::full({3}, 2.0 * (1 - 0.001 * 0.5)), 0, 1e-12));
+  EXPECT_TRUE(at::allclose(w.detach(), at::full({3}, 2.0 * (1 - 0.001 * 0.5), at::kDouble), 0, 1e-12));
   // A huge gradient is clipped to norm 10. This is Adam's second step after a zero-gradient one:
   // m_hat = g / (1 + b1), v_hat = g^2 / (1 + b2), so each weight moves by lr sqrt(1 + b2) / (1 + b1).
   const at::Tensor before = w.detach().clone();
-  w.mutable_grad() = at::full({3}, 1e6);
+  w.mutable_grad() = at::full({3}, 1e6, at::kDouble);
   const double norm = opt.step(1);
   EXPECT_NEAR(norm, std::sqrt(3.0) * 1e6, 1.0);
   EXPECT_NEAR(w.grad().norm().item<double>(), 10.0, 1e-4);
   const double lr1 = opt.schedule().lr(1);
   const at::Tensor moved = before * (1 - lr1 * 0.5) - w.detach();
   const double b1 = opt.schedule().beta1(1);
-  EXPECT_TRUE(at::allclose(moved, at::full({3}, lr1 * std::sqrt(1.99) / (1 + b1)), 1e-5, 1e-9)) << moved;
+  EXPECT_TRUE(at::allclose(moved, at::full({3}, lr1 * std::sqrt(1.99) / (1 + b1), at::kDouble), 1e-5, 1e-9)) << moved;
   EXPECT_NEAR(static_cast<torch::optim::AdamOptions&>(opt.adam().param_groups()[0].options()).lr(), lr1, 1e-15);
 }
 
