@@ -6,13 +6,26 @@ add_library(stal3d SHARED
   viz/bev_image.cpp
   data/kitti_calib.cpp
   data/kitti_label.cpp
+  config/json_reader.cpp
+  config/model_config.cpp
   eval/difficulty.cpp
   eval/overlaps.cpp
   eval/kitti_eval.cpp
   eval/eval_io.cpp
   eval/eval_table.cpp
   eval/prediction_export.cpp
-  eval/closed_gap.cpp)
+  eval/closed_gap.cpp
+  sim/domain_config.cpp
+  sim/primitives.cpp
+  sim/object_models.cpp
+  sim/scene.cpp
+  sim/ray_caster.cpp
+  sim/weather.cpp
+  sim/sensor_model.cpp
+  sim/labels.cpp
+  sim/kitti_writer.cpp
+  sim/simulator.cpp
+  sim/dataset_stats.cpp)
 add_library(stal3d::stal3d ALIAS stal3d)
 set_target_properties(stal3d PROPERTIES EXPORT_NAME stal3d VERSION ${PROJECT_VERSION}
                                         SOVERSION ${PROJECT_VERSION_MAJOR})
@@ -27,7 +40,8 @@ target_link_libraries(stal3d PUBLIC stal3d_ops torch Eigen3::Eigen nlohmann_json
 add_executable(stal3d_cli
   cli/main.cpp
   cli/ops_demo_command.cpp
-  cli/eval_command.cpp)
+  cli/eval_command.cpp
+  cli/simulate_command.cpp)
 set_target_properties(stal3d_cli PROPERTIES OUTPUT_NAME stal3d)
 stal3d_configure_target(stal3d_cli)
 stal3d_use_torch_pch(stal3d_cli)

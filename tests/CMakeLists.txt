@@ -15,11 +15,13 @@ add_executable(stal3d_tests
   modules/test_anchor_head_training.cpp
   modules/test_second_iou.cpp
   modules/test_roi_head.cpp
-  trainers/test_one_cycle.cpp)
+  trainers/test_one_cycle.cpp
+  config/test_model_config.cpp)
 stal3d_configure_target(stal3d_tests)
 stal3d_use_torch_pch(stal3d_tests)
 target_include_directories(stal3d_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-target_compile_definitions(stal3d_tests PRIVATE STAL3D_SHARED_DATA="${STAL3D_SHARED_DATA}")
+target_compile_definitions(stal3d_tests PRIVATE STAL3D_SHARED_DATA="${STAL3D_SHARED_DATA}"
+                                           STAL3D_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 target_link_libraries(stal3d_tests PRIVATE stal3d GTest::gtest)
 include(GoogleTest)
 gtest_discover_tests(stal3d_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
@@ -44,6 +46,7 @@ add_executable(stal3d_sim_tests
   sim/test_sim_sensor.cpp
   sim/test_sim_objects.cpp
   sim/test_sim_weather.cpp
+  sim/test_sim_labels.cpp
   sim/test_sim_dataset.cpp)
 stal3d_configure_target(stal3d_sim_tests)
 stal3d_use_torch_pch(stal3d_sim_tests)

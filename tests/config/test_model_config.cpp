@@ -1,0 +1,81 @@
+// The model configs in configs/models parse into the detector they describe, and bad configs fail
+// with the path of the offending key.
+#include <ATen/ATen.h>
+#include <gtest/gtest.h>
+#include <torch/utils.h>
+
+#include "stal3d/config/json_reader.h"
+#include "stal3d/config/model_config.h"
+#include "support.h"
+
+namespace stal3d::test {
+namespace {
+
+std::string config_path(const std::string& name) { return std::string(STAL3D_SOURCE_DIR) + "/configs/models/" + name; }
+
+TEST(ModelConfig, DaKittiAndLiteConfigsBuildTheirDetectors) {
+  const auto da = config::load_model_config(config_path("second_iou_da.json"));
+  nn::SecondIoU da_model(da.model);
+  EXPECT_EQ(da_model->grid_size(), (std::vector<int64_t>{1504, 1504, 40}));
+  EXPECT_EQ(da_model->dense_head->anchors.size(0), 70688);
+  EXPECT_EQ(da_model->backbone_2d->output_channels(), 512);
+  EXPECT_EQ(da.voxelization.max_voxels_test, 90000);
+  const auto kitti = config::load_model_config(config_path("second_iou_kitti.json"));
+  nn::SecondIoU kitti_model(kitti.model);
+  EXPECT_EQ(kitti_model->dense_head->anchors.size(0), 200 * 176 * 6);
+  EXPECT_EQ(kitti.model.classes()[2].name, "Cyclist");
+  const auto lite = config::load_model_config(config_path("second_iou_lite.json"));
+  nn::SecondIoU lite_model(lite.model);
+  EXPECT_EQ(lite_model->backbone_3d->output_shape(), (std::vector<int64_t>{1, 32, 32}));
+  EXPECT_EQ(lite_model->roi_head->options.sampler().roi_per_image, 32);
+  // The lite model runs a forward pass on a tiny frame.
+  nn::Batch b;
+  b.voxels = at::rand({50, 5, 3}) * 10;
+  b.num_points = at::full({50}, 5, at::kInt);
+  const at::Tensor lin = at::randperm(25 * 256 * 256, at::kLong).narrow(0, 0, 50);
+  b.coords = at::stack({at::zeros_like(lin), lin.div(256 * 256, "floor"), lin.div(256, "floor") % 256, lin % 256}, 1)
+                 .to(at::kInt);
+  lite_model->eval();
+  torch::NoGradGuard no_grad;
+  const auto out = lite_model->forward(b);
+  EXPECT_EQ(out.predictions.size(), 1u);
+  EXPECT_EQ(out.spatial_features_2d.sizes(), (at::IntArrayRef{1, 128, 32, 32}));
+}
+
+nlohmann::json minimal() {
+  return nlohmann::json::parse(R"({
+    "point_features": 3, "voxel_size": [0.2, 0.2, 0.2], "point_cloud_range": [0, -25.6, -2, 51.2, 25.6, 2.8],
+    "dense_head": {"classes": [{"name": "Car", "sizes": [[4, 2, 1.5]], "matched_threshold": 0.6,
+                                "unmatched_threshold": 0.45}]}
+  })");
+}
+
+TEST(ModelConfig, ErrorsNameTheKeyAndWhatWasExpected) {
+  EXPECT_NO_THROW(config::parse_model_config(minimal(), "m.json"));
+  auto j = minimal();
+  j["dense_head"]["clases"] = nlohmann::json::array();
+  STAL3D_EXPECT_THROWS_WITH(config::parse_model_config(j, "m.json"), "m.json: dense_head.clases: unknown key");
+  j = minimal();
+  j["point_features"] = "3";
+  STAL3D_EXPECT_THROWS_WITH(config::parse_model_config(j, "m.json"),
+                            "m.json: point_features: expected an integer, got string");
+  j = minimal();
+  j["dense_head"]["classes"][0]["sizes"] = nlohmann::json::parse("[[4, 2]]");
+  STAL3D_EXPECT_THROWS_WITH(config::parse_model_config(j, "m.json"), "dense_head.classes[0].sizes: each size is");
+  j = minimal();
+  j["dense_head"]["classes"][0]["sizes"] = nlohmann::json::parse("[[4, \"x\", 1]]");
+  STAL3D_EXPECT_THROWS_WITH(config::parse_model_config(j, "m.json"), "dense_head.classes[0].sizes[0][1]: expected a number");
+  j = minimal();
+  j.erase("voxel_size");
+  STAL3D_EXPECT_THROWS_WITH(config::parse_model_config(j, "m.json"), "m.json: voxel_size: missing required key");
+  j = minimal();
+  j["post_processing"] = nlohmann::json::parse(R"({"score_type": "best"})");
+  STAL3D_EXPECT_THROWS_WITH(config::parse_model_config(j, "m.json"), "m.json: post_processing: post_processing.score_type");
+  j = minimal();
+  j["_comment"] = "comments are allowed";
+  EXPECT_NO_THROW(config::parse_model_config(j, "m.json"));
+  STAL3D_EXPECT_THROWS_WITH(config::load_model_config("/nonexistent/model.json"), "cannot open config file");
+}
+
+}  // namespace
+}  // namespace stal3d::test
