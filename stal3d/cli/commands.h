@@ -11,5 +11,7 @@ using Action = std::function<void()>;
 
 void register_ops_demo(CLI::App& app, Action* action);
 void register_eval(CLI::App& app, Action* action);
+void register_simulate(CLI::App& app, Action* action);
+void register_dataset_stats(CLI::App& app, Action* action);
 
 }  // namespace stal3d::cli

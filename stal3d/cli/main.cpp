@@ -25,6 +25,8 @@ int main(int argc, char** argv) {
   stal3d::cli::Action action;
   stal3d::cli::register_ops_demo(app, &action);
   stal3d::cli::register_eval(app, &action);
+  stal3d::cli::register_simulate(app, &action);
+  stal3d::cli::register_dataset_stats(app, &action);
 
   try {
     app.parse(argc, argv);

@@ -8,5 +8,7 @@ namespace stal3d::bench {
 
 void bench_sparse_conv(Report& report, const std::string& frame);
 void bench_eval(Report& report);
+void bench_detector(Report& report, const std::string& frame);
+void bench_sim(Report& report);
 
 }  // namespace stal3d::bench

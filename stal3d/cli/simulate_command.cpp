@@ -1,0 +1,79 @@
+// `stal3d simulate`: a labelled KITTI-layout dataset from a LiDAR domain preset (issue 6), and
+// `stal3d dataset-stats`: the statistics that compare such datasets with each other and with real
+// KITTI frames.
+
+#include <c10/util/Exception.h>
+#include <fmt/format.h>
+
+#include <iostream>
+#include <memory>
+
+#include "stal3d/cli/commands.h"
+#include "stal3d/common/atomic_file.h"
+#include "stal3d/sim/dataset_stats.h"
+#include "stal3d/sim/domain_config.h"
+#include "stal3d/sim/simulator.h"
+
+namespace stal3d::cli {
+namespace {
+
+struct SimulateCliOptions {
+  std::string domain;
+  sim::SimulateOptions run;
+};
+
+void run_simulate(const SimulateCliOptions& o) {
+  const sim::DomainConfig config = sim::load_domain_config(o.domain);
+  const sim::SimulateSummary s = sim::simulate_dataset(config, o.run);
+  std::string rain = o.run.rain_random ? "random 0-100 mm/h" : fmt::format("{:g} mm/h", o.run.rain_rate);
+  if (o.run.fog_visibility > 0) rain += fmt::format(", fog visibility {:g} m", o.run.fog_visibility);
+  std::cout << fmt::format("simulated {} frames of {} into {} ({} already complete), rain {}, {:.1f} s, "
+                           "{:.0f} points/frame\n",
+                           s.written, config.name, o.run.out_dir, s.skipped, rain, s.seconds,
+                           s.written ? double(s.points) / s.written : 0.0);
+}
+
+struct StatsCliOptions {
+  std::string root, json;
+};
+
+void run_dataset_stats(const StatsCliOptions& o) {
+  const sim::DatasetStats s = sim::compute_dataset_stats(o.root);
+  TORCH_CHECK(s.frames > 0, "dataset-stats: no complete frame (velodyne + label_2 + calib) under '", o.root, "'");
+  std::cout << sim::format_dataset_stats(s);
+  if (!o.json.empty()) write_file_atomic(o.json, sim::dataset_stats_json(s).dump(2) + "\n");
+}
+
+}  // namespace
+
+void register_simulate(CLI::App& app, Action* action) {
+  auto o = std::make_shared<SimulateCliOptions>();
+  o->run.progress = true;
+  o->run.threads = 0;
+  CLI::App* sub = app.add_subcommand("simulate", "simulate a labelled LiDAR dataset (KITTI layout) of a domain");
+  sub->add_option("--domain", o->domain, "domain preset, e.g. configs/domains/kitti_like.json")->required();
+  sub->add_option("--frames", o->run.frames, "number of frames")->check(CLI::NonNegativeNumber)->capture_default_str();
+  sub->add_option("--out", o->run.out_dir, "output folder (KITTI object root)")->required();
+  sub->add_option("--seed", o->run.seed, "random seed")->capture_default_str();
+  auto* rate = sub->add_option("--rain-rate", o->run.rain_rate, "rain rate in mm/h for every frame")
+                   ->check(CLI::Range(0.0, 100.0));
+  auto* random = sub->add_flag("--rain-random", o->run.rain_random, "rain rate drawn per frame from 0-100 mm/h");
+  rate->excludes(random);
+  sub->add_option("--fog-visibility", o->run.fog_visibility, "fog with this visibility in m (0 = none)")
+      ->check(CLI::Range(0.0, 100000.0));
+  sub->add_option("--threads", o->run.threads, "worker threads over frames (0 = all cores)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  sub->add_flag("--no-progress", [o](int64_t) { o->run.progress = false; }, "no progress line on stderr");
+  sub->callback([o, action] { *action = [o] { run_simulate(*o); }; });
+}
+
+void register_dataset_stats(CLI::App& app, Action* action) {
+  auto o = std::make_shared<StatsCliOptions>();
+  CLI::App* sub = app.add_subcommand("dataset-stats", "statistics of a KITTI-layout dataset (simulated or real)");
+  sub->add_option("root", o->root, "KITTI object root (holds training/) or its training/ folder")->required();
+  sub->add_option("--json", o->json, "also write the statistics as JSON");
+  sub->callback([o, action] { *action = [o] { run_dataset_stats(*o); }; });
+}
+
+}  // namespace stal3d::cli

@@ -1,0 +1,131 @@
+#include "stal3d/sim/dataset_stats.h"
+
+#include <ATen/ATen.h>
+#include <c10/util/Exception.h>
+
+#include <algorithm>
+#include <cstdarg>
+#include <cstdio>
+#include <cmath>
+#include <filesystem>
+
+#include "stal3d/data/kitti_calib.h"
+#include "stal3d/data/kitti_label.h"
+#include "stal3d/io/point_cloud_io.h"
+#include "stal3d/ops/points_in_boxes.h"
+
+namespace stal3d::sim {
+namespace fs = std::filesystem;
+
+namespace {
+
+std::string format(const char* f, ...) {
+  char buf[512];
+  va_list args;
+  va_start(args, f);
+  std::vsnprintf(buf, sizeof(buf), f, args);
+  va_end(args);
+  return buf;
+}
+
+}  // namespace
+
+double RunningStats::std() const {
+  if (n < 2) return 0;
+  const double m = mean();
+  return std::sqrt(std::max(0.0, sum_sq / n - m * m));
+}
+
+DatasetStats compute_dataset_stats(const std::string& root) {
+  fs::path training = fs::path(root) / "training";
+  if (!fs::is_directory(training / "velodyne")) training = fs::path(root);
+  TORCH_CHECK(fs::is_directory(training / "velodyne") && fs::is_directory(training / "label_2") &&
+                  fs::is_directory(training / "calib"),
+              "dataset-stats: '", root, "' is not a KITTI object root (expected training/velodyne, ",
+              "training/label_2 and training/calib)");
+  DatasetStats s;
+  s.root = root;
+  s.distance_edges = {0, 10, 20, 30, 40, 50, 60, 70};
+  std::vector<std::string> ids;
+  for (const auto& e : fs::directory_iterator(training / "velodyne"))
+    if (e.path().extension() == ".bin") ids.push_back(e.path().stem().string());
+  std::sort(ids.begin(), ids.end());
+  for (const auto& id : ids) {
+    const fs::path label = training / "label_2" / (id + ".txt"), calib_path = training / "calib" / (id + ".txt");
+    if (!fs::exists(label) || !fs::exists(calib_path)) continue;
+    const at::Tensor points = io::load_points_bin((training / "velodyne" / (id + ".bin")).string(), 4);
+    const auto calib = data::load_kitti_calib(calib_path.string());
+    const auto objects = data::load_kitti_objects(label.string());
+    ++s.frames;
+    s.points_per_frame.add(static_cast<double>(points.size(0)));
+    std::vector<double> flat;
+    std::vector<std::string> names;
+    for (const auto& o : objects) {
+      if (o.type == "DontCare") continue;
+      const auto box = data::camera_box_to_lidar(o.camera_box(), calib);
+      flat.insert(flat.end(), box.begin(), box.end());
+      names.push_back(o.type);
+    }
+    std::map<std::string, int> count;
+    for (auto& [name, c] : s.classes) count[name] = 0;
+    std::vector<long long> inside(names.size(), 0);
+    if (!names.empty() && points.size(0) > 0) {
+      const at::Tensor boxes = at::tensor(flat, at::kDouble).reshape({(int64_t)names.size(), 7}).to(at::kFloat);
+      const at::Tensor idx = ops::points_in_boxes_mask(points.slice(1, 0, 3).contiguous(), boxes).sum(1);
+      for (size_t k = 0; k < names.size(); ++k) inside[k] = idx[k].item<int64_t>();
+    }
+    for (size_t k = 0; k < names.size(); ++k) {
+      ClassStats& c = s.classes[names[k]];
+      if (c.points_by_distance.empty()) c.points_by_distance.resize(s.distance_edges.size());
+      ++count[names[k]];
+      c.length.add(flat[k * 7 + 3]);
+      c.width.add(flat[k * 7 + 4]);
+      c.height.add(flat[k * 7 + 5]);
+      const double dist = std::hypot(flat[k * 7], flat[k * 7 + 1]);
+      size_t bin = 0;
+      while (bin + 1 < s.distance_edges.size() && dist >= s.distance_edges[bin + 1]) ++bin;
+      c.points_by_distance[bin].add(static_cast<double>(inside[k]));
+      if (inside[k] == 0) ++c.zero_point_boxes;
+    }
+    for (auto& [name, n] : count) s.classes[name].per_frame.add(n);
+  }
+  // Classes first seen after some frames: the earlier frames had none of them.
+  for (auto& [name, c] : s.classes)
+    while (c.per_frame.n < s.frames) c.per_frame.add(0);
+  return s;
+}
+
+std::string format_dataset_stats(const DatasetStats& s) {
+  std::string out = format("dataset %s: %d frames, points/frame %.0f +- %.0f\n", s.root.c_str(), s.frames,
+                           s.points_per_frame.mean(), s.points_per_frame.std());
+  for (const auto& [name, c] : s.classes) {
+    out += format("%-11s %.2f objects/frame, l %.2f+-%.2f  w %.2f+-%.2f  h %.2f+-%.2f, %lld with 0 points\n",
+                  name.c_str(), c.per_frame.mean(), c.length.mean(), c.length.std(), c.width.mean(),
+                  c.width.std(), c.height.mean(), c.height.std(), c.zero_point_boxes);
+    out += "            points/object by distance:";
+    for (size_t k = 0; k < c.points_by_distance.size(); ++k) {
+      if (c.points_by_distance[k].n == 0) continue;
+      const std::string hi = k + 1 < s.distance_edges.size() ? format("%.0f", s.distance_edges[k + 1]) : "";
+      out += format(" [%.0f,%s) %.0f (n=%lld)", s.distance_edges[k], hi.c_str(), c.points_by_distance[k].mean(),
+                    c.points_by_distance[k].n);
+    }
+    out += "\n";
+  }
+  return out;
+}
+
+nlohmann::json dataset_stats_json(const DatasetStats& s) {
+  auto rs = [](const RunningStats& r) { return nlohmann::json{{"mean", r.mean()}, {"std", r.std()}, {"n", r.n}}; };
+  nlohmann::json j{{"root", s.root}, {"frames", s.frames}, {"points_per_frame", rs(s.points_per_frame)},
+                   {"distance_edges", s.distance_edges}};
+  for (const auto& [name, c] : s.classes) {
+    nlohmann::json bins = nlohmann::json::array();
+    for (const auto& b : c.points_by_distance) bins.push_back(rs(b));
+    j["classes"][name] = {{"objects_per_frame", rs(c.per_frame)}, {"length", rs(c.length)},
+                          {"width", rs(c.width)},  {"height", rs(c.height)},
+                          {"points_by_distance", bins}, {"zero_point_boxes", c.zero_point_boxes}};
+  }
+  return j;
+}
+
+}  // namespace stal3d::sim

@@ -1,0 +1,102 @@
+#pragma once
+// A simulated LiDAR domain (configs/domains/*.json) as validated, typed options: the sensor, the
+// street scene, the object classes with their size statistics, and the rain model.
+
+#include <string>
+#include <vector>
+
+namespace stal3d::sim {
+
+struct BeamBlock {
+  int beams = 0;
+  double top_deg = 0;     // elevation of the first beam
+  double bottom_deg = 0;  // elevation of the last beam (inclusive)
+};
+
+struct SensorOptions {
+  std::vector<BeamBlock> blocks;  // beams spread uniformly inside each block
+  int azimuth_steps = 2000;       // firings per revolution
+  double mount_height = 1.73;     // sensor above the ground (m)
+  double ground_z = -1.73;        // ground height in the point frame (sensor at ground_z + mount)
+  double min_range = 1.0;
+  double max_range = 120.0;
+  double range_noise = 0.02;      // sigma of the Gaussian range error (m)
+  double dropout = 0.0;           // probability that a firing returns nothing
+  double min_power = 2e-6;        // detection threshold on reflectivity * cos(incidence) / r^2
+  double intensity_noise = 0.05;  // relative sigma of the intensity
+  // Elevations in degrees, beam 0 first (the highest).
+  std::vector<double> elevations_deg() const;
+};
+
+struct SceneOptions {
+  int lanes = 2;
+  double lane_width = 3.5;
+  double ego_lane = 0;            // lane index of the sensor (0 = rightmost)
+  double kerb_height = 0.15;
+  double sidewalk_width = 3.0;
+  double building_gap_prob = 0.25;  // chance that a facade segment is left open
+  double building_setback = 1.0;    // extra distance of the facades behind the sidewalk
+  double poles_per_100m = 4;
+  double trees_per_100m = 6;
+  double ground_slope = 0.01;     // max |slope| of the ground plane
+  double ground_roughness = 0.02; // amplitude of the ground height ripple (m)
+  double extent = 90;             // scene half-length along the road (m)
+};
+
+struct SizeStats {
+  double mean = 0, std = 0;
+};
+
+struct ClassOptions {
+  std::string name;             // KITTI type: Car, Pedestrian, Cyclist
+  double per_frame = 0;         // Poisson mean of the objects placed in one frame
+  SizeStats length, width, height;
+};
+
+struct RainOptions {
+  // Extinction alpha = a * R^b (1/m) for rain rate R in mm/h (a = 0.01, b = 0.6: the power law
+  // of Goodin et al. 2019 that lidar rain models such as LISA build on).
+  double extinction_a = 0.01, extinction_b = 0.6;
+  // Chance that a firing is answered by droplets: p = s * R^b (capped at 0.5).
+  double scatter_s = 0.004, scatter_b = 0.6;
+  double scatter_mean_range = 3.0;  // droplet returns: exponential range distribution (m) ...
+  double scatter_max_range = 10.0;  // ... truncated here
+  // Extra range noise sigma = k * r * (1 - exp(-R / R0)).
+  double noise_k = 0.002, noise_r0 = 50.0;
+};
+
+// Fog with meteorological visibility V (m): Koschmieder extinction alpha = 3.912 / V and droplet
+// returns with probability min(0.5, backscatter_length * alpha), ranges as for rain.
+struct FogOptions {
+  double backscatter_length = 2.0;  // m
+};
+
+// The weather of one frame.
+struct Weather {
+  double rain_rate = 0;       // mm/h
+  double fog_visibility = 0;  // m; 0 = no fog
+};
+
+enum class LabelFov { FrontCamera, Full };
+
+struct DomainConfig {
+  std::string name;
+  std::string source_file;
+  SensorOptions sensor;
+  SceneOptions scene;
+  std::vector<ClassOptions> classes;
+  RainOptions rain;
+  FogOptions fog;
+  LabelFov label_fov = LabelFov::Full;
+  double label_range = 80;  // objects beyond this (BEV distance) get no label
+  double val_fraction = 0.5;
+  int image_width = 1242, image_height = 375;
+};
+
+// Parses and validates a domain preset. Unknown keys, wrong types and out-of-range values throw,
+// naming the file and the key (e.g. "kitti_like.json: sensor.azimuth_steps: expected an integer").
+// Keys starting with '_' (e.g. "_sources") are documentation and ignored.
+DomainConfig load_domain_config(const std::string& path);
+DomainConfig parse_domain_config(const std::string& json_text, const std::string& source_name);
+
+}  // namespace stal3d::sim

@@ -1,0 +1,139 @@
+#include "stal3d/sim/ray_caster.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace stal3d::sim {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr int kAzimuthBins = 720;
+
+struct Culling {
+  std::vector<std::vector<int>> bins;  // primitive ids per azimuth bin
+  std::vector<int> everywhere;         // shapes around the sensor: tested by every ray
+  std::vector<float> elev_lo, elev_hi; // radians
+};
+
+int bin_of(double azimuth) {
+  int b = static_cast<int>(std::floor((azimuth + kPi) / (2 * kPi) * kAzimuthBins));
+  return ((b % kAzimuthBins) + kAzimuthBins) % kAzimuthBins;
+}
+
+// Every shape kind keeps its vertical half extent in half.z.
+double z_extent(const Primitive& p) { return p.half.z; }
+
+Culling build_culling(const Scene& scene) {
+  Culling c;
+  c.bins.resize(kAzimuthBins);
+  const auto n = scene.primitives.size();
+  c.elev_lo.resize(n);
+  c.elev_hi.resize(n);
+  const Vec3 s = scene.sensor;
+  for (size_t i = 0; i < n; ++i) {
+    const Primitive& p = scene.primitives[i];
+    const double dx = p.centre.x - s.x, dy = p.centre.y - s.y;
+    const double dist = std::hypot(dx, dy), r = p.footprint_radius() + 1e-3;
+    const double zlo = p.centre.z - z_extent(p) - s.z, zhi = p.centre.z + z_extent(p) - s.z;
+    if (dist <= r) {
+      c.everywhere.push_back(static_cast<int>(i));
+      c.elev_lo[i] = -10, c.elev_hi[i] = 10;
+      continue;
+    }
+    const double dmin = dist - r, dmax = dist + r;
+    c.elev_hi[i] = static_cast<float>(std::atan2(zhi, zhi > 0 ? dmin : dmax)) + 1e-4f;
+    c.elev_lo[i] = static_cast<float>(std::atan2(zlo, zlo < 0 ? dmin : dmax)) - 1e-4f;
+    const double centre = std::atan2(dy, dx), half = std::asin(std::min(1.0, r / dist));
+    const int b0 = bin_of(centre - half), span = static_cast<int>(std::ceil(2 * half / (2 * kPi) * kAzimuthBins)) + 1;
+    for (int k = 0; k <= std::min(span, kAzimuthBins - 1); ++k)
+      c.bins[(b0 + k) % kAzimuthBins].push_back(static_cast<int>(i));
+  }
+  return c;
+}
+
+}  // namespace
+
+Vec3 CastResult::direction(int beam, int step) const {
+  const double e = elevation_rad[beam];
+  const double a = -kPi + 2 * kPi * (step + 0.5) / azimuth_steps;
+  return {std::cos(e) * std::cos(a), std::cos(e) * std::sin(a), std::sin(e)};
+}
+
+CastResult cast_rays(const Scene& scene, const SensorOptions& sensor) {
+  CastResult out;
+  const std::vector<double> elev_deg = sensor.elevations_deg();
+  out.beams = static_cast<int>(elev_deg.size());
+  out.azimuth_steps = sensor.azimuth_steps;
+  for (const double e : elev_deg) out.elevation_rad.push_back(static_cast<float>(e * kPi / 180));
+  out.hits.resize(static_cast<size_t>(out.beams) * out.azimuth_steps);
+  const auto num_objects = scene.objects.size();
+  out.expected_rays.assign(num_objects, 0);
+  out.visible_rays.assign(num_objects, 0);
+  std::vector<std::int64_t> last_ray(num_objects, -1);
+
+  const Culling cull = build_culling(scene);
+  const Vec3 o = scene.sensor;
+  const Ground& g = scene.ground;
+  const double t_min = 1e-3, t_max = sensor.max_range;
+  std::vector<double> cos_az(out.azimuth_steps), sin_az(out.azimuth_steps);
+  std::vector<int> az_bin(out.azimuth_steps);
+  for (int a = 0; a < out.azimuth_steps; ++a) {
+    const double az = -kPi + 2 * kPi * (a + 0.5) / out.azimuth_steps;
+    cos_az[a] = std::cos(az), sin_az[a] = std::sin(az);
+    az_bin[a] = bin_of(az);
+  }
+  for (int b = 0; b < out.beams; ++b) {
+    const double e = out.elevation_rad[b], ce = std::cos(e), se = std::sin(e);
+    for (int a = 0; a < out.azimuth_steps; ++a) {
+      const std::int64_t ray = static_cast<std::int64_t>(b) * out.azimuth_steps + a;
+      const Vec3 d{ce * cos_az[a], ce * sin_az[a], se};
+      double best = t_max;
+      RayHit hit;
+      // Ground plane z = z0 + slope_x x, lowered/raised by the ripple along the ray.
+      const double denom = d.z - g.slope_x * d.x;
+      if (denom < -1e-9) {
+        double t = (g.z0 + g.slope_x * o.x - o.z) / denom;
+        if (t > t_min) {
+          const Vec3 p = o + t * d;
+          t -= g.ripple_at(p.x, p.y) / -denom;
+          if (t > t_min && t < best) {
+            best = t;
+            const double nz = 1 / std::sqrt(1 + g.slope_x * g.slope_x);
+            hit.owner = kHitGround;
+            hit.reflectivity = kGroundReflectivity;
+            hit.cos_incidence = static_cast<float>(std::abs(-g.slope_x * nz * d.x + nz * d.z));
+          }
+        }
+      }
+      auto test = [&](int id) {
+        if (e < cull.elev_lo[id] || e > cull.elev_hi[id]) return;
+        const Primitive& p = scene.primitives[id];
+        double t;
+        Vec3 n;
+        // Objects behind the first surface still count as "expected" for the occlusion level.
+        const double limit = p.owner >= 0 ? t_max : best;
+        if (!intersect(p, o, d, t_min, limit, t, n)) return;
+        if (p.owner >= 0 && last_ray[p.owner] != ray) {
+          last_ray[p.owner] = ray;
+          ++out.expected_rays[p.owner];
+        }
+        if (t < best) {
+          best = t;
+          hit.owner = p.owner >= 0 ? p.owner : kHitStatic;
+          hit.reflectivity = p.reflectivity;
+          hit.cos_incidence = static_cast<float>(std::abs(dot(n, d)));
+        }
+      };
+      for (const int id : cull.everywhere) test(id);
+      for (const int id : cull.bins[az_bin[a]]) test(id);
+      if (hit.owner != kHitNone) {
+        hit.range = static_cast<float>(best);
+        if (hit.owner >= 0) ++out.visible_rays[hit.owner];
+      }
+      out.hits[ray] = hit;
+    }
+  }
+  return out;
+}
+
+}  // namespace stal3d::sim

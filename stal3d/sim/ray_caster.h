@@ -1,0 +1,38 @@
+#pragma once
+// Casts every firing of a spinning multi-beam LiDAR into a Scene: beam-major order (beam 0 =
+// highest elevation), azimuth step a at angle -pi + 2 pi (a + 0.5) / steps. Primitives are binned
+// by the azimuth interval they cover and culled by their elevation interval, so a ray tests only
+// the few shapes in its direction: no BVH needed at ~150k rays per frame.
+
+#include <cstdint>
+#include <vector>
+
+#include "stal3d/sim/domain_config.h"
+#include "stal3d/sim/scene.h"
+
+namespace stal3d::sim {
+
+// What the first surface along a ray is.
+enum : std::int32_t { kHitNone = -3, kHitGround = -2, kHitStatic = -1 };
+
+constexpr float kGroundReflectivity = 0.15f;  // asphalt at 905 nm
+
+struct RayHit {
+  float range = 0;        // metres along the ray; 0 when nothing was hit
+  float reflectivity = 0;
+  float cos_incidence = 0;
+  std::int32_t owner = kHitNone;  // object index (>= 0) or one of kHit*
+};
+
+struct CastResult {
+  int beams = 0, azimuth_steps = 0;
+  std::vector<float> elevation_rad;  // per beam
+  std::vector<RayHit> hits;          // beams * azimuth_steps, beam-major
+  // Per object: rays that cross any of its parts within max range, and rays whose first hit it is.
+  std::vector<int> expected_rays, visible_rays;
+  Vec3 direction(int beam, int step) const;
+};
+
+CastResult cast_rays(const Scene& scene, const SensorOptions& sensor);
+
+}  // namespace stal3d::sim

@@ -1,0 +1,232 @@
+#include "stal3d/sim/scene.h"
+
+#include <ATen/ATen.h>
+
+#include <algorithm>
+#include <cmath>
+
+#include "stal3d/ops/iou3d.h"
+#include "stal3d/sim/object_models.h"
+
+namespace stal3d::sim {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+double uniform(std::mt19937_64& rng, double lo, double hi) {
+  return std::uniform_real_distribution<double>(lo, hi)(rng);
+}
+double normal(std::mt19937_64& rng, double mean, double std) {
+  return std::normal_distribution<double>(mean, std)(rng);
+}
+int poisson(std::mt19937_64& rng, double mean) {
+  return mean > 0 ? std::poisson_distribution<int>(mean)(rng) : 0;
+}
+
+// Lateral layout of the street (y left of the sensor).
+struct Street {
+  double road_right, road_left;  // road edges (kerb lines)
+  double walk_width;
+  double lane_width;
+  int lanes;
+};
+
+Street street_of(const SceneOptions& s) {
+  Street st;
+  st.road_right = -(s.ego_lane + 0.5) * s.lane_width;
+  st.road_left = st.road_right + s.lanes * s.lane_width;
+  st.walk_width = s.sidewalk_width;
+  st.lane_width = s.lane_width;
+  st.lanes = s.lanes;
+  return st;
+}
+
+// Footprints already taken; a candidate is rejected when its BEV overlap with any is non-zero.
+class Occupancy {
+ public:
+  void add(const std::array<double, 7>& b) { boxes_.insert(boxes_.end(), b.begin(), b.end()); }
+  bool free(std::array<double, 7> b, double margin) const {
+    if (boxes_.empty()) return true;
+    b[3] += margin, b[4] += margin;
+    const auto n = static_cast<int64_t>(boxes_.size() / 7);
+    const at::Tensor taken = at::from_blob(const_cast<double*>(boxes_.data()), {n, 7}, at::kDouble);
+    const at::Tensor cand = at::from_blob(b.data(), {1, 7}, at::kDouble);
+    return ops::boxes_iou_bev(cand, taken).max().item<double>() <= 0.0;
+  }
+
+ private:
+  std::vector<double> boxes_;
+};
+
+void add_static_clutter(const DomainConfig& cfg, const Street& st, const Ground& g,
+                        std::mt19937_64& rng, Scene& scene, Occupancy& occ) {
+  const SceneOptions& s = cfg.scene;
+  const double E = s.extent;
+  // Raised sidewalks in 10 m steps (their tops follow the sloped ground); the road-side faces are
+  // the kerbs.
+  for (double x = -E; x < E; x += 10) {
+    for (const int side : {-1, 1}) {
+      const double y = side < 0 ? st.road_right - st.walk_width / 2 : st.road_left + st.walk_width / 2;
+      const double top = g.height(x + 5, y) + s.kerb_height;
+      scene.primitives.push_back(make_box({x + 5, y, top - 0.25}, {5, st.walk_width / 2, 0.25}, 0,
+                                          0.25f, -1));
+    }
+  }
+  // Facades: blocks of 8-30 m with open gaps between them.
+  for (const int side : {-1, 1}) {
+    const double setback = s.building_setback + uniform(rng, 0, 3);
+    double x = -E;
+    while (x < E) {
+      const double len = uniform(rng, 8, 30);
+      if (uniform(rng, 0, 1) >= s.building_gap_prob) {
+        const double depth = 8, height = uniform(rng, 4, 20);
+        const double inner = side < 0 ? st.road_right - st.walk_width - setback
+                                      : st.road_left + st.walk_width + setback;
+        const double yc = inner + side * depth / 2, xc = x + len / 2;
+        const double bottom = g.height(xc, yc) - 1.0;
+        scene.primitives.push_back(make_box({xc, yc, bottom + height / 2}, {len / 2, depth / 2, height / 2},
+                                            0, static_cast<float>(uniform(rng, 0.15, 0.6)), -1));
+      }
+      x += len + uniform(rng, 0, 4);
+    }
+  }
+  // Poles close to the kerb, trees a little further in.
+  const double along = 2 * E / 100;
+  const int poles = poisson(rng, s.poles_per_100m * along);
+  for (int i = 0; i < poles; ++i) {
+    const int side = uniform(rng, 0, 1) < 0.5 ? -1 : 1;
+    const double x = uniform(rng, -E, E), y = side < 0 ? st.road_right - 0.5 : st.road_left + 0.5;
+    const double r = uniform(rng, 0.06, 0.15), h = uniform(rng, 3, 9);
+    const double bottom = g.height(x, y) + s.kerb_height - 0.05;
+    scene.primitives.push_back(make_cylinder({x, y, bottom + h / 2}, r, h / 2, 0.4f, -1));
+    occ.add({x, y, bottom + h / 2, 2 * r + 0.1, 2 * r + 0.1, h, 0});
+  }
+  const int trees = poisson(rng, s.trees_per_100m * along);
+  for (int i = 0; i < trees; ++i) {
+    const int side = uniform(rng, 0, 1) < 0.5 ? -1 : 1;
+    const double x = uniform(rng, -E, E);
+    const double y = side < 0 ? st.road_right - 0.7 * st.walk_width : st.road_left + 0.7 * st.walk_width;
+    const double r = uniform(rng, 0.1, 0.25), trunk = uniform(rng, 1.8, 3.0);
+    const double bottom = g.height(x, y) + s.kerb_height - 0.05;
+    scene.primitives.push_back(make_cylinder({x, y, bottom + trunk / 2}, r, trunk / 2, 0.2f, -1));
+    const double sxy = uniform(rng, 1.0, 2.5), sz = uniform(rng, 1.0, 2.0);
+    scene.primitives.push_back(make_ellipsoid({x, y, bottom + trunk + 0.7 * sz}, {sxy, sxy, sz},
+                                              uniform(rng, -kPi, kPi), 0.15f, -1));
+    occ.add({x, y, bottom + trunk / 2, 2 * r + 0.2, 2 * r + 0.2, trunk, 0});
+  }
+}
+
+// Where an object of the class goes: (x, y, heading, on_sidewalk).
+struct Pose {
+  double x, y, heading;
+  bool raised;
+};
+
+Pose propose_pose(const std::string& cls, const std::array<double, 3>& size, const Street& st,
+                  double E, std::mt19937_64& rng) {
+  const double x = uniform(rng, -0.9 * E, 0.9 * E);
+  const double w = size[1];
+  const double u = uniform(rng, 0, 1);
+  auto lane_heading = [&](int lane) {
+    if (st.lanes == 1) return uniform(rng, 0, 1) < 0.5 ? 0.0 : kPi;
+    return lane < st.lanes / 2.0 ? 0.0 : kPi;  // drive on the right
+  };
+  if (cls == "Car") {
+    if (u < 0.6) {
+      const int lane = std::uniform_int_distribution<int>(0, st.lanes - 1)(rng);
+      const double y = st.road_right + (lane + 0.5) * st.lane_width + normal(rng, 0, 0.25);
+      return {x, y, lane_heading(lane) + normal(rng, 0, 0.04), false};
+    }
+    const bool right = uniform(rng, 0, 1) < 0.5;  // parked at a kerb
+    const double y = right ? st.road_right + w / 2 + 0.2 : st.road_left - w / 2 - 0.2;
+    return {x, y, (uniform(rng, 0, 1) < 0.5 ? 0.0 : kPi) + normal(rng, 0, 0.03), false};
+  }
+  if (cls == "Pedestrian") {
+    if (u < 0.85) {
+      const bool right = uniform(rng, 0, 1) < 0.5;
+      const double off = uniform(rng, 0.4, st.walk_width - 0.4);
+      return {x, right ? st.road_right - off : st.road_left + off, uniform(rng, -kPi, kPi), true};
+    }
+    return {x, uniform(rng, st.road_right + 0.5, st.road_left - 0.5),
+            (uniform(rng, 0, 1) < 0.5 ? 0.5 : -0.5) * kPi + normal(rng, 0, 0.2), false};
+  }
+  // Cyclist: along the kerb in the outer lanes, sometimes on the sidewalk.
+  const bool right = uniform(rng, 0, 1) < 0.5;
+  if (u < 0.8) {
+    const double y = right ? st.road_right + 0.8 : st.road_left - 0.8;
+    return {x, y, (right ? 0.0 : kPi) + normal(rng, 0, 0.05), false};
+  }
+  const double off = uniform(rng, 0.5, st.walk_width - 0.5);
+  return {x, right ? st.road_right - off : st.road_left + off, uniform(rng, 0, 1) < 0.5 ? 0.0 : kPi, true};
+}
+
+double wrap_angle(double a) { return a - 2 * kPi * std::floor((a + kPi) / (2 * kPi)); }
+
+}  // namespace
+
+double Ground::height(double x, double y) const { return z0 + slope_x * x; }
+
+double Ground::ripple_at(double x, double y) const {
+  if (ripple == 0) return 0;
+  return ripple * (std::sin(0.45 * x + phase_x) * std::sin(0.6 * y + phase_y) +
+                   0.5 * std::sin(2.1 * x + phase_y) * std::sin(1.7 * y + phase_x));
+}
+
+std::array<double, 3> sample_size(const ClassOptions& c, std::mt19937_64& rng) {
+  std::array<double, 3> out{};
+  const SizeStats* stats[3] = {&c.length, &c.width, &c.height};
+  for (int k = 0; k < 3; ++k) {
+    const double m = stats[k]->mean, s = stats[k]->std;
+    const double v = m + s * std::clamp(normal(rng, 0, 1), -2.5, 2.5);
+    out[k] = std::max(v, 0.2 * m);
+  }
+  return out;
+}
+
+Scene empty_scene(const DomainConfig& config, bool flat) {
+  Scene scene;
+  scene.ground.z0 = config.sensor.ground_z;
+  if (!flat) {
+    scene.ground.slope_x = config.scene.ground_slope;
+    scene.ground.ripple = config.scene.ground_roughness;
+  }
+  scene.sensor = {0, 0, config.sensor.ground_z + config.sensor.mount_height};
+  return scene;
+}
+
+Scene generate_scene(const DomainConfig& config, std::mt19937_64& rng) {
+  Scene scene = empty_scene(config, true);
+  Ground& g = scene.ground;
+  g.slope_x = uniform(rng, -config.scene.ground_slope, config.scene.ground_slope);
+  g.ripple = config.scene.ground_roughness;
+  g.phase_x = uniform(rng, 0, 2 * kPi);
+  g.phase_y = uniform(rng, 0, 2 * kPi);
+  const Street st = street_of(config.scene);
+
+  Occupancy occ;
+  // The ego vehicle under the sensor.
+  occ.add({0, 0, g.z0 + 0.8, 4.6, 2.0, 1.6, 0});
+  add_static_clutter(config, st, g, rng, scene, occ);
+
+  for (const ClassOptions& c : config.classes) {
+    const int count = poisson(rng, c.per_frame);
+    for (int i = 0; i < count; ++i) {
+      const auto size = sample_size(c, rng);
+      for (int attempt = 0; attempt < 20; ++attempt) {
+        const Pose pose = propose_pose(c.name, size, st, config.scene.extent, rng);
+        const double bottom = g.height(pose.x, pose.y) + (pose.raised ? config.scene.kerb_height : 0.0);
+        const std::array<double, 7> box{pose.x, pose.y, bottom + size[2] / 2, size[0], size[1], size[2],
+                                        wrap_angle(pose.heading)};
+        if (!occ.free(box, 0.3)) continue;
+        occ.add(box);
+        const int id = static_cast<int>(scene.objects.size());
+        scene.objects.push_back({c.name, box});
+        append_object_parts(c.name, box, id, rng, scene.primitives);
+        break;
+      }
+    }
+  }
+  return scene;
+}
+
+}  // namespace stal3d::sim

@@ -1,0 +1,48 @@
+#pragma once
+// One frame's street: a gently sloped, rippled ground plane, a road with lanes, raised sidewalks
+// behind kerbs, building facades with gaps, poles and trees, and the labelled objects (Car,
+// Pedestrian, Cyclist) placed on road and sidewalks without overlapping each other or the clutter.
+
+#include <array>
+#include <cstdint>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "stal3d/sim/domain_config.h"
+#include "stal3d/sim/primitives.h"
+
+namespace stal3d::sim {
+
+struct Ground {
+  double z0 = 0;        // height at x = y = 0 in the point frame
+  double slope_x = 0;   // dz/dx along the road
+  double ripple = 0;    // amplitude of the height ripple (m)
+  double phase_x = 0, phase_y = 0;
+  double height(double x, double y) const;  // plane only, without the ripple
+  double ripple_at(double x, double y) const;
+};
+
+struct SceneObject {
+  std::string cls;
+  std::array<double, 7> box{};  // x, y, z centre, dx, dy, dz, heading (LiDAR frame)
+};
+
+struct Scene {
+  Ground ground;
+  Vec3 sensor;                       // ray origin
+  std::vector<Primitive> primitives; // static clutter and object parts (owner = object index)
+  std::vector<SceneObject> objects;
+};
+
+// A scene with the ground only (flat when `flat`), for sensor tests.
+Scene empty_scene(const DomainConfig& config, bool flat);
+
+// Draws a full scene from `rng` (same rng state -> same scene).
+Scene generate_scene(const DomainConfig& config, std::mt19937_64& rng);
+
+// A size (l, w, h) for the class drawn from N(mean, std) per dimension, clipped to 2.5 std (which
+// keeps the mean) and to at least 20 % of the mean.
+std::array<double, 3> sample_size(const ClassOptions& c, std::mt19937_64& rng);
+
+}  // namespace stal3d::sim

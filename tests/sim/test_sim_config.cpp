@@ -1,0 +1,50 @@
+// Domain presets: all four load, and malformed ones fail naming the file and the key.
+#include <gtest/gtest.h>
+
+#include "sim_support.h"
+#include "support.h"
+
+namespace stal3d::test {
+
+TEST(SimConfig, PresetsLoad) {
+  for (const char* name : {"kitti_like", "waymo_like", "nuscenes_like", "lyft_like"}) {
+    const sim::DomainConfig c = preset(name);
+    EXPECT_EQ(c.name, name);
+    EXPECT_EQ(c.classes.size(), 3u) << name;
+  }
+  const auto kitti = preset("kitti_like");
+  const auto e = kitti.sensor.elevations_deg();
+  ASSERT_EQ(e.size(), 64u);
+  EXPECT_DOUBLE_EQ(e.front(), 2.0);
+  EXPECT_DOUBLE_EQ(e.back(), -24.8);
+  EXPECT_EQ(kitti.label_fov, sim::LabelFov::FrontCamera);
+  EXPECT_EQ(preset("nuscenes_like").sensor.elevations_deg().size(), 32u);
+}
+
+const char* kMinimal = R"({"name": "t", "sensor": {"beam_blocks": [{"beams": 4, "top_deg": 0, "bottom_deg": -10}]},
+  "classes": {"Car": {"per_frame": 1, "length": {"mean": 4, "std": 0.1}, "width": {"mean": 2, "std": 0.1},
+  "height": {"mean": 1.5, "std": 0.1}}} EXTRA})";
+
+std::string with(const std::string& extra) {
+  std::string s = kMinimal;
+  s.replace(s.find(" EXTRA"), 6, extra);
+  return s;
+}
+
+TEST(SimConfig, Errors) {
+  EXPECT_NO_THROW(sim::parse_domain_config(with(""), "t.json"));
+  EXPECT_NO_THROW(sim::parse_domain_config(with(", \"_sources\": {\"x\": 1}"), "t.json"));
+  STAL3D_EXPECT_THROWS_WITH(sim::parse_domain_config(with(", \"colour\": 1"), "t.json"), "t.json: colour: unknown key");
+  STAL3D_EXPECT_THROWS_WITH(sim::parse_domain_config(with(", \"scene\": {\"lanes\": 2.5}"), "t.json"),
+                            "t.json: scene.lanes: expected an integer");
+  STAL3D_EXPECT_THROWS_WITH(sim::parse_domain_config(with(", \"scene\": {\"lane_widht\": 3}"), "t.json"),
+                            "scene.lane_widht: unknown key");
+  STAL3D_EXPECT_THROWS_WITH(sim::parse_domain_config(with(", \"label_range\": \"far\""), "t.json"),
+                            "label_range: expected a number");
+  STAL3D_EXPECT_THROWS_WITH(sim::parse_domain_config(with(", \"rain\": {\"noise_k\": -1}"), "t.json"),
+                            "rain.noise_k: expected a value in");
+  STAL3D_EXPECT_THROWS_WITH(sim::parse_domain_config("{\"name\": \"t\"", "t.json"), "t.json: invalid JSON");
+  STAL3D_EXPECT_THROWS_WITH(sim::load_domain_config("/nonexistent/d.json"), "cannot open domain preset");
+}
+
+}  // namespace stal3d::test
