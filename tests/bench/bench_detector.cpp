@@ -106,7 +106,7 @@ void bench_detector(Report& report, const std::string& frame) {
   std::cerr << "# detector (KITTI config): " << gflop << " GFLOP per inference, dense GEMM " << peak << " GF/s\n";
   report.add("second_iou_kitti_inference", infer_ms / 1e3, "s", 0.7);
   report.add("second_iou_kitti_train_step", train_ms / 1e3, "s", 2.2);
-  report.add("second_iou_kitti_gflop_per_frame", gflop, "GF/s", 0);
+  report.add("second_iou_kitti_inference_gflops", gflop / (infer_ms * 1e-3), "GF/s", 0);
   report.add("second_iou_kitti_inference_fraction_of_gemm", 100.0 * gflop / (infer_ms * 1e-3) / peak, "%", 50);
 }
 
