@@ -3,7 +3,8 @@ target_sources(stal3d PRIVATE
   sparse/sparse_tensor.cpp
   sparse/sparse_conv.cpp
   sparse/sparse_batch_norm.cpp
-  backbones_3d/voxel_backbone8x.cpp)
+  backbones_3d/voxel_backbone8x.cpp
+  backbones_3d/mean_vfe.cpp)
 target_sources(stal3d PRIVATE
   backbones_2d/height_compression.cpp
   backbones_2d/base_bev_backbone.cpp

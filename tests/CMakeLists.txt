@@ -2,8 +2,22 @@
 # is present) the Python load_library check. Labels: `slow` for tests over ~30 s.
 set(STAL3D_SHARED_DATA "${CMAKE_SOURCE_DIR}/../shared/data" CACHE PATH "shared fixture data (../shared/data)")
 
-add_executable(stal3d_tests
-  test_main.cpp
+include(GoogleTest)
+# One GoogleTest executable per area (so a half-written area does not block the others' builds),
+# each test registered with ctest.
+function(stal3d_add_test_suite name)
+  add_executable(${name} test_main.cpp ${ARGN})
+  stal3d_configure_target(${name})
+  stal3d_use_torch_pch(${name})
+  target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  target_compile_definitions(${name} PRIVATE STAL3D_SHARED_DATA="${STAL3D_SHARED_DATA}"
+                                             STAL3D_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+  target_link_libraries(${name} PRIVATE stal3d GTest::gtest)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
+endfunction()
+
+# Ops, sparse convolution, detector modules, trainers, configs.
+stal3d_add_test_suite(stal3d_tests
   ops/test_iou3d.cpp
   ops/test_nms.cpp
   ops/test_voxelize.cpp
@@ -17,44 +31,21 @@ add_executable(stal3d_tests
   modules/test_roi_head.cpp
   trainers/test_one_cycle.cpp
   config/test_model_config.cpp)
-stal3d_configure_target(stal3d_tests)
-stal3d_use_torch_pch(stal3d_tests)
-target_include_directories(stal3d_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-target_compile_definitions(stal3d_tests PRIVATE STAL3D_SHARED_DATA="${STAL3D_SHARED_DATA}"
-                                           STAL3D_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
-target_link_libraries(stal3d_tests PRIVATE stal3d GTest::gtest)
-include(GoogleTest)
-gtest_discover_tests(stal3d_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
 
-# The KITTI evaluation layer (issue 7), a separate binary so it builds without the other suites.
-add_executable(stal3d_eval_tests
-  test_main.cpp
+# The KITTI evaluation layer (issue 7).
+stal3d_add_test_suite(stal3d_eval_tests
   eval/test_kitti_eval.cpp
   eval/test_kitti_eval_real.cpp
   eval/test_eval_io_export.cpp)
-stal3d_configure_target(stal3d_eval_tests)
-stal3d_use_torch_pch(stal3d_eval_tests)
-target_include_directories(stal3d_eval_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-target_compile_definitions(stal3d_eval_tests PRIVATE STAL3D_SHARED_DATA="${STAL3D_SHARED_DATA}")
-target_link_libraries(stal3d_eval_tests PRIVATE stal3d GTest::gtest)
-gtest_discover_tests(stal3d_eval_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
 
-# The LiDAR domain simulator (issue 6), its own binary like the eval suite.
-add_executable(stal3d_sim_tests
-  test_main.cpp
+# The LiDAR domain simulator (issue 6).
+stal3d_add_test_suite(stal3d_sim_tests
   sim/test_sim_config.cpp
   sim/test_sim_sensor.cpp
   sim/test_sim_objects.cpp
   sim/test_sim_weather.cpp
   sim/test_sim_labels.cpp
   sim/test_sim_dataset.cpp)
-stal3d_configure_target(stal3d_sim_tests)
-stal3d_use_torch_pch(stal3d_sim_tests)
-target_include_directories(stal3d_sim_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-target_compile_definitions(stal3d_sim_tests PRIVATE STAL3D_SHARED_DATA="${STAL3D_SHARED_DATA}"
-                                                    STAL3D_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
-target_link_libraries(stal3d_sim_tests PRIVATE stal3d GTest::gtest)
-gtest_discover_tests(stal3d_sim_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
 
 # The `stal3d` binary.
 add_test(NAME cli.version COMMAND stal3d_cli --version)

@@ -21,13 +21,16 @@ void SecondIoUImpl::reset() {
   const std::vector<int64_t> g = grid_size();
   TORCH_CHECK(g[0] % 8 == 0 && g[1] % 8 == 0, "SecondIoU: the x/y grid (", g[0], " x ", g[1],
               ") must be divisible by the BEV stride 8");
+  vfe = register_module("vfe", MeanVFE(MeanVFEOptions(options.point_features())));
   backbone_3d = register_module(
-      "backbone_3d", VoxelBackBone8x(VoxelBackBone8xOptions(options.point_features(), {g[2] + 1, g[1], g[0]})
+      "backbone_3d", VoxelBackBone8x(VoxelBackBone8xOptions(vfe->output_channels(), {g[2] + 1, g[1], g[0]})
                                          .channels(options.backbone_channels())
                                          .out_channels(options.backbone_out_channels())));
   const std::vector<int64_t> out = backbone_3d->output_shape();  // (D', H', W')
   // Channel counts flow forward from the layer above, never restated downstream.
-  const int64_t bev_in = height_compression_channels(options.backbone_out_channels(), out[0]);
+  map_to_bev = register_module("map_to_bev",
+                               HeightCompression(HeightCompressionOptions(options.backbone_out_channels(), out[0])));
+  const int64_t bev_in = map_to_bev->output_channels();
   backbone_2d = register_module("backbone_2d", BaseBEVBackbone(BaseBEVBackboneOptions(bev_in)
                                                                    .layer_nums(options.bev_layer_nums())
                                                                    .layer_strides(options.bev_layer_strides())
@@ -61,10 +64,10 @@ DetectorOutput SecondIoUImpl::forward(const Batch& batch) {
   TORCH_CHECK(batch.voxels.size(2) == options.point_features(), "SecondIoU: voxels carry ", batch.voxels.size(2),
               " point features, the model expects ", options.point_features());
   const std::vector<int64_t> g = grid_size();
-  const at::Tensor features = ops::mean_vfe(batch.voxels, batch.num_points);
+  const at::Tensor features = vfe->forward(batch.voxels, batch.num_points);
   const SparseTensor voxels =
       SparseTensor::from_unsorted(features, batch.coords, {g[2] + 1, g[1], g[0]}, batch.batch_size);
-  const at::Tensor bev = backbone_2d->forward(height_compression(backbone_3d->forward(voxels)));
+  const at::Tensor bev = backbone_2d->forward(map_to_bev->forward(backbone_3d->forward(voxels)));
   const AnchorHeadOutput head = dense_head->forward(bev);
   DetectorOutput out;
   out.spatial_features_2d = bev;

@@ -12,6 +12,8 @@
 #include <vector>
 
 #include "stal3d/modules/backbones_2d/base_bev_backbone.h"
+#include "stal3d/modules/backbones_2d/height_compression.h"
+#include "stal3d/modules/backbones_3d/mean_vfe.h"
 #include "stal3d/modules/backbones_3d/voxel_backbone8x.h"
 #include "stal3d/modules/dense_heads/anchor_head_loss.h"
 #include "stal3d/modules/dense_heads/anchor_head_single.h"
@@ -81,7 +83,9 @@ class SecondIoUImpl : public torch::nn::Cloneable<SecondIoUImpl> {
   std::vector<int64_t> grid_size() const;
 
   SecondIoUOptions options;
+  MeanVFE vfe{nullptr};
   VoxelBackBone8x backbone_3d{nullptr};
+  HeightCompression map_to_bev{nullptr};
   BaseBEVBackbone backbone_2d{nullptr};
   AnchorHeadSingle dense_head{nullptr};
   SECONDHead roi_head{nullptr};

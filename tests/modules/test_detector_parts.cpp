@@ -9,6 +9,7 @@
 
 #include "stal3d/modules/backbones_2d/base_bev_backbone.h"
 #include "stal3d/modules/backbones_2d/height_compression.h"
+#include "stal3d/modules/backbones_3d/mean_vfe.h"
 #include "stal3d/modules/dense_heads/anchor_generator.h"
 #include "stal3d/modules/dense_heads/anchor_head_single.h"
 #include "stal3d/modules/dense_heads/box_coder.h"
@@ -112,6 +113,22 @@ TEST_F(DetectorPartsTest, HeightCompressionFoldsDepthIntoChannels) {
   EXPECT_EQ(bev[0][3][1][2].item<float>(), 4.f);  // c 1, d 1
   EXPECT_EQ(bev[1][1][0][0].item<float>(), 5.f);
   EXPECT_EQ(bev.sum().item<float>(), 21.f);
+}
+
+TEST_F(DetectorPartsTest, MeanVfeAndHeightCompressionModules) {
+  nn::MeanVFE vfe(nn::MeanVFEOptions(3));
+  const at::Tensor voxels = at::tensor({1.f, 2.f, 3.f, 3.f, 4.f, 5.f, 0.f, 0.f, 0.f}).view({1, 3, 3});
+  EXPECT_TRUE(at::allclose(vfe->forward(voxels, at::tensor({2}, at::kInt)), at::tensor({2.f, 3.f, 4.f}).view({1, 3})));
+  STAL3D_EXPECT_THROWS_WITH(vfe->forward(at::zeros({1, 3, 4}), at::ones({1}, at::kInt)), "MeanVFE: voxels must be [V, P, 3]");
+  nn::HeightCompression h(nn::HeightCompressionOptions(2, 2));
+  EXPECT_EQ(h->output_channels(), 4);
+  nn::SparseTensor s;
+  s.indices = at::zeros({1, 4}, at::kInt);
+  s.features = at::ones({1, 2});
+  s.spatial_shape = {2, 3, 4};
+  EXPECT_EQ(h->forward(s).sizes(), (at::IntArrayRef{1, 4, 3, 4}));
+  s.spatial_shape = {3, 3, 4};
+  STAL3D_EXPECT_THROWS_WITH(h->forward(s), "expected 2 channels over 2 z cells");
 }
 
 TEST_F(DetectorPartsTest, DaBevBackboneAndHeadShapes) {
