@@ -6,6 +6,8 @@
 #include "stal3d/modules/dense_heads/box_coder.h"
 #include "stal3d/ops/iou3d.h"
 
+#include <vector>
+
 namespace stal3d::nn {
 
 AnchorTargets assign_targets(const at::Tensor& anchors, const at::Tensor& anchor_class,
@@ -22,16 +24,22 @@ AnchorTargets assign_targets(const at::Tensor& anchors, const at::Tensor& anchor
   t.reg_weights = at::zeros({b, n}, anchors.options());
   t.matched_gt = at::full({b, n}, -1, at::kLong);
   const at::Tensor gt_cls_long = gt_classes.to(at::kLong);
+  // The anchors of each class are the same for every sample: select them once.
+  std::vector<at::Tensor> rows_of_class, anchors_of_class;
+  for (size_t c = 0; c < classes.size(); ++c) {
+    rows_of_class.push_back((anchor_class == static_cast<int64_t>(c) + 1).nonzero().squeeze(1));
+    anchors_of_class.push_back(anchors.index_select(0, rows_of_class.back()));
+  }
   for (int64_t s = 0; s < b; ++s) {
     for (size_t c = 0; c < classes.size(); ++c) {
       const int64_t class_id = static_cast<int64_t>(c) + 1;
-      const at::Tensor anchor_rows = (anchor_class == class_id).nonzero().squeeze(1);
+      const at::Tensor& anchor_rows = rows_of_class[c];
       const at::Tensor gt_rows = (gt_cls_long[s].abs() == class_id).nonzero().squeeze(1);
       const int64_t na = anchor_rows.numel(), ng = gt_rows.numel();
       if (na == 0) continue;
       at::Tensor labels = at::full({na}, -1, at::kLong);
       at::Tensor gt_of_anchor = at::full({na}, -1, at::kLong);
-      const at::Tensor class_anchors = anchors.index_select(0, anchor_rows);
+      const at::Tensor& class_anchors = anchors_of_class[c];
       at::Tensor bg;
       at::Tensor force_rows, force_gt;
       const at::Tensor gts = gt_boxes[s].index_select(0, gt_rows).to(anchors.scalar_type());
