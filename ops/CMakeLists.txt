@@ -14,7 +14,10 @@ add_library(stal3d_ops SHARED
   sparse_conv.cpp
   cpu/sparse_rulebook_kernel.cpp
   cpu/sparse_conv_kernel.cpp
-  autograd/sparse_conv_autograd.cpp)
+  autograd/sparse_conv_autograd.cpp
+  grad_reverse.cpp
+  cpu/grad_reverse_kernel.cpp
+  autograd/grad_reverse_autograd.cpp)
 add_library(stal3d::ops ALIAS stal3d_ops)
 set_target_properties(stal3d_ops PROPERTIES EXPORT_NAME ops VERSION ${PROJECT_VERSION}
                                             SOVERSION ${PROJECT_VERSION_MAJOR})

@@ -2,12 +2,37 @@
 add_library(stal3d SHARED
   common/runtime.cpp
   common/atomic_file.cpp
+  common/progress_bar.cpp
   io/point_cloud_io.cpp
   viz/bev_image.cpp
+  viz/bitmap_font.cpp
+  viz/line_plot.cpp
   data/kitti_calib.cpp
   data/kitti_label.cpp
+  data/frame.cpp
+  data/dataset_config.cpp
+  data/dataset.cpp
+  data/kitti_dataset.cpp
+  data/custom_dataset.cpp
+  data/collate.cpp
+  data/data_loader.cpp
+  data/joint_loader.cpp
+  data/augment/random.cpp
+  data/augment/box_points.cpp
+  data/augment/world_flip.cpp
+  data/augment/world_rotation.cpp
+  data/augment/world_scaling.cpp
+  data/augment/object_scaling.cpp
+  data/augment/object_rotation.cpp
+  data/augment/object_size_normalization.cpp
+  data/augment/gt_database.cpp
+  data/augment/gt_sampling.cpp
+  data/augment/pipeline.cpp
   config/json_reader.cpp
   config/model_config.cpp
+  config/adversarial_config.cpp
+  config/config_loader.cpp
+  config/experiment_config.cpp
   eval/difficulty.cpp
   eval/overlaps.cpp
   eval/kitti_eval.cpp
@@ -41,7 +66,10 @@ add_executable(stal3d_cli
   cli/main.cpp
   cli/ops_demo_command.cpp
   cli/eval_command.cpp
-  cli/simulate_command.cpp)
+  cli/simulate_command.cpp
+  cli/train_command.cpp
+  cli/infer_command.cpp
+  cli/viz_command.cpp)
 set_target_properties(stal3d_cli PROPERTIES OUTPUT_NAME stal3d)
 stal3d_configure_target(stal3d_cli)
 stal3d_use_torch_pch(stal3d_cli)

@@ -30,7 +30,8 @@ stal3d_add_test_suite(stal3d_tests
   modules/test_second_iou.cpp
   modules/test_roi_head.cpp
   trainers/test_one_cycle.cpp
-  config/test_model_config.cpp)
+  config/test_model_config.cpp
+  config/test_experiment_config.cpp)
 
 # The KITTI evaluation layer (issue 7).
 stal3d_add_test_suite(stal3d_eval_tests
@@ -46,6 +47,36 @@ stal3d_add_test_suite(stal3d_sim_tests
   sim/test_sim_weather.cpp
   sim/test_sim_labels.cpp
   sim/test_sim_dataset.cpp)
+
+# STAL3D's adversarial parts, the Scale Filtering Module and DSNorm (issue 9).
+stal3d_add_test_suite(stal3d_adversarial_tests
+  adversarial/test_gradient_reversal.cpp
+  adversarial/test_feature_richness.cpp
+  adversarial/test_adversarial_alignment.cpp
+  adversarial/test_domain_batch_norm.cpp
+  adversarial/test_scale_filtering.cpp
+  adversarial/test_adversarial_config.cpp)
+
+# The Trainer's building blocks (issue 8): memory bank, pseudo-labels, progress bar, metrics log,
+# plots. stb_image decodes the written PNGs.
+stal3d_add_test_suite(stal3d_trainer_tests
+  trainers/test_memory_bank.cpp
+  trainers/test_pseudo_labels.cpp
+  trainers/test_progress_bar.cpp
+  trainers/test_metrics_log.cpp
+  trainers/test_line_plot.cpp
+  trainers/test_trainer_run.cpp)
+target_include_directories(stal3d_trainer_tests PRIVATE ${STAL3D_STB_INCLUDE_DIR})
+target_link_libraries(stal3d_trainer_tests PRIVATE ${STAL3D_STB_LIBRARY})
+
+# The data pipeline (issue 5): datasets, augmentations, collate, loader.
+stal3d_add_test_suite(stal3d_data_tests
+  data/test_dataset_config.cpp
+  data/test_kitti_dataset.cpp
+  data/test_custom_dataset.cpp
+  data/test_bad_input.cpp
+  data/test_augment.cpp
+  data/test_collate_loader.cpp)
 
 # The `stal3d` binary.
 add_test(NAME cli.version COMMAND stal3d_cli --version)
@@ -112,7 +143,7 @@ endif()
 
 if(STAL3D_BUILD_BENCH)
   add_executable(stal3d_bench bench/bench_main.cpp bench/bench_sparse_conv.cpp bench/bench_eval.cpp
-                              bench/bench_sim.cpp bench/bench_detector.cpp)
+                              bench/bench_sim.cpp bench/bench_detector.cpp bench/bench_data.cpp)
   stal3d_configure_target(stal3d_bench)
   target_compile_definitions(stal3d_bench PRIVATE STAL3D_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
   stal3d_use_torch_pch(stal3d_bench)

@@ -1,3 +1,16 @@
 # The trainers are part of libstal3d.so.
 target_sources(stal3d PRIVATE
-  optim/one_cycle.cpp)
+  optim/one_cycle.cpp
+  pseudo_label/pseudo_label_set.cpp
+  pseudo_label/thresholds.cpp
+  pseudo_label/memory_bank.cpp
+  pseudo_label/round_file.cpp
+  pseudo_label/quality.cpp
+  logging/metrics_log.cpp
+  pseudo_label/pseudo_label_round.cpp
+  checkpoint/checkpoint.cpp
+  checkpoint/checkpoint_model.cpp
+  evaluation/evaluate_model.cpp
+  evaluation/evaluate_checkpoint.cpp
+  evaluation/predict_frame.cpp
+  trainer.cpp)

@@ -80,10 +80,17 @@ DetectorOutput SecondIoUImpl::forward(const Batch& batch) {
         batch.is_target.defined() ? batch.is_target.to(at::kBool) : at::zeros({b}, at::kBool);
     const AnchorTargets targets = assign_targets(dense_head->anchors, dense_head->anchor_class, options.classes(),
                                                  batch.gt_boxes, batch.gt_classes);
+    // The per-domain weights (SFM masks) act on top of the loss's own code weights.
+    const auto& cw = options.loss().code_weights;
     const auto& sw = options.source_code_weights();
     const auto& tw = options.target_code_weights();
-    const at::Tensor src_w = at::tensor(std::vector<double>(sw.begin(), sw.end()), at::kDouble);
-    const at::Tensor tgt_w = at::tensor(std::vector<double>(tw.begin(), tw.end()), at::kDouble);
+    std::vector<double> src(7), tgt(7);
+    for (size_t i = 0; i < 7; ++i) {
+      src[i] = cw[i] * sw[i];
+      tgt[i] = cw[i] * tw[i];
+    }
+    const at::Tensor src_w = at::tensor(src, at::kDouble);
+    const at::Tensor tgt_w = at::tensor(tgt, at::kDouble);
     const at::Tensor code_weights = at::where(is_target.unsqueeze(1), tgt_w.unsqueeze(0), src_w.unsqueeze(0)).to(at::kFloat);
     const at::Tensor cls_on = at::where(is_target, at::full({b}, options.target_cls_loss(), at::kBool),
                                         at::full({b}, options.source_cls_loss(), at::kBool));

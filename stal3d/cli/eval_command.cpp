@@ -1,10 +1,12 @@
-// `stal3d eval`: the KITTI evaluation of a result folder against KITTI labels; prints the
+// `stal3d eval`: the KITTI evaluation of a result folder against KITTI labels (--gt + --pred), or of
+// a trained checkpoint on an experiment's target val split (--config + --checkpoint); prints the
 // OpenPCDet-style table and optionally writes every number as JSON.
 
 #include <c10/util/Exception.h>
 #include <fmt/format.h>
 
 #include <chrono>
+#include <filesystem>
 #include <iostream>
 #include <sstream>
 
@@ -12,6 +14,7 @@
 #include "stal3d/eval/eval_io.h"
 #include "stal3d/eval/eval_table.h"
 #include "stal3d/eval/kitti_eval.h"
+#include "stal3d/trainers/evaluation/evaluate_checkpoint.h"
 
 namespace stal3d::cli {
 namespace {
@@ -24,6 +27,11 @@ struct EvalCommandOptions {
   std::string classes = "Car,Pedestrian,Cyclist";
   std::string json_path;
   bool quirk_r11_height = false;
+  // Model mode.
+  std::string config;
+  std::string checkpoint;
+  std::vector<std::string> overrides;
+  std::string out_dir;
 };
 
 std::vector<std::string> split_list(const std::string& s) {
@@ -38,6 +46,17 @@ std::vector<std::string> split_list(const std::string& s) {
 }
 
 void run_eval(const EvalCommandOptions& o) {
+  if (!o.config.empty()) {
+    TORCH_CHECK(!o.checkpoint.empty(), "--config needs --checkpoint (the model to evaluate)");
+    const std::string out = o.out_dir.empty() ? std::filesystem::path(o.checkpoint).parent_path().parent_path().string() +
+                                                    "/eval/" + std::filesystem::path(o.checkpoint).stem().string()
+                                              : o.out_dir;
+    const auto r = trainers::evaluate_checkpoint(o.config, o.overrides, o.checkpoint, out);
+    std::cout << eval::format_eval_table(r.result) << "wrote " << out << "/result.json\n";
+    return;
+  }
+  TORCH_CHECK(!o.gt_root.empty() && !o.pred_dir.empty(),
+              "eval needs --gt and --pred (a result folder) or --config and --checkpoint (a model)");
   const auto start = std::chrono::steady_clock::now();
   const std::vector<std::string> ids = o.frames_file.empty()
                                            ? eval::split_frame_ids(o.gt_root, o.split)
@@ -74,15 +93,17 @@ void register_eval(CLI::App& app, Action* action) {
       app.add_subcommand("eval", "KITTI AP (R11/R40; bbox, BEV, 3D, AOS) of a result folder");
   sub->add_option(
          "--gt", options->gt_root,
-         "KITTI data root (training/label_2 or label_2 inside, and ImageSets/) or a label folder")
-      ->required();
+         "KITTI data root (training/label_2 or label_2 inside, and ImageSets/) or a label folder");
   auto* split = sub->add_option("--split", options->split, "split name: <gt>/ImageSets/<split>.txt")
                     ->capture_default_str();
   sub->add_option("--frames", options->frames_file,
                   "frame-id list (one id per line) instead of --split")
       ->excludes(split);
-  sub->add_option("--pred", options->pred_dir, "KITTI result folder (<frame id>.txt, 16 fields)")
-      ->required();
+  sub->add_option("--pred", options->pred_dir, "KITTI result folder (<frame id>.txt, 16 fields)");
+  sub->add_option("--config", options->config, "experiment config: evaluate --checkpoint on its target val split");
+  sub->add_option("--checkpoint", options->checkpoint, "checkpoint written by stal3d train");
+  sub->add_option("--set", options->overrides, "override an experiment config value: key.sub=value");
+  sub->add_option("--out", options->out_dir, "model mode: output folder (default <run>/eval/<checkpoint>)");
   sub->add_option("--classes", options->classes, "comma-separated classes")->capture_default_str();
   sub->add_option("--json", options->json_path, "also write every number to this JSON file");
   sub->add_flag("--r11-height-quirk", options->quirk_r11_height,

@@ -57,6 +57,30 @@ void BevImage::draw_points(const at::Tensor& points, double z_lo, double z_hi) {
   }
 }
 
+void BevImage::draw_scalar_grid(const at::Tensor& values, double x_min, double x_max, double y_min, double y_max,
+                                double alpha) {
+  TORCH_CHECK(values.dim() == 2 && values.size(0) > 0 && values.size(1) > 0,
+              "draw_scalar_grid: values must be [H, W], got ", values.sizes());
+  TORCH_CHECK(x_max > x_min && y_max > y_min, "draw_scalar_grid: empty metric rectangle");
+  const at::Tensor v = values.to(at::kDouble).contiguous();
+  const int64_t h = v.size(0), w = v.size(1);
+  const double* d = v.data_ptr<double>();
+  for (int row = 0; row < height_; ++row) {
+    for (int col = 0; col < width_; ++col) {
+      // The inverse of to_pixel at the pixel centre.
+      const double y = view_.y_max - (col + 0.5) / view_.pixels_per_metre;
+      const double x = view_.x_max - (row + 0.5) / view_.pixels_per_metre;
+      if (x < x_min || x >= x_max || y < y_min || y >= y_max) continue;
+      const int64_t j = std::min<int64_t>(w - 1, static_cast<int64_t>((x - x_min) / (x_max - x_min) * w));
+      const int64_t i = std::min<int64_t>(h - 1, static_cast<int64_t>((y - y_min) / (y_max - y_min) * h));
+      const double t = std::clamp(d[i * w + j], 0.0, 1.0);
+      const double ramp[3] = {std::min(1.0, 3 * t), std::clamp(3 * t - 1, 0.0, 1.0), std::clamp(3 * t - 2, 0.0, 1.0)};
+      uint8_t* p = &pixels_[(static_cast<size_t>(row) * width_ + col) * 3];
+      for (int c = 0; c < 3; ++c) p[c] = static_cast<uint8_t>((1 - alpha) * p[c] + alpha * 255.0 * ramp[c]);
+    }
+  }
+}
+
 void BevImage::draw_line(double x0, double y0, double x1, double y1, Rgb colour, int thickness) {
   double c0, r0, c1, r1;
   to_pixel(x0, y0, &c0, &r0);
@@ -93,14 +117,39 @@ void BevImage::draw_boxes(const at::Tensor& boxes, Rgb colour, int thickness) {
   }
 }
 
-void BevImage::save_png(const std::string& path) const {
+namespace {
+
+void write_rgb_png(const std::string& path, int width, int height, const uint8_t* rgb) {
   std::string encoded;
   auto sink = [](void* context, void* data, int size) {
     static_cast<std::string*>(context)->append(static_cast<const char*>(data), size);
   };
-  const int ok = stbi_write_png_to_func(sink, &encoded, width_, height_, 3, pixels_.data(), width_ * 3);
+  const int ok = stbi_write_png_to_func(sink, &encoded, width, height, 3, rgb, width * 3);
   TORCH_CHECK(ok != 0, "PNG encoding failed for '", path, "'");
   write_file_atomic(path, encoded);
+}
+
+}  // namespace
+
+void BevImage::save_png(const std::string& path) const { write_rgb_png(path, width_, height_, pixels_.data()); }
+
+void BevImage::save_side_by_side(const std::vector<const BevImage*>& images, const std::string& path, int gap) {
+  TORCH_CHECK(!images.empty(), "save_side_by_side: no images for '", path, "'");
+  int width = 0, height = 0;
+  for (const BevImage* im : images) {
+    width += im->width_ + (width > 0 ? gap : 0);
+    height = std::max(height, im->height_);
+  }
+  std::vector<uint8_t> canvas(static_cast<size_t>(width) * height * 3, 255);
+  int x0 = 0;
+  for (const BevImage* im : images) {
+    for (int row = 0; row < im->height_; ++row) {
+      std::copy_n(&im->pixels_[static_cast<size_t>(row) * im->width_ * 3], im->width_ * 3,
+                  &canvas[(static_cast<size_t>(row) * width + x0) * 3]);
+    }
+    x0 += im->width_ + gap;
+  }
+  write_rgb_png(path, width, height, canvas.data());
 }
 
 }  // namespace stal3d::viz

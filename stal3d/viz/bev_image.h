@@ -30,9 +30,17 @@ class BevImage {
   // Boxes [M, 7]: outline plus a heading tick.
   void draw_boxes(const at::Tensor& boxes, Rgb colour, int thickness = 1);
   void draw_line(double x0, double y0, double x1, double y1, Rgb colour, int thickness = 1);
+  // A per-cell scalar map in [0, 1] over the metric rectangle [x_min, x_max] x [y_min, y_max]
+  // (values [H, W]: row i spans y, column j spans x, as a BEV feature map [H = y cells, W = x cells]),
+  // blended over the image with `alpha` in a black-red-yellow-white ramp.
+  void draw_scalar_grid(const at::Tensor& values, double x_min, double x_max, double y_min, double y_max,
+                        double alpha = 1.0);
 
   // Written atomically (temp file + rename).
   void save_png(const std::string& path) const;
+  // Several images left to right in one PNG (heights may differ; the rest is background), with a
+  // `gap` pixel separator.
+  static void save_side_by_side(const std::vector<const BevImage*>& images, const std::string& path, int gap = 4);
 
  private:
   bool to_pixel(double x, double y, double* col, double* row) const;

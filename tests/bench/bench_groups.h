@@ -10,5 +10,7 @@ void bench_sparse_conv(Report& report, const std::string& frame);
 void bench_eval(Report& report);
 void bench_detector(Report& report, const std::string& frame);
 void bench_sim(Report& report);
+// `frame`: a velodyne file of a KITTI training folder; every frame of that folder is used.
+void bench_data(Report& report, const std::string& frame);
 
 }  // namespace stal3d::bench

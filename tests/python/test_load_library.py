@@ -26,6 +26,14 @@ voxels, coords, num = ops.voxelize(points, [1.0, 1.0, 1.0], [0, 0, 0, 2, 2, 2], 
 assert num.tolist() == [2, 1] and coords.tolist() == [[0, 0, 0], [0, 0, 1]], (num, coords)
 assert ops.mean_vfe(voxels, num)[0, 3].item() == 2.0
 
+# Gradient reversal: identity forward, -lambda times the gradient backward.
+x = torch.randn(2, 3, dtype=torch.float64, requires_grad=True)
+y = ops.grad_reverse(x, 0.5)
+assert torch.equal(y.detach(), x.detach()), y
+g = torch.randn(2, 3, dtype=torch.float64)
+(grad,) = torch.autograd.grad(y, x, g)
+assert torch.equal(grad, g * -0.5), (grad, g)
+
 try:
     ops.boxes_iou_bev(torch.zeros(3), b)
 except RuntimeError as e:

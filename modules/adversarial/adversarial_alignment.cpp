@@ -1,0 +1,95 @@
+#include "stal3d/modules/adversarial/adversarial_alignment.h"
+
+#include <ATen/ATen.h>
+#include <c10/util/Exception.h>
+
+#include <cmath>
+
+#include "stal3d/modules/adversarial/feature_richness.h"
+
+namespace stal3d::nn {
+
+void validate(const AdversarialAlignmentOptions& o) {
+  TORCH_CHECK(std::isfinite(o.topk()) && o.topk() >= 0 && o.topk() <= 1,
+              "AdversarialAlignmentOptions: topk must be in [0, 1], got ", o.topk());
+  TORCH_CHECK(std::isfinite(o.beta()) && o.beta() >= 0, "AdversarialAlignmentOptions: beta must be >= 0, got ",
+              o.beta());
+  TORCH_CHECK(std::isfinite(o.loss_weight()) && o.loss_weight() >= 0,
+              "AdversarialAlignmentOptions: loss_weight must be >= 0, got ", o.loss_weight());
+  validate(o.classifier());
+  validate(o.grl());
+}
+
+void AdversarialAlignmentImpl::reset() {
+  validate(options);
+  grl = register_module("grl", GradientReversal(GradientReversalOptions(grl_lambda(options.grl(), 0.0))));
+  classifier = register_module("classifier", DomainClassifier(options.classifier()));
+}
+
+at::Tensor AdversarialAlignmentImpl::location_weights(const at::Tensor& features, const at::Tensor& cls_map) const {
+  const int64_t b = features.size(0), h = features.size(2), w = features.size(3);
+  switch (options.weighting()) {
+    case AlignmentWeighting::kFrs: {
+      TORCH_CHECK(cls_map.defined() && cls_map.dim() == 4 && cls_map.size(0) == b && cls_map.size(2) == h &&
+                      cls_map.size(3) == w,
+                  "AdversarialAlignment: FRS weighting needs cls_map [", b, ", A * num_class, ", h, ", ", w,
+                  "], got ", cls_map.defined() ? cls_map.sizes() : at::IntArrayRef{});
+      const at::Tensor score = feature_richness(cls_map).to(features.scalar_type());
+      return score * topk_location_mask(score, options.topk()).to(score.scalar_type());
+    }
+    case AlignmentWeighting::kUniform:
+      return at::ones({b, h, w}, features.options().requires_grad(false));
+    case AlignmentWeighting::kChannelAttention:
+      return channel_attention(features, options.beta());
+  }
+  TORCH_CHECK(false, "AdversarialAlignment: unknown weighting");
+}
+
+AlignmentOutput AdversarialAlignmentImpl::forward(const at::Tensor& features, const at::Tensor& cls_map,
+                                                  const at::Tensor& is_target, double progress) {
+  TORCH_CHECK(features.defined() && features.dim() == 4, "AdversarialAlignment: spatial_features_2d must be [B, C, H, W], got ",
+              features.defined() ? features.sizes() : at::IntArrayRef{});
+  const int64_t b = features.size(0), h = features.size(2), w = features.size(3);
+  TORCH_CHECK(is_target.defined() && is_target.dim() == 1 && is_target.size(0) == b,
+              "AdversarialAlignment: is_target must be [", b, "] (one flag per sample), got ",
+              is_target.defined() ? is_target.sizes() : at::IntArrayRef{});
+  AlignmentOutput out;
+  out.lambda = grl_lambda(options.grl(), progress);
+  grl->set_lambda(out.lambda);
+  out.logits = classifier->forward(grl->forward(features)).squeeze(1);  // [B, H, W]
+  out.weights = location_weights(features, cls_map);
+
+  const at::Tensor target = is_target.to(features.device(), at::kBool);
+  const at::Tensor source_label = at::logical_not(target).to(out.logits.scalar_type()).view({b, 1, 1});
+  const at::Tensor bce = at::binary_cross_entropy_with_logits(out.logits, source_label.expand_as(out.logits),
+                                                              /*weight=*/{}, /*pos_weight=*/{}, at::Reduction::None);
+  const at::Tensor weighted = (out.weights * bce).sum({1, 2});  // [B]
+  auto part = [&](const at::Tensor& in_domain) {
+    const at::Tensor sel = in_domain.to(weighted.scalar_type());
+    const at::Tensor sum = (weighted * sel).sum();
+    at::Tensor z;
+    switch (options.normaliser()) {
+      case AlignmentNormaliser::kWeightSum:
+        // All-zero weights (k = 0 or no sample of the domain) give 0 / tiny = 0.
+        z = (out.weights.sum({1, 2}) * sel).sum().clamp_min(1e-12);
+        break;
+      case AlignmentNormaliser::kLocations:
+        z = (sel.sum() * static_cast<double>(h * w)).clamp_min(1.0);
+        break;
+      case AlignmentNormaliser::kNone:
+        z = at::ones({}, sum.options());
+        break;
+    }
+    return sum / z * options.loss_weight();
+  };
+  out.source_loss = part(at::logical_not(target));
+  out.target_loss = part(target);
+  out.loss = out.source_loss + out.target_loss;
+  {
+    const at::Tensor says_source = out.logits.detach() > 0;
+    out.domain_accuracy = (says_source == at::logical_not(target).view({b, 1, 1})).to(at::kDouble).mean();
+  }
+  return out;
+}
+
+}  // namespace stal3d::nn

@@ -1,0 +1,127 @@
+#include "stal3d/config/adversarial_config.h"
+
+#include <c10/util/Exception.h>
+
+#include <cmath>
+#include <utility>
+#include <vector>
+
+namespace stal3d::config {
+namespace {
+
+// "<file>: key" at the root, "<path>.key" below (as JsonObject names keys).
+std::string key_path(const JsonObject& o, const std::string& key) {
+  const std::string& p = o.path();
+  return !p.empty() && p.back() == ':' ? p + " " + key : p + "." + key;
+}
+
+// Reads a string key restricted to `choices`; the error lists them.
+template <typename E>
+E choice(JsonObject& o, const std::string& key, E fallback, const std::vector<std::pair<std::string, E>>& choices) {
+  if (!o.has(key)) return fallback;
+  const std::string v = o.require<std::string>(key);
+  std::string names;
+  for (const auto& [name, value] : choices) {
+    if (name == v) return value;
+    names += (names.empty() ? "" : ", ") + name;
+  }
+  TORCH_CHECK(false, key_path(o, key), ": expected one of ", names, ", got '", v, "'");
+  return fallback;
+}
+
+double number_in(JsonObject& o, const std::string& key, double fallback, double lo, double hi) {
+  const double v = o.get<double>(key, fallback);
+  TORCH_CHECK(std::isfinite(v) && v >= lo && v <= hi, key_path(o, key), ": expected a number in [", lo, ", ", hi,
+              "], got ", v);
+  return v;
+}
+
+SfmDomainSwitches switches(JsonObject o) {
+  SfmDomainSwitches s;
+  s.cls = o.get<bool>("cls", s.cls);
+  s.reg = o.get<bool>("reg", s.reg);
+  s.size_filter = o.get<bool>("size_filter", s.size_filter);
+  o.finish();
+  return s;
+}
+
+}  // namespace
+
+nn::AdversarialAlignmentOptions parse_adversarial_config(JsonObject o, int64_t in_channels) {
+  nn::AdversarialAlignmentOptions a{nn::DomainClassifierOptions(in_channels)};
+  const double inf = INFINITY;
+  a.loss_weight(number_in(o, "loss_weight", a.loss_weight(), 0, inf));
+  a.weighting(choice<nn::AlignmentWeighting>(o, "weighting", a.weighting(),
+                                             {{"frs", nn::AlignmentWeighting::kFrs},
+                                              {"uniform", nn::AlignmentWeighting::kUniform},
+                                              {"channel_attention", nn::AlignmentWeighting::kChannelAttention}}));
+  a.topk(number_in(o, "topk", a.topk(), 0, 1));
+  a.beta(number_in(o, "beta", a.beta(), 0, inf));
+  a.normaliser(choice<nn::AlignmentNormaliser>(o, "normaliser", a.normaliser(),
+                                               {{"weight_sum", nn::AlignmentNormaliser::kWeightSum},
+                                                {"locations", nn::AlignmentNormaliser::kLocations},
+                                                {"none", nn::AlignmentNormaliser::kNone}}));
+  if (o.has("classifier")) {
+    JsonObject c = o.object("classifier");
+    nn::DomainClassifierOptions d(in_channels);
+    d.hidden_channels(c.get<std::vector<int64_t>>("hidden_channels", d.hidden_channels()));
+    // The default kernels (3 then 1x1s) follow the number of hidden layers unless given.
+    std::vector<int64_t> kernels(d.hidden_channels().size() + 1, 1);
+    kernels[0] = 3;
+    d.kernel_sizes(c.get<std::vector<int64_t>>("kernel_sizes", kernels));
+    c.finish();
+    try {
+      nn::validate(d);
+    } catch (const c10::Error& e) {
+      TORCH_CHECK(false, c.path(), ": ", e.what_without_backtrace());
+    }
+    a.classifier(d);
+  }
+  if (o.has("grl")) {
+    JsonObject g = o.object("grl");
+    nn::GrlScheduleOptions s;
+    s.schedule(choice<nn::GrlSchedule>(g, "schedule", s.schedule(),
+                                       {{"fixed", nn::GrlSchedule::kFixed}, {"dann", nn::GrlSchedule::kDann}}));
+    s.lambda(number_in(g, "lambda", s.lambda(), 0, inf));
+    g.finish();
+    a.grl(s);
+  }
+  o.finish();
+  try {
+    nn::validate(a);
+  } catch (const c10::Error& e) {
+    TORCH_CHECK(false, o.path(), ": ", e.what_without_backtrace());
+  }
+  return a;
+}
+
+nn::AdversarialAlignmentOptions parse_adversarial_config(const nlohmann::json& block, const std::string& source,
+                                                         int64_t in_channels) {
+  return parse_adversarial_config(JsonObject(block, source + ":"), in_channels);
+}
+
+SfmConfig parse_sfm_config(JsonObject o) {
+  SfmConfig s;
+  if (o.has("source")) s.source = switches(o.object("source"));
+  if (o.has("target")) s.target = switches(o.object("target"));
+  o.finish();
+  return s;
+}
+
+SfmConfig parse_sfm_config(const nlohmann::json& block, const std::string& source) {
+  return parse_sfm_config(JsonObject(block, source + ":"));
+}
+
+nn::CodeWeights sfm_code_mask(const SfmDomainSwitches& s) {
+  if (!s.reg) return nn::CodeWeights{0, 0, 0, 0, 0, 0, 0};
+  return s.size_filter ? nn::scale_filtered_code_weights() : nn::CodeWeights{1, 1, 1, 1, 1, 1, 1};
+}
+
+void apply_sfm(const SfmConfig& sfm, nn::SecondIoUOptions& model) {
+  model.source_code_weights(sfm_code_mask(sfm.source));
+  model.target_code_weights(sfm_code_mask(sfm.target));
+  model.source_cls_loss(sfm.source.cls);
+  model.target_cls_loss(sfm.target.cls);
+}
+
+}  // namespace stal3d::config

@@ -1,0 +1,98 @@
+#pragma once
+// An experiment (configs/experiments/*.json, what `stal3d train` runs) -> validated typed options.
+// It names a model config and the source / target dataset configs, and holds the two training
+// stages: Stage I `pretrain` on the labelled source, Stage II `adapt` (self-training rounds with a
+// memory bank, joint source + target batches, optional adversarial alignment and scale filtering).
+// File paths inside an experiment are relative to the working directory (run from the repository
+// root, as OpenPCDet's tools/ are run from tools/); `--set` can point them anywhere.
+
+#include <nlohmann/json.hpp>
+
+#include <array>
+#include <string>
+#include <vector>
+
+#include "stal3d/config/model_config.h"
+#include "stal3d/data/dataset_config.h"
+#include "stal3d/trainers/optim/one_cycle.h"
+
+namespace stal3d::config {
+
+struct DomainSetup {
+  std::string dataset_path;      // the dataset config file
+  data::DatasetConfig dataset;   // with the experiment's "set" overrides merged in
+  std::string train_split, val_split;
+  int64_t max_train_frames = 0;  // 0 = the whole split (the lite tasks cut frames, not the method)
+  int64_t max_val_frames = 0;
+};
+
+// How one domain's batch enters a joint step (ST3D++'s SRC/TAR blocks): whether it is used, the
+// overall weight and the separate weights of the class, box (loc + dir) and IoU terms.
+struct DomainLossConfig {
+  bool use = true;
+  double weight = 1.0;
+  double cls = 1.0, box = 1.0, iou = 1.0;
+};
+
+struct PseudoLabelConfig {
+  bool enabled = true;                    // false: target batches bring no detection loss (AL only)
+  std::vector<double> pos_thresh{0.6};    // per class (one value = every class)
+  std::vector<double> neg_thresh{0.2};
+  std::vector<int64_t> update_epochs{0};  // rounds at these epochs ...
+  int64_t interval = 2;                   // ... and at every multiple of `interval` (> 0)
+  bool memory_ensemble = true;            // consistency ensemble (3-D IoU match, higher score wins)
+  double memory_iou_thresh = 0.1;
+  bool memory_voting = true;
+  int64_t ignore_after = 2, remove_after = 3;
+};
+
+struct PretrainConfig {
+  int64_t epochs = 0;  // 0 skips Stage I (e.g. adapting a given checkpoint)
+  int64_t batch_size = 4;
+  trainers::OneCycleOptions optim;
+  int64_t eval_every = 0;  // evaluate on the target val split every N epochs; 0 = at the end only
+};
+
+struct AdaptConfig {
+  bool enabled = false;
+  int64_t epochs = 30;
+  int64_t batch_size = 4;
+  trainers::OneCycleOptions optim;
+  std::string init_checkpoint;  // Stage-I weights; empty = this run's own pretrain result
+  PseudoLabelConfig pseudo_label;
+  DomainLossConfig source{true, 1.0, 1.0, 1.0, 1.0};
+  DomainLossConfig target{true, 1.0, 1.0, 1.0, 1.0};
+  bool target_augment = true;     // the target dataset's augmentation list applies to target batches
+  bool dsnorm = false;            // ST3D++ domain-specific BatchNorm statistics
+  nlohmann::json adversarial;     // null = no adversarial alignment; else the module's options
+  nlohmann::json sfm;             // null = no scale filtering; else per-domain switches
+};
+
+struct EvalConfig {
+  std::vector<std::string> classes;  // default: the model's classes
+  bool fov_filter = true;            // keep predictions whose centre is in the camera view (KITTI)
+};
+
+struct ExperimentConfig {
+  explicit ExperimentConfig(ModelConfig model_config) : model(std::move(model_config)) {}
+  std::string name;
+  std::string tag = "default";
+  std::string description;
+  uint64_t seed = 0;
+  int64_t num_workers = 1;  // loader threads
+  int64_t log_every = 10;   // steps between log lines when stdout is not a terminal
+  std::string model_path;
+  ModelConfig model;  // SecondIoUOptions has no default: the experiment is built around its model
+  DomainSetup source, target;
+  PretrainConfig pretrain;
+  AdaptConfig adapt;
+  EvalConfig eval;
+  nlohmann::json resolved;  // the merged JSON after `_base_` and `--set`, as written to the run folder
+};
+
+// `source` names the origin in error messages (a file name).
+ExperimentConfig parse_experiment_config(const nlohmann::json& json, const std::string& source);
+// load_layered_json + apply_overrides + parse_experiment_config.
+ExperimentConfig load_experiment_config(const std::string& path, const std::vector<std::string>& overrides = {});
+
+}  // namespace stal3d::config

@@ -1,0 +1,32 @@
+#pragma once
+// Frames -> the detector's typed Batch: per-frame voxelization (optional point shuffle first, as
+// OpenPCDet's shuffle_points in training), coords with the batch index, GT boxes padded to the
+// largest frame (zero rows, class 0).
+
+#include <cstdint>
+#include <random>
+#include <vector>
+
+#include "stal3d/data/frame.h"
+#include "stal3d/modules/detectors/batch.h"
+
+namespace stal3d::config {
+struct ModelConfig;
+}
+
+namespace stal3d::data {
+
+struct VoxelGridOptions { std::vector<double> voxel_size, point_cloud_range; int64_t max_points_per_voxel = 5, max_voxels = 16000; };
+
+// The model's grid with its train or test voxel limit (spec 1.1: 80 000 / 90 000 for the DA model).
+VoxelGridOptions voxel_grid(const config::ModelConfig& model, bool train);
+
+// gt_boxes [B, max(Mmax, 1), 7]; a frame's points are shuffled with shuffle_rng when given.
+nn::Batch collate(const std::vector<Frame>& frames, const VoxelGridOptions& voxels, bool is_target,
+                  std::mt19937_64* shuffle_rng /* nullptr = no point shuffle */);
+
+// A deterministic permutation of [0, n) (Fisher-Yates on rng; identical on every platform, unlike
+// std::shuffle).
+std::vector<int64_t> random_permutation(int64_t n, std::mt19937_64& rng);
+
+}  // namespace stal3d::data

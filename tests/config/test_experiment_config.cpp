@@ -1,0 +1,117 @@
+// Layered experiment configs: `_base_` inheritance, `--set` overrides and the strict typed parse.
+
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include "stal3d/config/config_loader.h"
+#include "stal3d/config/experiment_config.h"
+#include "support.h"
+
+namespace stal3d::test {
+namespace {
+namespace fs = std::filesystem;
+
+std::string src(const std::string& relative) { return std::string(STAL3D_SOURCE_DIR) + "/" + relative; }
+
+class ConfigFiles : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() / ("stal3d_cfg_" + std::to_string(::getpid()) + "_" +
+                                        ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+  std::string write(const std::string& name, const std::string& text) {
+    const fs::path p = dir_ / name;
+    fs::create_directories(p.parent_path());
+    std::ofstream(p) << text;
+    return p.string();
+  }
+  fs::path dir_;
+};
+
+TEST_F(ConfigFiles, BaseInheritanceMergesObjectsAndReplacesArrays) {
+  write("a.json", R"({"x": {"p": 1, "q": [1, 2]}, "y": "a"})");
+  write("sub/b.json", R"({"_base_": "../a.json", "x": {"q": [3]}, "z": 2})");
+  const std::string c = write("c.json", R"({"_base_": "sub/b.json", "x": {"p": 5, "r": {"_delete_": true, "k": 1}}})");
+  const nlohmann::json j = config::load_layered_json(c);
+  EXPECT_EQ(j, nlohmann::json::parse(R"({"x": {"p": 5, "q": [3], "r": {"k": 1}}, "y": "a", "z": 2})"));
+  EXPECT_FALSE(j.contains("_base_"));
+}
+
+TEST_F(ConfigFiles, BaseCyclesAndMissingBasesAreErrors) {
+  write("a.json", R"({"_base_": "b.json"})");
+  const std::string b = write("b.json", R"({"_base_": "a.json"})");
+  STAL3D_EXPECT_THROWS_WITH(config::load_layered_json(b), "cycle");
+  const std::string m = write("m.json", R"({"_base_": "nowhere.json"})");
+  STAL3D_EXPECT_THROWS_WITH(config::load_layered_json(m), "nowhere.json does not exist");
+}
+
+TEST(ConfigOverrides, ValuesParseAsJsonOrStayStrings) {
+  nlohmann::json j = nlohmann::json::parse(R"({"a": {"b": 1, "list": [{"k": 0}, {"k": 1}]}})");
+  config::apply_overrides(j, {"a.b=2.5", "a.c=hello", "a.list[1].k=[1,2]", "d.e=true", "a.s=\"007\""});
+  EXPECT_EQ(j["a"]["b"], 2.5);
+  EXPECT_EQ(j["a"]["c"], "hello");
+  EXPECT_EQ(j["a"]["list"][1]["k"], nlohmann::json::parse("[1,2]"));
+  EXPECT_EQ(j["d"]["e"], true);
+  EXPECT_EQ(j["a"]["s"], "007");
+  STAL3D_EXPECT_THROWS_WITH(config::apply_override(j, "a.list[5].k=1"), "no element 5");
+  STAL3D_EXPECT_THROWS_WITH(config::apply_override(j, "a.b.c=1"), "not an object");
+  STAL3D_EXPECT_THROWS_WITH(config::apply_override(j, "novalue"), "expected key.sub=value");
+}
+
+// Every experiment under configs/experiments parses (paths relative to the repository root).
+TEST(ExperimentConfigs, EveryShippedExperimentParses) {
+  const fs::path cwd = fs::current_path();
+  fs::current_path(STAL3D_SOURCE_DIR);
+  int64_t n = 0;
+  for (const auto& e : fs::recursive_directory_iterator("configs/experiments")) {
+    if (e.path().extension() != ".json" || e.path().string().find("/base/") != std::string::npos) continue;
+    SCOPED_TRACE(e.path().string());
+    EXPECT_NO_THROW({
+      const config::ExperimentConfig c = config::load_experiment_config(e.path().string());
+      EXPECT_FALSE(c.name.empty());
+    });
+    ++n;
+  }
+  fs::current_path(cwd);
+  EXPECT_GE(n, 10);
+}
+
+TEST(ExperimentConfigs, StalThreeDHasTheSfmAndAdversarialBlocksAndTheirDefaults) {
+  const fs::path cwd = fs::current_path();
+  fs::current_path(STAL3D_SOURCE_DIR);
+  const config::ExperimentConfig c = config::load_experiment_config("configs/experiments/stal3d.json");
+  fs::current_path(cwd);
+  EXPECT_EQ(c.name, "stal3d");
+  EXPECT_TRUE(c.adapt.enabled);
+  EXPECT_DOUBLE_EQ(c.adapt.optim.lr_max, 0.0015);  // the paper's self-training LR
+  EXPECT_FALSE(c.adapt.adversarial.is_null());
+  EXPECT_EQ(c.adapt.sfm["target"]["cls"], false);
+  EXPECT_EQ(c.source.dataset.class_names, (std::vector<std::string>{"Car", "Pedestrian", "Cyclist"}));
+  EXPECT_EQ(c.pretrain.epochs, 0);
+  EXPECT_TRUE(c.adapt.pseudo_label.memory_voting);
+}
+
+TEST(ExperimentConfigs, ErrorsNameTheFileAndTheKey) {
+  const fs::path cwd = fs::current_path();
+  fs::current_path(STAL3D_SOURCE_DIR);
+  const std::string f = "configs/experiments/stal3d.json";
+  STAL3D_EXPECT_THROWS_WITH(config::load_experiment_config(f, {"adapt.epoch=3"}), "adapt.epoch");
+  STAL3D_EXPECT_THROWS_WITH(config::load_experiment_config(f, {"adapt.epochs=three"}), "adapt.epochs");
+  STAL3D_EXPECT_THROWS_WITH(config::load_experiment_config(f, {"model=configs/models/missing.json"}),
+                            "configs/models/missing.json does not exist");
+  STAL3D_EXPECT_THROWS_WITH(config::load_experiment_config(f, {"adapt.pseudo_label.pos_thresh=[0.1]",
+                                                               "adapt.pseudo_label.neg_thresh=[0.3]"}),
+                            "neg_thresh <= pos_thresh");
+  STAL3D_EXPECT_THROWS_WITH(config::load_experiment_config(f, {"source.set.class_names=Car"}), "class_names");
+  STAL3D_EXPECT_THROWS_WITH(config::load_experiment_config("configs/experiments/nope.json"), "does not exist");
+  fs::current_path(cwd);
+}
+
+}  // namespace
+}  // namespace stal3d::test

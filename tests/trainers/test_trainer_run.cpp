@@ -1,0 +1,154 @@
+// The Trainer end to end on tiny simulated data: Stage I, pseudo-label rounds, joint adaptation,
+// evaluation and the run folder; a killed run resumed from its checkpoint ends with the weights of
+// an uninterrupted one; empty pseudo-labels still train.
+
+#include <ATen/ATen.h>
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include "stal3d/config/config_loader.h"
+#include "stal3d/config/experiment_config.h"
+#include "stal3d/modules/detectors/second_iou.h"
+#include "stal3d/trainers/checkpoint/checkpoint.h"
+#include "stal3d/trainers/logging/metrics_log.h"
+#include "stal3d/trainers/pseudo_label/round_file.h"
+#include "stal3d/trainers/trainer.h"
+#include "support.h"
+#include "trainers/trainer_test_data.h"
+
+namespace stal3d::test {
+namespace {
+namespace fs = std::filesystem;
+
+std::string fresh_dir(const std::string& name) {
+  const fs::path p = fs::temp_directory_path() / ("stal3d_trainer_" + name + "_" + std::to_string(::getpid()));
+  fs::remove_all(p);
+  return p.string();
+}
+
+config::ExperimentConfig experiment(const std::string& name, std::vector<std::string> extra) {
+  std::vector<std::string> o = tiny_overrides();
+  o.insert(o.end(), extra.begin(), extra.end());
+  return config::load_experiment_config(source_path("configs/experiments/" + name + ".json"), o);
+}
+
+// STAL3D with a 1-epoch Stage I, 2 adaptation epochs, a round at every epoch, low thresholds so the
+// barely trained model produces pseudo-labels at all.
+std::vector<std::string> short_stal3d() {
+  return {"pretrain.epochs=1", "pretrain.batch_size=2", "adapt.epochs=2", "adapt.batch_size=2",
+          "adapt.pseudo_label.interval=1", "adapt.pseudo_label.pos_thresh=[0.1]",
+          "adapt.pseudo_label.neg_thresh=[0.05]"};
+}
+
+trainers::TrainerOptions options(const std::string& out, bool resume = false, int64_t crash_after = -1) {
+  trainers::TrainerOptions t;
+  t.output_dir = out;
+  t.resume = resume;
+  t.progress = false;
+  t.crash_after_steps = crash_after;
+  return t;
+}
+
+std::vector<at::Tensor> final_weights(const config::ExperimentConfig& cfg, const std::string& ckpt) {
+  nn::SecondIoU model(cfg.model.model);
+  trainers::load_model_weights(ckpt, *model);
+  std::vector<at::Tensor> w;
+  for (const auto& p : model->named_parameters()) w.push_back(p.value().clone());
+  for (const auto& b : model->named_buffers()) w.push_back(b.value().clone());
+  return w;
+}
+
+TEST(TrainerRun, PretrainRoundsAdaptEvaluateWriteTheRunFolder) {
+  const std::string out = fresh_dir("full");
+  std::vector<std::string> extra = short_stal3d();
+  config::ExperimentConfig cfg = experiment("stal3d", extra);
+  trainers::Trainer trainer(cfg, options(out));
+  const nlohmann::json report = trainer.run();
+
+  for (const char* f : {"config.json", "log.txt", "metrics.jsonl", "report.json", "ckpt/pretrain_final.pt",
+                        "ckpt/adapt_final.pt", "ckpt/latest.txt", "ps_label/round_0.json", "ps_label/round_1.json",
+                        "eval/final/result.json", "eval/final/result.txt", "plots/loss.png"})
+    EXPECT_TRUE(fs::exists(out + "/" + f)) << f;
+  // One KITTI result file per target val frame.
+  int64_t results = 0;
+  for (const auto& e : fs::directory_iterator(out + "/eval/final/data")) results += e.path().extension() == ".txt";
+  EXPECT_EQ(results, 4);
+
+  int64_t steps = 0, rounds = 0, evals = 0;
+  for (const nlohmann::json& r : trainers::read_metrics(out + "/metrics.jsonl")) {
+    const std::string kind = r["kind"];
+    if (kind == "step") {
+      ++steps;
+      EXPECT_EQ(r["step"].get<int64_t>(), steps);  // one line per optimizer step, numbered across both stages
+      if (r["stage"] == "adapt") {
+        // STAL3D's terms: source detection + adversarial, target regression + adversarial, no target class term.
+        EXPECT_TRUE(r.contains("loss/src/cls") && r.contains("loss/src/adv") && r.contains("loss/tgt/adv"));
+        EXPECT_TRUE(r.contains("loss/tgt/loc"));
+        EXPECT_EQ(r["loss/tgt/cls"].get<double>(), 0.0);
+      }
+    }
+    rounds += kind == "round";
+    evals += kind == "eval";
+  }
+  EXPECT_EQ(steps, 2 + 2 * 2);  // Stage I: 4 frames / batch 2; Stage II: 2 epochs of 2 target batches
+  EXPECT_EQ(rounds, 2);
+  EXPECT_GE(evals, 1);
+  EXPECT_EQ(report["final"]["name"], "final");
+  EXPECT_TRUE(report["best"].contains("ap"));
+
+  // The round file counts what the memory bank holds.
+  const trainers::RoundFile round = trainers::read_round_file(out + "/ps_label/round_1.json");
+  EXPECT_EQ(round.round, 1);
+  EXPECT_EQ(static_cast<int64_t>(round.labels.size()), 4);
+
+  // A second run into the same folder without --resume refuses and leaves it untouched.
+  STAL3D_EXPECT_THROWS_WITH(trainers::Trainer(cfg, options(out)).run(), "--resume");
+  EXPECT_TRUE(fs::exists(out + "/ckpt/adapt_final.pt"));
+}
+
+TEST(TrainerRun, KilledRunResumesToTheWeightsOfAnUninterruptedOne) {
+  const std::vector<std::string> extra = short_stal3d();
+  const config::ExperimentConfig cfg = experiment("stal3d", extra);
+  const std::string straight = fresh_dir("straight");
+  trainers::Trainer(cfg, options(straight)).run();
+
+  const std::string killed = fresh_dir("killed");
+  // Killed in the second adaptation epoch (2 Stage-I steps + 2 of epoch 1 + 1).
+  EXPECT_THROW(trainers::Trainer(cfg, options(killed, false, 5)).run(), trainers::SimulatedCrash);
+  EXPECT_FALSE(fs::exists(killed + "/ckpt/adapt_final.pt"));
+  trainers::Trainer(cfg, options(killed, true)).run();
+
+  const auto a = final_weights(cfg, straight + "/ckpt/adapt_final.pt");
+  const auto b = final_weights(cfg, killed + "/ckpt/adapt_final.pt");
+  ASSERT_EQ(a.size(), b.size());
+  for (size_t i = 0; i < a.size(); ++i) EXPECT_TRUE(at::equal(a[i], b[i])) << "tensor " << i;
+  // The replayed steps are not logged twice.
+  int64_t steps = 0;
+  for (const nlohmann::json& r : trainers::read_metrics(killed + "/metrics.jsonl")) steps += r["kind"] == "step";
+  EXPECT_EQ(steps, 6);
+  // The rounds match too (the memory bank was restored, not rebuilt from scratch).
+  std::ifstream r1(straight + "/ps_label/round_1.json"), r2(killed + "/ps_label/round_1.json");
+  EXPECT_EQ(std::string(std::istreambuf_iterator<char>(r1), {}), std::string(std::istreambuf_iterator<char>(r2), {}));
+}
+
+TEST(TrainerRun, EmptyPseudoLabelsStillTrain) {
+  const std::string out = fresh_dir("empty");
+  // A threshold above every score: every target frame has zero boxes (all anchors background).
+  std::vector<std::string> extra = {"adapt.epochs=1", "adapt.batch_size=2", "adapt.pseudo_label.pos_thresh=[1.0]",
+                                    "adapt.pseudo_label.neg_thresh=[1.0]", "pretrain.epochs=1",
+                                    "pretrain.batch_size=2"};
+  const config::ExperimentConfig cfg = experiment("st", extra);
+  trainers::Trainer(cfg, options(out)).run();
+  const trainers::RoundFile round = trainers::read_round_file(out + "/ps_label/round_0.json");
+  for (const auto& [id, boxes] : round.labels) EXPECT_TRUE(boxes.empty()) << id;
+  int64_t adapt_steps = 0;
+  for (const nlohmann::json& r : trainers::read_metrics(out + "/metrics.jsonl"))
+    adapt_steps += r["kind"] == "step" && r["stage"] == "adapt";
+  EXPECT_EQ(adapt_steps, 2);
+}
+
+}  // namespace
+}  // namespace stal3d::test

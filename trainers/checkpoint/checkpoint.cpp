@@ -1,0 +1,144 @@
+#include "stal3d/trainers/checkpoint/checkpoint.h"
+
+#include <ATen/ATen.h>
+#include <ATen/CPUGeneratorImpl.h>
+#include <c10/util/Exception.h>
+#include <torch/serialize/input-archive.h>
+#include <torch/serialize/output-archive.h>
+
+#include <filesystem>
+#include <mutex>
+#include <sstream>
+
+#include "stal3d/common/atomic_file.h"
+
+namespace stal3d::trainers {
+namespace {
+
+constexpr int64_t kFormatVersion = 1;
+
+nlohmann::json state_to_json(const CheckpointState& s) {
+  return {{"format", kFormatVersion}, {"stage", s.stage},  {"epoch", s.epoch},
+          {"global_step", s.global_step}, {"round", s.round}, {"meta", s.meta}};
+}
+
+CheckpointState state_from_json(const std::string& text, const std::string& path) {
+  const nlohmann::json j = nlohmann::json::parse(text, nullptr, false);
+  TORCH_CHECK(!j.is_discarded() && j.is_object(), path, ": checkpoint state is not valid JSON");
+  TORCH_CHECK(j.value("format", int64_t{0}) == kFormatVersion, path, ": checkpoint format ", j.value("format", 0),
+              ", this build reads format ", kFormatVersion);
+  CheckpointState s;
+  s.stage = j.at("stage").get<std::string>();
+  s.epoch = j.at("epoch").get<int64_t>();
+  s.global_step = j.at("global_step").get<int64_t>();
+  s.round = j.at("round").get<int64_t>();
+  s.meta = j.at("meta");
+  return s;
+}
+
+void open_archive(torch::serialize::InputArchive& archive, const std::string& path) {
+  TORCH_CHECK(std::filesystem::exists(path), path, ": checkpoint file does not exist");
+  try {
+    archive.load_from(path);
+  } catch (const c10::Error& e) {
+    TORCH_CHECK(false, path, ": not a readable stal3d checkpoint (", e.what_without_backtrace(), ")");
+  }
+}
+
+CheckpointState read_state(torch::serialize::InputArchive& archive, const std::string& path) {
+  c10::IValue v;
+  TORCH_CHECK(archive.try_read("state", v) && v.isString(), path, ": checkpoint has no state record");
+  return state_from_json(v.toStringRef(), path);
+}
+
+void read_module(torch::serialize::InputArchive& archive, const std::string& key, torch::nn::Module& module,
+                 const std::string& path) {
+  torch::serialize::InputArchive sub;
+  TORCH_CHECK(archive.try_read(key, sub), path, ": checkpoint has no '", key, "' part");
+  try {
+    module.load(sub);
+  } catch (const c10::Error& e) {
+    TORCH_CHECK(false, path, ": the '", key, "' part does not fit this model (", e.what_without_backtrace(),
+                "); was it written with another model config?");
+  }
+}
+
+}  // namespace
+
+void save_checkpoint(const std::string& path, const CheckpointParts& parts, const CheckpointState& state) {
+  TORCH_CHECK(parts.model != nullptr, "save_checkpoint: a model is required");
+  torch::serialize::OutputArchive archive;
+  archive.write("state", c10::IValue(state_to_json(state).dump()));
+  torch::serialize::OutputArchive model;
+  parts.model->save(model);
+  archive.write("model", model);
+  if (parts.aux) {
+    torch::serialize::OutputArchive aux;
+    parts.aux->save(aux);
+    archive.write("aux", aux);
+  }
+  if (parts.optimizer) {
+    torch::serialize::OutputArchive opt;
+    parts.optimizer->save(opt);
+    archive.write("optimizer", opt);
+  }
+  if (parts.tensors) {
+    torch::serialize::OutputArchive extras;
+    for (const auto& [name, t] : *parts.tensors) extras.write(name, t, /*is_buffer=*/true);
+    archive.write("tensors", extras);
+  }
+  archive.write("rng", at::detail::getDefaultCPUGenerator().get_state(), /*is_buffer=*/true);
+  std::ostringstream bytes;
+  archive.save_to(bytes);
+  std::filesystem::create_directories(std::filesystem::path(path).parent_path());
+  write_file_atomic(path, bytes.str());
+}
+
+CheckpointState load_checkpoint(const std::string& path, const CheckpointParts& parts) {
+  TORCH_CHECK(parts.model != nullptr, "load_checkpoint: a model is required");
+  torch::serialize::InputArchive archive;
+  open_archive(archive, path);
+  const CheckpointState state = read_state(archive, path);
+  read_module(archive, "model", *parts.model, path);
+  if (parts.aux) read_module(archive, "aux", *parts.aux, path);
+  if (parts.optimizer) {
+    torch::serialize::InputArchive opt;
+    TORCH_CHECK(archive.try_read("optimizer", opt), path, ": checkpoint has no optimizer state");
+    parts.optimizer->load(opt);
+  }
+  if (parts.tensors) {
+    torch::serialize::InputArchive extras;
+    TORCH_CHECK(archive.try_read("tensors", extras), path, ": checkpoint has no extra tensors");
+    for (auto& [name, t] : *parts.tensors) {
+      at::Tensor stored;
+      TORCH_CHECK(extras.try_read(name, stored, /*is_buffer=*/true), path, ": checkpoint has no tensor '", name, "'");
+      TORCH_CHECK(stored.sizes() == t.sizes(), path, ": tensor '", name, "' has shape ", stored.sizes(),
+                  ", expected ", t.sizes());
+      at::NoGradGuard no_grad;
+      t.copy_(stored);
+    }
+  }
+  at::Tensor rng;
+  if (archive.try_read("rng", rng, /*is_buffer=*/true)) {
+    at::Generator generator = at::detail::getDefaultCPUGenerator();
+    std::lock_guard<std::mutex> lock(generator.mutex());
+    generator.set_state(rng);
+  }
+  return state;
+}
+
+CheckpointState read_checkpoint_state(const std::string& path) {
+  torch::serialize::InputArchive archive;
+  open_archive(archive, path);
+  return read_state(archive, path);
+}
+
+CheckpointState load_model_weights(const std::string& path, torch::nn::Module& model) {
+  torch::serialize::InputArchive archive;
+  open_archive(archive, path);
+  const CheckpointState state = read_state(archive, path);
+  read_module(archive, "model", model, path);
+  return state;
+}
+
+}  // namespace stal3d::trainers

@@ -1,0 +1,128 @@
+#include "stal3d/trainers/evaluation/evaluate_model.h"
+
+#include <ATen/ATen.h>
+#include <c10/util/Exception.h>
+#include <torch/utils.h>
+
+#include <filesystem>
+#include <iostream>
+#include <unistd.h>
+
+#include "stal3d/common/atomic_file.h"
+#include "stal3d/common/progress_bar.h"
+#include "stal3d/data/data_loader.h"
+#include "stal3d/eval/eval_table.h"
+#include "stal3d/eval/prediction_export.h"
+
+namespace stal3d::trainers {
+
+data::VoxelGridOptions voxel_grid(const config::ModelConfig& m, bool train) {
+  data::VoxelGridOptions v;
+  v.voxel_size = m.model.voxel_size();
+  v.point_cloud_range = m.model.point_cloud_range();
+  v.max_points_per_voxel = m.voxelization.max_points_per_voxel;
+  v.max_voxels = train ? m.voxelization.max_voxels_train : m.voxelization.max_voxels_test;
+  return v;
+}
+
+void predict_dataset(nn::SecondIoU& model, const std::shared_ptr<const data::Dataset>& dataset, int64_t batch_size,
+                     const data::VoxelGridOptions& voxels, const FramePredictionFn& on_frame,
+                     const std::string& progress_label) {
+  data::LoaderOptions lo;
+  lo.batch_size = batch_size;
+  lo.shuffle = false;  // frame i of the split is the i-th prediction
+  lo.augment = false;
+  lo.voxels = voxels;
+  data::DataLoader loader(dataset, lo);
+  loader.set_epoch(0);
+  const bool was_training = model->is_training();
+  model->eval();
+  torch::NoGradGuard no_grad;
+  std::unique_ptr<ProgressBar> bar;
+  if (!progress_label.empty()) bar = std::make_unique<ProgressBar>(dataset->size(), progress_label, std::cout, isatty(1) != 0);
+  int64_t index = 0;
+  while (std::optional<nn::Batch> batch = loader.next()) {
+    const nn::DetectorOutput out = model->forward(*batch);
+    TORCH_CHECK(static_cast<int64_t>(out.predictions.size()) == batch->batch_size,
+                "predict_dataset: the detector returned ", out.predictions.size(), " frames for a batch of ",
+                batch->batch_size);
+    for (const nn::FramePredictions& p : out.predictions) on_frame(index++, p);
+    if (bar) bar->update(index, {});
+  }
+  if (bar) bar->finish();
+  TORCH_CHECK(index == dataset->size(), "predict_dataset: predicted ", index, " frames of ", dataset->size());
+  if (was_training) model->train();
+}
+
+nlohmann::json summarize(const eval::EvalResult& result) {
+  nlohmann::json s = nlohmann::json::object();
+  double bev = 0, d3 = 0;
+  for (const std::string& cls : result.classes) {
+    const eval::ClassResult& r = result.get(cls, eval::kStrict);
+    s[cls] = {{"bev", r.ap_r40[eval::kMetricBev][1]}, {"3d", r.ap_r40[eval::kMetric3d][1]},
+              {"num_gt", r.num_gt[1]}};
+    bev += r.ap_r40[eval::kMetricBev][1];
+    d3 += r.ap_r40[eval::kMetric3d][1];
+  }
+  const double n = std::max<size_t>(result.classes.size(), 1);
+  s["mean"] = {{"bev", bev / n}, {"3d", d3 / n}};
+  return s;
+}
+
+EvaluateResult evaluate_model(nn::SecondIoU& model, const std::shared_ptr<const data::Dataset>& dataset,
+                              const EvaluateOptions& options) {
+  TORCH_CHECK(dataset->has_labels(), "evaluate_model: split '", dataset->split(), "' of ", dataset->config().name,
+              " has no labels to evaluate against");
+  std::vector<std::string> names;
+  for (const auto& c : model->options.classes()) names.push_back(c.name);
+  const std::string data_dir = options.out_dir.empty() ? "" : options.out_dir + "/data";
+  if (!data_dir.empty()) std::filesystem::create_directories(data_dir);
+
+  eval::ExportOptions export_options;
+  export_options.shift_coor = dataset->config().shift_coor;
+  export_options.fov_filter = options.fov_filter;
+  const eval::ImageSize image{static_cast<int>(dataset->config().image_width),
+                              static_cast<int>(dataset->config().image_height)};
+  eval::Predictions predictions;
+  std::vector<eval::FrameAnnotations> gt;
+  gt.reserve(dataset->size());
+  predict_dataset(
+      model, dataset, options.batch_size, options.voxels,
+      [&](int64_t index, const nn::FramePredictions& p) {
+        std::vector<eval::LidarPrediction> lidar;
+        const at::Tensor boxes = p.boxes.to(at::kDouble).contiguous();
+        const at::Tensor scores = p.scores.to(at::kDouble).contiguous();
+        const at::Tensor labels = p.labels.to(at::kLong).contiguous();
+        for (int64_t i = 0; i < boxes.size(0); ++i) {
+          eval::LidarPrediction lp;
+          for (int k = 0; k < 7; ++k) lp.box[k] = boxes[i][k].item<double>();
+          lp.score = scores[i].item<double>();
+          const int64_t label = labels[i].item<int64_t>();
+          TORCH_CHECK(label >= 1 && label <= static_cast<int64_t>(names.size()), "evaluate_model: label ", label,
+                      " outside the model's ", names.size(), " classes");
+          lp.name = names[label - 1];
+          lidar.push_back(lp);
+        }
+        const std::string& id = dataset->frame_id(index);
+        std::vector<data::KittiObject> objects =
+            eval::predictions_to_kitti(lidar, dataset->calib(index), image, export_options);
+        if (!data_dir.empty()) eval::write_kitti_result_file(data_dir + "/" + id + ".txt", objects);
+        predictions[id] = std::move(objects);
+        gt.push_back(dataset->annotations(index));
+      },
+      options.show_progress ? "eval " + dataset->config().name + "/" + dataset->split() : "");
+
+  eval::EvalOptions eo;
+  eo.classes = options.classes.empty() ? names : options.classes;
+  EvaluateResult out;
+  out.result = eval::evaluate_kitti(gt, predictions, eo);
+  out.summary = summarize(out.result);
+  if (!options.out_dir.empty()) {
+    write_file_atomic(options.out_dir + "/result.txt", eval::format_eval_table(out.result));
+    eval::write_eval_json(options.out_dir + "/result.json", out.result);
+    write_file_atomic(options.out_dir + "/summary.json", out.summary.dump(2) + "\n");
+  }
+  return out;
+}
+
+}  // namespace stal3d::trainers

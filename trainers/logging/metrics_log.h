@@ -1,0 +1,51 @@
+#pragma once
+// `metrics.jsonl`: one JSON object per line, appended and flushed line by line so a killed run
+// loses at most the line being written. Every record has a string "kind":
+//   {"kind": "step",  "step": 120, "epoch": 3, "lr": 0.0012, "loss/cls": 0.31, "loss/loc": 0.8, ...}
+//   {"kind": "round", "round": 2, "step": 400, "epoch": 2, "pseudo/positive": 812, "pseudo/ignored": 140, ...}
+//   {"kind": "eval",  "round": 2, "step": 400, "epoch": 2, "ap/Car_3d_moderate_r40": 61.2, ...}
+// plot_metrics (stal3d/viz/line_plot.h) draws the "loss/" terms of step records against "step", the
+// "ap/" values of eval records and the "pseudo/" counts of round records against "round".
+
+#include <cstdint>
+#include <fstream>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+namespace stal3d::trainers {
+
+inline constexpr const char* kLossPrefix = "loss/";
+inline constexpr const char* kApPrefix = "ap/";
+inline constexpr const char* kPseudoPrefix = "pseudo/";
+
+class MetricsLog {
+ public:
+  // Opens `path` for appending (creating it and its folder).
+  explicit MetricsLog(std::string path);
+
+  // `record` must be an object with a string "kind"; written as one line and flushed.
+  void append(const nlohmann::json& record);
+  // {"kind": "step", "step", "epoch", "lr", then the terms under their own names ("loss/cls")}.
+  void log_step(int64_t step, int64_t epoch, double lr, const std::map<std::string, double>& terms);
+
+  // For resume: drops every record whose "step" is beyond `step` (the step lines after the
+  // checkpoint, and round / eval lines written after it), keeps the rest in order, and drops a torn
+  // last line; rewritten atomically, then appending continues.
+  void truncate_after(int64_t step);
+
+  const std::string& path() const { return path_; }
+
+ private:
+  void open();
+
+  std::string path_;
+  std::ofstream out_;
+};
+
+// All records in file order. A last line without its newline (a write cut by a kill) is skipped;
+// any other bad line is an error naming the file and the line.
+std::vector<nlohmann::json> read_metrics(const std::string& path);
+
+}  // namespace stal3d::trainers

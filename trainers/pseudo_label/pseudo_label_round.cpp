@@ -1,0 +1,131 @@
+#include "stal3d/trainers/pseudo_label/pseudo_label_round.h"
+
+#include <ATen/ATen.h>
+#include <c10/util/Exception.h>
+
+#include <filesystem>
+#include <sstream>
+
+#include "stal3d/trainers/evaluation/evaluate_model.h"
+#include "stal3d/trainers/pseudo_label/quality.h"
+#include "stal3d/trainers/pseudo_label/round_file.h"
+#include "stal3d/trainers/pseudo_label/thresholds.h"
+
+namespace stal3d::trainers {
+namespace {
+
+MemoryBankOptions bank_options(const config::PseudoLabelConfig& c) {
+  MemoryBankOptions o;
+  o.enabled = c.memory_ensemble;
+  o.iou_thresh = c.memory_iou_thresh;
+  o.voting = c.memory_voting;
+  o.ignore_after = c.ignore_after;
+  o.remove_after = c.remove_after;
+  validate(o);
+  return o;
+}
+
+// Car 0.7, everything else 0.5 (the KITTI overlaps the paper evaluates with).
+std::vector<double> quality_thresholds(const data::DatasetConfig& d) {
+  std::vector<double> t;
+  for (const std::string& name : d.class_names) t.push_back(name == "Car" || name == "Van" || name == "Truck" ? 0.7 : 0.5);
+  return t;
+}
+
+nlohmann::json quality_json(const PseudoLabelQuality& q, const data::DatasetConfig& d) {
+  auto one = [](const ClassQuality& c) {
+    return nlohmann::json{{"iou_thresh", c.iou_thresh}, {"num_gt", c.num_gt},    {"positive", c.num_positive},
+                          {"tp", c.tp},                 {"fp", c.fp},            {"fn", c.fn},
+                          {"precision", c.precision},   {"recall", c.recall},    {"ignored", c.num_ignored},
+                          {"ignored_on_missed_gt", c.ignored_on_missed_gt}};
+  };
+  nlohmann::json j = nlohmann::json::object();
+  for (const ClassQuality& c : q.classes) j[d.class_names.at(c.cls - 1)] = one(c);
+  j["total"] = one(q.total);
+  return j;
+}
+
+}  // namespace
+
+PseudoLabelRounds::PseudoLabelRounds(const config::PseudoLabelConfig& config, std::string dir)
+    : config_(config), dir_(std::move(dir)), bank_(bank_options(config)) {
+  std::filesystem::create_directories(dir_);
+}
+
+std::string PseudoLabelRounds::round_path(int64_t round) const { return round_file_path(dir_, round); }
+
+nlohmann::json PseudoLabelRounds::generate(nn::SecondIoU& model, const std::shared_ptr<const data::Dataset>& target,
+                                           const data::VoxelGridOptions& voxels, int64_t epoch, bool show_progress) {
+  PseudoLabelThresholds thresholds;
+  thresholds.pos = config_.pos_thresh;
+  thresholds.neg = config_.neg_thresh;
+  validate(thresholds);
+  PseudoLabelMap fresh;
+  predict_dataset(
+      model, target, 4, voxels,
+      [&](int64_t index, const nn::FramePredictions& p) {
+        fresh[target->frame_id(index)] = select_pseudo_labels(p, thresholds);
+      },
+      show_progress ? "pseudo-labels epoch " + std::to_string(epoch) : "");
+  const int64_t round = round_ + 1;
+  // ST3D applies the ensemble from the second round on; the first round's labels are taken as is.
+  const MemoryRoundStats& stats = bank_.update(round, std::move(fresh));
+  round_ = round;
+  write_round_file(round_path(round), round, bank_.labels());
+
+  nlohmann::json out = {{"round", round},
+                        {"frames", stats.frames},
+                        {"positive", stats.positive},
+                        {"ignored", stats.ignored},
+                        {"fresh_positive", stats.fresh_positive},
+                        {"fresh_ignored", stats.fresh_ignored},
+                        {"merged", stats.merged},
+                        {"matched", stats.merge.matched},
+                        {"replaced", stats.merge.replaced},
+                        {"missed", stats.merge.missed},
+                        {"aged_ignored", stats.merge.aged_ignored},
+                        {"removed", stats.merge.removed},
+                        {"added", stats.merge.added},
+                        {"file", round_path(round)}};
+  std::ostringstream summary;
+  summary << stats.positive << " positive, " << stats.ignored << " ignored boxes on " << stats.frames << " frames";
+  if (target->has_labels()) {
+    // Evaluation only: the target's own labels measure the pseudo-labels, never train on them.
+    GtBoxMap gt;
+    for (int64_t i = 0; i < target->size(); ++i) {
+      const data::Frame f = target->load(i);
+      const at::Tensor keep = f.gt_classes > 0;
+      gt[f.id] = GtBoxes{f.gt_boxes.index({keep}), f.gt_classes.index({keep})};
+    }
+    QualityOptions qo;
+    qo.iou_thresholds = quality_thresholds(target->config());
+    qo.num_classes = static_cast<int64_t>(target->config().class_names.size());
+    const PseudoLabelQuality q = pseudo_label_quality(bank_.labels(), gt, qo);
+    out["quality"] = quality_json(q, target->config());
+    summary << "; precision " << q.total.precision << ", recall " << q.total.recall << " (3-D IoU 0.7 car / 0.5)";
+  }
+  out["summary"] = summary.str();
+  return out;
+}
+
+void PseudoLabelRounds::restore(int64_t round) {
+  RoundFile f = read_round_file(round_path(round));
+  TORCH_CHECK(f.round == round, round_path(round), ": holds round ", f.round, ", expected ", round);
+  bank_.restore(round, std::move(f.labels));
+  round_ = round;
+}
+
+std::shared_ptr<const std::map<std::string, data::PseudoLabels>> PseudoLabelRounds::dataset_labels() const {
+  auto map = std::make_shared<std::map<std::string, data::PseudoLabels>>();
+  for (const auto& [id, b] : bank_.labels()) {
+    if (b.empty()) {
+      (*map)[id] = data::PseudoLabels{at::zeros({0, 7}, at::kFloat), at::zeros({0}, at::kLong),
+                                      at::zeros({0}, at::kFloat)};
+    } else {
+      (*map)[id] = data::PseudoLabels{b.boxes, b.classes, b.scores};
+    }
+  }
+  return map;
+}
+
+}  // namespace stal3d::trainers

@@ -1,0 +1,45 @@
+#pragma once
+// One self-training round (spec 2.3-2.5): the current model labels the whole target training
+// split (eval mode, no augmentation, test voxel limits), thresholds split the boxes into positive /
+// ignored / dropped, the memory bank merges them with what it holds, the round is written to
+// ps_label/round_<k>.json, and, where the target has labels (for evaluation only), their
+// precision / recall is measured. The labels never enter training.
+
+#include <nlohmann/json.hpp>
+
+#include <map>
+#include <memory>
+#include <string>
+
+#include "stal3d/config/experiment_config.h"
+#include "stal3d/data/collate.h"
+#include "stal3d/data/dataset.h"
+#include "stal3d/modules/detectors/second_iou.h"
+#include "stal3d/trainers/pseudo_label/memory_bank.h"
+
+namespace stal3d::trainers {
+
+class PseudoLabelRounds {
+ public:
+  PseudoLabelRounds(const config::PseudoLabelConfig& config, std::string dir);
+
+  // Generates round current_round() + 1 at `epoch`; returns its statistics (counts, quality).
+  nlohmann::json generate(nn::SecondIoU& model, const std::shared_ptr<const data::Dataset>& target,
+                          const data::VoxelGridOptions& voxels, int64_t epoch, bool show_progress);
+
+  // Reloads the memory bank as it was after round `round` (resume).
+  void restore(int64_t round);
+
+  int64_t current_round() const { return round_; }
+  // The memory bank in the form the dataset takes (boxes, signed classes, scores per frame).
+  std::shared_ptr<const std::map<std::string, data::PseudoLabels>> dataset_labels() const;
+  std::string round_path(int64_t round) const;
+
+ private:
+  config::PseudoLabelConfig config_;
+  std::string dir_;
+  int64_t round_ = -1;
+  MemoryBank bank_;
+};
+
+}  // namespace stal3d::trainers

@@ -1,0 +1,578 @@
+#include "stal3d/trainers/trainer.h"
+
+#include <ATen/ATen.h>
+#include <c10/util/Exception.h>
+#include <torch/utils.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <iomanip>
+#include <iostream>
+#include <sstream>
+#include <unistd.h>
+
+#include "stal3d/common/atomic_file.h"
+#include "stal3d/common/progress_bar.h"
+#include "stal3d/config/adversarial_config.h"
+#include "stal3d/config/json_reader.h"
+#include "stal3d/data/augment/pipeline.h"
+#include "stal3d/data/data_loader.h"
+#include "stal3d/modules/adversarial/adversarial_alignment.h"
+#include "stal3d/modules/norm/domain_batch_norm.h"
+#include "stal3d/trainers/checkpoint/checkpoint.h"
+#include "stal3d/trainers/evaluation/evaluate_model.h"
+#include "stal3d/trainers/logging/metrics_log.h"
+#include "stal3d/trainers/optim/one_cycle.h"
+#include "stal3d/trainers/pseudo_label/pseudo_label_round.h"
+#include "stal3d/viz/line_plot.h"
+
+namespace stal3d::trainers {
+namespace fs = std::filesystem;
+
+namespace {
+
+std::shared_ptr<data::Dataset> open_split(const config::DomainSetup& d, const std::string& split, int64_t max_frames) {
+  std::shared_ptr<data::Dataset> ds = data::make_dataset(d.dataset, split);
+  TORCH_CHECK(ds->size() > 0, d.dataset_path, ": split '", split, "' of ", d.dataset.root, " has no frames");
+  if (max_frames > 0 && ds->size() > max_frames) ds->keep_first(max_frames);
+  return ds;
+}
+
+std::string fmt(double v) {
+  std::ostringstream s;
+  s << std::setprecision(4) << v;
+  return s.str();
+}
+
+// Stage I and II have their own one-cycle curve and optimizer; epochs are counted per stage.
+struct StageRun {
+  std::string stage;
+  int64_t epochs = 0;
+  int64_t iters_per_epoch = 0;
+  std::unique_ptr<AdamOneCycle> optimizer;
+  CheckpointState state;  // where the stage stands
+};
+
+}  // namespace
+
+struct Trainer::State {
+  State(config::ExperimentConfig c, TrainerOptions o) : cfg(std::move(c)), opt(std::move(o)) {}
+  config::ExperimentConfig cfg;
+  TrainerOptions opt;
+  std::string out;
+  std::ofstream log_file;
+  std::unique_ptr<MetricsLog> metrics;
+  bool tty = false;
+
+  nn::SecondIoU model{nullptr};
+  nn::AdversarialAlignment adversarial{nullptr};
+  std::unique_ptr<nn::DomainBatchNorm> dsnorm;
+
+  std::shared_ptr<data::Dataset> source_train, target_train, target_plain, target_val;
+  std::unique_ptr<PseudoLabelRounds> rounds;
+
+  int64_t steps_this_process = 0;
+  const bool timing = std::getenv("STAL3D_TIMING") != nullptr;  // per-pass forward / backward seconds on stderr
+  int64_t run_step = 0;       // optimizer steps of the whole run (both stages), the metrics' "step"
+  nlohmann::json model_json;  // the model config as read, stored in checkpoints for `stal3d infer`
+  nlohmann::json evals = nlohmann::json::array();
+
+  void say(const std::string& line) {
+    std::cout << line << std::endl;
+    if (log_file) log_file << line << std::endl;
+  }
+
+  std::string ckpt_path(const std::string& name) const { return out + "/ckpt/" + name; }
+
+  // ---------------------------------------------------------------------------------------------
+  void prepare() {
+    out = opt.output_dir.empty() ? "output/" + cfg.name + "/" + cfg.tag : opt.output_dir;
+    for (const char* sub : {"ckpt", "ps_label", "eval", "plots"}) fs::create_directories(out + "/" + sub);
+    TORCH_CHECK(opt.resume || !fs::exists(ckpt_path("latest.txt")), out,
+                " already holds a run (ckpt/latest.txt); pass --resume to continue it, or choose another --output "
+                "or tag (nothing was overwritten)");
+    write_file_atomic(out + "/config.json", cfg.resolved.dump(2) + "\n");
+    log_file.open(out + "/log.txt", std::ios::app);
+    metrics = std::make_unique<MetricsLog>(out + "/metrics.jsonl");
+    tty = opt.progress && isatty(1) != 0;
+    say("stal3d train: " + cfg.name + " (" + cfg.tag + ") -> " + out);
+
+    at::manual_seed(static_cast<uint64_t>(cfg.seed));
+    model = nn::SecondIoU(cfg.model.model);
+    model_json = config::load_json_file(cfg.model_path);
+    if (cfg.adapt.enabled && !cfg.adapt.adversarial.is_null()) {
+      adversarial = nn::AdversarialAlignment(config::parse_adversarial_config(
+          cfg.adapt.adversarial, cfg.name + ": adapt.adversarial", model->backbone_2d->output_channels()));
+    }
+    // Validate the SFM block before any work is done; it applies when Stage II starts.
+    if (cfg.adapt.enabled && !cfg.adapt.sfm.is_null()) (void)config::parse_sfm_config(cfg.adapt.sfm, cfg.name + ": adapt.sfm");
+
+    if (cfg.pretrain.epochs > 0 || (cfg.adapt.enabled && cfg.adapt.source.use))
+      source_train = open_split(cfg.source, cfg.source.train_split, cfg.source.max_train_frames);
+    target_val = open_split(cfg.target, cfg.target.val_split, cfg.target.max_val_frames);
+    if (cfg.adapt.enabled && cfg.adapt.target.use) {
+      target_train = open_split(cfg.target, cfg.target.train_split, cfg.target.max_train_frames);
+      target_plain = open_split(cfg.target, cfg.target.train_split, cfg.target.max_train_frames);
+      rounds = std::make_unique<PseudoLabelRounds>(cfg.adapt.pseudo_label, out + "/ps_label");
+    }
+    say("source " + cfg.source.dataset.name + ": " + (source_train ? std::to_string(source_train->size()) : "-") +
+        " train frames; target " + cfg.target.dataset.name + ": " +
+        (target_train ? std::to_string(target_train->size()) : "-") + " train, " + std::to_string(target_val->size()) +
+        " val frames");
+  }
+
+  std::vector<at::Tensor> trainable() const {
+    std::vector<at::Tensor> p = model->parameters();
+    if (adversarial) {
+      for (const at::Tensor& t : adversarial->parameters()) p.push_back(t);
+    }
+    return p;
+  }
+
+  // DSNorm's two sets of statistics travel in the checkpoint as named extras.
+  std::map<std::string, at::Tensor> dsnorm_extras() const {
+    std::map<std::string, at::Tensor> extras;
+    if (!dsnorm) return extras;
+    for (const auto& d : {nn::Domain::kSource, nn::Domain::kTarget}) {
+      const std::string prefix = d == nn::Domain::kSource ? "dsnorm_source/" : "dsnorm_target/";
+      for (const auto& item : dsnorm->statistics(d)) extras[prefix + item.key()] = item.value();
+    }
+    return extras;
+  }
+
+  void load_dsnorm_extras(const std::map<std::string, at::Tensor>& extras) {
+    for (const auto& d : {nn::Domain::kSource, nn::Domain::kTarget}) {
+      const std::string prefix = d == nn::Domain::kSource ? "dsnorm_source/" : "dsnorm_target/";
+      torch::OrderedDict<std::string, at::Tensor> stats;
+      for (const auto& [k, v] : extras) {
+        if (k.rfind(prefix, 0) == 0) stats.insert(k.substr(prefix.size()), v);
+      }
+      dsnorm->load_statistics(d, stats);
+    }
+  }
+
+  void set_domain(bool target) {
+    if (dsnorm) dsnorm->set_domain(target ? nn::Domain::kTarget : nn::Domain::kSource);
+  }
+
+  CheckpointParts parts(StageRun& run) {
+    CheckpointParts p;
+    p.model = model.get();
+    p.aux = adversarial ? adversarial.get() : nullptr;
+    p.optimizer = run.optimizer ? &run.optimizer->adam() : nullptr;
+    return p;
+  }
+
+  void save(StageRun& run, const std::string& name) {
+    std::map<std::string, at::Tensor> extras = dsnorm_extras();
+    CheckpointParts p = parts(run);
+    if (dsnorm) p.tensors = &extras;
+    run.state.meta["experiment"] = cfg.resolved;
+    run.state.meta["model_config"] = model_json;
+    run.state.meta["target_shift_coor"] = cfg.target.dataset.shift_coor;
+    run.state.meta["run_step"] = run_step;
+    save_checkpoint(ckpt_path(name), p, run.state);
+  }
+
+  void save_epoch(StageRun& run) {
+    const std::string name = run.stage + "_epoch_" + std::to_string(run.state.epoch) + ".pt";
+    save(run, name);
+    write_file_atomic(ckpt_path("latest.txt"), name + "\n");
+    // Keep the two newest epoch files of the stage: a crash while writing can never leave none.
+    const std::string stale = ckpt_path(run.stage + "_epoch_" + std::to_string(run.state.epoch - 2) + ".pt");
+    if (run.state.epoch >= 2 && fs::exists(stale)) fs::remove(stale);
+  }
+
+  // ---------------------------------------------------------------------------------------------
+  // One domain's forward + backward; returns the weighted loss terms (already backpropagated).
+  void domain_pass(const nn::Batch& batch, const config::DomainLossConfig& w, bool detection, double progress,
+                   int64_t step, const std::string& prefix, std::map<std::string, double>& terms) {
+    set_domain(batch.is_target.defined() && batch.is_target.any().item<bool>());
+    const auto t0 = std::chrono::steady_clock::now();
+    const nn::DetectorOutput outp = model->forward(batch);
+    const auto t1 = std::chrono::steady_clock::now();
+    at::Tensor loss = at::zeros({}, at::kFloat);
+    if (detection) {
+      const nn::DetectorLosses& l = outp.losses;
+      const std::pair<const char*, at::Tensor> parts[] = {
+          {"cls", l.cls * w.cls}, {"loc", l.loc * w.box}, {"dir", l.dir * w.box}, {"iou", l.iou * w.iou}};
+      for (const auto& [name, value] : parts) {
+        terms[prefix + name] = w.weight * value.item<double>();
+        loss = loss + w.weight * value;
+      }
+    }
+    if (adversarial) {
+      const nn::AlignmentOutput adv =
+          adversarial->forward(outp.spatial_features_2d, outp.cls_map, batch.is_target, progress);
+      terms[prefix + "adv"] = adv.loss.item<double>();
+      terms[prefix + "domain_acc"] = adv.domain_accuracy.item<double>();
+      loss = loss + adv.loss;
+    }
+    for (const auto& [name, value] : terms) {
+      if (name.rfind(prefix, 0) == 0 && !std::isfinite(value)) {
+        std::ostringstream m;
+        m << "step " << step << ": non-finite loss term " << name << " = " << value << " (";
+        for (const auto& [n, v] : terms) m << n << "=" << v << " ";
+        m << "); stopping. The last good checkpoint is " << last_checkpoint_name();
+        throw std::runtime_error(m.str());
+      }
+    }
+    if (loss.requires_grad()) loss.backward();
+    if (timing) {
+      const auto t2 = std::chrono::steady_clock::now();
+      std::cerr << prefix << "forward " << std::chrono::duration<double>(t1 - t0).count() << " s, backward "
+                << std::chrono::duration<double>(t2 - t1).count() << " s, voxels " << batch.voxels.size(0) << "\n";
+    }
+  }
+
+  std::string last_checkpoint_name() const {
+    std::ifstream in(ckpt_path("latest.txt"));
+    std::string name;
+    std::getline(in, name);
+    return name.empty() ? "(none yet)" : ckpt_path(name);
+  }
+
+  void after_step(StageRun& run, int64_t epoch, double lr, double grad_norm, std::map<std::string, double>& terms) {
+    double total = 0;
+    for (const auto& [n, v] : terms) {
+      if (n.find("domain_acc") == std::string::npos) total += v;
+    }
+    TORCH_CHECK(std::isfinite(grad_norm), "step ", run.state.global_step, ": non-finite gradient norm ", grad_norm,
+                "; stopping. The last good checkpoint is ", last_checkpoint_name());
+    ++run.state.global_step;
+    ++run_step;
+    nlohmann::json line = {{"kind", "step"}, {"stage", run.stage}, {"epoch", epoch},  {"step", run_step},
+                           {"lr", lr},       {"grad_norm", grad_norm}, {"loss/total", total}};
+    for (const auto& [n, v] : terms) (n.find("domain_acc") == std::string::npos ? line["loss/" + n] : line[n]) = v;
+    metrics->append(line);
+    terms["total"] = total;
+    ++steps_this_process;
+    if (opt.crash_after_steps >= 0 && steps_this_process >= opt.crash_after_steps)
+      throw SimulatedCrash("simulated crash after " + std::to_string(steps_this_process) + " steps");
+  }
+
+  std::unique_ptr<ProgressBar> bar(const StageRun& run, int64_t epoch) {
+    ProgressBarOptions po;
+    po.log_every = cfg.log_every;
+    return std::make_unique<ProgressBar>(
+        run.iters_per_epoch, run.stage + " " + std::to_string(epoch + 1) + "/" + std::to_string(run.epochs), std::cout,
+        tty, po);
+  }
+
+  // ---------------------------------------------------------------------------------------------
+  void evaluate(const std::string& name, const std::string& stage, int64_t epoch) {
+    EvaluateOptions eo;
+    eo.classes = cfg.eval.classes;
+    eo.fov_filter = cfg.eval.fov_filter;
+    eo.voxels = voxel_grid(cfg.model, false);
+    eo.out_dir = out + "/eval/" + name;
+    eo.show_progress = tty;
+    set_domain(true);
+    const EvaluateResult r = evaluate_model(model, target_val, eo);
+    nlohmann::json entry = {{"kind", "eval"}, {"name", name}, {"stage", stage}, {"epoch", epoch},
+                            {"step", run_step}, {"round", current_round()}, {"ap", r.summary}};
+    for (const auto& [cls, v] : r.summary.items()) {
+      entry[std::string(kApPrefix) + cls + "_bev_moderate_r40"] = v["bev"];
+      entry[std::string(kApPrefix) + cls + "_3d_moderate_r40"] = v["3d"];
+    }
+    metrics->append(entry);
+    evals.push_back(entry);
+    std::ostringstream line;
+    line << "eval " << name << " on " << cfg.target.dataset.name << "/" << cfg.target.val_split
+         << " (AP_BEV / AP_3D, moderate, R40):";
+    for (const auto& cls : cfg.eval.classes) line << " " << cls << " " << fmt(r.summary[cls]["bev"].get<double>()) << " / "
+                                                  << fmt(r.summary[cls]["3d"].get<double>());
+    say(line.str());
+  }
+
+  // ---------------------------------------------------------------------------------------------
+  void pretrain(const std::optional<CheckpointState>& resume_from) {
+    const config::PretrainConfig& p = cfg.pretrain;
+    auto augment = std::make_shared<data::AugmentationPipeline>(cfg.source.dataset.augmentations,
+                                                                cfg.source.dataset_path, source_train.get());
+    data::LoaderOptions lo;
+    lo.batch_size = p.batch_size;
+    lo.shuffle = true;
+    lo.augment = !augment->empty();
+    lo.drop_last = source_train->size() >= p.batch_size;
+    lo.num_workers = cfg.num_workers;
+    lo.seed = cfg.seed;
+    lo.voxels = voxel_grid(cfg.model, true);
+    lo.shuffle_points = true;
+    data::DataLoader loader(source_train, lo, augment);
+
+    StageRun run;
+    run.stage = "pretrain";
+    run.epochs = p.epochs;
+    run.iters_per_epoch = loader.num_batches();
+    TORCH_CHECK(run.iters_per_epoch > 0, "pretrain: the source split gives no batch");
+    OneCycleOptions o = p.optim;
+    o.total_steps = run.iters_per_epoch * run.epochs;
+    run.optimizer = std::make_unique<AdamOneCycle>(trainable(), o);
+    run.state.stage = run.stage;
+    if (resume_from) {
+      run.state = load_checkpoint(ckpt_path(resume_from_name(*resume_from)), parts(run));
+      restore_metrics(run.state);
+      say("resumed pretrain after epoch " + std::to_string(run.state.epoch));
+    }
+    model->train();
+    for (int64_t epoch = run.state.epoch; epoch < run.epochs; ++epoch) {
+      augment->set_epoch(epoch);
+      loader.set_epoch(epoch);
+      auto progress = bar(run, epoch);
+      int64_t i = 0;
+      while (std::optional<nn::Batch> batch = loader.next()) {
+        run.optimizer->zero_grad();
+        std::map<std::string, double> terms;
+        domain_pass(*batch, config::DomainLossConfig{}, true, 0.0, run.state.global_step, "", terms);
+        const double lr = run.optimizer->schedule().lr(run.state.global_step);
+        const double gnorm = run.optimizer->step(run.state.global_step);
+        after_step(run, epoch, lr, gnorm, terms);
+        progress->update(++i, {{"loss", terms["total"]}, {"cls", terms["cls"]}, {"loc", terms["loc"]}, {"lr", lr}});
+      }
+      progress->finish();
+      run.state.epoch = epoch + 1;
+      const bool last = epoch + 1 == run.epochs;
+      if (!last && p.eval_every > 0 && (epoch + 1) % p.eval_every == 0)
+        evaluate("pretrain_epoch_" + std::to_string(epoch + 1), "pretrain", epoch + 1);
+      save_epoch(run);
+    }
+    save(run, "pretrain_final.pt");
+    say("pretrain done: " + std::to_string(run.state.global_step) + " steps");
+  }
+
+  // Lines written after the checkpoint belong to steps that will run again.
+  void restore_metrics(const CheckpointState& state) {
+    run_step = state.meta.value("run_step", int64_t{0});
+    metrics->truncate_after(run_step);
+    evals = nlohmann::json::array();
+    for (const nlohmann::json& line : read_metrics(out + "/metrics.jsonl")) {
+      if (line.value("kind", "") == "eval") evals.push_back(line);
+    }
+  }
+
+  std::string resume_from_name(const CheckpointState&) const {
+    std::ifstream in(ckpt_path("latest.txt"));
+    std::string name;
+    std::getline(in, name);
+    return name;
+  }
+
+  // ---------------------------------------------------------------------------------------------
+  static bool is_round_epoch(const config::PseudoLabelConfig& p, int64_t epoch) {
+    for (int64_t e : p.update_epochs) {
+      if (e == epoch) return true;
+    }
+    return epoch != 0 && epoch % p.interval == 0;
+  }
+
+  void apply_sfm() {
+    if (!cfg.adapt.sfm.is_null())
+      config::apply_sfm(config::parse_sfm_config(cfg.adapt.sfm, cfg.name + ": adapt.sfm"), model->options);
+  }
+
+  int64_t current_round() const { return rounds ? rounds->current_round() : -1; }
+
+  void adapt(const std::optional<CheckpointState>& resume_from) {
+    const config::AdaptConfig& a = cfg.adapt;
+    apply_sfm();
+    const bool use_source = a.source.use && source_train != nullptr;
+    const bool use_target = a.target.use && target_train != nullptr;
+    const bool pseudo = use_target && a.pseudo_label.enabled;
+
+    auto source_aug = std::make_shared<data::AugmentationPipeline>(cfg.source.dataset.augmentations,
+                                                                   cfg.source.dataset_path, source_train.get());
+    auto target_aug = std::make_shared<data::AugmentationPipeline>(
+        a.target_augment ? cfg.target.dataset.augmentations : nlohmann::json::array(), cfg.target.dataset_path,
+        nullptr);
+    data::LoaderOptions lo;
+    lo.batch_size = a.batch_size;
+    lo.shuffle = true;
+    lo.num_workers = cfg.num_workers;
+    lo.seed = cfg.seed + 1000003;  // the adaptation stage draws its own batches
+    lo.voxels = voxel_grid(cfg.model, true);
+    lo.shuffle_points = true;
+    std::unique_ptr<data::DataLoader> source_loader, target_loader;
+    if (use_source) {
+      data::LoaderOptions s = lo;
+      s.augment = !source_aug->empty();
+      s.drop_last = source_train->size() >= a.batch_size;
+      source_loader = std::make_unique<data::DataLoader>(source_train, s, source_aug);
+    }
+    if (use_target) {
+      data::LoaderOptions t = lo;
+      t.augment = !target_aug->empty();
+      t.is_target = true;
+      t.drop_last = target_train->size() >= a.batch_size;
+      target_loader = std::make_unique<data::DataLoader>(target_train, t, target_aug);
+    }
+
+    StageRun run;
+    run.stage = "adapt";
+    run.epochs = a.epochs;
+    // ST3D: an epoch is one pass over the target split; source batches cycle alongside.
+    run.iters_per_epoch = target_loader ? target_loader->num_batches() : source_loader->num_batches();
+    TORCH_CHECK(run.iters_per_epoch > 0, "adapt: no batch to train on");
+    OneCycleOptions o = a.optim;
+    o.total_steps = run.iters_per_epoch * run.epochs;
+    run.optimizer = std::make_unique<AdamOneCycle>(trainable(), o);
+    run.state.stage = run.stage;
+
+    if (resume_from) {
+      if (a.dsnorm) dsnorm = std::make_unique<nn::DomainBatchNorm>(*model);
+      std::map<std::string, at::Tensor> extras = dsnorm_extras();
+      CheckpointParts p = parts(run);
+      if (dsnorm) p.tensors = &extras;
+      run.state = load_checkpoint(ckpt_path(resume_from_name(*resume_from)), p);
+      if (dsnorm) load_dsnorm_extras(extras);
+      restore_metrics(run.state);
+      if (pseudo && run.state.round >= 0) {
+        rounds->restore(run.state.round);
+        target_train->set_pseudo_labels(rounds->dataset_labels());
+      }
+      say("resumed adapt after epoch " + std::to_string(run.state.epoch));
+    } else {
+      const std::string init = a.init_checkpoint.empty() ? ckpt_path("pretrain_final.pt") : a.init_checkpoint;
+      TORCH_CHECK(fs::exists(init), "adapt: the Stage-I weights ", init,
+                  " do not exist (set adapt.init_checkpoint or run pretrain first)");
+      load_model_weights(init, *model);
+      // DSNorm: both domains start from the pre-trained statistics.
+      if (a.dsnorm) dsnorm = std::make_unique<nn::DomainBatchNorm>(*model);
+      say("adapt: starting from " + init);
+    }
+    if (use_target && !pseudo) {
+      // Target batches bring only the adversarial term; their labels never enter training.
+      target_train->set_pseudo_labels(std::make_shared<std::map<std::string, data::PseudoLabels>>());
+    }
+
+    int64_t source_cycle = 0;
+    for (int64_t epoch = run.state.epoch; epoch < run.epochs; ++epoch) {
+      if (pseudo && is_round_epoch(a.pseudo_label, epoch)) {
+        set_domain(true);
+        const nlohmann::json stats =
+            rounds->generate(model, target_plain, voxel_grid(cfg.model, false), epoch, tty);
+        run.state.round = rounds->current_round();
+        nlohmann::json line = {{"kind", "round"}, {"round", run.state.round}, {"epoch", epoch},
+                               {"step", run_step + 1}};  // it precedes step run_step + 1: replayed on resume
+        for (const char* k : {"positive", "ignored", "fresh_positive", "fresh_ignored", "matched", "added", "removed"})
+          line[std::string(kPseudoPrefix) + k] = stats[k];
+        if (stats.contains("quality")) {
+          line[std::string(kPseudoPrefix) + "precision"] = stats["quality"]["total"]["precision"];
+          line[std::string(kPseudoPrefix) + "recall"] = stats["quality"]["total"]["recall"];
+        }
+        line["details"] = stats;
+        metrics->append(line);
+        say("pseudo-labels round " + std::to_string(run.state.round) + " (epoch " + std::to_string(epoch) +
+            "): " + stats["summary"].get<std::string>());
+        target_train->set_pseudo_labels(rounds->dataset_labels());
+        model->train();
+      }
+      if (source_loader) {
+        source_aug->set_epoch(epoch);
+        source_loader->set_epoch(epoch * 1000);
+        source_cycle = 0;
+      }
+      if (target_loader) {
+        target_aug->set_epoch(epoch);
+        target_loader->set_epoch(epoch);
+      }
+      model->train();
+      if (adversarial) adversarial->train();
+      auto progress = bar(run, epoch);
+      for (int64_t i = 0; i < run.iters_per_epoch; ++i) {
+        const double frac = static_cast<double>(run.state.global_step) / std::max<int64_t>(1, run.iters_per_epoch * run.epochs);
+        run.optimizer->zero_grad();
+        std::map<std::string, double> terms;
+        if (source_loader) {
+          std::optional<nn::Batch> sb = source_loader->next();
+          if (!sb) {  // the source cycles: a fresh order, still a function of (seed, epoch)
+            source_loader->set_epoch(epoch * 1000 + ++source_cycle);
+            sb = source_loader->next();
+          }
+          TORCH_CHECK(sb.has_value(), "adapt: the source loader gives no batch");
+          domain_pass(*sb, a.source, true, frac, run.state.global_step, "src/", terms);
+        }
+        if (target_loader) {
+          std::optional<nn::Batch> tb = target_loader->next();
+          TORCH_CHECK(tb.has_value(), "adapt: the target loader ended early");
+          domain_pass(*tb, a.target, pseudo, frac, run.state.global_step, "tgt/", terms);
+        }
+        const double lr = run.optimizer->schedule().lr(run.state.global_step);
+        const double gnorm = run.optimizer->step(run.state.global_step);
+        after_step(run, epoch, lr, gnorm, terms);
+        progress->update(i + 1, {{"loss", terms["total"]}, {"lr", lr}});
+      }
+      progress->finish();
+      run.state.epoch = epoch + 1;
+      const bool last = epoch + 1 == run.epochs;
+      if (!last && pseudo && is_round_epoch(a.pseudo_label, epoch + 1))
+        evaluate("adapt_epoch_" + std::to_string(epoch + 1), "adapt", epoch + 1);
+      save_epoch(run);
+    }
+    save(run, "adapt_final.pt");
+    say("adapt done: " + std::to_string(run.state.global_step) + " steps");
+  }
+
+  // ---------------------------------------------------------------------------------------------
+  nlohmann::json run() {
+    prepare();
+    std::optional<CheckpointState> latest;
+    if (opt.resume && fs::exists(ckpt_path("latest.txt"))) latest = read_checkpoint_state(ckpt_path(resume_from_name({})));
+    if (latest) restore_metrics(*latest);
+    const bool pretrain_done =
+        latest && (latest->stage == "adapt" || (latest->stage == "pretrain" && latest->epoch >= cfg.pretrain.epochs));
+    if (cfg.pretrain.epochs > 0 && !pretrain_done) {
+      pretrain(latest && latest->stage == "pretrain" ? latest : std::nullopt);
+      if (!cfg.adapt.enabled || cfg.pretrain.eval_every > 0) evaluate("pretrain_final", "pretrain", cfg.pretrain.epochs);
+    }
+    const bool adapting = cfg.adapt.enabled;
+    if (adapting) {
+      const bool adapt_done = latest && latest->stage == "adapt" && latest->epoch >= cfg.adapt.epochs;
+      if (!adapt_done) adapt(latest && latest->stage == "adapt" ? latest : std::nullopt);
+      else load_model_weights(ckpt_path("adapt_final.pt"), *model);
+      evaluate("final", "adapt", cfg.adapt.epochs);
+    } else if (pretrain_done) {
+      load_model_weights(ckpt_path("pretrain_final.pt"), *model);
+      evaluate("pretrain_final", "pretrain", cfg.pretrain.epochs);
+    }
+    return report();
+  }
+
+  nlohmann::json report() {
+    nlohmann::json final_eval = evals.empty() ? nlohmann::json() : evals.back();
+    nlohmann::json best = final_eval;
+    for (const auto& e : evals) {
+      if (e["ap"]["mean"]["3d"].get<double>() > best["ap"]["mean"]["3d"].get<double>()) best = e;
+    }
+    nlohmann::json r = {{"experiment", cfg.name},
+                        {"tag", cfg.tag},
+                        {"target", cfg.target.dataset.name + "/" + cfg.target.val_split},
+                        {"metric", "AP_BEV / AP_3D, moderate, R40, IoU 0.7 car / 0.5 ped, cyc"},
+                        {"final", final_eval},
+                        {"best", best},
+                        {"best_note", "the best evaluation is selected with target labels, as the ST3D code bases "
+                                      "select their reported checkpoints; the final model is the unselected result"},
+                        {"evaluations", evals}};
+    write_file_atomic(out + "/report.json", r.dump(2) + "\n");
+    try {
+      viz::plot_metrics(out + "/metrics.jsonl", out + "/plots");
+    } catch (const std::exception& e) {
+      say(std::string("plots skipped: ") + e.what());
+    }
+    return r;
+  }
+};
+
+Trainer::Trainer(config::ExperimentConfig config, TrainerOptions options)
+    : s_(std::make_unique<State>(std::move(config), std::move(options))) {}
+
+Trainer::~Trainer() = default;
+
+nlohmann::json Trainer::run() { return s_->run(); }
+
+const std::string& Trainer::output_dir() const { return s_->out; }
+
+}  // namespace stal3d::trainers
