@@ -1,13 +1,82 @@
 #!/usr/bin/env bash
-# The main job. For now: the geometry ops on the real KITTI frames in ../shared/data/real
-# (voxelization, points in boxes, rotated IoU and NMS), with a BEV picture and a JSON summary per
-# frame under output/ops_demo/. Later issues turn this into the full adaptation demo.
+# The main job: unsupervised domain adaptation from a simulated Waymo-like source to a simulated
+# KITTI-like target with the lite SECOND-IoU, end to end on this machine:
+#   set-up + build -> simulate both domains -> Stage I (source only; ROS) -> oracle on the target
+#   -> Stage II STAL3D (ST + BS-AL + SFM) from the ROS weights -> evaluation on the target val split
+#   -> the AP table with the closed gap (Markdown + JSON) and BEV pictures.
+# Everything lands in output/demo/<tag>/ (runs in output/demo/<tag>/runs/<method>/). A rerun skips
+# finished runs and resumes an interrupted one from its last checkpoint.
+#
+#   scripts/demo.sh            full demo (under 45 minutes on 2 cores)
+#   scripts/demo.sh --quick    smoke run (a few minutes): tiny data, 1-2 epochs
 set -euo pipefail
 cd "$(dirname "$0")/.."
+
+quick=0
+case "${1:-}" in
+  --quick) quick=1 ;;
+  "") ;;
+  *) echo "usage: scripts/demo.sh [--quick]" >&2; exit 2 ;;
+esac
+
 scripts/setup.sh
-build_dir="${STAL3D_BUILD_DIR:-build}"
-data="${STAL3D_KITTI_DIR:-../shared/data/real/kitti_object}"
-for frame in 000000 000001 000002; do
-  "$build_dir/stal3d/stal3d" ops-demo --data "$data" --frame "$frame" --out output/ops_demo
-  echo
-done
+bin="${STAL3D_BUILD_DIR:-build}/stal3d/stal3d"
+threads="${STAL3D_NUM_THREADS:-0}"
+
+if [[ $quick == 1 ]]; then
+  tag=quick; src_frames=30; tgt_frames=40; pre_epochs=2; adapt_epochs=2; interval=1
+  src_train=24; tgt_train=16; tgt_val=16
+else
+  tag=full; src_frames=400; tgt_frames=400; pre_epochs=10; adapt_epochs=6; interval=2
+  src_train=320; tgt_train=200; tgt_val=200
+fi
+out="output/demo/$tag"
+data="data/demo_$tag"
+mkdir -p "$out/runs"
+start=$(date +%s)
+
+echo "== simulating the domains into $data (frames already there are kept)"
+"$bin" --threads "$threads" simulate --domain configs/domains/waymo_like.json --frames "$src_frames" --seed 1 \
+  --out "$data/sim_waymo" --no-progress
+"$bin" --threads "$threads" simulate --domain configs/domains/kitti_like.json --frames "$tgt_frames" --seed 2 \
+  --out "$data/sim_kitti" --no-progress
+
+common=(--set "source.set.root=$data/sim_waymo" --set "target.set.root=$data/sim_kitti"
+        --set "source.max_train_frames=$src_train" --set "target.max_train_frames=$tgt_train"
+        --set "target.max_val_frames=$tgt_val" --set "pretrain.epochs=$pre_epochs" --set "tag=$tag")
+
+# train <method> [extra --set ...]: fresh, resumed, or skipped when its report exists.
+train() {
+  local method=$1; shift
+  local dir="$out/runs/$method"
+  if [[ -f "$dir/report.json" ]]; then
+    echo "== $method: finished earlier ($dir/report.json)"
+    return
+  fi
+  local resume=()
+  [[ -f "$dir/ckpt/latest.txt" ]] && resume=(--resume)
+  echo "== $method"
+  "$bin" --threads "$threads" train --config "configs/experiments/$method.json" --output "$dir" \
+    "${common[@]}" "$@" "${resume[@]}"
+}
+
+train source_only
+train source_ros
+train oracle --set "source.set.root=$data/sim_kitti" --set "source.max_train_frames=$tgt_train"
+train stal3d --set "adapt.init_checkpoint=$out/runs/source_ros/ckpt/pretrain_final.pt" \
+  --set "adapt.epochs=$adapt_epochs" --set "adapt.pseudo_label.interval=$interval"
+
+echo "== results"
+"$bin" compare --title "lite waymo_like -> kitti_like, AP_BEV / AP_3D (moderate, R40), target val" \
+  --run "source_only=$out/runs/source_only" --run "source_ros=$out/runs/source_ros" \
+  --run "stal3d=$out/runs/stal3d" --run "oracle=$out/runs/oracle" \
+  --source-only source_only --oracle oracle --out "$out/results"
+
+# A target val frame: points, ground truth (green) and STAL3D's detections (red), its FRS map and
+# the top-20% mask.
+frame=$(head -n 1 "$data/sim_kitti/ImageSets/val.txt")
+"$bin" --threads "$threads" viz --points "$data/sim_kitti/training/velodyne/$frame.bin" \
+  --labels "$data/sim_kitti/training/label_2/$frame.txt" --calib "$data/sim_kitti/training/calib/$frame.txt" \
+  --checkpoint "$out/runs/stal3d/ckpt/adapt_final.pt" --frs --out "$out/frame_${frame}_stal3d.png"
+echo "curves: $out/runs/*/plots/*.png; pseudo-labels: $out/runs/stal3d/ps_label/"
+echo "demo ($tag) finished in $(( $(date +%s) - start )) s; table: $out/results.md"

@@ -69,7 +69,8 @@ add_executable(stal3d_cli
   cli/simulate_command.cpp
   cli/train_command.cpp
   cli/infer_command.cpp
-  cli/viz_command.cpp)
+  cli/viz_command.cpp
+  cli/compare_command.cpp)
 set_target_properties(stal3d_cli PROPERTIES OUTPUT_NAME stal3d)
 stal3d_configure_target(stal3d_cli)
 stal3d_use_torch_pch(stal3d_cli)

@@ -65,7 +65,8 @@ stal3d_add_test_suite(stal3d_trainer_tests
   trainers/test_progress_bar.cpp
   trainers/test_metrics_log.cpp
   trainers/test_line_plot.cpp
-  trainers/test_trainer_run.cpp)
+  trainers/test_trainer_run.cpp
+  trainers/test_experiment_smoke.cpp)
 target_include_directories(stal3d_trainer_tests PRIVATE ${STAL3D_STB_INCLUDE_DIR})
 target_link_libraries(stal3d_trainer_tests PRIVATE ${STAL3D_STB_LIBRARY})
 

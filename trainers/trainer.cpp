@@ -387,7 +387,7 @@ struct Trainer::State {
                                                                    cfg.source.dataset_path, source_train.get());
     auto target_aug = std::make_shared<data::AugmentationPipeline>(
         a.target_augment ? cfg.target.dataset.augmentations : nlohmann::json::array(), cfg.target.dataset_path,
-        nullptr);
+        cfg.target.dataset.class_names, nullptr);  // never a GT database from the target's labels
     data::LoaderOptions lo;
     lo.batch_size = a.batch_size;
     lo.shuffle = true;

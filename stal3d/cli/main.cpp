@@ -30,6 +30,7 @@ int main(int argc, char** argv) {
   stal3d::cli::register_train(app, &action);
   stal3d::cli::register_infer(app, &action);
   stal3d::cli::register_viz(app, &action);
+  stal3d::cli::register_compare(app, &action);
 
   try {
     app.parse(argc, argv);

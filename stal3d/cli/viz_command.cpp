@@ -32,6 +32,7 @@ struct VizOptions {
   bool frs = false;
   double topk = 0.2;
   std::vector<double> range;  // x_min, x_max, y_min, y_max
+  std::vector<double> shift;  // added to the points before the model sees them
   double pixels_per_metre = 8;
   std::string out = "output/viz.png";
 };
@@ -70,6 +71,10 @@ void run_viz(const VizOptions& o) {
   std::unique_ptr<trainers::CheckpointModel> m;
   if (!o.checkpoint.empty()) {
     m = std::make_unique<trainers::CheckpointModel>(trainers::load_checkpoint_model(o.checkpoint));
+    if (!o.shift.empty()) {
+      TORCH_CHECK(o.shift.size() == 3, "--shift: expected x,y,z");
+      m->target_shift_coor = {o.shift[0], o.shift[1], o.shift[2]};
+    }
     const auto& r = m->config.model.point_cloud_range();
     view.x_min = r[0] - m->target_shift_coor[0], view.x_max = r[3] - m->target_shift_coor[0];
     view.y_min = r[1] - m->target_shift_coor[1], view.y_max = r[4] - m->target_shift_coor[1];
@@ -121,9 +126,10 @@ void run_viz(const VizOptions& o) {
     const auto& r = m->config.model.point_cloud_range();
     const auto& s = m->target_shift_coor;
     viz::BevImage frs_image(view), mask_image(view);
-    frs_image.draw_scalar_grid(frs[0], r[0] - s[0], r[3] - s[0], r[1] - s[1], r[4] - s[1]);
-    mask_image.draw_scalar_grid((frs[0] * mask[0].to(at::kFloat)), r[0] - s[0], r[3] - s[0], r[1] - s[1],
-                                r[4] - s[1]);
+    // Shown relative to the frame's highest score: an early model's scores are all small.
+    const at::Tensor shown = frs[0] / frs.max().clamp_min(1e-6);
+    frs_image.draw_scalar_grid(shown, r[0] - s[0], r[3] - s[0], r[1] - s[1], r[4] - s[1]);
+    mask_image.draw_scalar_grid(shown * mask[0].to(at::kFloat), r[0] - s[0], r[3] - s[0], r[1] - s[1], r[4] - s[1]);
     viz::BevImage::save_side_by_side({&image, &frs_image, &mask_image}, o.out);
     std::cout << fmt::format("FRS: mean {:.3f}, max {:.3f}; top-{:.0f}% keeps {} of {} BEV locations\n",
                              frs.mean().item<double>(), frs.max().item<double>(), 100 * o.topk,
@@ -148,6 +154,8 @@ void register_viz(CLI::App& app, Action* action) {
   sub->add_flag("--frs", o->frs, "add the Feature Richness Score map and its top-k mask (needs --checkpoint)");
   sub->add_option("--topk", o->topk, "fraction of BEV locations the FRS mask keeps")->capture_default_str();
   sub->add_option("--range", o->range, "x_min,x_max,y_min,y_max in metres")->delimiter(',');
+  sub->add_option("--shift", o->shift, "x,y,z added to the points for the model (default: the checkpoint's target shift)")
+      ->delimiter(',');
   sub->add_option("--ppm", o->pixels_per_metre, "pixels per metre")->capture_default_str();
   sub->add_option("--out", o->out, "PNG path")->capture_default_str();
   sub->callback([o, action] { *action = [o] { run_viz(*o); }; });

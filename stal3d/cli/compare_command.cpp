@@ -1,0 +1,122 @@
+// `stal3d compare`: the AP table of several runs (their report.json) in the paper's format:
+// AP_BEV / AP_3D, moderate, R40 per class and the mean, with the closed gap against a source-only
+// and an oracle run. Written as Markdown and JSON; the final model of each run by default, or the
+// best evaluation (selected with target labels, as the ST3D code bases select; the table says so).
+
+#include <c10/util/Exception.h>
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <memory>
+
+#include "stal3d/cli/commands.h"
+#include "stal3d/common/atomic_file.h"
+#include "stal3d/config/json_reader.h"
+#include "stal3d/eval/closed_gap.h"
+
+namespace stal3d::cli {
+namespace {
+
+struct CompareOptions {
+  std::vector<std::string> runs;  // name=dir
+  std::string source_only, oracle;
+  std::string which = "final";
+  std::string out;
+  std::string title = "AP_BEV / AP_3D (moderate, R40) on the target val split";
+};
+
+struct Run {
+  std::string name, dir;
+  nlohmann::json ap;  // {"Car": {"bev", "3d"}, ..., "mean": {...}}
+};
+
+void run_compare(const CompareOptions& o) {
+  TORCH_CHECK(!o.runs.empty(), "compare: give at least one --run name=dir");
+  TORCH_CHECK(o.which == "final" || o.which == "best", "--which: expected final or best, got ", o.which);
+  std::vector<Run> runs;
+  for (const std::string& r : o.runs) {
+    const size_t eq = r.find('=');
+    TORCH_CHECK(eq != std::string::npos && eq > 0, "--run ", r, ": expected name=run_folder");
+    Run run{r.substr(0, eq), r.substr(eq + 1), {}};
+    const std::string path = run.dir + "/report.json";
+    const nlohmann::json report = config::load_json_file(path);
+    TORCH_CHECK(report.contains(o.which) && report[o.which].is_object() && report[o.which].contains("ap"), path,
+                ": no '", o.which, "' evaluation (did the run finish?)");
+    run.ap = report[o.which]["ap"];
+    runs.push_back(run);
+  }
+  auto find = [&](const std::string& name) -> const Run* {
+    for (const Run& r : runs)
+      if (r.name == name) return &r;
+    TORCH_CHECK(name.empty(), "compare: '", name, "' is not one of the --run names");
+    return nullptr;
+  };
+  const Run* src = find(o.source_only);
+  const Run* ora = find(o.oracle);
+  std::vector<std::string> classes;
+  for (const auto& [k, v] : runs.front().ap.items())
+    if (k != "mean") classes.push_back(k);
+
+  std::string md = "### " + o.title + (o.which == "best" ? " (best evaluation, selected with target labels)" : "") +
+                   "\n\n| method |";
+  for (const auto& c : classes) md += " " + c + " |";
+  md += " mean |";
+  const bool gap = src && ora;
+  if (gap) md += " closed gap (BEV / 3D) |";
+  md += "\n|---|";
+  for (size_t i = 0; i < classes.size() + 1 + (gap ? 1 : 0); ++i) md += "---|";
+  md += "\n";
+  nlohmann::json out = {{"which", o.which}, {"metric", "AP_BEV / AP_3D, moderate, R40"}, {"rows", nlohmann::json::array()}};
+  for (const Run& r : runs) {
+    md += "| " + r.name + " |";
+    nlohmann::json row = {{"name", r.name}, {"run", r.dir}, {"ap", r.ap}};
+    for (const auto& c : classes)
+      md += fmt::format(" {:.2f} / {:.2f} |", r.ap[c]["bev"].get<double>(), r.ap[c]["3d"].get<double>());
+    md += fmt::format(" {:.2f} / {:.2f} |", r.ap["mean"]["bev"].get<double>(), r.ap["mean"]["3d"].get<double>());
+    if (gap) {
+      std::string cell;
+      for (const char* m : {"bev", "3d"}) {
+        const double s = src->ap["mean"][m], a = ora->ap["mean"][m], v = r.ap["mean"][m];
+        if (a == s) {
+          cell += std::string(cell.empty() ? "" : " / ") + "n/a";
+          row["closed_gap"][m] = nullptr;
+        } else {
+          const double g = eval::closed_gap(v, s, a);
+          cell += (cell.empty() ? "" : " / ") + fmt::format("{:+.1f} %", g);
+          row["closed_gap"][m] = g;
+        }
+      }
+      md += " " + cell + " |";
+    }
+    md += "\n";
+    out["rows"].push_back(row);
+  }
+  if (gap) md += "\nclosed gap = (AP - AP_" + o.source_only + ") / (AP_" + o.oracle + " - AP_" + o.source_only + ") of the mean.\n";
+  std::cout << md;
+  if (!o.out.empty()) {
+    const std::filesystem::path p(o.out);
+    if (p.has_parent_path()) std::filesystem::create_directories(p.parent_path());
+    write_file_atomic(o.out + ".md", md);
+    write_file_atomic(o.out + ".json", out.dump(2) + "\n");
+    std::cout << "wrote " << o.out << ".md and " << o.out << ".json\n";
+  }
+}
+
+}  // namespace
+
+void register_compare(CLI::App& app, Action* action) {
+  auto o = std::make_shared<CompareOptions>();
+  CLI::App* sub = app.add_subcommand("compare", "AP table of finished runs with the closed gap");
+  sub->add_option("--run", o->runs, "name=run folder (holds report.json); repeat, in table order")->required();
+  sub->add_option("--source-only", o->source_only, "name of the source-only run (closed gap)");
+  sub->add_option("--oracle", o->oracle, "name of the oracle run (closed gap)");
+  sub->add_option("--which", o->which, "final (default) or best evaluation of each run")->capture_default_str();
+  sub->add_option("--title", o->title, "table title")->capture_default_str();
+  sub->add_option("--out", o->out, "write <out>.md and <out>.json");
+  sub->callback([o, action] { *action = [o] { run_compare(*o); }; });
+}
+
+}  // namespace stal3d::cli
