@@ -56,6 +56,19 @@ struct StageRun {
   CheckpointState state;  // where the stage stands
 };
 
+StageRun make_stage(const std::string& stage, int64_t epochs, int64_t iters_per_epoch, OneCycleOptions optim,
+                    std::vector<at::Tensor> parameters) {
+  TORCH_CHECK(iters_per_epoch > 0, stage, ": no batch to train on");
+  StageRun run;
+  run.stage = stage;
+  run.epochs = epochs;
+  run.iters_per_epoch = iters_per_epoch;
+  optim.total_steps = iters_per_epoch * epochs;
+  run.optimizer = std::make_unique<AdamOneCycle>(std::move(parameters), optim);
+  run.state.stage = stage;
+  return run;
+}
+
 }  // namespace
 
 struct Trainer::State {
@@ -75,6 +88,7 @@ struct Trainer::State {
   std::unique_ptr<PseudoLabelRounds> rounds;
 
   int64_t steps_this_process = 0;
+  int64_t empty_batches = 0;  // batches with no voxel in the model's range (a sign of a bad augmentation or range)
   const bool timing = std::getenv("STAL3D_TIMING") != nullptr;  // per-pass forward / backward seconds on stderr
   int64_t run_step = 0;       // optimizer steps of the whole run (both stages), the metrics' "step"
   nlohmann::json model_json;  // the model config as read, stored in checkpoints for `stal3d infer`
@@ -191,6 +205,7 @@ struct Trainer::State {
   void domain_pass(const nn::Batch& batch, const config::DomainLossConfig& w, bool detection, double progress,
                    int64_t step, const std::string& prefix, std::map<std::string, double>& terms) {
     set_domain(batch.is_target.defined() && batch.is_target.any().item<bool>());
+    if (batch.voxels.size(0) == 0) ++empty_batches;
     const auto t0 = std::chrono::steady_clock::now();
     const nn::DetectorOutput outp = model->forward(batch);
     const auto t1 = std::chrono::steady_clock::now();
@@ -254,6 +269,14 @@ struct Trainer::State {
       throw SimulatedCrash("simulated crash after " + std::to_string(steps_this_process) + " steps");
   }
 
+  void warn_empty_batches(const std::string& stage, int64_t epoch) {
+    if (empty_batches > 0)
+      say("warning: " + stage + " epoch " + std::to_string(epoch + 1) + ": " + std::to_string(empty_batches) +
+          " batches had no point inside the model's point_cloud_range (check the augmentations: a flip or "
+          "rotation can move a front-only scene out of range)");
+    empty_batches = 0;
+  }
+
   std::unique_ptr<ProgressBar> bar(const StageRun& run, int64_t epoch) {
     ProgressBarOptions po;
     po.log_every = cfg.log_every;
@@ -267,7 +290,7 @@ struct Trainer::State {
     EvaluateOptions eo;
     eo.classes = cfg.eval.classes;
     eo.fov_filter = cfg.eval.fov_filter;
-    eo.voxels = voxel_grid(cfg.model, false);
+    eo.voxels = data::voxel_grid(cfg.model, false);
     eo.out_dir = out + "/eval/" + name;
     eo.show_progress = tty;
     set_domain(true);
@@ -300,19 +323,11 @@ struct Trainer::State {
     lo.drop_last = source_train->size() >= p.batch_size;
     lo.num_workers = cfg.num_workers;
     lo.seed = cfg.seed;
-    lo.voxels = voxel_grid(cfg.model, true);
+    lo.voxels = data::voxel_grid(cfg.model, true);
     lo.shuffle_points = true;
     data::DataLoader loader(source_train, lo, augment);
 
-    StageRun run;
-    run.stage = "pretrain";
-    run.epochs = p.epochs;
-    run.iters_per_epoch = loader.num_batches();
-    TORCH_CHECK(run.iters_per_epoch > 0, "pretrain: the source split gives no batch");
-    OneCycleOptions o = p.optim;
-    o.total_steps = run.iters_per_epoch * run.epochs;
-    run.optimizer = std::make_unique<AdamOneCycle>(trainable(), o);
-    run.state.stage = run.stage;
+    StageRun run = make_stage("pretrain", p.epochs, loader.num_batches(), p.optim, trainable());
     if (resume_from) {
       run.state = load_checkpoint(ckpt_path(resume_from_name(*resume_from)), parts(run));
       restore_metrics(run.state);
@@ -334,6 +349,7 @@ struct Trainer::State {
         progress->update(++i, {{"loss", terms["total"]}, {"cls", terms["cls"]}, {"loc", terms["loc"]}, {"lr", lr}});
       }
       progress->finish();
+      warn_empty_batches(run.stage, epoch);
       run.state.epoch = epoch + 1;
       const bool last = epoch + 1 == run.epochs;
       if (!last && p.eval_every > 0 && (epoch + 1) % p.eval_every == 0)
@@ -393,7 +409,7 @@ struct Trainer::State {
     lo.shuffle = true;
     lo.num_workers = cfg.num_workers;
     lo.seed = cfg.seed + 1000003;  // the adaptation stage draws its own batches
-    lo.voxels = voxel_grid(cfg.model, true);
+    lo.voxels = data::voxel_grid(cfg.model, true);
     lo.shuffle_points = true;
     std::unique_ptr<data::DataLoader> source_loader, target_loader;
     if (use_source) {
@@ -410,16 +426,10 @@ struct Trainer::State {
       target_loader = std::make_unique<data::DataLoader>(target_train, t, target_aug);
     }
 
-    StageRun run;
-    run.stage = "adapt";
-    run.epochs = a.epochs;
     // ST3D: an epoch is one pass over the target split; source batches cycle alongside.
-    run.iters_per_epoch = target_loader ? target_loader->num_batches() : source_loader->num_batches();
-    TORCH_CHECK(run.iters_per_epoch > 0, "adapt: no batch to train on");
-    OneCycleOptions o = a.optim;
-    o.total_steps = run.iters_per_epoch * run.epochs;
-    run.optimizer = std::make_unique<AdamOneCycle>(trainable(), o);
-    run.state.stage = run.stage;
+    StageRun run = make_stage("adapt", a.epochs,
+                              target_loader ? target_loader->num_batches() : source_loader->num_batches(), a.optim,
+                              trainable());
 
     if (resume_from) {
       if (a.dsnorm) dsnorm = std::make_unique<nn::DomainBatchNorm>(*model);
@@ -453,7 +463,7 @@ struct Trainer::State {
       if (pseudo && is_round_epoch(a.pseudo_label, epoch)) {
         set_domain(true);
         const nlohmann::json stats =
-            rounds->generate(model, target_plain, voxel_grid(cfg.model, false), epoch, tty);
+            rounds->generate(model, target_plain, data::voxel_grid(cfg.model, false), epoch, tty);
         run.state.round = rounds->current_round();
         nlohmann::json line = {{"kind", "round"}, {"round", run.state.round}, {"epoch", epoch},
                                {"step", run_step + 1}};  // it precedes step run_step + 1: replayed on resume
@@ -506,6 +516,7 @@ struct Trainer::State {
         progress->update(i + 1, {{"loss", terms["total"]}, {"lr", lr}});
       }
       progress->finish();
+      warn_empty_batches(run.stage, epoch);
       run.state.epoch = epoch + 1;
       const bool last = epoch + 1 == run.epochs;
       if (!last && pseudo && is_round_epoch(a.pseudo_label, epoch + 1))

@@ -15,7 +15,7 @@ EvaluateResult evaluate_checkpoint(const std::string& experiment_config, const s
   EvaluateOptions eo;
   eo.classes = cfg.eval.classes;
   eo.fov_filter = cfg.eval.fov_filter;
-  eo.voxels = voxel_grid(cfg.model, false);
+  eo.voxels = data::voxel_grid(cfg.model, false);
   eo.out_dir = out_dir;
   return evaluate_model(model, val, eo);
 }

@@ -16,15 +16,6 @@
 
 namespace stal3d::trainers {
 
-data::VoxelGridOptions voxel_grid(const config::ModelConfig& m, bool train) {
-  data::VoxelGridOptions v;
-  v.voxel_size = m.model.voxel_size();
-  v.point_cloud_range = m.model.point_cloud_range();
-  v.max_points_per_voxel = m.voxelization.max_points_per_voxel;
-  v.max_voxels = train ? m.voxelization.max_voxels_train : m.voxelization.max_voxels_test;
-  return v;
-}
-
 void predict_dataset(nn::SecondIoU& model, const std::shared_ptr<const data::Dataset>& dataset, int64_t batch_size,
                      const data::VoxelGridOptions& voxels, const FramePredictionFn& on_frame,
                      const std::string& progress_label) {

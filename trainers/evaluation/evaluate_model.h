@@ -17,9 +17,6 @@
 
 namespace stal3d::trainers {
 
-// The model config's voxel grid with the train or the test voxel limit.
-data::VoxelGridOptions voxel_grid(const config::ModelConfig& model, bool train);
-
 struct EvaluateOptions {
   std::vector<std::string> classes;  // evaluated class names; default = the model's
   bool fov_filter = true;

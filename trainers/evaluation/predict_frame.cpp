@@ -19,7 +19,7 @@ nn::DetectorOutput predict_points(nn::SecondIoU& model, const config::ModelConfi
   frame.gt_boxes = at::zeros({0, 7}, at::kFloat);
   frame.gt_classes = at::zeros({0}, at::kLong);
   frame.gt_scores = at::zeros({0}, at::kFloat);
-  const nn::Batch batch = data::collate({frame}, voxel_grid(config, false), /*is_target=*/false, nullptr);
+  const nn::Batch batch = data::collate({frame}, data::voxel_grid(config, false), /*is_target=*/false, nullptr);
   model->eval();
   torch::NoGradGuard no_grad;
   return model->forward(batch);
