@@ -5,8 +5,11 @@
 # then results/ablation.md + results/ablation.json: AP_BEV / AP_3D (moderate, R40) per class, the
 # mean and the closed gap, final models (and a second table of the best evaluations, selected with
 # target labels as the ST3D code bases do). Runs land in output/ablation/runs/<method>; a rerun skips
-# finished runs and resumes interrupted ones. A few hours on 2 cores (STAL3D_ABLATION_FRAMES and
-# STAL3D_ABLATION_EPOCHS scale it).
+# finished runs and resumes interrupted ones. A few hours on 2 cores with the defaults; the
+# environment scales it: STAL3D_ABLATION_FRAMES (per domain), STAL3D_ABLATION_PRETRAIN_EPOCHS,
+# STAL3D_ABLATION_ADAPT_EPOCHS, STAL3D_ABLATION_DATA (simulated data folder), STAL3D_ABLATION_OUT
+# (run folder). With the demo's settings (400 frames, 10 + 6 epochs, data/demo_full,
+# output/demo/full) it reuses the demo's four runs and adds st and st_bsal.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 variants=0
@@ -15,9 +18,10 @@ scripts/setup.sh
 bin="${STAL3D_BUILD_DIR:-build}/stal3d/stal3d"
 threads="${STAL3D_NUM_THREADS:-0}"
 frames="${STAL3D_ABLATION_FRAMES:-800}"
-epochs="${STAL3D_ABLATION_EPOCHS:-12}"
-out=output/ablation
-data=data/ablation
+pre_epochs="${STAL3D_ABLATION_PRETRAIN_EPOCHS:-12}"
+adapt_epochs="${STAL3D_ABLATION_ADAPT_EPOCHS:-8}"
+out="${STAL3D_ABLATION_OUT:-output/ablation}"
+data="${STAL3D_ABLATION_DATA:-data/ablation}"
 mkdir -p "$out/runs" results
 
 "$bin" --threads "$threads" simulate --domain configs/domains/waymo_like.json --frames "$frames" --seed 1 \
@@ -27,8 +31,9 @@ mkdir -p "$out/runs" results
 
 common=(--set "source.set.root=$data/sim_waymo" --set "target.set.root=$data/sim_kitti"
         --set "source.max_train_frames=0" --set "target.max_train_frames=0" --set "target.max_val_frames=0"
-        --set "pretrain.epochs=$epochs" --set "seed=0" --set "tag=ablation")
-adapt=(--set "adapt.init_checkpoint=$out/runs/source_ros/ckpt/pretrain_final.pt" --set "adapt.epochs=$epochs")
+        --set "seed=0" --set "tag=ablation")
+pre=(--set "pretrain.epochs=$pre_epochs")
+adapt=(--set "adapt.init_checkpoint=$out/runs/source_ros/ckpt/pretrain_final.pt" --set "adapt.epochs=$adapt_epochs")
 
 train() {
   local config=$1; shift
@@ -43,9 +48,13 @@ train() {
     "${resume[@]}"
 }
 
-train source_only.json
-train source_ros.json
-train oracle.json --set "source.set.root=$data/sim_kitti"
+train source_only.json "${pre[@]}"
+train source_ros.json "${pre[@]}"
+# The oracle gets as many optimizer steps as the source runs (the target split is smaller).
+src_n=$(wc -l < "$data/sim_waymo/ImageSets/train.txt")
+tgt_n=$(wc -l < "$data/sim_kitti/ImageSets/train.txt")
+train oracle.json --set "source.set.root=$data/sim_kitti" \
+  --set "pretrain.epochs=$(( (pre_epochs * src_n + tgt_n - 1) / tgt_n ))"
 for m in st st_bsal stal3d; do train "$m.json" "${adapt[@]}"; done
 rows=(--run "source_only=$out/runs/source_only" --run "source_ros=$out/runs/source_ros" --run "st=$out/runs/st"
       --run "st_bsal=$out/runs/st_bsal" --run "stal3d=$out/runs/stal3d" --run "oracle=$out/runs/oracle")
@@ -56,7 +65,7 @@ if [[ $variants == 1 ]]; then
   done
 fi
 
-title="lite waymo_like -> kitti_like ($frames frames per domain, $epochs epochs per stage)"
+title="lite waymo_like -> kitti_like ($frames frames per domain, $pre_epochs + $adapt_epochs epochs)"
 "$bin" compare --title "$title, final models" "${rows[@]}" --source-only source_only --oracle oracle \
   --out results/ablation_final > /dev/null
 "$bin" compare --which best --title "$title" "${rows[@]}" --source-only source_only --oracle oracle \

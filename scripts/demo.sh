@@ -2,7 +2,8 @@
 # The main job: unsupervised domain adaptation from a simulated Waymo-like source to a simulated
 # KITTI-like target with the lite SECOND-IoU, end to end on this machine:
 #   set-up + build -> simulate both domains -> Stage I (source only; ROS) -> oracle on the target
-#   -> Stage II STAL3D (ST + BS-AL + SFM) from the ROS weights -> evaluation on the target val split
+#   -> Stage II from the ROS weights: ST (self-training) and STAL3D (ST + BS-AL + SFM)
+#   -> evaluation on the target val split
 #   -> the AP table with the closed gap (Markdown + JSON) and BEV pictures.
 # Everything lands in output/demo/<tag>/ (runs in output/demo/<tag>/runs/<method>/). A rerun skips
 # finished runs and resumes an interrupted one from its last checkpoint.
@@ -43,7 +44,8 @@ echo "== simulating the domains into $data (frames already there are kept)"
 
 common=(--set "source.set.root=$data/sim_waymo" --set "target.set.root=$data/sim_kitti"
         --set "source.max_train_frames=$src_train" --set "target.max_train_frames=$tgt_train"
-        --set "target.max_val_frames=$tgt_val" --set "pretrain.epochs=$pre_epochs" --set "tag=$tag")
+        --set "target.max_val_frames=$tgt_val" --set "tag=$tag")
+pre=(--set "pretrain.epochs=$pre_epochs")
 
 # train <method> [extra --set ...]: fresh, resumed, or skipped when its report exists.
 train() {
@@ -60,15 +62,20 @@ train() {
     "${common[@]}" "$@" "${resume[@]}"
 }
 
-train source_only
-train source_ros
-train oracle --set "source.set.root=$data/sim_kitti" --set "source.max_train_frames=$tgt_train"
-train stal3d --set "adapt.init_checkpoint=$out/runs/source_ros/ckpt/pretrain_final.pt" \
-  --set "adapt.epochs=$adapt_epochs" --set "adapt.pseudo_label.interval=$interval"
+train source_only "${pre[@]}"
+train source_ros "${pre[@]}"
+# The oracle sees fewer target frames than the source runs see source frames: it gets as many
+# optimizer steps (epochs scaled by src_train / tgt_train).
+train oracle --set "source.set.root=$data/sim_kitti" --set "source.max_train_frames=$tgt_train" \
+  --set "pretrain.epochs=$(( (pre_epochs * src_train + tgt_train - 1) / tgt_train ))"
+adapt=(--set "adapt.init_checkpoint=$out/runs/source_ros/ckpt/pretrain_final.pt" --set "adapt.epochs=$adapt_epochs"
+       --set "adapt.pseudo_label.interval=$interval")
+train st "${adapt[@]}"
+train stal3d "${adapt[@]}"
 
 echo "== results"
 "$bin" compare --title "lite waymo_like -> kitti_like, AP_BEV / AP_3D (moderate, R40), target val" \
-  --run "source_only=$out/runs/source_only" --run "source_ros=$out/runs/source_ros" \
+  --run "source_only=$out/runs/source_only" --run "source_ros=$out/runs/source_ros" --run "st=$out/runs/st" \
   --run "stal3d=$out/runs/stal3d" --run "oracle=$out/runs/oracle" \
   --source-only source_only --oracle oracle --out "$out/results"
 

@@ -122,6 +122,49 @@ add_test(NAME cli.dataset_stats_real COMMAND stal3d_cli dataset-stats "${STAL3D_
 set_tests_properties(cli.dataset_stats_real PROPERTIES PASS_REGULAR_EXPRESSION
   "3 frames, points/frame 120848")
 
+# train -> eval -> infer -> viz -> compare through the CLI on 4 simulated frames (2 train, 2 val),
+# from the repository root as a user runs them; a second train into the same folder refuses.
+set(_cli_run "${CMAKE_CURRENT_BINARY_DIR}/cli_train")
+set(_cli_sim "${CMAKE_CURRENT_BINARY_DIR}/cli_train_sim")
+add_test(NAME cli.train_clean COMMAND ${CMAKE_COMMAND} -E rm -rf "${_cli_run}" "${_cli_sim}")
+set_tests_properties(cli.train_clean PROPERTIES FIXTURES_SETUP cli_train_clean)
+add_test(NAME cli.train_simulate COMMAND stal3d_cli simulate --domain "${CMAKE_SOURCE_DIR}/configs/domains/kitti_like.json"
+         --frames 4 --seed 5 --threads 1 --no-progress --out "${_cli_sim}")
+set_tests_properties(cli.train_simulate PROPERTIES FIXTURES_REQUIRED cli_train_clean FIXTURES_SETUP cli_train_data)
+add_test(NAME cli.train COMMAND stal3d_cli --threads 1 train --config configs/experiments/source_only.json
+         --output "${_cli_run}" --set source.dataset=configs/datasets/kitti_like.json
+         --set "source.set.root=${_cli_sim}" --set "target.set.root=${_cli_sim}" --set pretrain.epochs=1
+         --set pretrain.batch_size=1 WORKING_DIRECTORY "${CMAKE_SOURCE_DIR}")
+set_tests_properties(cli.train PROPERTIES FIXTURES_REQUIRED "cli_train_clean;cli_train_data" FIXTURES_SETUP cli_train
+  PASS_REGULAR_EXPRESSION "pretrain done: [0-9]+ steps.*eval pretrain_final on kitti_like/val.*report: ")
+add_test(NAME cli.train_refuses_existing_run COMMAND stal3d_cli train --config configs/experiments/source_only.json
+         --output "${_cli_run}" --set "source.set.root=${_cli_sim}" --set "target.set.root=${_cli_sim}"
+         WORKING_DIRECTORY "${CMAKE_SOURCE_DIR}")
+set_tests_properties(cli.train_refuses_existing_run PROPERTIES FIXTURES_REQUIRED cli_train
+  PASS_REGULAR_EXPRESSION "already holds a run.*--resume")
+add_test(NAME cli.train_bad_key COMMAND stal3d_cli train --config configs/experiments/source_only.json
+         --set pretrain.epoch=1 WORKING_DIRECTORY "${CMAKE_SOURCE_DIR}")
+set_tests_properties(cli.train_bad_key PROPERTIES
+  PASS_REGULAR_EXPRESSION "source_only.json: pretrain.epoch: unknown key")
+add_test(NAME cli.eval_checkpoint COMMAND stal3d_cli --threads 1 eval --config configs/experiments/source_only.json
+         --set "target.set.root=${_cli_sim}" --checkpoint "${_cli_run}/ckpt/pretrain_final.pt"
+         --out "${_cli_run}/eval_cli" WORKING_DIRECTORY "${CMAKE_SOURCE_DIR}")
+set_tests_properties(cli.eval_checkpoint PROPERTIES FIXTURES_REQUIRED "cli_train_data;cli_train"
+  PASS_REGULAR_EXPRESSION "Car AP_R40@0.70, 0.70, 0.70:.*wrote .*eval_cli/result.json")
+add_test(NAME cli.infer COMMAND stal3d_cli --threads 1 infer --checkpoint "${_cli_run}/ckpt/pretrain_final.pt"
+         --points "${_cli_sim}/training/velodyne" --calib "${_cli_sim}/training/calib" --out "${_cli_run}/infer")
+set_tests_properties(cli.infer PROPERTIES FIXTURES_REQUIRED "cli_train_data;cli_train"
+  PASS_REGULAR_EXPRESSION "wrote [0-9]+ boxes for 4 frames to .*infer \\(KITTI result files\\)")
+add_test(NAME cli.viz_frs COMMAND stal3d_cli --threads 1 viz --points "${_cli_sim}/training/velodyne/000000.bin"
+         --labels "${_cli_sim}/training/label_2/000000.txt" --calib "${_cli_sim}/training/calib/000000.txt"
+         --checkpoint "${_cli_run}/ckpt/pretrain_final.pt" --frs --out "${_cli_run}/frame.png")
+set_tests_properties(cli.viz_frs PROPERTIES FIXTURES_REQUIRED "cli_train_data;cli_train"
+  PASS_REGULAR_EXPRESSION "top-20% keeps 205 of 1024 BEV locations.*wrote .*frame.png")
+add_test(NAME cli.compare COMMAND stal3d_cli compare --run "a=${_cli_run}" --run "b=${_cli_run}"
+         --out "${_cli_run}/table")
+set_tests_properties(cli.compare PROPERTIES FIXTURES_REQUIRED cli_train
+  PASS_REGULAR_EXPRESSION "\\| a \\| [0-9.]+ / [0-9.]+ \\|.*wrote .*table.md")
+
 # An outside project builds against the installed package (find_package(stal3d) + stal3d::stal3d).
 add_test(NAME install.consumer
          COMMAND ${CMAKE_COMMAND}

@@ -215,8 +215,9 @@ struct Trainer::State {
       const std::pair<const char*, at::Tensor> parts[] = {
           {"cls", l.cls * w.cls}, {"loc", l.loc * w.box}, {"dir", l.dir * w.box}, {"iou", l.iou * w.iou}};
       for (const auto& [name, value] : parts) {
-        terms[prefix + name] = w.weight * value.item<double>();
-        loss = loss + w.weight * value;
+        const at::Tensor weighted = value * w.weight;  // in float32, as it enters the sum
+        terms[prefix + name] = weighted.item<double>();
+        loss = loss + weighted;
       }
     }
     if (adversarial) {
@@ -255,7 +256,7 @@ struct Trainer::State {
     for (const auto& [n, v] : terms) {
       if (n.find("domain_acc") == std::string::npos) total += v;
     }
-    TORCH_CHECK(std::isfinite(grad_norm), "step ", run.state.global_step, ": non-finite gradient norm ", grad_norm,
+    TORCH_CHECK(std::isfinite(grad_norm), "step ", run_step + 1, ": non-finite gradient norm ", grad_norm,
                 "; stopping. The last good checkpoint is ", last_checkpoint_name());
     ++run.state.global_step;
     ++run_step;
@@ -342,7 +343,7 @@ struct Trainer::State {
       while (std::optional<nn::Batch> batch = loader.next()) {
         run.optimizer->zero_grad();
         std::map<std::string, double> terms;
-        domain_pass(*batch, config::DomainLossConfig{}, true, 0.0, run.state.global_step, "", terms);
+        domain_pass(*batch, config::DomainLossConfig{}, true, 0.0, run_step + 1, "", terms);
         const double lr = run.optimizer->schedule().lr(run.state.global_step);
         const double gnorm = run.optimizer->step(run.state.global_step);
         after_step(run, epoch, lr, gnorm, terms);
@@ -503,12 +504,12 @@ struct Trainer::State {
             sb = source_loader->next();
           }
           TORCH_CHECK(sb.has_value(), "adapt: the source loader gives no batch");
-          domain_pass(*sb, a.source, true, frac, run.state.global_step, "src/", terms);
+          domain_pass(*sb, a.source, true, frac, run_step + 1, "src/", terms);
         }
         if (target_loader) {
           std::optional<nn::Batch> tb = target_loader->next();
           TORCH_CHECK(tb.has_value(), "adapt: the target loader ended early");
-          domain_pass(*tb, a.target, pseudo, frac, run.state.global_step, "tgt/", terms);
+          domain_pass(*tb, a.target, pseudo, frac, run_step + 1, "tgt/", terms);
         }
         const double lr = run.optimizer->schedule().lr(run.state.global_step);
         const double gnorm = run.optimizer->step(run.state.global_step);

@@ -150,5 +150,17 @@ TEST(TrainerRun, EmptyPseudoLabelsStillTrain) {
   EXPECT_EQ(adapt_steps, 2);
 }
 
+TEST(TrainerRun, NonFiniteLossStopsNamingTheStepAndKeepsTheLastCheckpoint) {
+  const std::string out = fresh_dir("nan");
+  // A source weight beyond float range turns the (float32) source terms into inf at the first step of Stage II.
+  std::vector<std::string> extra = {"pretrain.epochs=1", "pretrain.batch_size=2", "adapt.epochs=1",
+                                    "adapt.batch_size=2", "adapt.source.weight=1e39"};
+  const config::ExperimentConfig cfg = experiment("st", extra);
+  STAL3D_EXPECT_THROWS_WITH(trainers::Trainer(cfg, options(out)).run(), "step 3: non-finite loss term src/");
+  STAL3D_EXPECT_THROWS_WITH(trainers::Trainer(cfg, options(out, true)).run(), "pretrain_epoch_1.pt");
+  EXPECT_TRUE(fs::exists(out + "/ckpt/pretrain_epoch_1.pt"));
+  EXPECT_FALSE(fs::exists(out + "/ckpt/adapt_final.pt"));
+}
+
 }  // namespace
 }  // namespace stal3d::test
