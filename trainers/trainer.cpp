@@ -244,11 +244,17 @@ struct Trainer::State {
     }
   }
 
-  std::string last_checkpoint_name() const {
+  // The checkpoint ckpt/latest.txt names (full path), or "" before the first one.
+  std::string latest_checkpoint() const {
     std::ifstream in(ckpt_path("latest.txt"));
     std::string name;
     std::getline(in, name);
-    return name.empty() ? "(none yet)" : ckpt_path(name);
+    return name.empty() ? "" : ckpt_path(name);
+  }
+
+  std::string last_checkpoint_name() const {
+    const std::string path = latest_checkpoint();
+    return path.empty() ? "(none yet)" : path;
   }
 
   void after_step(StageRun& run, int64_t epoch, double lr, double grad_norm, std::map<std::string, double>& terms) {
@@ -330,7 +336,7 @@ struct Trainer::State {
 
     StageRun run = make_stage("pretrain", p.epochs, loader.num_batches(), p.optim, trainable());
     if (resume_from) {
-      run.state = load_checkpoint(ckpt_path(resume_from_name(*resume_from)), parts(run));
+      run.state = load_checkpoint(latest_checkpoint(), parts(run));
       restore_metrics(run.state);
       say("resumed pretrain after epoch " + std::to_string(run.state.epoch));
     }
@@ -369,13 +375,6 @@ struct Trainer::State {
     for (const nlohmann::json& line : read_metrics(out + "/metrics.jsonl")) {
       if (line.value("kind", "") == "eval") evals.push_back(line);
     }
-  }
-
-  std::string resume_from_name(const CheckpointState&) const {
-    std::ifstream in(ckpt_path("latest.txt"));
-    std::string name;
-    std::getline(in, name);
-    return name;
   }
 
   // ---------------------------------------------------------------------------------------------
@@ -437,7 +436,7 @@ struct Trainer::State {
       std::map<std::string, at::Tensor> extras = dsnorm_extras();
       CheckpointParts p = parts(run);
       if (dsnorm) p.tensors = &extras;
-      run.state = load_checkpoint(ckpt_path(resume_from_name(*resume_from)), p);
+      run.state = load_checkpoint(latest_checkpoint(), p);
       if (dsnorm) load_dsnorm_extras(extras);
       restore_metrics(run.state);
       if (pseudo && run.state.round >= 0) {
@@ -532,7 +531,7 @@ struct Trainer::State {
   nlohmann::json run() {
     prepare();
     std::optional<CheckpointState> latest;
-    if (opt.resume && fs::exists(ckpt_path("latest.txt"))) latest = read_checkpoint_state(ckpt_path(resume_from_name({})));
+    if (opt.resume && fs::exists(ckpt_path("latest.txt"))) latest = read_checkpoint_state(latest_checkpoint());
     if (latest) restore_metrics(*latest);
     const bool pretrain_done =
         latest && (latest->stage == "adapt" || (latest->stage == "pretrain" && latest->epoch >= cfg.pretrain.epochs));
