@@ -1,13 +1,15 @@
 // CPU kernels of stal3d::voxelize and stal3d::mean_vfe.
 //
-// Voxelize runs in three passes: (1) per-point linear voxel keys, in parallel; (2) first-come voxel
-// ids and slots, one thread per partition of the cells (each partition sees its points in array
-// order, which is all the semantics depend on), then a merge of the partitions' voxel lists by
-// first appearance; (3) copy of the accepted points into their slots, in parallel. Pass 2 uses
-// open-addressing tables sized to the number of points (L2-resident for a LiDAR frame) instead of
-// a dense grid: a dense KITTI grid has 90M cells and a fresh one costs over a second of page faults
-// on this class of machine. The tables and the per-point scratch live in thread-local workspaces that are reset sparsely after each call,
-// so steady-state calls allocate nothing but their outputs.
+// Voxelize runs in passes, each parallel: (1) per-point voxel keys, the in-range points dealt
+// into per-partition lists of cells (voxel_key_pass.h); (2) first-come voxel ids and slots, one
+// thread per partition (each partition sees its points in array order, which is all the
+// semantics depend on); (3) output rows by first appearance from a prefix sum over the points
+// that open a voxel, then the coordinates, counts and empty slots of every row; (4) the accepted
+// points into their slots. Pass 2 uses open-addressing tables sized to the number of points
+// (cache-resident for a LiDAR frame) instead of a dense grid: a dense KITTI grid has 90M cells and
+// a fresh one costs over a second of page faults on this class of machine. Tables, lists and
+// scratch live in thread-local workspaces that are reset sparsely after each call, so
+// steady-state calls allocate nothing but their outputs.
 
 #include <ATen/ATen.h>
 #include <ATen/Parallel.h>
@@ -23,41 +25,55 @@
 #include <vector>
 
 #include "ops/check.h"
+#include "ops/cpu/voxel_key_pass.h"
+
+#if defined(__SSE2__)
+#include <immintrin.h>
+#endif
 #include "stal3d/ops/voxelize.h"
 
 namespace stal3d::ops {
 namespace {
 
 // Linear voxel key (z * gy + y) * gx + x; 32 bits whenever the grid allows (KITTI's 90M cells do),
-// which halves the table and keeps it L2-resident.
+// which halves the table and keeps it cache-resident.
 template <typename Key>
 struct Slot {
   Key key;
   int32_t voxel;
 };
 
+// A voxel of one partition. Its first point is its first member, so no separate field.
+template <typename Key>
+struct VoxelEntry {
+  Key key;
+  uint32_t slot;   // its table slot, for the sparse reset
+  int32_t count;   // points accepted
+};
+
 // One partition of the cells: its own open-addressing table and its voxels in order of first
-// appearance (within the partition).
+// appearance (within the partition), each with the indices of its accepted points.
 template <typename Key>
 struct Partition {
-  std::vector<Slot<Key>> table;      // capacity a power of 2, key kOutside = free
-  std::vector<Key> voxel_key;        // per local voxel: its key
-  std::vector<uint32_t> voxel_slot;  // per local voxel: its table slot, for the sparse reset
-  std::vector<int32_t> voxel_count;  // per local voxel: points accepted
-  std::vector<int64_t> voxel_first;  // per local voxel: index of its first point
-  std::vector<int32_t> global_id;    // per local voxel: output row, or -1 beyond max_voxels
+  std::vector<Slot<Key>> table;      // capacity a power of 2, key kOutsideKey = free
+  std::vector<VoxelEntry<Key>> voxels;
+  std::vector<int32_t> members;      // per local voxel: max_points point indices
+  std::vector<uint64_t> opens;       // bit i: point i opens a voxel of this partition
   int64_t num_voxels = 0;
   int64_t num_points = 0;            // in-range points that fall in this partition
 };
 
+// The points are cut into chunks; chunk k's in-range points of partition t form the list at
+// (t * num_chunks + k) * list_capacity, in point order. Pass 2 walks a partition's lists chunk by
+// chunk, which is its points in array order, without scanning the others' points.
 template <typename Key>
 struct VoxelizeWorkspace {
-  std::vector<Key> point_key;        // per point: linear key, or kOutside
-  std::vector<uint8_t> point_part;   // per point: partition of its cell
-  std::vector<int32_t> point_voxel;  // per point: local voxel id in its partition, or -1
-  std::vector<int32_t> point_slot;   // per point: slot within its voxel
+  std::vector<int32_t> list_index;   // point index
+  std::vector<Key> list_key;         // its voxel key
+  std::vector<int64_t> list_count;   // per (partition, chunk): entries
+  std::vector<int64_t> list_first;   // per (partition, chunk): voxels first seen there
+  std::vector<uint64_t> row_source;  // per output row: (partition << 32) | local voxel
   std::vector<Partition<Key>> parts;
-  std::vector<std::pair<int32_t, int32_t>> order;  // output row -> (partition, local voxel)
 };
 
 template <typename Key>
@@ -66,68 +82,227 @@ VoxelizeWorkspace<Key>& workspace() {
   return ws;
 }
 
-template <typename Key>
-constexpr Key kOutside = std::numeric_limits<Key>::max();
+template <typename T>
+void grow(std::vector<T>& v, int64_t size) {
+  if (static_cast<int64_t>(v.size()) < size) v.resize(size);
+}
 
 inline uint32_t hash_slot(uint64_t key, int shift) {
   return static_cast<uint32_t>((key * 0x9E3779B97F4A7C15ull) >> shift);
 }
 
-// Cells are split into stripes of 16 y-rows dealt round-robin to the partitions: consecutive LiDAR
-// returns stay in one stripe for long runs, so the "is this point mine" test is well predicted.
-constexpr int kStripeShift = 4;
+// How far ahead pass 2 prefetches table slots: the probes are random over a table larger than L1,
+// and an insert that waits on its probe stalls the whole loop.
+constexpr int64_t kPrefetchDistance = 16;
+
+// Points per chunk of the parallel passes; a multiple of 64 (a word of the first-point bitmaps).
+constexpr int64_t kChunk = 8192;
 
 // First-come voxel assignment restricted to one partition. The semantics only depend on the order
 // of points within a voxel and on the order of first appearances, both preserved here; the
-// global voxel ids and the max_voxels cap are applied afterwards by merging the partitions' lists.
+// output rows and the max_voxels cap are applied afterwards by merging the partitions' voxels.
 template <typename Key>
-void assign_partition(Partition<Key>& part, int t, const Key* key, const uint8_t* owner, int64_t n,
-                      int32_t cap_points, int32_t* point_voxel, int32_t* point_slot) {
+void assign_partition(VoxelizeWorkspace<Key>& ws, int t, int64_t num_chunks, int64_t list_capacity,
+                      int32_t cap_points, int64_t opens_words) {
+  Partition<Key>& part = ws.parts[t];
   const int64_t expected = std::max<int64_t>(1, part.num_points);
+  // Load factor at most 1/4: probe chains, and the mispredicted branches they cost, stay short
+  // (measured 1.5x faster than load 1/2 on a KITTI frame).
   int bits = 8;
-  while ((int64_t(1) << bits) < expected + expected / 2) ++bits;
+  while ((int64_t(1) << bits) < 4 * expected) ++bits;
   const int64_t capacity = int64_t(1) << bits;
-  if (static_cast<int64_t>(part.table.size()) < capacity) part.table.assign(capacity, {kOutside<Key>, 0});
-  if (static_cast<int64_t>(part.voxel_key.size()) < expected || part.voxel_first.size() < size_t(expected) + 1) {
-    part.voxel_key.resize(expected);
-    part.voxel_slot.resize(expected);
-    part.voxel_count.resize(expected);
-    part.voxel_first.resize(expected + 1);  // + a merge sentinel
-    part.global_id.resize(expected);
-  }
+  if (static_cast<int64_t>(part.table.size()) < capacity)
+    part.table.assign(capacity, {detail::kOutsideKey<Key>, 0});
+  grow(part.voxels, expected);
+  grow(part.members, expected * cap_points + 1);
+  grow(part.opens, opens_words + 1);  // + the word the final flush writes when there are no points
+  const int64_t spare = expected * cap_points;
   // A larger table from an earlier call is used with this call's mask: only its first `capacity`
   // slots are touched, and they are reset below.
   const uint32_t mask = static_cast<uint32_t>(capacity - 1);
   const int shift = 64 - bits;
   Slot<Key>* table = part.table.data();
-  Key* vkey = part.voxel_key.data();
-  uint32_t* vslot = part.voxel_slot.data();
-  int32_t* vcount = part.voxel_count.data();
-  int64_t* vfirst = part.voxel_first.data();
+  VoxelEntry<Key>* voxels = part.voxels.data();
+  int32_t* members = part.members.data();
+  // Which points open a voxel, as a bitmap over the point indices: the merge of the partitions
+  // walks these words instead of comparing first points one by one (a load-compare chain).
+  // The list is in point order, so a word is complete when the next point is past it.
+  uint64_t* opens = part.opens.data();
+  std::fill(opens, opens + opens_words, uint64_t(0));
+  int64_t word = 0;
+  uint64_t word_bits = 0;
   int64_t num = 0;
-  for (int64_t i = 0; i < n; ++i) {
-    if (owner[i] != t) continue;
-    const Key k = key[i];
-    uint32_t slot = hash_slot(k, shift);
-    while (table[slot].key != kOutside<Key> && table[slot].key != k) slot = (slot + 1) & mask;
-    // Hit or new voxel is a coin flip for LiDAR data, so it is resolved with selects instead of a
-    // branch; re-writing an existing voxel's entries with the same values is harmless.
-    const bool is_new = table[slot].key != k;
-    const int32_t v = is_new ? static_cast<int32_t>(num) : table[slot].voxel;
-    table[slot] = {k, v};
-    vkey[v] = k;
-    vslot[v] = slot;
-    vfirst[v] = is_new ? i : vfirst[v];
-    num += is_new;
-    const int32_t count = is_new ? 0 : vcount[v];
-    const bool accepted = count < cap_points;
-    point_voxel[i] = accepted ? v : -1;
-    point_slot[i] = count;
-    vcount[v] = count + accepted;
+  for (int64_t k = 0; k < num_chunks; ++k) {
+    const int64_t list = t * num_chunks + k;
+    const int64_t offset = list * list_capacity;
+    const int64_t count = ws.list_count[list];
+    const Key* key = ws.list_key.data() + offset;
+    const int32_t* index = ws.list_index.data() + offset;
+    const int64_t first_num = num;
+    for (int64_t j = 0; j < count; ++j) {
+      if (j + kPrefetchDistance < count) __builtin_prefetch(&table[hash_slot(key[j + kPrefetchDistance], shift)], 1);
+      const Key kj = key[j];
+      uint32_t slot = hash_slot(kj, shift);
+      Slot<Key> s = table[slot];
+      // One branch, almost never taken at load 1/4: a collision.
+      while ((s.key != kj) & (s.key != detail::kOutsideKey<Key>)) {
+        slot = (slot + 1) & mask;
+        s = table[slot];
+      }
+      // Hit or new voxel is a coin flip for LiDAR data, so it is resolved with masks, not branches
+      // (the compiler turned plain selects into one); re-writing an existing voxel's entries with
+      // the same values is harmless, and a point that does not fit writes to a spare member slot.
+      const int32_t is_new = s.key != kj;
+      const int32_t new_mask = -is_new;
+      const int32_t v = (s.voxel & ~new_mask) | (static_cast<int32_t>(num) & new_mask);
+      table[slot] = {kj, v};
+      const int32_t accepted = voxels[v].count & ~new_mask;
+      const int32_t fits = accepted < cap_points;
+      voxels[v] = {kj, slot, accepted + fits};
+      const int64_t fit_mask = -static_cast<int64_t>(fits);
+      members[((static_cast<int64_t>(v) * cap_points + accepted) & fit_mask) | (spare & ~fit_mask)] = index[j];
+      num += is_new;
+      const int64_t i = index[j];
+      if ((i >> 6) != word) {
+        opens[word] = word_bits;
+        word = i >> 6;
+        word_bits = 0;
+      }
+      word_bits |= static_cast<uint64_t>(is_new) << (i & 63);
+    }
+    ws.list_first[list] = num - first_num;
   }
-  for (int64_t v = 0; v < num; ++v) table[vslot[v]].key = kOutside<Key>;
+  opens[word] = word_bits;
+  for (int64_t v = 0; v < num; ++v) table[voxels[v].slot].key = detail::kOutsideKey<Key>;
   part.num_voxels = num;
 }
+
+// Rows [row, row_end) are chunk k's new voxels, which the partitions hold as consecutive local
+// ids from voxel_base, in the order of their first points: the set bits of the partitions'
+// bitmaps, which are disjoint, walked in index order.
+template <typename Key>
+void merge_chunk(const VoxelizeWorkspace<Key>& ws, int parts, int64_t num_chunks, int64_t k,
+                 const int64_t* voxel_base, int64_t row, int64_t row_end, int64_t num_points,
+                 uint64_t* row_source) {
+  if (parts == 1) {
+    for (int64_t v = voxel_base[k]; row < row_end; ++row, ++v) row_source[row] = static_cast<uint64_t>(v);
+    return;
+  }
+  std::array<int64_t, 8> head{};
+  for (int t = 0; t < parts; ++t) head[t] = voxel_base[t * num_chunks + k];
+  // Chunks are whole words of the bitmaps (kChunk is a multiple of 64).
+  const int64_t word_begin = k * kChunk / 64;
+  const int64_t word_end = (std::min((k + 1) * kChunk, num_points) + 63) / 64;
+  if (parts == 2) {
+    const uint64_t* opens0 = ws.parts[0].opens.data();
+    const uint64_t* opens1 = ws.parts[1].opens.data();
+    int64_t a = head[0], b = head[1];
+    for (int64_t w = word_begin; w < word_end && row < row_end; ++w) {
+      const uint64_t in1 = opens1[w];
+      uint64_t pending = opens0[w] | in1;
+      for (; pending != 0 && row < row_end; ++row) {
+        const uint64_t bit = pending & (~pending + 1);
+        const int64_t take_b = (in1 & bit) != 0;
+        row_source[row] = take_b ? ((uint64_t(1) << 32) | static_cast<uint64_t>(b)) : static_cast<uint64_t>(a);
+        a += 1 - take_b;
+        b += take_b;
+        pending ^= bit;
+      }
+    }
+    return;
+  }
+  for (int64_t w = word_begin; w < word_end && row < row_end; ++w) {
+    uint64_t pending = 0;
+    for (int t = 0; t < parts; ++t) pending |= ws.parts[t].opens[w];
+    for (; pending != 0 && row < row_end; ++row) {
+      const uint64_t bit = pending & (~pending + 1);
+      int best = 0;
+      while ((ws.parts[best].opens[w] & bit) == 0) ++best;
+      row_source[row] = (static_cast<uint64_t>(best) << 32) | static_cast<uint64_t>(head[best]++);
+      pending ^= bit;
+    }
+  }
+}
+
+
+// Writes output rows [lo, hi): the per-row work is a handful of instructions, so the coordinates
+// are decoded in a separate loop that vectorizes, and (x, y, z, i) float rows are copied 16 bytes
+// at a time.
+template <typename T, typename Key>
+struct RowWriter {
+  static constexpr int64_t kBlock = 512;
+  static constexpr int64_t kPointPrefetch = 8;
+  const T* points;
+  int64_t c, max_points, sz, sy;
+  T* out;
+  bool aligned;  // out is 16-byte aligned (always, from the CPU allocator)
+  int32_t* coords;
+  int32_t* counts;
+  std::array<const VoxelEntry<Key>*, 8> voxels{};
+  std::array<const int32_t*, 8> members{};
+
+  void write(const uint64_t* row_source, int64_t lo, int64_t hi) const {
+    int64_t keys[kBlock];
+    const int64_t row_values = max_points * c;
+    for (int64_t g = lo; g < hi; ++g) {
+      // The rows' first points are in array order but sparse in it, which the hardware prefetcher
+      // does not follow.
+      if (g + kPointPrefetch < hi) {
+        const uint64_t ahead = row_source[g + kPointPrefetch];
+        __builtin_prefetch(points + c * members[ahead >> 32][static_cast<int64_t>(ahead & 0xffffffffu) * max_points]);
+      }
+      const uint64_t source = row_source[g];
+      const int64_t v = static_cast<int64_t>(source & 0xffffffffu);
+      const VoxelEntry<Key>& e = voxels[source >> 32][v];
+      const int32_t* member = members[source >> 32] + v * max_points;
+      const int64_t filled = e.count;
+      keys[g - lo] = static_cast<int64_t>(e.key);
+      counts[g] = e.count;
+      T* row = out + g * row_values;
+      if constexpr (std::is_same_v<T, float>) {
+        if (c == 4 && aligned) {
+#if defined(__SSE2__)
+          // Streaming stores: the output is written once and not read back here, and without them
+          // every line is first read from memory (a slot is 16 bytes and the tensor 64-byte aligned,
+          // so every slot is aligned).
+          for (int64_t m = 0; m < filled; ++m)
+            _mm_stream_ps(row + 4 * m, _mm_loadu_ps(points + 4 * static_cast<int64_t>(member[m])));
+          for (int64_t m = filled; m < max_points; ++m) _mm_stream_ps(row + 4 * m, _mm_setzero_ps());
+#else
+          for (int64_t m = 0; m < filled; ++m) std::memcpy(row + 4 * m, points + 4 * static_cast<int64_t>(member[m]), 16);
+          const float zeros[4] = {0, 0, 0, 0};
+          for (int64_t m = filled; m < max_points; ++m) std::memcpy(row + 4 * m, zeros, 16);
+#endif
+          continue;
+        }
+      }
+      for (int64_t m = 0; m < filled; ++m) {
+        const T* p = points + static_cast<int64_t>(member[m]) * c;
+        for (int64_t j = 0; j < c; ++j) row[m * c + j] = p[j];
+      }
+      for (int64_t j = filled * c; j < row_values; ++j) row[j] = T(0);
+    }
+    // Integer division does not vectorize; a double reciprocal with a remainder fix-up does, and is
+    // exact for keys below 2^53.
+    const double inv_sz = 1.0 / static_cast<double>(sz), inv_sy = 1.0 / static_cast<double>(sy);
+    const int64_t dz = sz, dy = sy;
+    int32_t* co = coords + 3 * lo;
+    for (int64_t r = 0; r < hi - lo; ++r) {
+      const int64_t k = keys[r];
+      int64_t z = static_cast<int64_t>(static_cast<double>(k) * inv_sz);
+      int64_t rem = k - z * dz;
+      z += (rem >= dz) - (rem < 0);
+      rem = k - z * dz;
+      int64_t y = static_cast<int64_t>(static_cast<double>(rem) * inv_sy);
+      int64_t x = rem - y * dy;
+      y += (x >= dy) - (x < 0);
+      x = rem - y * dy;
+      co[3 * r + 0] = static_cast<int32_t>(z);
+      co[3 * r + 1] = static_cast<int32_t>(y);
+      co[3 * r + 2] = static_cast<int32_t>(x);
+    }
+  }
+};
 
 template <typename T, typename Key>
 std::tuple<at::Tensor, at::Tensor, at::Tensor> voxelize_impl(const at::Tensor& points,
@@ -139,64 +314,58 @@ std::tuple<at::Tensor, at::Tensor, at::Tensor> voxelize_impl(const at::Tensor& p
   const int64_t c = points.size(1);
   const T* pts = points.data_ptr<T>();
   VoxelizeWorkspace<Key>& ws = workspace<Key>();
-  if (static_cast<int64_t>(ws.point_key.size()) < n) {
-    ws.point_key.resize(n);
-    ws.point_part.resize(n);
-    ws.point_voxel.resize(n);
-    ws.point_slot.resize(n);
-  }
-  // Small clouds are not worth a second thread.
-  // A power of two of partitions (at most 8), so the partition of a cell is a mask, not a division.
-  const int64_t wanted = std::clamp<int64_t>(n / 16384, 1, std::min(at::get_num_threads(), 8));
+  // A power of two of partitions (at most 8), so the partition of a cell is a mask; small clouds
+  // are not worth a second thread.
+  const int64_t wanted = std::clamp<int64_t>(n / 8192, 1, std::min(at::get_num_threads(), 8));
   int parts = 1;
   while (parts * 2 <= wanted) parts *= 2;
-  if (static_cast<int>(ws.parts.size()) < parts) ws.parts.resize(parts);
+  grow(ws.parts, parts);
+  const int64_t num_chunks = std::max<int64_t>(1, (n + kChunk - 1) / kChunk);
+  const int64_t list_capacity = kChunk + 16;  // + the vector pass's slack
+  const int64_t lists = parts * num_chunks;
+  grow(ws.list_index, lists * list_capacity);
+  grow(ws.list_key, lists * list_capacity);
+  grow(ws.list_count, lists);
+  grow(ws.list_first, lists);
 
-  // Pass 1: keys and partitions, branch-free so it vectorizes. Arithmetic in the points' dtype, as
+  // Pass 1: keys and per-partition lists, chunks in parallel. Arithmetic in the points' dtype, as
   // the reference voxelizers do, so boundary points fall in the same cell.
-  const T vx = static_cast<T>(voxel_size[0]), vy = static_cast<T>(voxel_size[1]),
-          vz = static_cast<T>(voxel_size[2]);
-  const T x0 = static_cast<T>(range[0]), y0 = static_cast<T>(range[1]), z0 = static_cast<T>(range[2]);
-  const T gx = static_cast<T>(grid[0]), gy = static_cast<T>(grid[1]), gz = static_cast<T>(grid[2]);
-  const Key sx = 1, sy = static_cast<Key>(grid[0]), sz = static_cast<Key>(grid[0] * grid[1]);
+  detail::KeyPassArgs<T, Key> args{pts,
+                                   c,
+                                   static_cast<T>(range[0]),
+                                   static_cast<T>(range[1]),
+                                   static_cast<T>(range[2]),
+                                   static_cast<T>(voxel_size[0]),
+                                   static_cast<T>(voxel_size[1]),
+                                   static_cast<T>(voxel_size[2]),
+                                   static_cast<T>(grid[0]),
+                                   static_cast<T>(grid[1]),
+                                   static_cast<T>(grid[2]),
+                                   static_cast<Key>(grid[0]),
+                                   static_cast<Key>(grid[0] * grid[1]),
+                                   static_cast<uint32_t>(parts - 1)};
   std::atomic<bool> non_finite{false};
-  std::array<std::atomic<int64_t>, 8> part_points;
-  for (auto& count : part_points) count.store(0);
-  Key* key = ws.point_key.data();
-  uint8_t* owner = ws.point_part.data();
-  // A compile-time row stride for the common layouts (x, y, z[, intensity]) lets the loop vectorize.
-  auto key_pass = [&](auto stride_tag) {
-    constexpr int64_t kStride = decltype(stride_tag)::value;
-    const int64_t stride = kStride > 0 ? kStride : c;
-    at::parallel_for(0, n, 8192, [&](int64_t begin, int64_t end) {
-      bool bad = false;
-      int64_t counts[8] = {0, 0, 0, 0, 0, 0, 0, 0};
-      for (int64_t i = begin; i < end; ++i) {
-        const T* p = pts + i * stride;
-        const T fx = std::floor((p[0] - x0) / vx);
-        const T fy = std::floor((p[1] - y0) / vy);
-        const T fz = std::floor((p[2] - z0) / vz);
-        const bool inside = fx >= 0 && fx < gx && fy >= 0 && fy < gy && fz >= 0 && fz < gz;
-        const Key ix = static_cast<Key>(inside ? fx : T(0)), iy = static_cast<Key>(inside ? fy : T(0)),
-                  iz = static_cast<Key>(inside ? fz : T(0));
-        key[i] = inside ? iz * sz + iy * sy + ix * sx : kOutside<Key>;
-        const int part = static_cast<int>((iy >> kStripeShift) & static_cast<Key>(parts - 1));
-        // Points outside the grid belong to no partition (255).
-        owner[i] = inside ? static_cast<uint8_t>(part) : uint8_t(255);
-        for (int t = 0; t < 8; ++t) counts[t] += inside && part == t;
-        bad |= !(std::isfinite(p[0]) && std::isfinite(p[1]) && std::isfinite(p[2]));
+  at::parallel_for(0, num_chunks, 1, [&](int64_t begin, int64_t end) {
+    for (int64_t k = begin; k < end; ++k) {
+      int64_t count[8] = {0, 0, 0, 0, 0, 0, 0, 0};
+      int32_t* index = ws.list_index.data() + k * list_capacity;
+      Key* key = ws.list_key.data() + k * list_capacity;
+      const int64_t stride = num_chunks * list_capacity;
+      const int64_t lo = k * kChunk, hi = std::min(n, lo + kChunk);
+      bool bad;
+#if defined(__AVX512F__)
+      if constexpr (std::is_same_v<T, float> && std::is_same_v<Key, uint32_t>) {
+        bad = c == 4 ? detail::key_pass_avx512(args, lo, hi, index, key, stride, count)
+                     : detail::key_pass_scalar(args, lo, hi, index, key, stride, count);
+      } else
+#endif
+      {
+        bad = detail::key_pass_scalar(args, lo, hi, index, key, stride, count);
       }
-      for (int t = 0; t < parts; ++t) part_points[t] += counts[t];
+      for (int t = 0; t < parts; ++t) ws.list_count[t * num_chunks + k] = count[t];
       if (bad) non_finite = true;
-    });
-  };
-  if (c == 4) {
-    key_pass(std::integral_constant<int64_t, 4>{});
-  } else if (c == 3) {
-    key_pass(std::integral_constant<int64_t, 3>{});
-  } else {
-    key_pass(std::integral_constant<int64_t, 0>{});
-  }
+    }
+  });
   if (non_finite.load()) {
     for (int64_t i = 0; i < n; ++i) {
       const T* p = pts + i * c;
@@ -206,106 +375,61 @@ std::tuple<at::Tensor, at::Tensor, at::Tensor> voxelize_impl(const at::Tensor& p
   }
 
   // Pass 2: first-come voxels per partition, one thread each.
-  for (int t = 0; t < parts; ++t) ws.parts[t].num_points = part_points[t].load();
-  const int32_t cap_points = static_cast<int32_t>(max_points);
-  int32_t* pvoxel = ws.point_voxel.data();
-  int32_t* pslot = ws.point_slot.data();
+  for (int t = 0; t < parts; ++t) {
+    int64_t total = 0;
+    for (int64_t k = 0; k < num_chunks; ++k) total += ws.list_count[t * num_chunks + k];
+    ws.parts[t].num_points = total;
+  }
   at::parallel_for(0, parts, 1, [&](int64_t begin, int64_t end) {
     for (int64_t t = begin; t < end; ++t)
-      assign_partition<Key>(ws.parts[t], static_cast<int>(t), key, owner, n, cap_points, pvoxel, pslot);
+      assign_partition<Key>(ws, static_cast<int>(t), num_chunks, list_capacity, static_cast<int32_t>(max_points),
+                            (n + 63) / 64);
   });
 
-  // Merge the partitions' voxel lists by first appearance: output rows in global first-come order,
-  // and voxels past max_voxels dropped, exactly as a serial pass that stops creating voxels.
-  int64_t total = 0;
-  for (int t = 0; t < parts; ++t) total += ws.parts[t].num_voxels;
-  const int64_t num_voxels = std::min(total, max_voxels);
-  ws.order.resize(num_voxels);
-  {
-    std::array<int64_t, 8> head{};
-    if (parts == 1) {
-      Partition<Key>& pt = ws.parts[0];
-      for (int64_t g = 0; g < num_voxels; ++g) {
-        pt.global_id[g] = static_cast<int32_t>(g);
-        ws.order[g] = {0, static_cast<int32_t>(g)};
-      }
-      head[0] = num_voxels;
-    } else if (parts == 2) {
-      // Which list holds the next first appearance is a coin flip, so the two-way merge uses
-      // selects; the sentinels past each list's end never win.
-      Partition<Key>& p0 = ws.parts[0];
-      Partition<Key>& p1 = ws.parts[1];
-      p0.voxel_first[p0.num_voxels] = std::numeric_limits<int64_t>::max();
-      p1.voxel_first[p1.num_voxels] = std::numeric_limits<int64_t>::max();
-      int64_t a = 0, b = 0;
-      for (int64_t g = 0; g < num_voxels; ++g) {
-        const bool from_b = p1.voxel_first[b] < p0.voxel_first[a];
-        const int64_t local = from_b ? b : a;
-        (from_b ? p1 : p0).global_id[local] = static_cast<int32_t>(g);
-        ws.order[g] = {static_cast<int32_t>(from_b), static_cast<int32_t>(local)};
-        a += !from_b;
-        b += from_b;
-      }
-      head[0] = a;
-      head[1] = b;
-    } else {
-      for (int64_t g = 0; g < num_voxels; ++g) {
-        int best = 0;
-        int64_t best_first = std::numeric_limits<int64_t>::max();
-        for (int t = 0; t < parts; ++t) {
-          const Partition<Key>& pt = ws.parts[t];
-          if (head[t] < pt.num_voxels && pt.voxel_first[head[t]] < best_first) {
-            best = t;
-            best_first = pt.voxel_first[head[t]];
-          }
-        }
-        ws.parts[best].global_id[head[best]] = static_cast<int32_t>(g);
-        ws.order[g] = {best, static_cast<int32_t>(head[best])};
-        ++head[best];
-      }
+  // Output rows follow first appearance. Chunk k's new voxels take the rows after those of the
+  // chunks before it, and within the chunk the partitions' new voxels (each in order) are merged
+  // by their first point; chunks in parallel.
+  std::vector<int64_t> chunk_base(num_chunks + 1, 0);
+  std::vector<int64_t> voxel_base(parts * num_chunks, 0);  // per (partition, chunk): first local voxel
+  for (int t = 0; t < parts; ++t) {
+    int64_t run = 0;
+    for (int64_t k = 0; k < num_chunks; ++k) {
+      voxel_base[t * num_chunks + k] = run;
+      run += ws.list_first[t * num_chunks + k];
     }
-    for (int t = 0; t < parts; ++t)
-      for (int64_t v = head[t]; v < ws.parts[t].num_voxels; ++v) ws.parts[t].global_id[v] = -1;
   }
+  for (int64_t k = 0; k < num_chunks; ++k) {
+    int64_t opened = 0;
+    for (int t = 0; t < parts; ++t) opened += ws.list_first[t * num_chunks + k];
+    chunk_base[k + 1] = chunk_base[k] + opened;
+  }
+  const int64_t num_voxels = std::min(chunk_base[num_chunks], max_voxels);
+  grow(ws.row_source, num_voxels);
+  uint64_t* row_source = ws.row_source.data();
+  at::parallel_for(0, num_chunks, 1, [&](int64_t begin, int64_t end) {
+    for (int64_t k = begin; k < end && chunk_base[k] < num_voxels; ++k)
+      merge_chunk<Key>(ws, parts, num_chunks, k, voxel_base.data(), chunk_base[k],
+                       std::min(chunk_base[k + 1], num_voxels), n, row_source);
+  });
 
-  // Pass 3: outputs.
-  at::Tensor voxels = at::zeros({num_voxels, max_points, c}, points.options());
+  // Rows in order, in parallel: coordinates, count, the members, zeros in the empty slots; every
+  // output byte is written once and in sequence (a zeroed tensor would be written twice).
+  at::Tensor voxels = at::empty({num_voxels, max_points, c}, points.options());
   at::Tensor coords = at::empty({num_voxels, 3}, points.options().dtype(at::kInt));
   at::Tensor num_points = at::empty({num_voxels}, points.options().dtype(at::kInt));
-  T* out = voxels.data_ptr<T>();
-  at::parallel_for(0, n, 16384, [&](int64_t begin, int64_t end) {
-    for (int64_t i = begin; i < end; ++i) {
-      if (owner[i] == 255 || pvoxel[i] < 0) continue;
-      const int32_t g = ws.parts[owner[i]].global_id[pvoxel[i]];
-      if (g < 0) continue;
-      T* o = out + (static_cast<int64_t>(g) * max_points + pslot[i]) * c;
-      const T* p = pts + i * c;
-      for (int64_t j = 0; j < c; ++j) o[j] = p[j];
-    }
-  });
-  int32_t* co = coords.data_ptr<int32_t>();
-  int32_t* np = num_points.data_ptr<int32_t>();
-  // Integer division does not vectorize; a double reciprocal with a remainder fix-up does, and is
-  // exact for keys below 2^53.
-  const double inv_sz = 1.0 / static_cast<double>(sz), inv_sy = 1.0 / static_cast<double>(sy);
-  at::parallel_for(0, num_voxels, 8192, [&](int64_t begin, int64_t end) {
-  for (int64_t v = begin; v < end; ++v) {
-    const Partition<Key>& pt = ws.parts[ws.order[v].first];
-    const int32_t local = ws.order[v].second;
-    const int64_t k = static_cast<int64_t>(pt.voxel_key[local]);
-    int64_t z = static_cast<int64_t>(static_cast<double>(k) * inv_sz);
-    int64_t r = k - z * static_cast<int64_t>(sz);
-    z += (r >= static_cast<int64_t>(sz)) - (r < 0);
-    r = k - z * static_cast<int64_t>(sz);
-    int64_t y = static_cast<int64_t>(static_cast<double>(r) * inv_sy);
-    int64_t x = r - y * static_cast<int64_t>(sy);
-    y += (x >= static_cast<int64_t>(sy)) - (x < 0);
-    x = r - y * static_cast<int64_t>(sy);
-    co[3 * v + 0] = static_cast<int32_t>(z);
-    co[3 * v + 1] = static_cast<int32_t>(y);
-    co[3 * v + 2] = static_cast<int32_t>(x);
-    np[v] = pt.voxel_count[local];
+  RowWriter<T, Key> writer{pts, c, max_points, static_cast<int64_t>(args.sz), static_cast<int64_t>(args.sy),
+                           voxels.data_ptr<T>(), reinterpret_cast<uintptr_t>(voxels.data_ptr<T>()) % 16 == 0,
+                           coords.data_ptr<int32_t>(), num_points.data_ptr<int32_t>()};
+  for (int t = 0; t < parts; ++t) {
+    writer.voxels[t] = ws.parts[t].voxels.data();
+    writer.members[t] = ws.parts[t].members.data();
   }
+  at::parallel_for(0, num_voxels, 4096, [&](int64_t begin, int64_t end) {
+    for (int64_t lo = begin; lo < end; lo += RowWriter<T, Key>::kBlock)
+      writer.write(row_source, lo, std::min(end, lo + RowWriter<T, Key>::kBlock));
+#if defined(__SSE2__)
+    _mm_sfence();  // the streaming stores are visible before the join
+#endif
   });
   return {voxels, coords, num_points};
 }
@@ -327,6 +451,8 @@ std::tuple<at::Tensor, at::Tensor, at::Tensor> voxelize_cpu(const at::Tensor& po
   TORCH_CHECK(grid[0] < (int64_t(1) << 21) && grid[1] < (int64_t(1) << 21) && grid[2] < (int64_t(1) << 21),
               "stal3d::voxelize: grid ", grid[0], " x ", grid[1], " x ", grid[2],
               " is too large (at most 2^21 cells per axis)");
+  TORCH_CHECK(points.size(0) < std::numeric_limits<int32_t>::max(),
+              "stal3d::voxelize: at most 2^31 - 1 points, got ", points.size(0));
   TORCH_CHECK(max_points_per_voxel * std::min(max_voxels, std::max<int64_t>(points.size(0), 1)) <
                   std::numeric_limits<int32_t>::max(),
               "stal3d::voxelize: max_voxels x max_points_per_voxel must stay below 2^31");

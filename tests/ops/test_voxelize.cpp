@@ -128,6 +128,9 @@ void expect_matches_reference(const at::Tensor& p, const std::vector<double>& vs
     ASSERT_EQ(num[v].item<int>(), static_cast<int>(members[v].size()));
     for (size_t k = 0; k < members[v].size(); ++k)
       ASSERT_TRUE(at::equal(voxels[v][k], p[members[v][k]])) << "voxel " << v << " slot " << k;
+    // The slots no point fills are zero (the kernel writes them itself, it does not zero the tensor).
+    for (int64_t k = static_cast<int64_t>(members[v].size()); k < maxp; ++k)
+      ASSERT_TRUE(at::equal(voxels[v][k], at::zeros({p.size(1)}, p.options()))) << "voxel " << v << " slot " << k;
   }
 }
 
@@ -139,6 +142,37 @@ TEST_F(VoxelizeTest, MatchesNaiveReferenceOnRandomClouds) {
     expect_matches_reference(p, {0.25, 0.25, 0.2}, {0, 0, 0, 1.5, 1.5, 1.0}, 4, 1000000);
     expect_matches_reference(p, {0.25, 0.25, 0.2}, {0, 0, 0, 1.5, 1.5, 1.0}, 2, 37);
   }
+}
+
+TEST_F(VoxelizeTest, BoundaryPointsInLongCloudsMatchTheReference) {
+  // (x, y, z, i) float rows take a 16-wide vector path; its division, floor and range tests must
+  // put every point in the cell the scalar rule does. Coordinates are snapped to multiples of the
+  // voxel size (exactly on the cell faces, where float rounding decides), pushed a few ulps either
+  // way, or placed on and just past the range bounds, in clouds whose lengths are not multiples
+  // of 16, so the scalar tail runs too.
+  const std::vector<double> vs{0.05, 0.05, 0.1}, r{0, -4, -3, 3.2, 4, 1};
+  for (int64_t n : {16, 1000, 4099, 20011}) {
+    const at::Tensor cell = at::randint(-2, 90, {n, 3}).to(at::kFloat);
+    at::Tensor xyz = cell * at::tensor({0.05f, 0.05f, 0.1f}) + at::tensor({0.0f, -4.0f, -3.0f});
+    const at::Tensor nudge = at::randint(-3, 4, {n, 3}).to(at::kFloat);
+    xyz = at::nextafter(xyz, xyz + nudge);  // one ulp towards the nudge's sign, or none
+    xyz = at::where(at::rand({n, 1}) < 0.1, xyz + nudge * 1e-7f, xyz);
+    // A few rows exactly on the range bounds: the lower bound is inside, the upper one outside.
+    xyz.index_put_({at::randint(0, n, {n / 20 + 1})}, at::tensor({3.2f, 4.0f, 1.0f}));
+    xyz.index_put_({at::randint(0, n, {n / 20 + 1})}, at::tensor({0.0f, -4.0f, -3.0f}));
+    const at::Tensor p = at::cat({xyz, at::rand({n, 1})}, 1).contiguous();
+    expect_matches_reference(p, vs, r, 3, 1000000);
+    expect_matches_reference(p, vs, r, 5, n / 7 + 1);
+  }
+}
+
+TEST_F(VoxelizeTest, NonFiniteCoordinateInsideAVectorBlockIsReported) {
+  at::Tensor p = at::rand({100, 4});
+  p[37][1] = NAN;
+  STAL3D_EXPECT_THROWS_WITH(voxelize(p, kUnitVoxel, kSmallRange, 5, 10), "NaN or Inf in row 37");
+  p[37][1] = 0.5f;
+  p[70][2] = -INFINITY;
+  STAL3D_EXPECT_THROWS_WITH(voxelize(p, kUnitVoxel, kSmallRange, 5, 10), "NaN or Inf in row 70");
 }
 
 TEST_F(VoxelizeTest, RealKittiFrameMatchesSpconvCounts) {
@@ -164,18 +198,21 @@ TEST_F(VoxelizeTest, RealKittiFrameMatchesSpconvCounts) {
   expect_matches_reference(wedge, vs, r, 5, 40000);
 }
 
-TEST_F(VoxelizeTest, PartitionedPassMatchesReferenceOnTwoThreads) {
-  // Clouds above 32k points are split into cell partitions processed by separate threads and
+TEST_F(VoxelizeTest, PartitionedPassMatchesReferenceOnAnyThreadCount) {
+  // Clouds above 16k points are split into cell partitions processed by separate threads and
   // merged by first appearance; the result must not depend on it, including where the voxel cap
   // falls between partitions.
   const at::Tensor p =
       io::load_points_bin(real_data("kitti_object/training/velodyne/000001.bin"), 4);
   const std::vector<double> vs{0.05, 0.05, 0.1}, r{0, -40, -3, 70.4, 40, 1};
   const int previous = at::get_num_threads();
-  at::set_num_threads(2);
-  expect_matches_reference(p, vs, r, 5, 40000);
-  expect_matches_reference(p, vs, r, 3, 12345);
-  expect_matches_reference(p, vs, r, 5, 1000000);
+  // 2 threads: two partitions; 4 and 8: the general merge of more.
+  for (int threads : {2, 4, 8}) {
+    at::set_num_threads(threads);
+    expect_matches_reference(p, vs, r, 5, 40000);
+    expect_matches_reference(p, vs, r, 3, 12345);
+    expect_matches_reference(p, vs, r, 5, 1000000);
+  }
   at::set_num_threads(previous);
 }
 
