@@ -1,6 +1,7 @@
 #include "stal3d/ops/sparse_conv.h"
 
 #include <ATen/core/dispatch/Dispatcher.h>
+#include <ATen/core/grad_mode.h>
 #include <c10/util/Exception.h>
 #include <torch/library.h>
 
@@ -52,6 +53,22 @@ at::Tensor sparse_conv(const at::Tensor& features, const at::Tensor& weight, con
   return op.call(features, weight, in_rows, out_rows, offset_splits, num_out, subm);
 }
 
+at::Tensor sparse_conv_affine(const at::Tensor& features, const at::Tensor& weight, const at::Tensor& in_rows,
+                              const at::Tensor& out_rows, const at::Tensor& offset_splits, int64_t num_out,
+                              bool subm, const at::Tensor& scale, const at::Tensor& shift, bool relu) {
+  TORCH_CHECK(!at::GradMode::is_enabled() ||
+                  !(features.requires_grad() || weight.requires_grad() || scale.requires_grad() ||
+                    shift.requires_grad()),
+              "stal3d::sparse_conv_affine is inference only (no autograd); call it under torch::NoGradGuard "
+              "or use sparse_conv followed by the normalisation");
+  static const auto op =
+      c10::Dispatcher::singleton()
+          .findSchemaOrThrow("stal3d::sparse_conv_affine", "")
+          .typed<at::Tensor(const at::Tensor&, const at::Tensor&, const at::Tensor&, const at::Tensor&,
+                            const at::Tensor&, int64_t, bool, const at::Tensor&, const at::Tensor&, bool)>();
+  return op.call(features, weight, in_rows, out_rows, offset_splits, num_out, subm, scale, shift, relu);
+}
+
 std::tuple<at::Tensor, at::Tensor> sparse_conv_backward(const at::Tensor& grad_out,
                                                         const at::Tensor& features,
                                                         const at::Tensor& weight,
@@ -76,6 +93,9 @@ TORCH_LIBRARY_FRAGMENT(stal3d, m) {
   m.def(
       "sparse_conv(Tensor features, Tensor weight, Tensor in_rows, Tensor out_rows, Tensor offset_splits, "
       "int num_out, bool subm) -> Tensor");
+  m.def(
+      "sparse_conv_affine(Tensor features, Tensor weight, Tensor in_rows, Tensor out_rows, "
+      "Tensor offset_splits, int num_out, bool subm, Tensor scale, Tensor shift, bool relu) -> Tensor");
   m.def(
       "sparse_conv_backward(Tensor grad_out, Tensor features, Tensor weight, Tensor in_rows, "
       "Tensor out_rows, Tensor offset_splits, bool subm, bool[2] output_mask) -> (Tensor, Tensor)");

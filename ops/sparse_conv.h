@@ -38,6 +38,15 @@ at::Tensor sparse_conv(const at::Tensor& features, const at::Tensor& weight, con
                        const at::Tensor& out_rows, const at::Tensor& offset_splits, int64_t num_out,
                        bool subm);
 
+// Inference form with the following per-channel affine map and ReLU fused into the kernel:
+// Y = max(sparse_conv(...) * scale + shift, 0) (no max without `relu`); scale and shift are
+// [Cout]. This is an eval-mode BatchNorm folded into the layer, so it saves one pass over the
+// output and one allocation per layer. No autograd: it refuses inputs that require grad while grad
+// mode is on.
+at::Tensor sparse_conv_affine(const at::Tensor& features, const at::Tensor& weight, const at::Tensor& in_rows,
+                              const at::Tensor& out_rows, const at::Tensor& offset_splits, int64_t num_out,
+                              bool subm, const at::Tensor& scale, const at::Tensor& shift, bool relu);
+
 // Gradients of sparse_conv: (grad_features, grad_weight); an entry is undefined when its flag in
 // `output_mask` is false.
 std::tuple<at::Tensor, at::Tensor> sparse_conv_backward(const at::Tensor& grad_out,

@@ -24,6 +24,11 @@ void SparseBatchNormImpl::pretty_print(std::ostream& stream) const {
          << ", momentum=" << options.momentum() << (options.relu() ? ", relu" : "") << ")";
 }
 
+std::pair<at::Tensor, at::Tensor> SparseBatchNormImpl::eval_affine() const {
+  const at::Tensor scale = weight * at::rsqrt(running_var + options.eps());
+  return {scale, bias - running_mean * scale};
+}
+
 SparseTensor SparseBatchNormImpl::forward(const SparseTensor& input) {
   TORCH_CHECK(input.channels() == options.num_features(), "SparseBatchNorm: input has ", input.channels(),
               " channels, expected ", options.num_features());

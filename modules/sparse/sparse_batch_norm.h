@@ -6,6 +6,8 @@
 #include <torch/nn/cloneable.h>
 #include <torch/nn/pimpl.h>
 
+#include <utility>
+
 #include "stal3d/modules/sparse/sparse_tensor.h"
 
 namespace stal3d::nn {
@@ -25,6 +27,9 @@ class SparseBatchNormImpl : public torch::nn::Cloneable<SparseBatchNormImpl> {
   void reset() override;
   void pretty_print(std::ostream& stream) const override;
   SparseTensor forward(const SparseTensor& input);
+  // The eval-mode transform as y = x * scale + shift per channel (scale = weight / sqrt(var + eps),
+  // shift = bias - mean * scale), to fold into the preceding layer.
+  std::pair<at::Tensor, at::Tensor> eval_affine() const;
 
   SparseBatchNormOptions options;
   // BatchNorm1d's parameters and buffers under its names, so state-dict keys read like

@@ -47,7 +47,7 @@ void SparseConvImplBase<Derived, Subm>::pretty_print(std::ostream& stream) const
 }
 
 template <typename Derived, bool Subm>
-SparseTensor SparseConvImplBase<Derived, Subm>::forward(const SparseTensor& input) {
+const Rulebook& SparseConvImplBase<Derived, Subm>::rulebook_for(const SparseTensor& input, Rulebook& built) const {
   TORCH_CHECK(input.channels() == options.in_channels(), (Subm ? "SubMConv3d" : "SparseConv3d"), "(",
               options.indice_key(), "): input has ", input.channels(), " channels, expected ",
               options.in_channels());
@@ -61,7 +61,6 @@ SparseTensor SparseConvImplBase<Derived, Subm>::forward(const SparseTensor& inpu
   geometry.insert(geometry.end(), dilation.begin(), dilation.end());
   geometry.push_back(Subm ? 1 : 0);
 
-  Rulebook built;
   const Rulebook* rb = nullptr;
   const std::string& key = options.indice_key();
   if (!key.empty()) {
@@ -87,16 +86,41 @@ SparseTensor SparseConvImplBase<Derived, Subm>::forward(const SparseTensor& inpu
       rb = &built;
     }
   }
-  at::Tensor out = ops::sparse_conv(input.features, weight, rb->in_rows, rb->out_rows, rb->offset_splits,
-                                    rb->out_indices.size(0), Subm);
-  if (bias.defined()) out = out + bias;
+  return *rb;
+}
+
+template <typename Derived, bool Subm>
+SparseTensor SparseConvImplBase<Derived, Subm>::output(const SparseTensor& input, const Rulebook& rb,
+                                                       at::Tensor features) const {
   SparseTensor result;
-  result.features = out;
-  result.indices = rb->out_indices;
-  result.spatial_shape = rb->out_shape;
+  result.features = std::move(features);
+  result.indices = rb.out_indices;
+  result.spatial_shape = rb.out_shape;
   result.batch_size = input.batch_size;
   result.rulebooks = input.rulebooks;
   return result;
+}
+
+template <typename Derived, bool Subm>
+SparseTensor SparseConvImplBase<Derived, Subm>::forward(const SparseTensor& input) {
+  Rulebook scratch;
+  const Rulebook& rb = rulebook_for(input, scratch);
+  at::Tensor out = ops::sparse_conv(input.features, weight, rb.in_rows, rb.out_rows, rb.offset_splits,
+                                    rb.out_indices.size(0), Subm);
+  if (bias.defined()) out = out + bias;
+  return output(input, rb, out);
+}
+
+template <typename Derived, bool Subm>
+SparseTensor SparseConvImplBase<Derived, Subm>::forward_affine(const SparseTensor& input, const at::Tensor& scale,
+                                                               const at::Tensor& shift, bool relu) {
+  Rulebook scratch;
+  const Rulebook& rb = rulebook_for(input, scratch);
+  // (conv + bias) * scale + shift = conv * scale + (bias * scale + shift).
+  const at::Tensor folded_shift = bias.defined() ? shift + bias * scale : shift;
+  return output(input, rb,
+                ops::sparse_conv_affine(input.features, weight, rb.in_rows, rb.out_rows, rb.offset_splits,
+                                        rb.out_indices.size(0), Subm, scale, folded_shift, relu));
 }
 
 template class SparseConvImplBase<SubMConv3dImpl, true>;

@@ -39,10 +39,20 @@ class SparseConvImplBase : public torch::nn::Cloneable<Derived> {
   void reset_parameters();
   void pretty_print(std::ostream& stream) const override;
   SparseTensor forward(const SparseTensor& input);
+  // Inference only (no grad): max(conv(input) * scale + shift, 0) per output channel in one kernel
+  // pass (no max without `relu`); the layer's bias, if any, is added before the scale.
+  SparseTensor forward_affine(const SparseTensor& input, const at::Tensor& scale, const at::Tensor& shift,
+                              bool relu);
 
   SparseConvOptions options;
   at::Tensor weight;  // [Cout, kD, kH, kW, Cin]
   at::Tensor bias;    // [Cout] or undefined
+
+ private:
+  // The rulebook of this layer for `input`: from the input's cache under indice_key, or built (and
+  // cached when the layer has a key; else kept in `scratch`).
+  const Rulebook& rulebook_for(const SparseTensor& input, Rulebook& scratch) const;
+  SparseTensor output(const SparseTensor& input, const Rulebook& rb, at::Tensor features) const;
 };
 
 // Submanifold convolution: output sites = input sites.

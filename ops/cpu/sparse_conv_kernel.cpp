@@ -19,9 +19,11 @@
 #include <algorithm>
 #include <cstring>
 #include <numeric>
+#include <type_traits>
 #include <vector>
 
 #include "ops/check.h"
+#include "ops/cpu/sparse_fused_tile.h"
 #include "ops/sparse/gemm.h"
 #include "stal3d/ops/sparse_conv.h"
 
@@ -88,6 +90,9 @@ void gather_gemm_scatter(const T* src, int64_t cs, const T* weights, T* dst, int
     const int64_t lo = std::lower_bound(first, last, static_cast<int32_t>(r0)) - rb.dst_rows;
     const int64_t hi = std::lower_bound(first, last, static_cast<int32_t>(r1)) - rb.dst_rows;
     const T* w = weights + k * cs * cd;
+    if constexpr (std::is_same_v<T, float>) {
+      if (detail::fused_offset_any(src, cs, w, dst, cd, rb.src_rows + lo, rb.dst_rows + lo, hi - lo, c)) continue;
+    }
     for (int64_t p0 = lo; p0 < hi; p0 += kTile) {
       const int64_t t = std::min(kTile, hi - p0);
       for (int64_t i = 0; i < t; ++i) {
@@ -101,15 +106,36 @@ void gather_gemm_scatter(const T* src, int64_t cs, const T* weights, T* dst, int
   }
 }
 
+// An optional per-channel y = y * scale + shift, then max(y, 0), applied by each thread to its own
+// rows once they are complete (an eval-mode BatchNorm + ReLU folded into the layer).
+template <typename T>
+struct Epilogue {
+  const T* scale = nullptr;  // null: none
+  const T* shift = nullptr;
+  bool relu = false;
+
+  void apply(T* dst, int64_t cd, int64_t r0, int64_t r1) const {
+    if (scale == nullptr) return;
+    for (int64_t r = r0; r < r1; ++r) {
+      T* row = dst + r * cd;
+      for (int64_t j = 0; j < cd; ++j) {
+        const T y = row[j] * scale[j] + shift[j];
+        row[j] = relu && y < T(0) ? T(0) : y;
+      }
+    }
+  }
+};
+
 // Runs gather_gemm_scatter over all destination rows, one contiguous range per thread.
 template <typename T>
 void run_partitioned(const T* src, int64_t cs, const T* weights, T* dst, int64_t cd, int64_t num_dst,
-                     const RuleView& rb, int64_t identity_centre) {
+                     const RuleView& rb, int64_t identity_centre, const Epilogue<T>& epilogue = {}) {
   const int64_t threads = std::max<int64_t>(1, std::min<int64_t>(at::get_num_threads(), num_dst / 64 + 1));
   at::parallel_for(0, threads, 1, [&](int64_t b, int64_t e) {
     for (int64_t t = b; t < e; ++t) {
-      gather_gemm_scatter(src, cs, weights, dst, cd, rb, identity_centre, num_dst * t / threads,
-                          num_dst * (t + 1) / threads);
+      const int64_t r0 = num_dst * t / threads, r1 = num_dst * (t + 1) / threads;
+      gather_gemm_scatter(src, cs, weights, dst, cd, rb, identity_centre, r0, r1);
+      epilogue.apply(dst, cd, r0, r1);
     }
   });
 }
@@ -154,29 +180,55 @@ void check_rows(const at::Tensor& rows, int64_t limit, const char* op, const cha
               lo, ", ", hi, "]: the rulebook does not belong to these features");
 }
 
-at::Tensor sparse_conv_cpu(const at::Tensor& features_in, const at::Tensor& weight, const at::Tensor& in_rows_in,
-                           const at::Tensor& out_rows_in, const at::Tensor& splits_in, int64_t num_out, bool subm) {
-  const ConvShapes s = check_conv_inputs(features_in, weight, in_rows_in, out_rows_in, splits_in, "sparse_conv");
+// sparse_conv and sparse_conv_affine (scale/shift undefined: none).
+at::Tensor sparse_conv_impl(const at::Tensor& features_in, const at::Tensor& weight, const at::Tensor& in_rows_in,
+                            const at::Tensor& out_rows_in, const at::Tensor& splits_in, int64_t num_out, bool subm,
+                            const at::Tensor& scale_in, const at::Tensor& shift_in, bool relu, const char* op) {
+  const ConvShapes s = check_conv_inputs(features_in, weight, in_rows_in, out_rows_in, splits_in, op);
   const at::Tensor features = features_in.contiguous(), in_rows = in_rows_in.contiguous(),
                    out_rows = out_rows_in.contiguous(), splits = splits_in.contiguous();
-  TORCH_CHECK(num_out >= 0, "stal3d::sparse_conv: num_out must be >= 0");
-  TORCH_CHECK(!subm || num_out == features.size(0), "stal3d::sparse_conv: a submanifold layer keeps its ",
+  TORCH_CHECK(num_out >= 0, "stal3d::", op, ": num_out must be >= 0");
+  TORCH_CHECK(!subm || num_out == features.size(0), "stal3d::", op, ": a submanifold layer keeps its ",
               features.size(0), " sites, but num_out = ", num_out);
   const int64_t last_split = splits.data_ptr<int64_t>()[s.volume];
-  TORCH_CHECK(last_split == in_rows.size(0), "stal3d::sparse_conv: offset_splits ends at ", last_split,
+  TORCH_CHECK(last_split == in_rows.size(0), "stal3d::", op, ": offset_splits ends at ", last_split,
               " but there are ", in_rows.size(0), " pairs");
-  check_rows(in_rows, features.size(0), "sparse_conv", "in_rows");
-  check_rows(out_rows, num_out, "sparse_conv", "out_rows");
+  check_rows(in_rows, features.size(0), op, "in_rows");
+  check_rows(out_rows, num_out, op, "out_rows");
+  at::Tensor scale, shift;
+  if (scale_in.defined()) {
+    for (const auto& [name, t] : {std::pair<const char*, const at::Tensor&>{"scale", scale_in}, {"shift", shift_in}}) {
+      detail::check_shape(t, op, name, 1, s.cout, -1, "[Cout]");
+      detail::check_same_dtype(t, name, features, "features", op);
+    }
+    scale = scale_in.contiguous();
+    shift = shift_in.contiguous();
+  }
   // [K, Cin, Cout] copy of the weight for the per-offset GEMMs.
   const at::Tensor w = weight.reshape({s.cout, s.volume, s.cin}).permute({1, 2, 0}).contiguous();
   at::Tensor out = at::empty({num_out, s.cout}, features.options());
   const RuleView rb{in_rows.data_ptr<int32_t>(), out_rows.data_ptr<int32_t>(), splits.data_ptr<int64_t>(),
                     s.volume};
   AT_DISPATCH_FLOATING_TYPES(features.scalar_type(), "sparse_conv", [&] {
+    Epilogue<scalar_t> epilogue;
+    if (scale.defined()) epilogue = {scale.data_ptr<scalar_t>(), shift.data_ptr<scalar_t>(), relu};
     run_partitioned<scalar_t>(features.data_ptr<scalar_t>(), s.cin, w.data_ptr<scalar_t>(),
-                              out.data_ptr<scalar_t>(), s.cout, num_out, rb, subm ? s.volume / 2 : -1);
+                              out.data_ptr<scalar_t>(), s.cout, num_out, rb, subm ? s.volume / 2 : -1, epilogue);
   });
   return out;
+}
+
+at::Tensor sparse_conv_cpu(const at::Tensor& features, const at::Tensor& weight, const at::Tensor& in_rows,
+                           const at::Tensor& out_rows, const at::Tensor& splits, int64_t num_out, bool subm) {
+  return sparse_conv_impl(features, weight, in_rows, out_rows, splits, num_out, subm, {}, {}, false, "sparse_conv");
+}
+
+at::Tensor sparse_conv_affine_cpu(const at::Tensor& features, const at::Tensor& weight, const at::Tensor& in_rows,
+                                  const at::Tensor& out_rows, const at::Tensor& splits, int64_t num_out, bool subm,
+                                  const at::Tensor& scale, const at::Tensor& shift, bool relu) {
+  TORCH_CHECK(scale.defined() && shift.defined(), "stal3d::sparse_conv_affine: scale and shift are required");
+  return sparse_conv_impl(features, weight, in_rows, out_rows, splits, num_out, subm, scale, shift, relu,
+                          "sparse_conv_affine");
 }
 
 // Per offset, the pairs re-sorted by input row (the destination of dX), for strided layers.
@@ -309,6 +361,7 @@ std::tuple<at::Tensor, at::Tensor> sparse_conv_backward_cpu(const at::Tensor& gr
 
 TORCH_LIBRARY_IMPL(stal3d, CPU, m) {
   m.impl("sparse_conv", &sparse_conv_cpu);
+  m.impl("sparse_conv_affine", &sparse_conv_affine_cpu);
   m.impl("sparse_conv_backward", &sparse_conv_backward_cpu);
 }
 

@@ -118,6 +118,8 @@ std::tuple<at::Tensor, at::Tensor, at::Tensor, at::Tensor> build_subm(const at::
   const int64_t kd_n = kernel[0], kh_n = kernel[1], kw_n = kernel[2];
   const int64_t cz = kd_n / 2, cy = kh_n / 2, cx = kw_n / 2;
   const int64_t reach_x = cx * dilation[2];
+  // Without dilation every candidate in the window is a tap: no integer division per candidate.
+  const bool unit_dilation = dilation[2] == 1;
   // One merge per (kd, kh) row of the kernel handles all its kw taps at once: the candidates of a
   // site lie in one key window [key + delta - reach_x, key + delta + reach_x]. Rows before the
   // centre row emit their pairs and the mirrored ones; the centre row itself only looks left.
@@ -141,11 +143,11 @@ std::tuple<at::Tensor, at::Tensor, at::Tensor, at::Tensor> build_subm(const at::
           const int32_t* ri = idx + 4 * i;
           for (int64_t m = j; m < n && key[m] <= base + reach_x; ++m) {
             const int64_t dx = key[m] - base;
-            if (dx % dilation[2] != 0) continue;
+            if (!unit_dilation && dx % dilation[2] != 0) continue;
             const int32_t* rm = idx + 4 * m;
             // Same linear key offset but another row of the grid: a shift across the border.
             if (rm[0] != ri[0] || rm[1] != ri[1] + dz || rm[2] != ri[2] + dy || rm[3] != ri[3] + dx) continue;
-            emit((kd * kh_n + kh) * kw_n + dx / dilation[2] + cx, m, i);
+            emit((kd * kh_n + kh) * kw_n + (unit_dilation ? dx : dx / dilation[2]) + cx, m, i);
           }
         }
       } else {
@@ -153,10 +155,10 @@ std::tuple<at::Tensor, at::Tensor, at::Tensor, at::Tensor> build_subm(const at::
           const int32_t* ri = idx + 4 * i;
           for (int64_t m = i - 1; m >= 0 && key[i] - key[m] <= reach_x; --m) {
             const int64_t dx = key[m] - key[i];
-            if (dx % dilation[2] != 0) continue;
+            if (!unit_dilation && dx % dilation[2] != 0) continue;
             const int32_t* rm = idx + 4 * m;
             if (rm[0] != ri[0] || rm[1] != ri[1] || rm[2] != ri[2] || rm[3] != ri[3] + dx) continue;
-            emit((kd * kh_n + kh) * kw_n + dx / dilation[2] + cx, m, i);
+            emit((kd * kh_n + kh) * kw_n + (unit_dilation ? dx : dx / dilation[2]) + cx, m, i);
           }
         }
       }
@@ -184,39 +186,44 @@ std::tuple<at::Tensor, at::Tensor, at::Tensor, at::Tensor> build_strided(const a
   TORCH_CHECK(key_bits + offset_bits + row_bits <= 64, "stal3d::sparse_conv_rulebook: output grid of ",
               max_out_key, " sites with ", n, " inputs is too large to pack into 64-bit sort keys");
 
-  // Taps per axis that land on an output site: (p + pad - t * dil) divisible by the stride and in range.
-  auto taps = [&](int axis, int64_t p, int64_t* tap, int64_t* pos) {
-    int count = 0;
-    for (int64_t t = 0; t < kernel[axis]; ++t) {
-      const int64_t num = p + padding[axis] - t * dilation[axis];
-      if (num < 0 || num % stride[axis] != 0) continue;
-      const int64_t o = num / stride[axis];
-      if (o >= out_shape[axis]) continue;
-      tap[count] = t;
-      pos[count] = o;
-      ++count;
-    }
-    return count;
-  };
-  // The tuple (output key, offset, input row) packed so that sorting by the whole word orders by
-  // output key first; offset and row ride along.
-  auto emit = [&](int64_t i, auto&& sink) {
-    const int32_t* r = idx + 4 * i;
-    int64_t tz[64], pz[64], ty[64], py[64], tx[64], px[64];
-    const int nz = taps(0, r[1], tz, pz), ny = taps(1, r[2], ty, py), nx = taps(2, r[3], tx, px);
-    for (int a = 0; a < nz; ++a)
-      for (int b = 0; b < ny; ++b)
-        for (int c = 0; c < nx; ++c) {
-          const uint64_t okey = static_cast<uint64_t>(((r[0] * out_shape[0] + pz[a]) * out_shape[1] + py[b]) *
-                                                          out_shape[2] + px[c]);
-          const uint64_t k = static_cast<uint64_t>((tz[a] * kernel[1] + ty[b]) * kernel[2] + tx[c]);
-          sink((okey << (offset_bits + row_bits)) | (k << row_bits) | static_cast<uint64_t>(i));
-        }
-  };
   for (int a = 0; a < 3; ++a) {
     TORCH_CHECK(kernel[a] <= 64, "stal3d::sparse_conv_rulebook: kernel sizes above 64 are not supported, got ",
                 kernel[a]);
   }
+  // Taps per axis that land on an output site: (p + pad - t * dil) divisible by the stride and in
+  // range. Tabulated per input coordinate once per call: computed per input they were two integer
+  // divisions per tap, most of the build's time.
+  struct AxisTaps {
+    std::vector<int32_t> first, tap, pos;  // the taps of coordinate p are [first[p], first[p + 1])
+  };
+  std::array<AxisTaps, 3> axis_taps;
+  for (int axis = 0; axis < 3; ++axis) {
+    AxisTaps& at = axis_taps[axis];
+    at.first.assign(shape[axis] + 1, 0);
+    for (int64_t p = 0; p < shape[axis]; ++p) {
+      for (int64_t t = 0; t < kernel[axis]; ++t) {
+        const int64_t num = p + padding[axis] - t * dilation[axis];
+        if (num < 0 || num % stride[axis] != 0 || num / stride[axis] >= out_shape[axis]) continue;
+        at.tap.push_back(static_cast<int32_t>(t));
+        at.pos.push_back(static_cast<int32_t>(num / stride[axis]));
+      }
+      at.first[p + 1] = static_cast<int32_t>(at.tap.size());
+    }
+  }
+  // The tuple (output key, offset, input row) packed so that sorting by the whole word orders by
+  // output key first; offset and row ride along.
+  auto emit = [&](int64_t i, auto&& sink) {
+    const int32_t* r = idx + 4 * i;
+    const AxisTaps &az = axis_taps[0], &ay = axis_taps[1], &ax = axis_taps[2];
+    for (int32_t a = az.first[r[1]]; a < az.first[r[1] + 1]; ++a)
+      for (int32_t b = ay.first[r[2]]; b < ay.first[r[2] + 1]; ++b)
+        for (int32_t c = ax.first[r[3]]; c < ax.first[r[3] + 1]; ++c) {
+          const uint64_t okey = static_cast<uint64_t>(
+              ((r[0] * out_shape[0] + az.pos[a]) * out_shape[1] + ay.pos[b]) * out_shape[2] + ax.pos[c]);
+          const uint64_t k = static_cast<uint64_t>((az.tap[a] * kernel[1] + ay.tap[b]) * kernel[2] + ax.tap[c]);
+          sink((okey << (offset_bits + row_bits)) | (k << row_bits) | static_cast<uint64_t>(i));
+        }
+  };
 
   RulebookScratch& ws = scratch();
   // Count, prefix-sum, then fill in parallel so the tuple array is written once.

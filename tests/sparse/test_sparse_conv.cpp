@@ -1,6 +1,7 @@
 // Sparse convolution against dense torch::conv3d on small grids (forward and both gradients),
 // rulebook invariants, edge cases and bad input.
 #include <ATen/ATen.h>
+#include <ATen/core/grad_mode.h>
 #include <gtest/gtest.h>
 #include <torch/autograd.h>
 
@@ -121,6 +122,17 @@ TEST_F(SparseConvTest, MatchesDenseConv3dFloat32) {
   }
 }
 
+TEST_F(SparseConvTest, MatchesDenseConv3dAtWideChannels) {
+  // Cout (and, for dX, Cin) of 16, 32, 64 and 128 take the fused register-tiled kernel; its row
+  // groups are padded when an offset's pair count is not a multiple of the group.
+  for (const auto& g : kGeometries) {
+    for (const auto& [cin, cout] : std::vector<std::pair<int64_t, int64_t>>{{64, 64}, {128, 16}, {16, 128}}) {
+      SCOPED_TRACE(::testing::Message() << g.name << " " << cin << "->" << cout);
+      check_against_dense(g, cin, cout, 0.15, at::kFloat, 1e-4);
+    }
+  }
+}
+
 TEST_F(SparseConvTest, MatchesDenseConv3dFloat64) {
   for (const auto& g : kGeometries) {
     SCOPED_TRACE(g.name);
@@ -205,6 +217,40 @@ TEST_F(SparseConvTest, SingleVoxelEmptyInputAndBatchIndependence) {
   ASSERT_EQ(sab.size(0), sa.size(0) + sb.size(0));
   EXPECT_TRUE(at::allclose(yab.narrow(0, 0, sa.size(0)), ya, 1e-5, 1e-5));
   EXPECT_TRUE(at::allclose(yab.narrow(0, sa.size(0), sb.size(0)), yb, 1e-5, 1e-5));
+}
+
+TEST_F(SparseConvTest, AffineFormEqualsConvolutionThenScaleShiftAndRelu) {
+  const std::vector<int64_t> shape{9, 17, 23};
+  const at::Tensor sites = random_sites(2, shape, 0.15);
+  for (const auto& g : {kGeometries[0], kGeometries[1]}) {
+    for (const int64_t cout : {16, 24}) {  // the fused kernel and the GEMM path
+      SCOPED_TRACE(::testing::Message() << g.name << " cout " << cout);
+      auto [out_sites, in_rows, out_rows, splits] =
+          sparse_conv_rulebook(sites, shape, 2, g.kernel, g.stride, g.padding, g.dilation, g.subm);
+      const at::Tensor x = at::randn({sites.size(0), 32});
+      const at::Tensor w = at::randn({cout, g.kernel[0], g.kernel[1], g.kernel[2], 32});
+      const at::Tensor scale = at::randn({cout}), shift = at::randn({cout});
+      const at::Tensor y = sparse_conv(x, w, in_rows, out_rows, splits, out_sites.size(0), g.subm) * scale + shift;
+      at::NoGradGuard no_grad;
+      EXPECT_TRUE(close(ops::sparse_conv_affine(x, w, in_rows, out_rows, splits, out_sites.size(0), g.subm, scale,
+                                                shift, true),
+                        at::relu(y), 1e-5));
+      EXPECT_TRUE(close(ops::sparse_conv_affine(x, w, in_rows, out_rows, splits, out_sites.size(0), g.subm, scale,
+                                                shift, false),
+                        y, 1e-5));
+    }
+  }
+  // No autograd: refused while it would be needed, and bad shapes are named.
+  auto [o, i, r, sp] = sparse_conv_rulebook(sites, shape, 2, {3, 3, 3}, {1, 1, 1}, {1, 1, 1}, {1, 1, 1}, true);
+  const at::Tensor x = at::randn({sites.size(0), 8});
+  const at::Tensor w = at::randn({16, 3, 3, 3, 8}).requires_grad_(true);
+  STAL3D_EXPECT_THROWS_WITH(ops::sparse_conv_affine(x, w, i, r, sp, o.size(0), true, at::ones({16}), at::zeros({16}),
+                                                    true),
+                            "inference only");
+  at::NoGradGuard no_grad;
+  STAL3D_EXPECT_THROWS_WITH(ops::sparse_conv_affine(x, w, i, r, sp, o.size(0), true, at::ones({15}), at::zeros({16}),
+                                                    true),
+                            "scale");
 }
 
 TEST_F(SparseConvTest, BadInputGivesClearErrors) {

@@ -114,5 +114,33 @@ TEST_F(SparseModulesTest, VoxelBackBone8xShapesNamesAndGradients) {
   EXPECT_GT(net->conv_input->named_parameters()["0.weight"].grad().abs().sum().item<double>(), 0.0);
 }
 
+TEST_F(SparseModulesTest, InferenceFoldsBatchNormIntoTheConvolutions) {
+  // Eval mode without grad runs each block as one fused conv + BN + ReLU kernel; it must give the
+  // eval-mode result of the separate layers (taken with grad mode on, which keeps them apart).
+  nn::VoxelBackBone8x net(nn::VoxelBackBone8xOptions(4, {41, 64, 48}));  // channels 16, 32, 64, 64 -> 128
+  for (auto& b : net->named_buffers()) {
+    torch::NoGradGuard no_grad;
+    if (b.key().find("running_mean") != std::string::npos) b.value().normal_(0.0, 0.5);
+    if (b.key().find("running_var") != std::string::npos) b.value().uniform_(0.5, 2.0);
+  }
+  for (auto& p : net->named_parameters()) {
+    torch::NoGradGuard no_grad;
+    if (p.key().find(".1.") != std::string::npos) p.value().uniform_(0.5, 1.5);  // BN weight and bias
+  }
+  net->eval();
+  const SparseTensor in = random_tensor(3000, 4, {41, 64, 48}, 2);
+  const at::Tensor separate = net->forward(in.with_features(in.features)).features.detach();
+  SparseTensor fresh = in;
+  fresh.rulebooks = std::make_shared<nn::RulebookCache>();
+  torch::NoGradGuard no_grad;
+  const at::Tensor fused = net->forward(fresh).features;
+  ASSERT_EQ(fused.sizes(), separate.sizes());
+  EXPECT_GT(separate.abs().max().item<double>(), 0.1);
+  // Twelve layers of random weights reach large activations; the two orders of float rounding
+  // agree to a few ulps of the largest.
+  const double scale = separate.abs().max().item<double>();
+  EXPECT_LE((fused - separate).abs().max().item<double>(), 1e-5 * scale);
+}
+
 }  // namespace
 }  // namespace stal3d::test

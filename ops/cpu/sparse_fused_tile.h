@@ -1,0 +1,85 @@
+#pragma once
+// Fused gather -> GEMM -> scatter-add of one kernel offset for float32 with Cout a multiple of 16
+// (up to 128): dst[dst_rows[p]] += src[src_rows[p]] W over a run of pairs, R pairs at a time
+// with their R x Cout accumulators in AVX-512 registers. Each step broadcasts one input channel of
+// the R source rows straight from the feature table and multiplies it into one row of W (which
+// stays in L1), so there is no gathered copy of the inputs and no GEMM output to scatter: on
+// VoxelBackBone8x the copies and the scatter were about 40% of the layer time beside dnnl_sgemm.
+
+#include <cstdint>
+
+#if defined(__AVX512F__)
+#include <immintrin.h>
+#endif
+
+namespace stal3d::ops::detail {
+
+#if defined(__AVX512F__)
+inline constexpr bool kFusedSparseTile = true;
+
+// Cout = 16 * kVectors; R pairs keep R * kVectors accumulators plus kVectors weight registers
+// within the 32 zmm registers.
+template <int kVectors>
+struct FusedTileShape {
+  static constexpr int kRows = kVectors == 1 ? 16 : kVectors == 2 ? 12 : kVectors == 4 ? 6 : 3;
+};
+
+template <int kVectors>
+inline void fused_tile(const float* const* src, int64_t cin, const float* w, float* const* dst) {
+  constexpr int R = FusedTileShape<kVectors>::kRows;
+  constexpr int64_t cout = 16 * kVectors;
+  __m512 acc[R][kVectors];
+  for (int r = 0; r < R; ++r)
+    for (int v = 0; v < kVectors; ++v) acc[r][v] = _mm512_setzero_ps();
+  for (int64_t j = 0; j < cin; ++j) {
+    __m512 wj[kVectors];
+    for (int v = 0; v < kVectors; ++v) wj[v] = _mm512_loadu_ps(w + j * cout + 16 * v);
+    for (int r = 0; r < R; ++r) {
+      const __m512 x = _mm512_set1_ps(src[r][j]);
+      for (int v = 0; v < kVectors; ++v) acc[r][v] = _mm512_fmadd_ps(x, wj[v], acc[r][v]);
+    }
+  }
+  for (int r = 0; r < R; ++r)
+    for (int v = 0; v < kVectors; ++v)
+      _mm512_storeu_ps(dst[r] + 16 * v, _mm512_add_ps(_mm512_loadu_ps(dst[r] + 16 * v), acc[r][v]));
+}
+
+// The pairs [0, count) of one offset. A last partial group of R is padded with pairs that read row
+// 0 and add into `spare` (Cout floats of scratch), so one instantiation serves every count.
+template <int kVectors>
+inline void fused_offset(const float* src, int64_t cin, const float* w, float* dst, const int32_t* src_rows,
+                         const int32_t* dst_rows, int64_t count, float* spare) {
+  constexpr int R = FusedTileShape<kVectors>::kRows;
+  constexpr int64_t cout = 16 * kVectors;
+  const float* s[R];
+  float* d[R];
+  for (int64_t p = 0; p < count; p += R) {
+    const int64_t n = count - p < R ? count - p : R;
+    for (int r = 0; r < R; ++r) {
+      s[r] = src + (r < n ? static_cast<int64_t>(src_rows[p + r]) * cin : 0);
+      d[r] = r < n ? dst + static_cast<int64_t>(dst_rows[p + r]) * cout : spare;
+    }
+    fused_tile<kVectors>(s, cin, w, d);
+  }
+}
+
+// Dispatch on Cout; returns false when the shape has no fused kernel.
+inline bool fused_offset_any(const float* src, int64_t cin, const float* w, float* dst, int64_t cout,
+                             const int32_t* src_rows, const int32_t* dst_rows, int64_t count, float* spare) {
+  switch (cout) {
+    case 16: fused_offset<1>(src, cin, w, dst, src_rows, dst_rows, count, spare); return true;
+    case 32: fused_offset<2>(src, cin, w, dst, src_rows, dst_rows, count, spare); return true;
+    case 64: fused_offset<4>(src, cin, w, dst, src_rows, dst_rows, count, spare); return true;
+    case 128: fused_offset<8>(src, cin, w, dst, src_rows, dst_rows, count, spare); return true;
+    default: return false;
+  }
+}
+#else
+inline constexpr bool kFusedSparseTile = false;
+inline bool fused_offset_any(const float*, int64_t, const float*, float*, int64_t, const int32_t*,
+                             const int32_t*, int64_t, float*) {
+  return false;
+}
+#endif
+
+}  // namespace stal3d::ops::detail
