@@ -277,6 +277,11 @@ void weight_grad_offsets(const T* x, int64_t cin, const T* dy, int64_t cout, con
       continue;
     }
     std::fill(w, w + cin * cout, T(0));
+    if constexpr (std::is_same_v<T, float>) {
+      const int64_t lo = rb.splits[k];
+      if (detail::fused_weight_grad_any(x, cin, dy, cout, rb.src_rows + lo, rb.dst_rows + lo, rb.splits[k + 1] - lo, w))
+        continue;
+    }
     for (int64_t p0 = rb.splits[k]; p0 < rb.splits[k + 1]; p0 += kTile) {
       const int64_t t = std::min(kTile, rb.splits[k + 1] - p0);
       for (int64_t i = 0; i < t; ++i) {

@@ -74,8 +74,72 @@ inline bool fused_offset_any(const float* src, int64_t cin, const float* w, floa
     default: return false;
   }
 }
+// dW_k += sum over the pairs of x[src_rows[p]]^T dy[dst_rows[p]], Cout = 16 * kVectors, without
+// gathered copies: blocks of kRows input channels x Cout accumulate in registers over chunks of
+// pairs whose rows stay in L1 across the channel blocks.
+template <int kVectors>
+struct WeightGradShape {
+  static constexpr int kRows = kVectors == 1 ? 16 : kVectors == 2 ? 8 : kVectors == 4 ? 4 : 2;
+  static constexpr int64_t kChunk = 64;
+};
+
+template <int kVectors>
+inline void fused_weight_grad(const float* x, int64_t cin, const float* dy, const int32_t* src_rows,
+                              const int32_t* dst_rows, int64_t count, float* dw) {
+  constexpr int R = WeightGradShape<kVectors>::kRows;
+  constexpr int64_t cout = 16 * kVectors;
+  for (int64_t p0 = 0; p0 < count; p0 += WeightGradShape<kVectors>::kChunk) {
+    const int64_t p1 = count - p0 < WeightGradShape<kVectors>::kChunk ? count : p0 + WeightGradShape<kVectors>::kChunk;
+    for (int64_t i0 = 0; i0 < cin; i0 += R) {
+      __m512 acc[R][kVectors];
+      for (int i = 0; i < R; ++i)
+        for (int v = 0; v < kVectors; ++v) acc[i][v] = _mm512_loadu_ps(dw + (i0 + i) * cout + 16 * v);
+      for (int64_t p = p0; p < p1; ++p) {
+        const float* xr = x + static_cast<int64_t>(src_rows[p]) * cin + i0;
+        const float* dr = dy + static_cast<int64_t>(dst_rows[p]) * cout;
+        __m512 g[kVectors];
+        for (int v = 0; v < kVectors; ++v) g[v] = _mm512_loadu_ps(dr + 16 * v);
+        for (int i = 0; i < R; ++i) {
+          const __m512 b = _mm512_set1_ps(xr[i]);
+          for (int v = 0; v < kVectors; ++v) acc[i][v] = _mm512_fmadd_ps(b, g[v], acc[i][v]);
+        }
+      }
+      for (int i = 0; i < R; ++i)
+        for (int v = 0; v < kVectors; ++v) _mm512_storeu_ps(dw + (i0 + i) * cout + 16 * v, acc[i][v]);
+    }
+  }
+}
+
+// Dispatch on Cout (Cin must be a multiple of the channel block); false when unsupported.
+inline bool fused_weight_grad_any(const float* x, int64_t cin, const float* dy, int64_t cout, const int32_t* src_rows,
+                                  const int32_t* dst_rows, int64_t count, float* dw) {
+  switch (cout) {
+    case 16:
+      if (cin % WeightGradShape<1>::kRows) return false;
+      fused_weight_grad<1>(x, cin, dy, src_rows, dst_rows, count, dw);
+      return true;
+    case 32:
+      if (cin % WeightGradShape<2>::kRows) return false;
+      fused_weight_grad<2>(x, cin, dy, src_rows, dst_rows, count, dw);
+      return true;
+    case 64:
+      if (cin % WeightGradShape<4>::kRows) return false;
+      fused_weight_grad<4>(x, cin, dy, src_rows, dst_rows, count, dw);
+      return true;
+    case 128:
+      if (cin % WeightGradShape<8>::kRows) return false;
+      fused_weight_grad<8>(x, cin, dy, src_rows, dst_rows, count, dw);
+      return true;
+    default:
+      return false;
+  }
+}
 #else
 inline constexpr bool kFusedSparseTile = false;
+inline bool fused_weight_grad_any(const float*, int64_t, const float*, int64_t, const int32_t*, const int32_t*,
+                                  int64_t, float*) {
+  return false;
+}
 inline bool fused_offset_any(const float*, int64_t, const float*, float*, int64_t, const int32_t*,
                              const int32_t*, int64_t, float*) {
   return false;
