@@ -8,8 +8,9 @@
 //    taps; each match also gives the mirrored pair of the opposite offset. Matches are confirmed on the coordinates, so a
 //    shift that wraps across the x or y border (same linear key, different row) never aliases.
 //  - Strided: every input emits the (output key, input row, offset) tuples it reaches (1-8 per
-//    input for k3 s2); a radix sort by output key gives the output sites in (b, z, y, x) order and
-//    a counting pass buckets the pairs per offset, already sorted by output row.
+//    input for k3 s2, from per-axis tap tables); a radix sort by output key gives the output sites
+//    in (b, z, y, x) order and a counting pass buckets the pairs per offset, already sorted by
+//    output row, straight into the output tensors.
 
 #include <ATen/ATen.h>
 #include <ATen/Parallel.h>
@@ -198,21 +199,22 @@ std::tuple<at::Tensor, at::Tensor, at::Tensor, at::Tensor> build_strided(const a
   };
   std::array<AxisTaps, 3> axis_taps;
   for (int axis = 0; axis < 3; ++axis) {
-    AxisTaps& at = axis_taps[axis];
-    at.first.assign(shape[axis] + 1, 0);
+    AxisTaps& table = axis_taps[axis];
+    table.first.assign(shape[axis] + 1, 0);
     for (int64_t p = 0; p < shape[axis]; ++p) {
       for (int64_t t = 0; t < kernel[axis]; ++t) {
         const int64_t num = p + padding[axis] - t * dilation[axis];
         if (num < 0 || num % stride[axis] != 0 || num / stride[axis] >= out_shape[axis]) continue;
-        at.tap.push_back(static_cast<int32_t>(t));
-        at.pos.push_back(static_cast<int32_t>(num / stride[axis]));
+        table.tap.push_back(static_cast<int32_t>(t));
+        table.pos.push_back(static_cast<int32_t>(num / stride[axis]));
       }
-      at.first[p + 1] = static_cast<int32_t>(at.tap.size());
+      table.first[p + 1] = static_cast<int32_t>(table.tap.size());
     }
   }
-  // The tuple (output key, offset, input row) packed so that sorting by the whole word orders by
-  // output key first; offset and row ride along.
-  auto emit = [&](int64_t i, auto&& sink) {
+  // The tuple (output key, offset, input row) packed with the key in the low bits: a stable sort on
+  // those bits orders by output site, and the offset and row ride along.
+  const int k_shift = key_bits, row_shift = key_bits + offset_bits;
+  auto emit = [&](int64_t i, uint64_t* out) {
     const int32_t* r = idx + 4 * i;
     const AxisTaps &az = axis_taps[0], &ay = axis_taps[1], &ax = axis_taps[2];
     for (int32_t a = az.first[r[1]]; a < az.first[r[1] + 1]; ++a)
@@ -221,68 +223,81 @@ std::tuple<at::Tensor, at::Tensor, at::Tensor, at::Tensor> build_strided(const a
           const uint64_t okey = static_cast<uint64_t>(
               ((r[0] * out_shape[0] + az.pos[a]) * out_shape[1] + ay.pos[b]) * out_shape[2] + ax.pos[c]);
           const uint64_t k = static_cast<uint64_t>((az.tap[a] * kernel[1] + ay.tap[b]) * kernel[2] + ax.tap[c]);
-          sink((okey << (offset_bits + row_bits)) | (k << row_bits) | static_cast<uint64_t>(i));
+          *out++ = okey | (k << k_shift) | (static_cast<uint64_t>(i) << row_shift);
         }
+  };
+  auto taps_of = [&](int axis, int32_t p) {
+    return static_cast<int64_t>(axis_taps[axis].first[p + 1] - axis_taps[axis].first[p]);
   };
 
   RulebookScratch& ws = scratch();
-  // Count, prefix-sum, then fill in parallel so the tuple array is written once.
+  // Count (a product of the per-axis tap counts), prefix-sum, then fill in parallel so the tuple
+  // array is written once.
   ws.tuple_count.assign(n + 1, 0);
-  at::parallel_for(0, n, 2048, [&](int64_t b, int64_t e) {
+  at::parallel_for(0, n, 4096, [&](int64_t b, int64_t e) {
     for (int64_t i = b; i < e; ++i) {
-      int64_t c = 0;
-      emit(i, [&](uint64_t) { ++c; });
-      ws.tuple_count[i + 1] = c;
+      const int32_t* r = idx + 4 * i;
+      ws.tuple_count[i + 1] = taps_of(0, r[1]) * taps_of(1, r[2]) * taps_of(2, r[3]);
     }
   });
   for (int64_t i = 0; i < n; ++i) ws.tuple_count[i + 1] += ws.tuple_count[i];
   ws.tuples.resize(ws.tuple_count[n]);
   at::parallel_for(0, n, 2048, [&](int64_t b, int64_t e) {
-    for (int64_t i = b; i < e; ++i) {
-      uint64_t* out = ws.tuples.data() + ws.tuple_count[i];
-      emit(i, [&](uint64_t t) { *out++ = t; });
+    for (int64_t i = b; i < e; ++i) emit(i, ws.tuples.data() + ws.tuple_count[i]);
+  });
+  sparse::radix_sort_u64(ws.tuples, ws.sort_buffer, key_bits);
+
+  // Output sites are the distinct keys; the pairs are bucketed per offset straight into the output
+  // tensors, in output order (a counting pass, then a filling one).
+  const uint64_t key_mask = (uint64_t(1) << key_bits) - 1;
+  const uint64_t k_mask = (uint64_t(1) << offset_bits) - 1;
+  const int64_t total = static_cast<int64_t>(ws.tuples.size());
+  at::Tensor splits = at::zeros({volume + 1}, at::kLong);
+  int64_t* sp = splits.data_ptr<int64_t>();
+  int64_t num_out = 0;
+  {
+    uint64_t last = ~uint64_t(0);
+    for (const uint64_t t : ws.tuples) {
+      ++sp[((t >> k_shift) & k_mask) + 1];
+      num_out += (t & key_mask) != last;
+      last = t & key_mask;
+    }
+  }
+  for (int64_t k = 0; k < volume; ++k) sp[k + 1] += sp[k];
+  at::Tensor in_rows = at::empty({total}, at::kInt), out_rows = at::empty({total}, at::kInt);
+  at::Tensor out_indices = at::empty({num_out, 4}, at::kInt);
+  int32_t* ip = in_rows.data_ptr<int32_t>();
+  int32_t* op = out_rows.data_ptr<int32_t>();
+  std::vector<int64_t>& out_keys = ws.out_keys;
+  out_keys.resize(num_out);
+  {
+    std::vector<int64_t> next(sp, sp + volume);
+    uint64_t last = ~uint64_t(0);
+    int64_t row = -1;
+    for (const uint64_t t : ws.tuples) {
+      const uint64_t okey = t & key_mask;
+      if (okey != last) {
+        out_keys[++row] = static_cast<int64_t>(okey);
+        last = okey;
+      }
+      const int64_t slot = next[(t >> k_shift) & k_mask]++;
+      ip[slot] = static_cast<int32_t>(t >> row_shift);
+      op[slot] = static_cast<int32_t>(row);
+    }
+  }
+  int32_t* oi = out_indices.data_ptr<int32_t>();
+  at::parallel_for(0, num_out, 4096, [&](int64_t b, int64_t e) {
+    for (int64_t o = b; o < e; ++o) {
+      int64_t key = out_keys[o];
+      oi[4 * o + 3] = static_cast<int32_t>(key % out_shape[2]);
+      key /= out_shape[2];
+      oi[4 * o + 2] = static_cast<int32_t>(key % out_shape[1]);
+      key /= out_shape[1];
+      oi[4 * o + 1] = static_cast<int32_t>(key % out_shape[0]);
+      oi[4 * o + 0] = static_cast<int32_t>(key / out_shape[0]);
     }
   });
-  // Sorting on the key bits alone keeps the (offset, row) order of equal keys (stable LSD passes).
-  const int shift = offset_bits + row_bits;
-  for (auto& t : ws.tuples) t = (t >> shift) | (t << (64 - shift));  // rotate: key to the low bits
-  sparse::radix_sort_u64(ws.tuples, ws.sort_buffer, key_bits);
-  for (auto& t : ws.tuples) t = (t << shift) | (t >> (64 - shift));
-
-  // Unique output keys -> output rows; per-offset buckets in output order.
-  const uint64_t row_mask = (uint64_t(1) << row_bits) - 1;
-  const uint64_t k_mask = (uint64_t(1) << offset_bits) - 1;
-  std::vector<int64_t>& out_keys = ws.out_keys;
-  out_keys.clear();
-  ws.pairs.resize(volume);
-  for (auto& p : ws.pairs) {
-    p.in.clear();
-    p.out.clear();
-  }
-  uint64_t last = ~uint64_t(0);
-  for (const uint64_t t : ws.tuples) {
-    const uint64_t okey = t >> shift;
-    if (okey != last) {
-      out_keys.push_back(static_cast<int64_t>(okey));
-      last = okey;
-    }
-    Pairs& p = ws.pairs[(t >> row_bits) & k_mask];
-    p.in.push_back(static_cast<int32_t>(t & row_mask));
-    p.out.push_back(static_cast<int32_t>(out_keys.size() - 1));
-  }
-  const int64_t num_out = static_cast<int64_t>(out_keys.size());
-  at::Tensor out_indices = at::empty({num_out, 4}, at::kInt);
-  int32_t* oi = out_indices.data_ptr<int32_t>();
-  for (int64_t o = 0; o < num_out; ++o) {
-    int64_t key = out_keys[o];
-    oi[4 * o + 3] = static_cast<int32_t>(key % out_shape[2]);
-    key /= out_shape[2];
-    oi[4 * o + 2] = static_cast<int32_t>(key % out_shape[1]);
-    key /= out_shape[1];
-    oi[4 * o + 1] = static_cast<int32_t>(key % out_shape[0]);
-    oi[4 * o + 0] = static_cast<int32_t>(key / out_shape[0]);
-  }
-  return pack(out_indices, ws.pairs);
+  return {out_indices, in_rows, out_rows, splits};
 }
 
 std::tuple<at::Tensor, at::Tensor, at::Tensor, at::Tensor> sparse_conv_rulebook_cpu(

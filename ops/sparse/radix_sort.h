@@ -9,7 +9,8 @@
 
 namespace stal3d::sparse {
 
-// Sorts `keys` (stable) using `scratch` as the second buffer; both end up sized keys.size().
+// Sorts `keys` (stable) by their low `bits` bits, the higher bits riding along, using `scratch` as
+// the second buffer; both end up sized keys.size().
 inline void radix_sort_u64(std::vector<uint64_t>& keys, std::vector<uint64_t>& scratch, int bits) {
   constexpr int kDigit = 11;
   constexpr size_t kBuckets = size_t(1) << kDigit;
@@ -20,15 +21,17 @@ inline void radix_sort_u64(std::vector<uint64_t>& keys, std::vector<uint64_t>& s
   size_t count[kBuckets];
   int passes = 0;
   for (int shift = 0; shift < bits; shift += kDigit, ++passes) {
+    // The last digit is cut at `bits`: whatever the keys carry above them must not take part.
+    const uint64_t mask = bits - shift >= kDigit ? kBuckets - 1 : (uint64_t(1) << (bits - shift)) - 1;
     std::memset(count, 0, sizeof(count));
-    for (size_t i = 0; i < n; ++i) ++count[(src[i] >> shift) & (kBuckets - 1)];
+    for (size_t i = 0; i < n; ++i) ++count[(src[i] >> shift) & mask];
     size_t sum = 0;
     for (size_t b = 0; b < kBuckets; ++b) {
       const size_t c = count[b];
       count[b] = sum;
       sum += c;
     }
-    for (size_t i = 0; i < n; ++i) dst[count[(src[i] >> shift) & (kBuckets - 1)]++] = src[i];
+    for (size_t i = 0; i < n; ++i) dst[count[(src[i] >> shift) & mask]++] = src[i];
     std::swap(src, dst);
   }
   if (passes % 2 == 1) keys.swap(scratch);
