@@ -39,7 +39,8 @@ SparseTensor SparseBatchNormImpl::forward(const SparseTensor& input) {
   }
   at::Tensor f = at::batch_norm(input.features, weight, bias, running_mean, running_var, training,
                                 options.momentum(), options.eps(), /*cudnn_enabled=*/false);
-  if (options.relu()) f = at::relu(f);
+  // In place: BatchNorm's backward needs its input, not its output, and ReLU's needs only its result.
+  if (options.relu()) f.relu_();
   return input.with_features(f);
 }
 

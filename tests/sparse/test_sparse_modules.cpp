@@ -77,6 +77,20 @@ TEST_F(SparseModulesTest, BatchNormNormalisesActiveSitesOnly) {
   bn->eval();
   EXPECT_TRUE(at::allclose(bn->forward(t).features,
                            (t.features - bn->running_mean) / at::sqrt(bn->running_var + 1e-3), 1e-5, 1e-5));
+
+  // Training gradients (the ReLU runs in place on the normalised features) match the plain
+  // composition of ATen's batch_norm and relu.
+  nn::SparseBatchNorm trained(nn::SparseBatchNormOptions(6));
+  const at::Tensor x = t.features.clone().requires_grad_(true);
+  const at::Tensor probe = at::randn({500, 6});
+  (trained->forward(t.with_features(x)).features * probe).sum().backward();
+  const at::Tensor x2 = t.features.clone().requires_grad_(true);
+  const at::Tensor w2 = at::ones({6}).requires_grad_(true), b2 = at::zeros({6}).requires_grad_(true);
+  const at::Tensor rm = at::zeros({6}), rv = at::ones({6});
+  (at::relu(at::batch_norm(x2, w2, b2, rm, rv, true, 0.01, 1e-3, false)) * probe).sum().backward();
+  EXPECT_TRUE(at::allclose(x.grad(), x2.grad(), 1e-5, 1e-5));
+  EXPECT_TRUE(at::allclose(trained->weight.grad(), w2.grad(), 1e-5, 1e-5));
+  EXPECT_TRUE(at::allclose(trained->bias.grad(), b2.grad(), 1e-5, 1e-5));
 }
 
 TEST_F(SparseModulesTest, VoxelBackBone8xShapesNamesAndGradients) {
