@@ -110,28 +110,23 @@ inline void fused_weight_grad(const float* x, int64_t cin, const float* dy, cons
   }
 }
 
+template <int kVectors>
+inline bool fused_weight_grad_if_blocked(const float* x, int64_t cin, const float* dy, const int32_t* src_rows,
+                                         const int32_t* dst_rows, int64_t count, float* dw) {
+  if (cin % WeightGradShape<kVectors>::kRows != 0) return false;
+  fused_weight_grad<kVectors>(x, cin, dy, src_rows, dst_rows, count, dw);
+  return true;
+}
+
 // Dispatch on Cout (Cin must be a multiple of the channel block); false when unsupported.
 inline bool fused_weight_grad_any(const float* x, int64_t cin, const float* dy, int64_t cout, const int32_t* src_rows,
                                   const int32_t* dst_rows, int64_t count, float* dw) {
   switch (cout) {
-    case 16:
-      if (cin % WeightGradShape<1>::kRows) return false;
-      fused_weight_grad<1>(x, cin, dy, src_rows, dst_rows, count, dw);
-      return true;
-    case 32:
-      if (cin % WeightGradShape<2>::kRows) return false;
-      fused_weight_grad<2>(x, cin, dy, src_rows, dst_rows, count, dw);
-      return true;
-    case 64:
-      if (cin % WeightGradShape<4>::kRows) return false;
-      fused_weight_grad<4>(x, cin, dy, src_rows, dst_rows, count, dw);
-      return true;
-    case 128:
-      if (cin % WeightGradShape<8>::kRows) return false;
-      fused_weight_grad<8>(x, cin, dy, src_rows, dst_rows, count, dw);
-      return true;
-    default:
-      return false;
+    case 16: return fused_weight_grad_if_blocked<1>(x, cin, dy, src_rows, dst_rows, count, dw);
+    case 32: return fused_weight_grad_if_blocked<2>(x, cin, dy, src_rows, dst_rows, count, dw);
+    case 64: return fused_weight_grad_if_blocked<4>(x, cin, dy, src_rows, dst_rows, count, dw);
+    case 128: return fused_weight_grad_if_blocked<8>(x, cin, dy, src_rows, dst_rows, count, dw);
+    default: return false;
   }
 }
 #else
