@@ -15,8 +15,6 @@
 namespace stal3d::ops::detail {
 
 #if defined(__AVX512F__)
-inline constexpr bool kFusedSparseTile = true;
-
 // Cout = 16 * kVectors; R pairs keep R * kVectors accumulators plus kVectors weight registers
 // within the 32 zmm registers.
 template <int kVectors>
@@ -130,7 +128,6 @@ inline bool fused_weight_grad_any(const float* x, int64_t cin, const float* dy, 
   }
 }
 #else
-inline constexpr bool kFusedSparseTile = false;
 inline bool fused_weight_grad_any(const float*, int64_t, const float*, int64_t, const int32_t*, const int32_t*,
                                   int64_t, float*) {
   return false;

@@ -187,10 +187,6 @@ std::tuple<at::Tensor, at::Tensor, at::Tensor, at::Tensor> build_strided(const a
   TORCH_CHECK(key_bits + offset_bits + row_bits <= 64, "stal3d::sparse_conv_rulebook: output grid of ",
               max_out_key, " sites with ", n, " inputs is too large to pack into 64-bit sort keys");
 
-  for (int a = 0; a < 3; ++a) {
-    TORCH_CHECK(kernel[a] <= 64, "stal3d::sparse_conv_rulebook: kernel sizes above 64 are not supported, got ",
-                kernel[a]);
-  }
   // Taps per axis that land on an output site: (p + pad - t * dil) divisible by the stride and in
   // range. Tabulated per input coordinate once per call: computed per input they were two integer
   // divisions per tap, most of the build's time.

@@ -110,6 +110,7 @@ inline bool key_pass_avx512(const KeyPassArgs<float, uint32_t>& a, int64_t begin
     if (!inside) continue;
     const __m512i ix = _mm512_cvttps_epi32(fx), iy = _mm512_cvttps_epi32(fy), iz = _mm512_cvttps_epi32(fz);
     const __m512i key = _mm512_add_epi32(_mm512_add_epi32(_mm512_mullo_epi32(iz, sz), _mm512_mullo_epi32(iy, sy)), ix);
+    // cell_partition, 16 lanes at a time.
     const __m512i part = _mm512_and_si512(_mm512_add_epi32(_mm512_add_epi32(ix, iy), iz), mask);
     const __m512i index = _mm512_add_epi32(_mm512_set1_epi32(static_cast<int32_t>(i)), lane);
     for (int t = 0; t < parts; ++t) {
