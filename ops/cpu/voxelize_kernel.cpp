@@ -3,13 +3,14 @@
 // Voxelize runs in passes, each parallel: (1) per-point voxel keys, the in-range points dealt
 // into per-partition lists of cells (voxel_key_pass.h); (2) first-come voxel ids and slots, one
 // thread per partition (each partition sees its points in array order, which is all the
-// semantics depend on); (3) output rows by first appearance from a prefix sum over the points
-// that open a voxel, then the coordinates, counts and empty slots of every row; (4) the accepted
-// points into their slots. Pass 2 uses open-addressing tables sized to the number of points
-// (cache-resident for a LiDAR frame) instead of a dense grid: a dense KITTI grid has 90M cells and
-// a fresh one costs over a second of page faults on this class of machine. Tables, lists and
-// scratch live in thread-local workspaces that are reset sparsely after each call, so
-// steady-state calls allocate nothing but their outputs.
+// semantics depend on), with a bitmap of the points that open a voxel; (3) prefix counts of
+// those bitmaps, which give every voxel its output row (the rank of its first point); (4) the
+// rows in order: coordinates, count, the accepted points and zeros in the empty slots. Pass 2
+// uses open-addressing tables sized to the number of points (cache-resident for a LiDAR frame)
+// instead of a dense grid: a dense KITTI grid has 90M cells and a fresh one costs over a second
+// of page faults on this class of machine. Tables, lists and scratch live in thread-local
+// workspaces that are reset sparsely after each call, so steady-state calls allocate nothing but
+// their outputs.
 
 #include <ATen/ATen.h>
 #include <ATen/Parallel.h>
@@ -47,8 +48,9 @@ struct Slot {
 template <typename Key>
 struct VoxelEntry {
   Key key;
-  uint32_t slot;   // its table slot, for the sparse reset
-  int32_t count;   // points accepted
+  // Its table slot while the points are assigned (for the sparse reset), then the number of points
+  // accepted, so that the rows pass reads one entry per voxel.
+  uint32_t slot_or_count;
 };
 
 // One partition of the cells: its own open-addressing table and its voxels in order of first
@@ -57,8 +59,10 @@ template <typename Key>
 struct Partition {
   std::vector<Slot<Key>> table;      // capacity a power of 2, key kOutsideKey = free
   std::vector<VoxelEntry<Key>> voxels;
+  std::vector<int32_t> counts;       // per local voxel: points accepted
   std::vector<int32_t> members;      // per local voxel: max_points point indices
   std::vector<uint64_t> opens;       // bit i: point i opens a voxel of this partition
+  std::vector<int64_t> opened_before;  // per word of `opens`: voxels opened by the points before
   int64_t num_voxels = 0;
   int64_t num_points = 0;            // in-range points that fall in this partition
 };
@@ -71,8 +75,8 @@ struct VoxelizeWorkspace {
   std::vector<int32_t> list_index;   // point index
   std::vector<Key> list_key;         // its voxel key
   std::vector<int64_t> list_count;   // per (partition, chunk): entries
-  std::vector<int64_t> list_first;   // per (partition, chunk): voxels first seen there
-  std::vector<uint64_t> row_source;  // per output row: (partition << 32) | local voxel
+  std::vector<uint64_t> open_words;  // per 64 points: the or of the partitions' bitmaps
+  std::vector<int64_t> open_before;  // per 64 points: voxels opened by the points before
   std::vector<Partition<Key>> parts;
 };
 
@@ -100,7 +104,7 @@ constexpr int64_t kChunk = 8192;
 
 // First-come voxel assignment restricted to one partition. The semantics only depend on the order
 // of points within a voxel and on the order of first appearances, both preserved here; the
-// output rows and the max_voxels cap are applied afterwards by merging the partitions' voxels.
+// output rows and the max_voxels cap are applied afterwards from the partitions' bitmaps.
 template <typename Key>
 void assign_partition(VoxelizeWorkspace<Key>& ws, int t, int64_t num_chunks, int64_t list_capacity,
                       int32_t cap_points, int64_t opens_words) {
@@ -113,7 +117,8 @@ void assign_partition(VoxelizeWorkspace<Key>& ws, int t, int64_t num_chunks, int
   const int64_t capacity = int64_t(1) << bits;
   if (static_cast<int64_t>(part.table.size()) < capacity)
     part.table.assign(capacity, {detail::kOutsideKey<Key>, 0});
-  grow(part.voxels, expected);
+  grow(part.voxels, expected + 1);  // + the entry that hits write
+  grow(part.counts, expected);
   grow(part.members, expected * cap_points + 1);
   grow(part.opens, opens_words + 1);  // + the word the final flush writes when there are no points
   const int64_t spare = expected * cap_points;
@@ -123,10 +128,11 @@ void assign_partition(VoxelizeWorkspace<Key>& ws, int t, int64_t num_chunks, int
   const int shift = 64 - bits;
   Slot<Key>* table = part.table.data();
   VoxelEntry<Key>* voxels = part.voxels.data();
+  int32_t* counts = part.counts.data();
+  const int32_t spare_voxel = static_cast<int32_t>(expected);
   int32_t* members = part.members.data();
-  // Which points open a voxel, as a bitmap over the point indices: the merge of the partitions
-  // walks these words instead of comparing first points one by one (a load-compare chain).
-  // The list is in point order, so a word is complete when the next point is past it.
+  // Which points open a voxel, as a bitmap over the point indices, whose popcounts give the output
+  // rows. The list is in point order, so a word is complete when the next point is past it.
   uint64_t* opens = part.opens.data();
   std::fill(opens, opens + opens_words, uint64_t(0));
   int64_t word = 0;
@@ -138,7 +144,6 @@ void assign_partition(VoxelizeWorkspace<Key>& ws, int t, int64_t num_chunks, int
     const int64_t count = ws.list_count[list];
     const Key* key = ws.list_key.data() + offset;
     const int32_t* index = ws.list_index.data() + offset;
-    const int64_t first_num = num;
     for (int64_t j = 0; j < count; ++j) {
       if (j + kPrefetchDistance < count) __builtin_prefetch(&table[hash_slot(key[j + kPrefetchDistance], shift)], 1);
       const Key kj = key[j];
@@ -156,9 +161,13 @@ void assign_partition(VoxelizeWorkspace<Key>& ws, int t, int64_t num_chunks, int
       const int32_t new_mask = -is_new;
       const int32_t v = (s.voxel & ~new_mask) | (static_cast<int32_t>(num) & new_mask);
       table[slot] = {kj, v};
-      const int32_t accepted = voxels[v].count & ~new_mask;
+      // The count of a hit voxel is the one random load left here: it is kept apart from the
+      // entries (4 bytes instead of 12 per voxel) so that it stays in cache, and a hit writes
+      // its entry to a spare one instead of a random line.
+      const int32_t accepted = counts[v] & ~new_mask;
       const int32_t fits = accepted < cap_points;
-      voxels[v] = {kj, slot, accepted + fits};
+      counts[v] = accepted + fits;
+      voxels[(static_cast<int32_t>(num) & new_mask) | (spare_voxel & ~new_mask)] = {kj, slot};
       const int64_t fit_mask = -static_cast<int64_t>(fits);
       members[((static_cast<int64_t>(v) * cap_points + accepted) & fit_mask) | (spare & ~fit_mask)] = index[j];
       num += is_new;
@@ -170,62 +179,50 @@ void assign_partition(VoxelizeWorkspace<Key>& ws, int t, int64_t num_chunks, int
       }
       word_bits |= static_cast<uint64_t>(is_new) << (i & 63);
     }
-    ws.list_first[list] = num - first_num;
   }
   opens[word] = word_bits;
-  for (int64_t v = 0; v < num; ++v) table[voxels[v].slot].key = detail::kOutsideKey<Key>;
+  for (int64_t v = 0; v < num; ++v) {
+    table[voxels[v].slot_or_count].key = detail::kOutsideKey<Key>;
+    voxels[v].slot_or_count = static_cast<uint32_t>(counts[v]);
+  }
   part.num_voxels = num;
 }
 
-// Rows [row, row_end) are chunk k's new voxels, which the partitions hold as consecutive local
-// ids from voxel_base, in the order of their first points: the set bits of the partitions'
-// bitmaps, which are disjoint, walked in index order.
+// A voxel's output row is the rank of its first point among the points that open a voxel, which
+// are the set bits of the partitions' (disjoint) bitmaps; with the prefix counts of the or-ed words
+// it is one popcount. Ranks grow with the local voxel id, so the voxels of rows [lo, hi) are one
+// run per partition, whose start the per-word prefix counts give directly: each thread derives the
+// sources of its own rows and shares no written line with the others (scattering the ranks into
+// one array false-shared, a bit-by-bit merge of the partitions' orders was a serial chain of 5 ns
+// per row, and bisecting over the voxels a chain of cache misses per block).
 template <typename Key>
-void merge_chunk(const VoxelizeWorkspace<Key>& ws, int parts, int64_t num_chunks, int64_t k,
-                 const int64_t* voxel_base, int64_t row, int64_t row_end, int64_t num_points,
-                 uint64_t* row_source) {
-  if (parts == 1) {
-    for (int64_t v = voxel_base[k]; row < row_end; ++row, ++v) row_source[row] = static_cast<uint64_t>(v);
+void row_sources(const VoxelizeWorkspace<Key>& ws, int parts, int64_t max_points, int64_t words, int64_t lo,
+                 int64_t hi, uint64_t* out) {
+  if (parts == 1) {  // one partition holds its voxels in first-appearance order already
+    for (int64_t g = lo; g < hi; ++g) out[g - lo] = static_cast<uint64_t>(g);
     return;
   }
-  std::array<int64_t, 8> head{};
-  for (int t = 0; t < parts; ++t) head[t] = voxel_base[t * num_chunks + k];
-  // Chunks are whole words of the bitmaps (kChunk is a multiple of 64).
-  const int64_t word_begin = k * kChunk / 64;
-  const int64_t word_end = (std::min((k + 1) * kChunk, num_points) + 63) / 64;
-  if (parts == 2) {
-    const uint64_t* opens0 = ws.parts[0].opens.data();
-    const uint64_t* opens1 = ws.parts[1].opens.data();
-    int64_t a = head[0], b = head[1];
-    for (int64_t w = word_begin; w < word_end && row < row_end; ++w) {
-      const uint64_t in1 = opens1[w];
-      uint64_t pending = opens0[w] | in1;
-      for (; pending != 0 && row < row_end; ++row) {
-        const uint64_t bit = pending & (~pending + 1);
-        const int64_t take_b = (in1 & bit) != 0;
-        row_source[row] = take_b ? ((uint64_t(1) << 32) | static_cast<uint64_t>(b)) : static_cast<uint64_t>(a);
-        a += 1 - take_b;
-        b += take_b;
-        pending ^= bit;
-      }
-    }
-    return;
-  }
-  for (int64_t w = word_begin; w < word_end && row < row_end; ++w) {
-    uint64_t pending = 0;
-    for (int t = 0; t < parts; ++t) pending |= ws.parts[t].opens[w];
-    for (; pending != 0 && row < row_end; ++row) {
-      const uint64_t bit = pending & (~pending + 1);
-      int best = 0;
-      while ((ws.parts[best].opens[w] & bit) == 0) ++best;
-      row_source[row] = (static_cast<uint64_t>(best) << 32) | static_cast<uint64_t>(head[best]++);
-      pending ^= bit;
+  const uint64_t* open_words = ws.open_words.data();
+  const int64_t* before = ws.open_before.data();
+  // The word holding row lo's first point: the last one with fewer rows before it than lo.
+  const int64_t w = std::upper_bound(before, before + words, lo) - before - 1;
+  uint64_t rest = open_words[w];
+  for (int64_t k = lo - before[w]; k > 0; --k) rest &= rest - 1;
+  const uint64_t below = (rest & (~rest + 1)) - 1;  // the bits before row lo's first point
+  for (int t = 0; t < parts; ++t) {
+    const Partition<Key>& part = ws.parts[t];
+    const int32_t* members = part.members.data();
+    const uint64_t tag = static_cast<uint64_t>(t) << 32;
+    for (int64_t v = part.opened_before[w] + __builtin_popcountll(part.opens[w] & below); v < part.num_voxels; ++v) {
+      const int64_t i = members[v * max_points];
+      const int64_t r = before[i >> 6] + __builtin_popcountll(open_words[i >> 6] & ((uint64_t(1) << (i & 63)) - 1));
+      if (r >= hi) break;
+      out[r - lo] = tag | static_cast<uint64_t>(v);
     }
   }
 }
 
-
-// Writes output rows [lo, hi): the per-row work is a handful of instructions, so the coordinates
+// Writes output rows [lo, hi) (row g from source[g - lo], (partition << 32) | local voxel): the per-row work is a handful of instructions, so the coordinates
 // are decoded in a separate loop that vectorizes, and (x, y, z, i) float rows are copied 16 bytes
 // at a time.
 template <typename T, typename Key>
@@ -241,23 +238,23 @@ struct RowWriter {
   std::array<const VoxelEntry<Key>*, 8> voxels{};
   std::array<const int32_t*, 8> members{};
 
-  void write(const uint64_t* row_source, int64_t lo, int64_t hi) const {
+  void write(const uint64_t* source, int64_t lo, int64_t hi) const {
     int64_t keys[kBlock];
     const int64_t row_values = max_points * c;
     for (int64_t g = lo; g < hi; ++g) {
       // The rows' first points are in array order but sparse in it, which the hardware prefetcher
       // does not follow.
       if (g + kPointPrefetch < hi) {
-        const uint64_t ahead = row_source[g + kPointPrefetch];
+        const uint64_t ahead = source[g - lo + kPointPrefetch];
         __builtin_prefetch(points + c * members[ahead >> 32][static_cast<int64_t>(ahead & 0xffffffffu) * max_points]);
       }
-      const uint64_t source = row_source[g];
-      const int64_t v = static_cast<int64_t>(source & 0xffffffffu);
-      const VoxelEntry<Key>& e = voxels[source >> 32][v];
-      const int32_t* member = members[source >> 32] + v * max_points;
-      const int64_t filled = e.count;
+      const uint64_t from = source[g - lo];
+      const int64_t v = static_cast<int64_t>(from & 0xffffffffu);
+      const VoxelEntry<Key>& e = voxels[from >> 32][v];
+      const int32_t* member = members[from >> 32] + v * max_points;
+      const int32_t filled = static_cast<int32_t>(e.slot_or_count);
       keys[g - lo] = static_cast<int64_t>(e.key);
-      counts[g] = e.count;
+      counts[g] = filled;
       T* row = out + g * row_values;
       if constexpr (std::is_same_v<T, float>) {
         if (c == 4 && aligned) {
@@ -326,7 +323,6 @@ std::tuple<at::Tensor, at::Tensor, at::Tensor> voxelize_impl(const at::Tensor& p
   grow(ws.list_index, lists * list_capacity);
   grow(ws.list_key, lists * list_capacity);
   grow(ws.list_count, lists);
-  grow(ws.list_first, lists);
 
   // Pass 1: keys and per-partition lists, chunks in parallel. Arithmetic in the points' dtype, as
   // the reference voxelizers do, so boundary points fall in the same cell.
@@ -386,31 +382,31 @@ std::tuple<at::Tensor, at::Tensor, at::Tensor> voxelize_impl(const at::Tensor& p
                             (n + 63) / 64);
   });
 
-  // Output rows follow first appearance. Chunk k's new voxels take the rows after those of the
-  // chunks before it, and within the chunk the partitions' new voxels (each in order) are merged
-  // by their first point; chunks in parallel.
-  std::vector<int64_t> chunk_base(num_chunks + 1, 0);
-  std::vector<int64_t> voxel_base(parts * num_chunks, 0);  // per (partition, chunk): first local voxel
-  for (int t = 0; t < parts; ++t) {
-    int64_t run = 0;
-    for (int64_t k = 0; k < num_chunks; ++k) {
-      voxel_base[t * num_chunks + k] = run;
-      run += ws.list_first[t * num_chunks + k];
+  // Output rows follow first appearance: the prefix counts of the points that open a voxel, from
+  // which the rows pass finds each row's voxel (row_sources).
+  int64_t total_voxels = 0;
+  for (int t = 0; t < parts; ++t) total_voxels += ws.parts[t].num_voxels;
+  const int64_t num_voxels = std::min(total_voxels, max_voxels);
+  const int64_t words = (n + 63) / 64;
+  if (parts > 1) {
+    grow(ws.open_words, words);
+    grow(ws.open_before, words);
+    for (int t = 0; t < parts; ++t) grow(ws.parts[t].opened_before, words);
+    int64_t opened = 0;
+    std::array<int64_t, 8> opened_in{};
+    for (int64_t w = 0; w < words; ++w) {
+      uint64_t u = 0;
+      for (int t = 0; t < parts; ++t) {
+        const uint64_t mine = ws.parts[t].opens[w];
+        ws.parts[t].opened_before[w] = opened_in[t];
+        opened_in[t] += __builtin_popcountll(mine);
+        u |= mine;
+      }
+      ws.open_words[w] = u;
+      ws.open_before[w] = opened;
+      opened += __builtin_popcountll(u);
     }
   }
-  for (int64_t k = 0; k < num_chunks; ++k) {
-    int64_t opened = 0;
-    for (int t = 0; t < parts; ++t) opened += ws.list_first[t * num_chunks + k];
-    chunk_base[k + 1] = chunk_base[k] + opened;
-  }
-  const int64_t num_voxels = std::min(chunk_base[num_chunks], max_voxels);
-  grow(ws.row_source, num_voxels);
-  uint64_t* row_source = ws.row_source.data();
-  at::parallel_for(0, num_chunks, 1, [&](int64_t begin, int64_t end) {
-    for (int64_t k = begin; k < end && chunk_base[k] < num_voxels; ++k)
-      merge_chunk<Key>(ws, parts, num_chunks, k, voxel_base.data(), chunk_base[k],
-                       std::min(chunk_base[k + 1], num_voxels), n, row_source);
-  });
 
   // Rows in order, in parallel: coordinates, count, the members, zeros in the empty slots; every
   // output byte is written once and in sequence (a zeroed tensor would be written twice).
@@ -424,9 +420,14 @@ std::tuple<at::Tensor, at::Tensor, at::Tensor> voxelize_impl(const at::Tensor& p
     writer.voxels[t] = ws.parts[t].voxels.data();
     writer.members[t] = ws.parts[t].members.data();
   }
-  at::parallel_for(0, num_voxels, 4096, [&](int64_t begin, int64_t end) {
-    for (int64_t lo = begin; lo < end; lo += RowWriter<T, Key>::kBlock)
-      writer.write(row_source, lo, std::min(end, lo + RowWriter<T, Key>::kBlock));
+  constexpr int64_t kBlock = RowWriter<T, Key>::kBlock;
+  at::parallel_for(0, num_voxels, kBlock, [&](int64_t begin, int64_t end) {
+    uint64_t source[kBlock];
+    for (int64_t lo = begin; lo < end; lo += kBlock) {
+      const int64_t hi = std::min(end, lo + kBlock);
+      row_sources<Key>(ws, parts, max_points, words, lo, hi, source);
+      writer.write(source, lo, hi);
+    }
 #if defined(__SSE2__)
     _mm_sfence();  // the streaming stores are visible before the join
 #endif
