@@ -126,16 +126,64 @@ struct Epilogue {
   }
 };
 
-// Runs gather_gemm_scatter over all destination rows, one contiguous range per thread.
+// Chunks [0, n) of one thread's share: the owner takes them from the front, a thread that ran out
+// of its own takes them from the back. Both ends live in one word, so a claim is one CAS.
+class ChunkRange {
+ public:
+  void reset(uint32_t n) { ends_.store(uint64_t(n), std::memory_order_relaxed); }
+  // The next chunk, or -1 when none is left.
+  int64_t take(bool from_front) {
+    uint64_t ends = ends_.load(std::memory_order_relaxed);
+    for (;;) {
+      const uint32_t front = static_cast<uint32_t>(ends >> 32), back = static_cast<uint32_t>(ends);
+      if (front >= back) return -1;
+      const uint64_t claimed = from_front ? ends + (uint64_t(1) << 32) : ends - 1;
+      if (ends_.compare_exchange_weak(ends, claimed, std::memory_order_relaxed)) return from_front ? front : back - 1;
+    }
+  }
+
+ private:
+  alignas(64) std::atomic<uint64_t> ends_{0};  // front << 32 | back; a line of its own
+};
+
+// Runs gather_gemm_scatter over all destination rows: each thread its own contiguous share, cut
+// into chunks so that a thread that finishes early takes over the tail of another's. The two
+// cores of a VM are not equally fast (one was 12-17 % slower over a whole training step), and a
+// plain even split left the faster one waiting; handing out all chunks dynamically instead cost
+// the locality of contiguous shares and was slower when the cores were even.
 template <typename T>
 void run_partitioned(const T* src, int64_t cs, const T* weights, T* dst, int64_t cd, int64_t num_dst,
                      const RuleView& rb, int64_t identity_centre, const Epilogue<T>& epilogue = {}) {
   const int64_t threads = std::max<int64_t>(1, std::min<int64_t>(at::get_num_threads(), num_dst / 64 + 1));
+  const auto run_rows = [&](int64_t r0, int64_t r1) {
+    gather_gemm_scatter(src, cs, weights, dst, cd, rb, identity_centre, r0, r1);
+    epilogue.apply(dst, cd, r0, r1);
+  };
+  if (threads == 1) {
+    run_rows(0, num_dst);
+    return;
+  }
+  constexpr int64_t kChunksPerThread = 8;
+  std::vector<ChunkRange> shares(threads);
+  for (auto& share : shares) share.reset(kChunksPerThread);
+  const int64_t chunks = threads * kChunksPerThread;
+  const auto rows_of = [&](int64_t t, int64_t c) {
+    const int64_t g = t * kChunksPerThread + c;
+    return std::pair<int64_t, int64_t>{num_dst * g / chunks, num_dst * (g + 1) / chunks};
+  };
   at::parallel_for(0, threads, 1, [&](int64_t b, int64_t e) {
     for (int64_t t = b; t < e; ++t) {
-      const int64_t r0 = num_dst * t / threads, r1 = num_dst * (t + 1) / threads;
-      gather_gemm_scatter(src, cs, weights, dst, cd, rb, identity_centre, r0, r1);
-      epilogue.apply(dst, cd, r0, r1);
+      for (int64_t c = shares[t].take(true); c >= 0; c = shares[t].take(true)) {
+        const auto [r0, r1] = rows_of(t, c);
+        run_rows(r0, r1);
+      }
+      for (int64_t o = 1; o < threads; ++o) {
+        const int64_t victim = (t + o) % threads;
+        for (int64_t c = shares[victim].take(false); c >= 0; c = shares[victim].take(false)) {
+          const auto [r0, r1] = rows_of(victim, c);
+          run_rows(r0, r1);
+        }
+      }
     }
   });
 }
@@ -261,35 +309,33 @@ Transposed transpose_rulebook(const at::Tensor& in_rows, const at::Tensor& out_r
   return t;
 }
 
-// dW_k += X[in]^T dY[out] for the offsets assigned to one thread.
+// dW_k = X[in]^T dY[out] over the pairs of offset k.
 template <typename T>
-void weight_grad_offsets(const T* x, int64_t cin, const T* dy, int64_t cout, const RuleView& rb,
-                         const std::vector<int64_t>& offsets, int64_t identity_centre, int64_t num_rows, T* dw) {
+void weight_grad_offset(const T* x, int64_t cin, const T* dy, int64_t cout, const RuleView& rb, int64_t k,
+                        int64_t identity_centre, int64_t num_rows, T* dw) {
   TileBuffers<T>& buf = tile_buffers<T>();
   if (static_cast<int64_t>(buf.a.size()) < kTile * cin) buf.a.resize(kTile * cin);
   if (static_cast<int64_t>(buf.c.size()) < kTile * cout) buf.c.resize(kTile * cout);
   T* a = buf.a.data();
   T* g = buf.c.data();
-  for (const int64_t k : offsets) {
-    T* w = dw + k * cin * cout;
-    if (k == identity_centre) {
-      sparse::gemm(true, false, cin, cout, num_rows, T(1), x, cin, dy, cout, T(0), w, cout);
-      continue;
+  T* w = dw + k * cin * cout;
+  if (k == identity_centre) {
+    sparse::gemm(true, false, cin, cout, num_rows, T(1), x, cin, dy, cout, T(0), w, cout);
+    return;
+  }
+  std::fill(w, w + cin * cout, T(0));
+  if constexpr (std::is_same_v<T, float>) {
+    const int64_t lo = rb.splits[k];
+    if (detail::fused_weight_grad_any(x, cin, dy, cout, rb.src_rows + lo, rb.dst_rows + lo, rb.splits[k + 1] - lo, w))
+      return;
+  }
+  for (int64_t p0 = rb.splits[k]; p0 < rb.splits[k + 1]; p0 += kTile) {
+    const int64_t t = std::min(kTile, rb.splits[k + 1] - p0);
+    for (int64_t i = 0; i < t; ++i) {
+      copy_row(x + static_cast<int64_t>(rb.src_rows[p0 + i]) * cin, a + i * cin, cin);
+      copy_row(dy + static_cast<int64_t>(rb.dst_rows[p0 + i]) * cout, g + i * cout, cout);
     }
-    std::fill(w, w + cin * cout, T(0));
-    if constexpr (std::is_same_v<T, float>) {
-      const int64_t lo = rb.splits[k];
-      if (detail::fused_weight_grad_any(x, cin, dy, cout, rb.src_rows + lo, rb.dst_rows + lo, rb.splits[k + 1] - lo, w))
-        continue;
-    }
-    for (int64_t p0 = rb.splits[k]; p0 < rb.splits[k + 1]; p0 += kTile) {
-      const int64_t t = std::min(kTile, rb.splits[k + 1] - p0);
-      for (int64_t i = 0; i < t; ++i) {
-        copy_row(x + static_cast<int64_t>(rb.src_rows[p0 + i]) * cin, a + i * cin, cin);
-        copy_row(dy + static_cast<int64_t>(rb.dst_rows[p0 + i]) * cout, g + i * cout, cout);
-      }
-      sparse::gemm(true, false, cin, cout, t, T(1), a, cin, g, cout, T(1), w, cout);
-    }
+    sparse::gemm(true, false, cin, cout, t, T(1), a, cin, g, cout, T(1), w, cout);
   }
 }
 
@@ -337,24 +383,19 @@ std::tuple<at::Tensor, at::Tensor> sparse_conv_backward_cpu(const at::Tensor& gr
     if (mask[1]) {
       at::Tensor dw = at::empty({s.volume, s.cin, s.cout}, x.options());
       const int64_t* sp = splits.data_ptr<int64_t>();
-      // Longest-processing-time assignment of offsets to threads: face offsets carry most pairs.
+      // Longest processing time first: the offsets by decreasing work (face offsets carry most pairs),
       std::vector<int64_t> order(s.volume);
       std::iota(order.begin(), order.end(), 0);
       auto work = [&](int64_t k) { return k == centre ? n_in : sp[k + 1] - sp[k]; };
       std::sort(order.begin(), order.end(), [&](int64_t a, int64_t b) { return work(a) > work(b); });
+      // handed out in that order as the threads come, so that a slower core takes fewer.
       const int64_t threads = std::max<int64_t>(1, std::min<int64_t>(at::get_num_threads(), s.volume));
-      std::vector<std::vector<int64_t>> assigned(threads);
-      std::vector<int64_t> load(threads, 0);
-      for (const int64_t k : order) {
-        const int64_t t = std::min_element(load.begin(), load.end()) - load.begin();
-        assigned[t].push_back(k);
-        load[t] += work(k) + 1;
-      }
       const RuleView rb{in_rows.data_ptr<int32_t>(), out_rows.data_ptr<int32_t>(), sp, s.volume};
-      at::parallel_for(0, threads, 1, [&](int64_t b, int64_t e) {
-        for (int64_t t = b; t < e; ++t)
-          weight_grad_offsets<T>(x.data_ptr<T>(), s.cin, dy.data_ptr<T>(), s.cout, rb, assigned[t], centre, n_in,
-                                 dw.data_ptr<T>());
+      std::atomic<int64_t> next{0};
+      at::parallel_for(0, threads, 1, [&](int64_t, int64_t) {
+        for (int64_t i = next++; i < s.volume; i = next++)
+          weight_grad_offset<T>(x.data_ptr<T>(), s.cin, dy.data_ptr<T>(), s.cout, rb, order[i], centre, n_in,
+                                dw.data_ptr<T>());
       });
       grad_w = dw.permute({2, 0, 1}).reshape(weight.sizes()).contiguous();
     }

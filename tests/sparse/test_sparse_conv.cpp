@@ -133,6 +133,21 @@ TEST_F(SparseConvTest, MatchesDenseConv3dAtWideChannels) {
   }
 }
 
+TEST_F(SparseConvTest, MatchesDenseConv3dOnAnyThreadCount) {
+  // Each thread takes its own chunks of rows and then the tail of the others' (and offsets of the
+  // weight gradient as it comes); more threads than cores make those hand-overs happen.
+  const int previous = at::get_num_threads();
+  for (const int threads : {1, 3, 8}) {
+    at::set_num_threads(threads);
+    for (const auto& g : {kGeometries[0], kGeometries[1]}) {
+      SCOPED_TRACE(::testing::Message() << g.name << " at " << threads << " threads");
+      check_against_dense(g, 16, 32, 0.6, at::kFloat, 1e-4);
+      check_against_dense(g, 64, 16, 0.3, at::kFloat, 1e-4);
+    }
+  }
+  at::set_num_threads(previous);
+}
+
 TEST_F(SparseConvTest, MatchesDenseConv3dFloat64) {
   for (const auto& g : kGeometries) {
     SCOPED_TRACE(g.name);
