@@ -1,15 +1,15 @@
 // CPU kernels of stal3d::sparse_conv and stal3d::sparse_conv_backward: gather -> GEMM -> scatter-add
 // per kernel offset, in tiles of kTile rows.
 //
-// One parallel region per layer: each thread owns a contiguous range of destination rows and walks
-// every offset restricted to that range (pairs are sorted by destination row, so the sub-range is
-// two binary searches). Within one offset a destination row receives at most one source row, so
+// One parallel region per layer: each thread owns a contiguous range of destination rows (in
+// chunks, the last of which a faster thread may take over) and walks every offset restricted to a
+// chunk (pairs are sorted by destination row, so the sub-range is two binary searches). Within one offset a destination row receives at most one source row, so
 // there are no atomics and no barriers between offsets. The submanifold centre offset is the
 // identity and runs as one dense GEMM that also initialises the output.
 //
 // Backward: dX is the same kernel on the transposed rulebook with W_k^T (for submanifold layers the
 // transposed rulebook is the rulebook itself with offsets mirrored, k <-> K-1-k); dW_k = X[in]^T dY[out]
-// per offset, offsets distributed over threads (each offset's gradient has a single writer).
+// per offset, offsets handed out to threads as they come (each offset's gradient has a single writer).
 
 #include <ATen/ATen.h>
 #include <ATen/Parallel.h>
@@ -17,12 +17,14 @@
 #include <torch/library.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cstring>
 #include <numeric>
 #include <type_traits>
 #include <vector>
 
 #include "ops/check.h"
+#include "ops/cpu/chunk_range.h"
 #include "ops/cpu/sparse_fused_tile.h"
 #include "ops/sparse/gemm.h"
 #include "stal3d/ops/sparse_conv.h"
@@ -126,65 +128,15 @@ struct Epilogue {
   }
 };
 
-// Chunks [0, n) of one thread's share: the owner takes them from the front, a thread that ran out
-// of its own takes them from the back. Both ends live in one word, so a claim is one CAS.
-class ChunkRange {
- public:
-  void reset(uint32_t n) { ends_.store(uint64_t(n), std::memory_order_relaxed); }
-  // The next chunk, or -1 when none is left.
-  int64_t take(bool from_front) {
-    uint64_t ends = ends_.load(std::memory_order_relaxed);
-    for (;;) {
-      const uint32_t front = static_cast<uint32_t>(ends >> 32), back = static_cast<uint32_t>(ends);
-      if (front >= back) return -1;
-      const uint64_t claimed = from_front ? ends + (uint64_t(1) << 32) : ends - 1;
-      if (ends_.compare_exchange_weak(ends, claimed, std::memory_order_relaxed)) return from_front ? front : back - 1;
-    }
-  }
-
- private:
-  alignas(64) std::atomic<uint64_t> ends_{0};  // front << 32 | back; a line of its own
-};
-
-// Runs gather_gemm_scatter over all destination rows: each thread its own contiguous share, cut
-// into chunks so that a thread that finishes early takes over the tail of another's. The two
-// cores of a VM are not equally fast (one was 12-17 % slower over a whole training step), and a
-// plain even split left the faster one waiting; handing out all chunks dynamically instead cost
-// the locality of contiguous shares and was slower when the cores were even.
+// Runs gather_gemm_scatter over all destination rows, each thread its own contiguous share first
+// (chunk_range.h).
 template <typename T>
 void run_partitioned(const T* src, int64_t cs, const T* weights, T* dst, int64_t cd, int64_t num_dst,
                      const RuleView& rb, int64_t identity_centre, const Epilogue<T>& epilogue = {}) {
   const int64_t threads = std::max<int64_t>(1, std::min<int64_t>(at::get_num_threads(), num_dst / 64 + 1));
-  const auto run_rows = [&](int64_t r0, int64_t r1) {
+  detail::parallel_with_stealing(num_dst, threads, /*chunks_per_thread=*/8, [&](int64_t r0, int64_t r1) {
     gather_gemm_scatter(src, cs, weights, dst, cd, rb, identity_centre, r0, r1);
     epilogue.apply(dst, cd, r0, r1);
-  };
-  if (threads == 1) {
-    run_rows(0, num_dst);
-    return;
-  }
-  constexpr int64_t kChunksPerThread = 8;
-  std::vector<ChunkRange> shares(threads);
-  for (auto& share : shares) share.reset(kChunksPerThread);
-  const int64_t chunks = threads * kChunksPerThread;
-  const auto rows_of = [&](int64_t t, int64_t c) {
-    const int64_t g = t * kChunksPerThread + c;
-    return std::pair<int64_t, int64_t>{num_dst * g / chunks, num_dst * (g + 1) / chunks};
-  };
-  at::parallel_for(0, threads, 1, [&](int64_t b, int64_t e) {
-    for (int64_t t = b; t < e; ++t) {
-      for (int64_t c = shares[t].take(true); c >= 0; c = shares[t].take(true)) {
-        const auto [r0, r1] = rows_of(t, c);
-        run_rows(r0, r1);
-      }
-      for (int64_t o = 1; o < threads; ++o) {
-        const int64_t victim = (t + o) % threads;
-        for (int64_t c = shares[victim].take(false); c >= 0; c = shares[victim].take(false)) {
-          const auto [r0, r1] = rows_of(victim, c);
-          run_rows(r0, r1);
-        }
-      }
-    }
   });
 }
 

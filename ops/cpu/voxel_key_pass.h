@@ -19,6 +19,32 @@ namespace stal3d::ops::detail {
 template <typename Key>
 constexpr Key kOutsideKey = std::numeric_limits<Key>::max();
 
+// The lists carry each linear key multiplied by an odd constant: a bijection modulo 2^32 (2^64)
+// whose top bits are the point's table slot in pass 2, so that pass 2 does not hash (the multiply
+// is 16 lanes wide here, and it sat on the path from a key to its probe there). The inverse maps
+// back. The constants are chosen so that no key below kKeyLimit maps to kOutsideKey, the free
+// slot: grids below 2^31 cells use 32-bit keys, the rest (below 2^63 cells) 64-bit ones.
+template <typename Key>
+struct KeyHash;
+template <>
+struct KeyHash<uint32_t> {
+  static constexpr uint32_t kMultiplier = 0x9E3779B1u;  // 2^32 / golden ratio, odd
+  static constexpr uint32_t kInverse = 0x0E8B2F51u;
+  static constexpr uint64_t kKeyLimit = uint64_t(1) << 31;
+};
+template <>
+struct KeyHash<uint64_t> {
+  static constexpr uint64_t kMultiplier = 0x9E3779B97F4A7C17ull;  // 2^64 / golden ratio, made odd
+  static constexpr uint64_t kInverse = 0x7FE3AED145C67BA7ull;
+  static constexpr uint64_t kKeyLimit = uint64_t(1) << 63;
+};
+static_assert(uint32_t(KeyHash<uint32_t>::kMultiplier * KeyHash<uint32_t>::kInverse) == 1u);
+static_assert(uint64_t(KeyHash<uint64_t>::kMultiplier * KeyHash<uint64_t>::kInverse) == 1u);
+static_assert(uint32_t(kOutsideKey<uint32_t> * KeyHash<uint32_t>::kInverse) >= KeyHash<uint32_t>::kKeyLimit,
+              "a 32-bit key below the limit hashes to the free-slot marker");
+static_assert(uint64_t(kOutsideKey<uint64_t> * KeyHash<uint64_t>::kInverse) >= KeyHash<uint64_t>::kKeyLimit,
+              "a 64-bit key below the limit hashes to the free-slot marker");
+
 // The partition of a cell. Any function of the cell is correct (first-come order only matters
 // within a cell, and the partitions' lists are merged by first appearance); this checkerboard
 // splits a LiDAR frame evenly, which one-sided stripes did not (27k vs 36k points on KITTI).
@@ -36,7 +62,7 @@ struct KeyPassArgs {
   uint32_t part_mask;
 };
 
-// Points [begin, end): appends each in-range point to list `t` of its partition (index and key,
+// Points [begin, end): appends each in-range point to list `t` of its partition (index and hashed key,
 // at out_index[t * list_stride + count[t]]). Returns whether a non-finite
 // coordinate was seen.
 template <typename T, typename Key>
@@ -54,7 +80,7 @@ bool key_pass_scalar(const KeyPassArgs<T, Key>& a, int64_t begin, int64_t end, i
     const uint32_t t = cell_partition<Key>(ix, iy, iz, a.part_mask);
     const int64_t at = t * list_stride + count[t]++;
     out_index[at] = static_cast<int32_t>(i);
-    out_key[at] = iz * a.sz + iy * a.sy + ix;
+    out_key[at] = static_cast<Key>((iz * a.sz + iy * a.sy + ix) * KeyHash<Key>::kMultiplier);
   }
   return bad;
 }
@@ -75,6 +101,7 @@ inline bool key_pass_avx512(const KeyPassArgs<float, uint32_t>& a, int64_t begin
   const __m512i sy = _mm512_set1_epi32(static_cast<int32_t>(a.sy));
   const __m512i sz = _mm512_set1_epi32(static_cast<int32_t>(a.sz));
   const __m512i mask = _mm512_set1_epi32(static_cast<int32_t>(a.part_mask));
+  const __m512i hash = _mm512_set1_epi32(static_cast<int32_t>(KeyHash<uint32_t>::kMultiplier));
   const __m512i lane = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
   // De-interleave 16 rows (x, y, z, i): first x|y and z|i of 8 rows per register pair, then the
   // halves of two such pairs into one register per coordinate.
@@ -109,7 +136,8 @@ inline bool key_pass_avx512(const KeyPassArgs<float, uint32_t>& a, int64_t begin
                              _mm512_cmp_ps_mask(fz, zero, _CMP_GE_OQ) & _mm512_cmp_ps_mask(fz, gz, _CMP_LT_OQ);
     if (!inside) continue;
     const __m512i ix = _mm512_cvttps_epi32(fx), iy = _mm512_cvttps_epi32(fy), iz = _mm512_cvttps_epi32(fz);
-    const __m512i key = _mm512_add_epi32(_mm512_add_epi32(_mm512_mullo_epi32(iz, sz), _mm512_mullo_epi32(iy, sy)), ix);
+    const __m512i linear = _mm512_add_epi32(_mm512_add_epi32(_mm512_mullo_epi32(iz, sz), _mm512_mullo_epi32(iy, sy)), ix);
+    const __m512i key = _mm512_mullo_epi32(linear, hash);
     // cell_partition, 16 lanes at a time.
     const __m512i part = _mm512_and_si512(_mm512_add_epi32(_mm512_add_epi32(ix, iy), iz), mask);
     const __m512i index = _mm512_add_epi32(_mm512_set1_epi32(static_cast<int32_t>(i)), lane);

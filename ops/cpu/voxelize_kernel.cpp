@@ -26,6 +26,7 @@
 #include <vector>
 
 #include "ops/check.h"
+#include "ops/cpu/chunk_range.h"
 #include "ops/cpu/voxel_key_pass.h"
 
 #if defined(__SSE2__)
@@ -36,8 +37,9 @@
 namespace stal3d::ops {
 namespace {
 
-// Linear voxel key (z * gy + y) * gx + x; 32 bits whenever the grid allows (KITTI's 90M cells do),
-// which halves the table and keeps it cache-resident.
+// Hashed linear voxel key ((z * gy + y) * gx + x times an odd constant, voxel_key_pass.h); 32 bits
+// whenever the grid has fewer than 2^31 cells (KITTI's 90M do), which halves the table and keeps it
+// cache-resident.
 template <typename Key>
 struct Slot {
   Key key;
@@ -91,8 +93,10 @@ void grow(std::vector<T>& v, int64_t size) {
   if (static_cast<int64_t>(v.size()) < size) v.resize(size);
 }
 
-inline uint32_t hash_slot(uint64_t key, int shift) {
-  return static_cast<uint32_t>((key * 0x9E3779B97F4A7C15ull) >> shift);
+// The table slot of a hashed key (voxel_key_pass.h): its top bits.
+template <typename Key>
+inline uint32_t hash_slot(Key hashed, int shift) {
+  return static_cast<uint32_t>(hashed >> shift);
 }
 
 // How far ahead pass 2 prefetches table slots: the probes are random over a table larger than L1,
@@ -113,7 +117,9 @@ void assign_partition(VoxelizeWorkspace<Key>& ws, int t, int64_t num_chunks, int
   // Load factor at most 1/4: probe chains, and the mispredicted branches they cost, stay short
   // (measured 1.5x faster than load 1/2 on a KITTI frame).
   int bits = 8;
-  while ((int64_t(1) << bits) < 4 * expected) ++bits;
+  // At most 2^31 slots: more than there can be voxels (fewer than 2^31 points), so a free slot
+  // always remains.
+  while ((int64_t(1) << bits) < 4 * expected && bits < 31) ++bits;
   const int64_t capacity = int64_t(1) << bits;
   if (static_cast<int64_t>(part.table.size()) < capacity)
     part.table.assign(capacity, {detail::kOutsideKey<Key>, 0});
@@ -125,7 +131,7 @@ void assign_partition(VoxelizeWorkspace<Key>& ws, int t, int64_t num_chunks, int
   // A larger table from an earlier call is used with this call's mask: only its first `capacity`
   // slots are touched, and they are reset below.
   const uint32_t mask = static_cast<uint32_t>(capacity - 1);
-  const int shift = 64 - bits;
+  const int shift = 8 * static_cast<int>(sizeof(Key)) - bits;
   Slot<Key>* table = part.table.data();
   VoxelEntry<Key>* voxels = part.voxels.data();
   int32_t* counts = part.counts.data();
@@ -171,14 +177,17 @@ void assign_partition(VoxelizeWorkspace<Key>& ws, int t, int64_t num_chunks, int
       const int64_t fit_mask = -static_cast<int64_t>(fits);
       members[((static_cast<int64_t>(v) * cap_points + accepted) & fit_mask) | (spare & ~fit_mask)] = index[j];
       num += is_new;
-      const int64_t i = index[j];
-      if ((i >> 6) != word) {
-        opens[word] = word_bits;
-        word = i >> 6;
-        word_bits = 0;
-      }
-      word_bits |= static_cast<uint64_t>(is_new) << (i & 63);
     }
+  }
+  // The first members are in point order, so the bitmap fills word by word.
+  for (int64_t v = 0; v < num; ++v) {
+    const int64_t i = members[v * cap_points];
+    if ((i >> 6) != word) {
+      opens[word] = word_bits;
+      word = i >> 6;
+      word_bits = 0;
+    }
+    word_bits |= uint64_t(1) << (i & 63);
   }
   opens[word] = word_bits;
   for (int64_t v = 0; v < num; ++v) {
@@ -253,7 +262,7 @@ struct RowWriter {
       const VoxelEntry<Key>& e = voxels[from >> 32][v];
       const int32_t* member = members[from >> 32] + v * max_points;
       const int32_t filled = static_cast<int32_t>(e.slot_or_count);
-      keys[g - lo] = static_cast<int64_t>(e.key);
+      keys[g - lo] = static_cast<int64_t>(static_cast<Key>(e.key * detail::KeyHash<Key>::kInverse));
       counts[g] = filled;
       T* row = out + g * row_values;
       if constexpr (std::is_same_v<T, float>) {
@@ -421,7 +430,10 @@ std::tuple<at::Tensor, at::Tensor, at::Tensor> voxelize_impl(const at::Tensor& p
     writer.members[t] = ws.parts[t].members.data();
   }
   constexpr int64_t kBlock = RowWriter<T, Key>::kBlock;
-  at::parallel_for(0, num_voxels, kBlock, [&](int64_t begin, int64_t end) {
+  // Each thread its own contiguous share of rows first (chunk_range.h): rows differ in cost, and
+  // the cores of a VM in speed.
+  const int64_t threads = std::max<int64_t>(1, std::min<int64_t>(at::get_num_threads(), num_voxels / 4096));
+  detail::parallel_with_stealing(num_voxels, threads, /*chunks_per_thread=*/4, [&](int64_t begin, int64_t end) {
     uint64_t source[kBlock];
     for (int64_t lo = begin; lo < end; lo += kBlock) {
       const int64_t hi = std::min(end, lo + kBlock);
@@ -459,7 +471,7 @@ std::tuple<at::Tensor, at::Tensor, at::Tensor> voxelize_cpu(const at::Tensor& po
               "stal3d::voxelize: max_voxels x max_points_per_voxel must stay below 2^31");
   std::tuple<at::Tensor, at::Tensor, at::Tensor> result;
   AT_DISPATCH_FLOATING_TYPES(pts.scalar_type(), "voxelize", [&] {
-    if (cells < static_cast<int64_t>(std::numeric_limits<uint32_t>::max())) {
+    if (static_cast<uint64_t>(cells) < detail::KeyHash<uint32_t>::kKeyLimit) {
       result = voxelize_impl<scalar_t, uint32_t>(pts, grid, voxel_size, point_cloud_range,
                                                  max_points_per_voxel, max_voxels);
     } else {

@@ -216,6 +216,23 @@ TEST_F(VoxelizeTest, PartitionedPassMatchesReferenceOnAnyThreadCount) {
   at::set_num_threads(previous);
 }
 
+TEST_F(VoxelizeTest, GridsOf2To31CellsOrMoreUseWideKeys) {
+  // Keys are 64 bits wide (with their own hash constants) from 2^31 cells on: a 3.3e9-cell grid,
+  // just past that bound, and an 8e11-cell one. The points sit in a block of cells small enough
+  // that voxels get several points, away from the origin so that the keys are large.
+  for (const double v : {0.0125, 0.002}) {
+    const std::vector<double> vs{v, v, v}, r{0, 0, 0, 40, 40, 4};
+    const std::array<int64_t, 3> grid = ops::voxel_grid_size(vs, r);
+    ASSERT_GE(grid[0] * grid[1] * grid[2], int64_t(1) << 31);
+    const int64_t n = 20000;
+    const at::Tensor cell = at::randint(0, 40, {n, 3}).to(at::kDouble) + at::tensor({500.0, 700.0, 100.0}, at::kDouble);
+    const at::Tensor xyz = ((cell + at::rand({n, 3}, at::kDouble) * 0.8 + 0.1) * v).to(at::kFloat);
+    const at::Tensor p = at::cat({xyz, at::rand({n, 1})}, 1).contiguous();
+    expect_matches_reference(p, vs, r, 3, 1000000);
+    expect_matches_reference(p, vs, r, 5, 4321);
+  }
+}
+
 TEST_F(VoxelizeTest, Float64AndExtraFeatureColumns) {
   const at::Tensor p = at::rand({500, 6}, at::kDouble) * 2.2 - 0.1;
   auto [voxels, coords, num] = voxelize(p, {0.5, 0.5, 0.5}, {0, 0, 0, 2, 2, 2}, 100, 1000);
