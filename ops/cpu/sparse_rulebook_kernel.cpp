@@ -18,6 +18,7 @@
 #include <torch/library.h>
 
 #include <array>
+#include <atomic>
 #include <vector>
 
 #include "ops/check.h"
@@ -55,7 +56,9 @@ void check_indices(const at::Tensor& indices, const Shape3& shape, int64_t batch
   }
 }
 
-struct Pairs {
+// A line each: threads append to different offsets' vectors at once, and their end pointers must
+// not share a cache line (that doubled the submanifold build when threads took interleaved rows).
+struct alignas(64) Pairs {
   std::vector<int32_t> in, out;
 };
 
@@ -131,8 +134,11 @@ std::tuple<at::Tensor, at::Tensor, at::Tensor, at::Tensor> build_subm(const at::
     ws.pairs[volume - 1 - k].in.push_back(static_cast<int32_t>(out));
     ws.pairs[volume - 1 - k].out.push_back(static_cast<int32_t>(in));
   };
-  at::parallel_for(0, centre_row + 1, 1, [&](int64_t begin, int64_t end) {
-    for (int64_t row = begin; row < end; ++row) {
+  // Kernel rows are handed out as the threads come, the centre row (half the work of the others)
+  // last: an even static split gave one of two threads 3 of the 5 rows of a 3x3x3 kernel.
+  std::atomic<int64_t> next_row{0};
+  at::parallel_for(0, std::min<int64_t>(centre_row + 1, at::get_num_threads()), 1, [&](int64_t, int64_t) {
+    for (int64_t row = next_row++; row <= centre_row; row = next_row++) {
       const int64_t kd = row / kh_n, kh = row % kh_n;
       const int64_t dz = (kd - cz) * dilation[0], dy = (kh - cy) * dilation[1];
       const int64_t delta = (dz * shape[1] + dy) * shape[2];
