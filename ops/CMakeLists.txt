@@ -15,6 +15,9 @@ add_library(stal3d_ops SHARED
   cpu/sparse_rulebook_kernel.cpp
   cpu/sparse_conv_kernel.cpp
   autograd/sparse_conv_autograd.cpp
+  batch_norm_relu.cpp
+  cpu/batch_norm_relu_kernel.cpp
+  autograd/batch_norm_relu_autograd.cpp
   grad_reverse.cpp
   cpu/grad_reverse_kernel.cpp
   autograd/grad_reverse_autograd.cpp)

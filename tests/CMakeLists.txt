@@ -22,6 +22,7 @@ stal3d_add_test_suite(stal3d_tests
   ops/test_nms.cpp
   ops/test_voxelize.cpp
   ops/test_points_in_boxes.cpp
+  ops/test_batch_norm_relu.cpp
   data/test_kitti_io.cpp
   sparse/test_sparse_conv.cpp
   sparse/test_sparse_modules.cpp

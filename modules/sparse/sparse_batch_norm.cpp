@@ -5,6 +5,8 @@
 #include <c10/util/Exception.h>
 #include <torch/utils.h>
 
+#include "stal3d/ops/batch_norm_relu.h"
+
 #include <ostream>
 
 namespace stal3d::nn {
@@ -32,15 +34,23 @@ std::pair<at::Tensor, at::Tensor> SparseBatchNormImpl::eval_affine() const {
 SparseTensor SparseBatchNormImpl::forward(const SparseTensor& input) {
   TORCH_CHECK(input.channels() == options.num_features(), "SparseBatchNorm: input has ", input.channels(),
               " channels, expected ", options.num_features());
-  const bool training = is_training();
-  if (training) {
+  if (!is_training()) {
+    at::Tensor f = at::batch_norm(input.features, weight, bias, running_mean, running_var, false,
+                                  options.momentum(), options.eps(), /*cudnn_enabled=*/false);
+    if (options.relu()) f.relu_();
+    return input.with_features(f);
+  }
+  // Batch statistics, normalisation and ReLU in one op with its own backward (four passes over the
+  // features where batch_norm + relu_ and their backwards made seven).
+  auto [f, mean, var] = ops::batch_norm_relu(input.features, weight, bias, options.eps(), options.relu());
+  {
     torch::NoGradGuard no_grad;
+    const double n = static_cast<double>(input.features.size(0));
+    const double m = options.momentum();
+    running_mean.mul_(1 - m).add_(mean, m);
+    running_var.mul_(1 - m).add_(var, m * n / (n - 1));  // BatchNorm keeps the unbiased variance
     num_batches_tracked.add_(1);
   }
-  at::Tensor f = at::batch_norm(input.features, weight, bias, running_mean, running_var, training,
-                                options.momentum(), options.eps(), /*cudnn_enabled=*/false);
-  // In place: BatchNorm's backward needs its input, not its output, and ReLU's needs only its result.
-  if (options.relu()) f.relu_();
   return input.with_features(f);
 }
 

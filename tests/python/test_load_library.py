@@ -34,6 +34,20 @@ g = torch.randn(2, 3, dtype=torch.float64)
 (grad,) = torch.autograd.grad(y, x, g)
 assert torch.equal(grad, g * -0.5), (grad, g)
 
+# BatchNorm + ReLU with its own backward against torch's training-mode batch_norm and relu.
+f = torch.randn(50, 4, dtype=torch.float64, requires_grad=True)
+w = torch.randn(4, dtype=torch.float64, requires_grad=True)
+bias = torch.randn(4, dtype=torch.float64, requires_grad=True)
+out, mean, var = ops.batch_norm_relu(f, w, bias, 1e-3, True)
+ref = torch.relu(torch.nn.functional.batch_norm(f, None, None, w, bias, True, 0.0, 1e-3))
+assert torch.allclose(out, ref, atol=1e-10), (out - ref).abs().max()
+assert torch.allclose(var, f.detach().var(0, unbiased=False), atol=1e-12)
+g = torch.randn(50, 4, dtype=torch.float64)
+ours = torch.autograd.grad(out, (f, w, bias), g)
+theirs = torch.autograd.grad(ref, (f, w, bias), g)
+for o, t in zip(ours, theirs):
+    assert torch.allclose(o, t, atol=1e-9), (o - t).abs().max()
+
 try:
     ops.boxes_iou_bev(torch.zeros(3), b)
 except RuntimeError as e:

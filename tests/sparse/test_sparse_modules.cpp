@@ -72,14 +72,17 @@ TEST_F(SparseModulesTest, BatchNormNormalisesActiveSitesOnly) {
   EXPECT_TRUE(at::allclose(y.mean(0), at::zeros({6}), 1e-4, 1e-4));
   EXPECT_TRUE(at::allclose(y.var(0, false), at::ones({6}), 1e-2, 1e-2));
   EXPECT_TRUE(at::allclose(bn->running_mean, 0.01 * t.features.mean(0), 1e-5, 1e-5));
+  // Running variance: unbiased, as BatchNorm1d keeps it.
+  EXPECT_TRUE(at::allclose(bn->running_var, 0.99 + 0.01 * t.features.var(0, /*unbiased=*/true), 1e-5, 1e-5));
+  EXPECT_EQ(bn->num_batches_tracked.item<int64_t>(), 1);
   nn::SparseBatchNorm bn_relu(nn::SparseBatchNormOptions(6));
   EXPECT_GE(bn_relu->forward(t).features.min().item<float>(), 0.0f);
   bn->eval();
   EXPECT_TRUE(at::allclose(bn->forward(t).features,
                            (t.features - bn->running_mean) / at::sqrt(bn->running_var + 1e-3), 1e-5, 1e-5));
 
-  // Training gradients (the ReLU runs in place on the normalised features) match the plain
-  // composition of ATen's batch_norm and relu.
+  // Training gradients (stal3d::batch_norm_relu) match the plain composition of ATen's batch_norm
+  // and relu.
   nn::SparseBatchNorm trained(nn::SparseBatchNormOptions(6));
   const at::Tensor x = t.features.clone().requires_grad_(true);
   const at::Tensor probe = at::randn({500, 6});
