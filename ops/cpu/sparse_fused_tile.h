@@ -53,6 +53,16 @@ inline void fused_offset(const float* src, int64_t cin, const float* w, float* d
   float* d[R];
   for (int64_t p = 0; p < count; p += R) {
     const int64_t n = count - p < R ? count - p : R;
+    // The next group's rows, while this one computes: a tile runs longer than the out-of-order
+    // window reaches, so without this each group waited for its rows to come from L2 or L3.
+    if (p + 2 * R <= count) {
+      for (int r = 0; r < R; ++r) {
+        const float* sn = src + static_cast<int64_t>(src_rows[p + R + r]) * cin;
+        for (int64_t j = 0; j < cin; j += 16) __builtin_prefetch(sn + j);
+        const float* dn = dst + static_cast<int64_t>(dst_rows[p + R + r]) * cout;
+        for (int64_t j = 0; j < cout; j += 16) __builtin_prefetch(dn + j, 1);
+      }
+    }
     for (int r = 0; r < R; ++r) {
       s[r] = src + (r < n ? static_cast<int64_t>(src_rows[p + r]) * cin : 0);
       d[r] = r < n ? dst + static_cast<int64_t>(dst_rows[p + r]) * cout : spare;
@@ -93,6 +103,15 @@ inline void fused_weight_grad(const float* x, int64_t cin, const float* dy, cons
       for (int i = 0; i < R; ++i)
         for (int v = 0; v < kVectors; ++v) acc[i][v] = _mm512_loadu_ps(dw + (i0 + i) * cout + 16 * v);
       for (int64_t p = p0; p < p1; ++p) {
+        // The first channel block brings the chunk's rows into L1; it also asks for the next
+        // chunk's, as the forward tiles do.
+        if (i0 == 0 && p + WeightGradShape<kVectors>::kChunk < count) {
+          const int64_t q = p + WeightGradShape<kVectors>::kChunk;
+          const float* xn = x + static_cast<int64_t>(src_rows[q]) * cin;
+          for (int64_t j = 0; j < cin; j += 16) __builtin_prefetch(xn + j);
+          const float* dn = dy + static_cast<int64_t>(dst_rows[q]) * cout;
+          for (int64_t j = 0; j < cout; j += 16) __builtin_prefetch(dn + j);
+        }
         const float* xr = x + static_cast<int64_t>(src_rows[p]) * cin + i0;
         const float* dr = dy + static_cast<int64_t>(dst_rows[p]) * cout;
         __m512 g[kVectors];
