@@ -14,8 +14,6 @@ namespace stal3d::test {
 namespace {
 namespace fs = std::filesystem;
 
-std::string src(const std::string& relative) { return std::string(STAL3D_SOURCE_DIR) + "/" + relative; }
-
 class ConfigFiles : public ::testing::Test {
  protected:
   void SetUp() override {
