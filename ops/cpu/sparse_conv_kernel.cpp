@@ -3,9 +3,10 @@
 //
 // One parallel region per layer: each thread owns a contiguous range of destination rows (in
 // chunks, the last of which a faster thread may take over) and walks every offset restricted to a
-// chunk (pairs are sorted by destination row, so the sub-range is two binary searches). Within one offset a destination row receives at most one source row, so
-// there are no atomics and no barriers between offsets. The submanifold centre offset is the
-// identity and runs as one dense GEMM that also initialises the output.
+// chunk (pairs are sorted by destination row, so the sub-range is two binary searches). Within
+// one offset a destination row receives at most one source row, so there are no atomics and no
+// barriers between offsets. The submanifold centre offset is the identity and runs as one dense
+// GEMM that also initialises the output.
 //
 // Backward: dX is the same kernel on the transposed rulebook with W_k^T (for submanifold layers the
 // transposed rulebook is the rulebook itself with offsets mirrored, k <-> K-1-k); dW_k = X[in]^T dY[out]

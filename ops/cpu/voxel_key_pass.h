@@ -136,7 +136,8 @@ inline bool key_pass_avx512(const KeyPassArgs<float, uint32_t>& a, int64_t begin
                              _mm512_cmp_ps_mask(fz, zero, _CMP_GE_OQ) & _mm512_cmp_ps_mask(fz, gz, _CMP_LT_OQ);
     if (!inside) continue;
     const __m512i ix = _mm512_cvttps_epi32(fx), iy = _mm512_cvttps_epi32(fy), iz = _mm512_cvttps_epi32(fz);
-    const __m512i linear = _mm512_add_epi32(_mm512_add_epi32(_mm512_mullo_epi32(iz, sz), _mm512_mullo_epi32(iy, sy)), ix);
+    const __m512i linear =
+        _mm512_add_epi32(_mm512_add_epi32(_mm512_mullo_epi32(iz, sz), _mm512_mullo_epi32(iy, sy)), ix);
     const __m512i key = _mm512_mullo_epi32(linear, hash);
     // cell_partition, 16 lanes at a time.
     const __m512i part = _mm512_and_si512(_mm512_add_epi32(_mm512_add_epi32(ix, iy), iz), mask);

@@ -231,9 +231,9 @@ void row_sources(const VoxelizeWorkspace<Key>& ws, int parts, int64_t max_points
   }
 }
 
-// Writes output rows [lo, hi) (row g from source[g - lo], (partition << 32) | local voxel): the per-row work is a handful of instructions, so the coordinates
-// are decoded in a separate loop that vectorizes, and (x, y, z, i) float rows are copied 16 bytes
-// at a time.
+// Writes output rows [lo, hi) (row g from source[g - lo], (partition << 32) | local voxel): the
+// per-row work is a handful of instructions, so the coordinates are decoded in a separate loop
+// that vectorizes, and (x, y, z, i) float rows are copied 16 bytes at a time.
 template <typename T, typename Key>
 struct RowWriter {
   static constexpr int64_t kBlock = 512;
