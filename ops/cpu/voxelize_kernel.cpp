@@ -3,7 +3,8 @@
 // Voxelize runs in passes, each parallel: (1) per-point voxel keys, the in-range points dealt
 // into per-partition lists of cells (voxel_key_pass.h); (2) first-come voxel ids and slots, one
 // thread per partition (each partition sees its points in array order, which is all the
-// semantics depend on), with a bitmap of the points that open a voxel; (3) prefix counts of
+// semantics depend on), one table probe per run of consecutive points in the same cell
+// (voxel_runs.h), with a bitmap of the points that open a voxel; (3) prefix counts of
 // those bitmaps, which give every voxel its output row (the rank of its first point); (4) the
 // rows in order: coordinates, count, the accepted points and zeros in the empty slots. Pass 2
 // uses open-addressing tables sized to the number of points (cache-resident for a LiDAR frame)
@@ -28,6 +29,7 @@
 #include "ops/check.h"
 #include "ops/cpu/chunk_range.h"
 #include "ops/cpu/voxel_key_pass.h"
+#include "ops/cpu/voxel_runs.h"
 
 #if defined(__SSE2__)
 #include <immintrin.h>
@@ -65,6 +67,7 @@ struct Partition {
   std::vector<int32_t> members;      // per local voxel: max_points point indices
   std::vector<uint64_t> opens;       // bit i: point i opens a voxel of this partition
   std::vector<int64_t> opened_before;  // per word of `opens`: voxels opened by the points before
+  std::vector<int32_t> run_starts;   // scratch: where the runs of one list start
   int64_t num_voxels = 0;
   int64_t num_points = 0;            // in-range points that fall in this partition
 };
@@ -125,9 +128,9 @@ void assign_partition(VoxelizeWorkspace<Key>& ws, int t, int64_t num_chunks, int
     part.table.assign(capacity, {detail::kOutsideKey<Key>, 0});
   grow(part.voxels, expected + 1);  // + the entry that hits write
   grow(part.counts, expected);
-  grow(part.members, expected * cap_points + 1);
+  grow(part.members, expected * cap_points);
   grow(part.opens, opens_words + 1);  // + the word the final flush writes when there are no points
-  const int64_t spare = expected * cap_points;
+  grow(part.run_starts, list_capacity + 1);
   // A larger table from an earlier call is used with this call's mask: only its first `capacity`
   // slots are touched, and they are reset below.
   const uint32_t mask = static_cast<uint32_t>(capacity - 1);
@@ -150,8 +153,16 @@ void assign_partition(VoxelizeWorkspace<Key>& ws, int t, int64_t num_chunks, int
     const int64_t count = ws.list_count[list];
     const Key* key = ws.list_key.data() + offset;
     const int32_t* index = ws.list_index.data() + offset;
-    for (int64_t j = 0; j < count; ++j) {
-      if (j + kPrefetchDistance < count) __builtin_prefetch(&table[hash_slot(key[j + kPrefetchDistance], shift)], 1);
+    // A LiDAR frame puts 3 in 10 points in the cell of the point before them (in the partition's
+    // order), almost every repeat of a cell: one probe per run does 30 % fewer probes, and the next
+    // probe no longer reads the slot and count that the previous one is still writing.
+    int32_t* starts = part.run_starts.data();
+    const int64_t runs = detail::run_starts(key, count, starts);
+    for (int64_t r = 0; r < runs; ++r) {
+      if (r + kPrefetchDistance < runs)
+        __builtin_prefetch(&table[hash_slot(key[starts[r + kPrefetchDistance]], shift)], 1);
+      const int64_t j = starts[r];
+      const int32_t length = starts[r + 1] - starts[r];
       const Key kj = key[j];
       uint32_t slot = hash_slot(kj, shift);
       Slot<Key> s = table[slot];
@@ -161,21 +172,20 @@ void assign_partition(VoxelizeWorkspace<Key>& ws, int t, int64_t num_chunks, int
         s = table[slot];
       }
       // Hit or new voxel is a coin flip for LiDAR data, so it is resolved with masks, not branches
-      // (the compiler turned plain selects into one); re-writing an existing voxel's entries with
-      // the same values is harmless, and a point that does not fit writes to a spare member slot.
+      // (the compiler turned plain selects into one); re-writing an existing voxel's slot with the
+      // same values is harmless, and a hit writes its entry to a spare one instead of a random line.
       const int32_t is_new = s.key != kj;
       const int32_t new_mask = -is_new;
       const int32_t v = (s.voxel & ~new_mask) | (static_cast<int32_t>(num) & new_mask);
       table[slot] = {kj, v};
       // The count of a hit voxel is the one random load left here: it is kept apart from the
-      // entries (4 bytes instead of 12 per voxel) so that it stays in cache, and a hit writes
-      // its entry to a spare one instead of a random line.
+      // entries (4 bytes instead of 12 per voxel) so that it stays in cache.
       const int32_t accepted = counts[v] & ~new_mask;
-      const int32_t fits = accepted < cap_points;
-      counts[v] = accepted + fits;
+      const int32_t take = std::min(length, cap_points - accepted);
+      counts[v] = accepted + take;
       voxels[(static_cast<int32_t>(num) & new_mask) | (spare_voxel & ~new_mask)] = {kj, slot};
-      const int64_t fit_mask = -static_cast<int64_t>(fits);
-      members[((static_cast<int64_t>(v) * cap_points + accepted) & fit_mask) | (spare & ~fit_mask)] = index[j];
+      detail::copy_run_members(index + j, take, members + static_cast<int64_t>(v) * cap_points + accepted,
+                               cap_points);
       num += is_new;
     }
   }
@@ -327,7 +337,8 @@ std::tuple<at::Tensor, at::Tensor, at::Tensor> voxelize_impl(const at::Tensor& p
   while (parts * 2 <= wanted) parts *= 2;
   grow(ws.parts, parts);
   const int64_t num_chunks = std::max<int64_t>(1, (n + kChunk - 1) / kChunk);
-  const int64_t list_capacity = kChunk + 16;  // + the vector pass's slack
+  // + 16: the vector key pass stores 16 entries at a time, and a run's members are read 8 at a time.
+  const int64_t list_capacity = kChunk + 16;
   const int64_t lists = parts * num_chunks;
   grow(ws.list_index, lists * list_capacity);
   grow(ws.list_key, lists * list_capacity);

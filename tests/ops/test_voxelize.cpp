@@ -216,6 +216,35 @@ TEST_F(VoxelizeTest, PartitionedPassMatchesReferenceOnAnyThreadCount) {
   at::set_num_threads(previous);
 }
 
+TEST_F(VoxelizeTest, RunsOfPointsInOneCellMatchTheReference) {
+  // The assignment takes runs of consecutive points in one cell together: runs longer and shorter
+  // than max_points, cells that come back after other cells, out-of-range points inside a run,
+  // and runs across the 8192-point chunks of the parallel passes; per-voxel caps from 1 to 12
+  // cover the masked copy of up to 8 members and the loop beyond it.
+  const std::vector<double> vs{0.1, 0.1, 0.1}, r{0, 0, 0, 6.4, 6.4, 1.6};  // 64 x 64 x 16 cells
+  std::mt19937 rng(7);
+  std::uniform_int_distribution<int> cell_of(0, 2999), run_length(1, 12), axis(0, 63), level(0, 15);
+  std::uniform_real_distribution<float> inside(0.01f, 0.09f), unit(0.0f, 1.0f);
+  std::vector<std::array<float, 3>> cells(3000);
+  for (auto& c : cells) c = {0.1f * axis(rng), 0.1f * axis(rng), 0.1f * level(rng)};
+  std::vector<float> flat;
+  while (flat.size() < 4 * 24000) {
+    const auto& c = cells[cell_of(rng)];
+    for (int k = run_length(rng); k > 0; --k) {
+      const float x = unit(rng) < 0.05f ? -1.0f : c[0] + inside(rng);  // 1 in 20 out of range
+      flat.insert(flat.end(), {x, c[1] + inside(rng), c[2] + inside(rng), unit(rng)});
+    }
+  }
+  const at::Tensor p = at::tensor(flat).reshape({-1, 4});
+  const int previous = at::get_num_threads();
+  for (int threads : {1, 2, 4}) {
+    at::set_num_threads(threads);
+    for (int64_t cap : {1, 2, 5, 8, 9, 12}) expect_matches_reference(p, vs, r, cap, 1000000);
+    expect_matches_reference(p, vs, r, 5, 1234);
+  }
+  at::set_num_threads(previous);
+}
+
 TEST_F(VoxelizeTest, GridsOf2To31CellsOrMoreUseWideKeys) {
   // Keys are 64 bits wide (with their own hash constants) from 2^31 cells on: a 3.3e9-cell grid,
   // just past that bound, and an 8e11-cell one. The points sit in a block of cells small enough
