@@ -442,9 +442,11 @@ std::tuple<at::Tensor, at::Tensor, at::Tensor> voxelize_impl(const at::Tensor& p
   }
   constexpr int64_t kBlock = RowWriter<T, Key>::kBlock;
   // Each thread its own contiguous share of rows first (chunk_range.h): rows differ in cost, and
-  // the cores of a VM in speed.
+  // the cores of a VM in speed. 12 chunks each: the late rows of a KITTI frame (fuller voxels)
+  // cost 1.5x the early ones, and with 4 the thread on the last chunk finished 70 us after the
+  // other.
   const int64_t threads = std::max<int64_t>(1, std::min<int64_t>(at::get_num_threads(), num_voxels / 4096));
-  detail::parallel_with_stealing(num_voxels, threads, /*chunks_per_thread=*/4, [&](int64_t begin, int64_t end) {
+  detail::parallel_with_stealing(num_voxels, threads, /*chunks_per_thread=*/12, [&](int64_t begin, int64_t end) {
     uint64_t source[kBlock];
     for (int64_t lo = begin; lo < end; lo += kBlock) {
       const int64_t hi = std::min(end, lo + kBlock);
