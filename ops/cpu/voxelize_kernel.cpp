@@ -243,11 +243,13 @@ void row_sources(const VoxelizeWorkspace<Key>& ws, int parts, int64_t max_points
 
 // Writes output rows [lo, hi) (row g from source[g - lo], (partition << 32) | local voxel): the
 // per-row work is a handful of instructions, so the coordinates are decoded in a separate loop
-// that vectorizes, and (x, y, z, i) float rows are copied 16 bytes at a time.
+// that vectorizes, and (x, y, z, i) float rows are copied 16 bytes at a time. No software prefetch
+// of the points: the rows' first points come in array order, which the hardware prefetcher
+// follows, and prefetching 8 rows ahead (a chain of three loads per row) made this pass 6-20 %
+// slower.
 template <typename T, typename Key>
 struct RowWriter {
   static constexpr int64_t kBlock = 512;
-  static constexpr int64_t kPointPrefetch = 8;
   const T* points;
   int64_t c, max_points, sz, sy;
   T* out;
@@ -261,12 +263,6 @@ struct RowWriter {
     int64_t keys[kBlock];
     const int64_t row_values = max_points * c;
     for (int64_t g = lo; g < hi; ++g) {
-      // The rows' first points are in array order but sparse in it, which the hardware prefetcher
-      // does not follow.
-      if (g + kPointPrefetch < hi) {
-        const uint64_t ahead = source[g - lo + kPointPrefetch];
-        __builtin_prefetch(points + c * members[ahead >> 32][static_cast<int64_t>(ahead & 0xffffffffu) * max_points]);
-      }
       const uint64_t from = source[g - lo];
       const int64_t v = static_cast<int64_t>(from & 0xffffffffu);
       const VoxelEntry<Key>& e = voxels[from >> 32][v];
