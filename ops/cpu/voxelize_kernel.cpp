@@ -357,7 +357,11 @@ std::tuple<at::Tensor, at::Tensor, at::Tensor> voxelize_impl(const at::Tensor& p
                                    static_cast<Key>(grid[0] * grid[1]),
                                    static_cast<uint32_t>(parts - 1)};
   std::atomic<bool> non_finite{false};
-  at::parallel_for(0, num_chunks, 1, [&](int64_t begin, int64_t end) {
+  // Shared by stealing, a chunk at a time: when one core of the VM runs slower, an even split of
+  // the chunks waits for it.
+  const int64_t key_threads = std::min<int64_t>(at::get_num_threads(), num_chunks);
+  detail::parallel_with_stealing(num_chunks, key_threads, (num_chunks + key_threads - 1) / key_threads,
+                                 [&](int64_t begin, int64_t end) {
     for (int64_t k = begin; k < end; ++k) {
       int64_t count[8] = {0, 0, 0, 0, 0, 0, 0, 0};
       int32_t* index = ws.list_index.data() + k * list_capacity;
