@@ -5,6 +5,7 @@
 // an even split leaves the faster one waiting; handing every chunk out dynamically instead loses
 // the locality of contiguous shares and was slower whenever the cores were even.
 
+#include <array>
 #include <atomic>
 #include <cstdint>
 #include <utility>
@@ -42,8 +43,13 @@ void parallel_with_stealing(int64_t n, int64_t threads, int64_t chunks_per_threa
     if (n > 0) body(int64_t(0), n);
     return;
   }
-  std::vector<ChunkRange> shares(threads);
-  for (auto& share : shares) share.reset(static_cast<uint32_t>(chunks_per_thread));
+  // Up to 8 threads the shares live on the stack: the voxelizer calls this twice per frame, and
+  // an op should not allocate per call for its bookkeeping.
+  constexpr int64_t kLocalShares = 8;
+  std::array<ChunkRange, kLocalShares> local;
+  std::vector<ChunkRange> heap(threads > kLocalShares ? threads : 0);
+  ChunkRange* shares = threads > kLocalShares ? heap.data() : local.data();
+  for (int64_t t = 0; t < threads; ++t) shares[t].reset(static_cast<uint32_t>(chunks_per_thread));
   const int64_t chunks = threads * chunks_per_thread;
   const auto run = [&](int64_t t, int64_t c) {
     const int64_t g = t * chunks_per_thread + c;
