@@ -27,5 +27,7 @@ target_sources(stal3d PRIVATE
   adversarial/gradient_reversal.cpp
   adversarial/domain_classifier.cpp
   adversarial/feature_richness.cpp
+  adversarial/box_giou.cpp
+  adversarial/regressor_alignment.cpp
   adversarial/adversarial_alignment.cpp
   norm/domain_batch_norm.cpp)

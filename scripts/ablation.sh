@@ -55,8 +55,9 @@ src_n=$(wc -l < "$data/sim_waymo/ImageSets/train.txt")
 tgt_n=$(wc -l < "$data/sim_kitti/ImageSets/train.txt")
 train oracle.json --set "source.set.root=$data/sim_kitti" \
   --set "pretrain.epochs=$(( (pre_epochs * src_n + tgt_n - 1) / tgt_n ))"
-for m in st st_bsal stal3d; do train "$m.json" "${adapt[@]}"; done
+for m in st st_source_label st_bsal stal3d; do train "$m.json" "${adapt[@]}"; done
 rows=(--run "source_only=$out/runs/source_only" --run "source_ros=$out/runs/source_ros" --run "st=$out/runs/st"
+      --run "st_source_label=$out/runs/st_source_label"
       --run "st_bsal=$out/runs/st_bsal" --run "stal3d=$out/runs/stal3d" --run "oracle=$out/runs/oracle")
 if [[ $variants == 1 ]]; then
   for f in configs/experiments/ablation/*.json; do

@@ -2,9 +2,12 @@
 # The main job: unsupervised domain adaptation from a simulated Waymo-like source to a simulated
 # KITTI-like target with the lite SECOND-IoU, end to end on this machine:
 #   set-up + build -> simulate both domains -> Stage I (source only; ROS) -> oracle on the target
-#   -> Stage II from the ROS weights: ST (self-training) and STAL3D (ST + BS-AL + SFM)
+#   -> Stage II from the ROS weights, the rows of the paper's Table 3: ST (self-training on the target
+#      only), ST + BS-AL (source + target batches, background-suppressed adversarial alignment) and
+#      STAL3D (ST + BS-AL + SFM)
 #   -> evaluation on the target val split
-#   -> the AP table with the closed gap (Markdown + JSON) and BEV pictures.
+#   -> the AP table with the closed gap on Car (Markdown + JSON) and BEV pictures.
+# The paper's full tables, over seeds, are scripts/paper_tables.sh.
 # Everything lands in output/demo/<tag>/ (runs in output/demo/<tag>/runs/<method>/). A rerun skips
 # finished runs and resumes an interrupted one from its last checkpoint.
 #
@@ -71,12 +74,13 @@ train oracle --set "source.set.root=$data/sim_kitti" --set "source.max_train_fra
 adapt=(--set "adapt.init_checkpoint=$out/runs/source_ros/ckpt/pretrain_final.pt" --set "adapt.epochs=$adapt_epochs"
        --set "adapt.pseudo_label.interval=$interval")
 train st "${adapt[@]}"
+train st_bsal "${adapt[@]}"
 train stal3d "${adapt[@]}"
 
 echo "== results"
 "$bin" compare --title "lite waymo_like -> kitti_like, AP_BEV / AP_3D (moderate, R40), target val" \
   --run "source_only=$out/runs/source_only" --run "source_ros=$out/runs/source_ros" --run "st=$out/runs/st" \
-  --run "stal3d=$out/runs/stal3d" --run "oracle=$out/runs/oracle" \
+  --run "st_bsal=$out/runs/st_bsal" --run "stal3d=$out/runs/stal3d" --run "oracle=$out/runs/oracle" \
   --source-only source_only --oracle oracle --gap-class Car --out "$out/results"
 
 # A target val frame: points, ground truth (green) and STAL3D's detections (red), its FRS map and

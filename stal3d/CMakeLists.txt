@@ -41,6 +41,8 @@ add_library(stal3d SHARED
   eval/eval_table.cpp
   eval/prediction_export.cpp
   eval/closed_gap.cpp
+  eval/box_errors.cpp
+  report/paper_tables.cpp
   sim/domain_config.cpp
   sim/primitives.cpp
   sim/object_models.cpp
@@ -61,7 +63,7 @@ find_library(STAL3D_STB_LIBRARY stb REQUIRED)
 find_path(STAL3D_STB_INCLUDE_DIR stb_image_write.h PATH_SUFFIXES stb REQUIRED)
 target_include_directories(stal3d PRIVATE ${STAL3D_STB_INCLUDE_DIR})
 target_link_libraries(stal3d PUBLIC stal3d_ops torch Eigen3::Eigen nlohmann_json::nlohmann_json
-                             PRIVATE OpenMP::OpenMP_CXX ${STAL3D_STB_LIBRARY})
+                             PRIVATE OpenMP::OpenMP_CXX ${STAL3D_STB_LIBRARY} fmt::fmt)
 
 add_executable(stal3d_cli
   cli/main.cpp
@@ -71,7 +73,8 @@ add_executable(stal3d_cli
   cli/train_command.cpp
   cli/infer_command.cpp
   cli/viz_command.cpp
-  cli/compare_command.cpp)
+  cli/compare_command.cpp
+  cli/paper_tables_command.cpp)
 set_target_properties(stal3d_cli PROPERTIES OUTPUT_NAME stal3d)
 stal3d_configure_target(stal3d_cli)
 stal3d_use_torch_pch(stal3d_cli)

@@ -38,7 +38,8 @@ stal3d_add_test_suite(stal3d_tests
 stal3d_add_test_suite(stal3d_eval_tests
   eval/test_kitti_eval.cpp
   eval/test_kitti_eval_real.cpp
-  eval/test_eval_io_export.cpp)
+  eval/test_eval_io_export.cpp
+  report/test_paper_tables.cpp)
 
 # The LiDAR domain simulator (issue 6).
 stal3d_add_test_suite(stal3d_sim_tests
@@ -54,6 +55,7 @@ stal3d_add_test_suite(stal3d_adversarial_tests
   adversarial/test_gradient_reversal.cpp
   adversarial/test_feature_richness.cpp
   adversarial/test_adversarial_alignment.cpp
+  adversarial/test_regressor_alignment.cpp
   adversarial/test_domain_batch_norm.cpp
   adversarial/test_scale_filtering.cpp
   adversarial/test_adversarial_config.cpp)

@@ -7,6 +7,7 @@ target_sources(stal3d PRIVATE
   pseudo_label/round_file.cpp
   pseudo_label/quality.cpp
   logging/metrics_log.cpp
+  logging/epoch_summary.cpp
   pseudo_label/pseudo_label_round.cpp
   checkpoint/checkpoint.cpp
   checkpoint/checkpoint_model.cpp

@@ -25,6 +25,7 @@
 #include "stal3d/modules/norm/domain_batch_norm.h"
 #include "stal3d/trainers/checkpoint/checkpoint.h"
 #include "stal3d/trainers/evaluation/evaluate_model.h"
+#include "stal3d/trainers/logging/epoch_summary.h"
 #include "stal3d/trainers/logging/metrics_log.h"
 #include "stal3d/trainers/optim/one_cycle.h"
 #include "stal3d/trainers/pseudo_label/pseudo_label_round.h"
@@ -43,6 +44,11 @@ std::shared_ptr<data::Dataset> open_split(const config::DomainSetup& d, const st
   return ds;
 }
 
+// Step values that are measurements, not loss terms: logged under their own name, not summed.
+bool is_diagnostic(const std::string& name) {
+  return name.find("domain_acc") != std::string::npos || name.find("disparity") != std::string::npos;
+}
+
 std::string fmt(double v) {
   std::ostringstream s;
   s << std::setprecision(4) << v;
@@ -55,6 +61,7 @@ struct StageRun {
   int64_t epochs = 0;
   int64_t iters_per_epoch = 0;
   std::unique_ptr<AdamOneCycle> optimizer;
+  double grad_norm_clip = 0;  // <= 0: no clipping
   CheckpointState state;  // where the stage stands
 };
 
@@ -66,6 +73,7 @@ StageRun make_stage(const std::string& stage, int64_t epochs, int64_t iters_per_
   run.epochs = epochs;
   run.iters_per_epoch = iters_per_epoch;
   optim.total_steps = iters_per_epoch * epochs;
+  run.grad_norm_clip = optim.grad_norm_clip;
   run.optimizer = std::make_unique<AdamOneCycle>(std::move(parameters), optim);
   run.state.stage = stage;
   return run;
@@ -99,6 +107,7 @@ struct Trainer::State {
   int64_t run_step = 0;       // optimizer steps of the whole run (both stages), the metrics' "step"
   nlohmann::json model_json;  // the model config as read, stored in checkpoints for `stal3d infer`
   nlohmann::json evals = nlohmann::json::array();
+  EpochSummary epoch_summary;
 
   bool is_main() const { return !pg || pg->is_main(); }
   int64_t world() const { return pg ? pg->world_size() : 1; }
@@ -140,7 +149,8 @@ struct Trainer::State {
     model_json = config::load_json_file(cfg.model_path);
     if (cfg.adapt.enabled && !cfg.adapt.adversarial.is_null()) {
       adversarial = nn::AdversarialAlignment(config::parse_adversarial_config(
-          cfg.adapt.adversarial, cfg.name + ": adapt.adversarial", model->backbone_2d->output_channels()));
+          cfg.adapt.adversarial, cfg.name + ": adapt.adversarial", model->backbone_2d->output_channels(),
+          model->dense_head->num_anchors_per_location()));
     }
     // Validate the SFM block before any work is done; it applies when Stage II starts.
     if (cfg.adapt.enabled && !cfg.adapt.sfm.is_null()) (void)config::parse_sfm_config(cfg.adapt.sfm, cfg.name + ": adapt.sfm");
@@ -234,7 +244,7 @@ struct Trainer::State {
   }
 
   void append_metrics(const nlohmann::json& line) {
-    if (metrics) metrics->append(line);
+    if (metrics && !line.is_null()) metrics->append(line);
   }
 
   std::vector<at::Tensor> trainable() const {
@@ -341,10 +351,21 @@ struct Trainer::State {
       }
     }
     if (adversarial) {
-      const nn::AlignmentOutput adv =
-          adversarial->forward(outp.spatial_features_2d, outp.cls_map, batch.is_target, progress);
+      nn::AlignmentInputs in;
+      in.spatial_features_2d = outp.spatial_features_2d;
+      in.cls_map = outp.cls_map;
+      in.cls_preds = outp.cls_preds;
+      in.box_preds = outp.box_preds;
+      in.anchors = model->dense_head->anchors;
+      in.is_target = batch.is_target;
+      in.progress = progress;
+      const nn::AlignmentOutput adv = adversarial->forward(in);
       terms[prefix + "adv"] += adv.loss.item<double>() * scale;
-      terms[prefix + "domain_acc"] += adv.domain_accuracy.item<double>() * scale;
+      if (adv.domain_accuracy.defined()) terms[prefix + "domain_acc"] += adv.domain_accuracy.item<double>() * scale;
+      if (adv.source_disparity.defined()) {
+        const bool target = batch.is_target.defined() && batch.is_target.any().item<bool>();
+        terms[prefix + "rg_disparity"] += (target ? adv.target_disparity : adv.source_disparity).item<double>() * scale;
+      }
       loss = loss + adv.loss;
     }
     for (const auto& [name, value] : terms) {
@@ -383,23 +404,25 @@ struct Trainer::State {
   void after_step(StageRun& run, int64_t epoch, double lr, double grad_norm, std::map<std::string, double>& terms) {
     double total = 0;
     for (const auto& [n, v] : terms) {
-      if (n.find("domain_acc") == std::string::npos) total += v;
+      if (!is_diagnostic(n)) total += v;
     }
     TORCH_CHECK(std::isfinite(grad_norm), "step ", run_step + 1, ": non-finite gradient norm ", grad_norm,
                 "; stopping. The last good checkpoint is ", last_checkpoint_name());
     ++run.state.global_step;
     ++run_step;
     const double step_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - step_start).count();
+    const bool clipped = run.grad_norm_clip > 0 && grad_norm > run.grad_norm_clip;
     nlohmann::json line = {{"kind", "step"}, {"stage", run.stage}, {"epoch", epoch},  {"step", run_step},
-                           {"lr", lr},       {"grad_norm", grad_norm}, {"loss/total", total},
-                           {"time/step_s", step_s}};
-    for (const auto& [n, v] : terms) (n.find("domain_acc") == std::string::npos ? line["loss/" + n] : line[n]) = v;
+                           {"lr", lr},       {"grad_norm", grad_norm}, {"clipped", clipped},
+                           {"loss/total", total}, {"time/step_s", step_s}};
+    for (const auto& [n, v] : terms) (is_diagnostic(n) ? line[n] : line["loss/" + n]) = v;
     if (pg) {
       line["dist/allreduce_ms"] = allreduce.seconds * 1e3;
       line["dist/allreduce_bytes"] = allreduce.bytes;
     }
     append_metrics(line);
     terms["total"] = total;
+    epoch_summary.add(terms, clipped);
     ++steps_this_process;
     if (opt.crash_after_steps >= 0 && steps_this_process >= opt.crash_after_steps)
       throw SimulatedCrash("simulated crash after " + std::to_string(steps_this_process) + " steps");
@@ -434,6 +457,7 @@ struct Trainer::State {
   }
 
   void evaluate_here(const std::string& name, const std::string& stage, int64_t epoch) {
+    const auto start = std::chrono::steady_clock::now();
     EvaluateOptions eo;
     eo.classes = cfg.eval.classes;
     eo.fov_filter = cfg.eval.fov_filter;
@@ -448,6 +472,12 @@ struct Trainer::State {
       entry[std::string(kApPrefix) + cls + "_bev_moderate_r40"] = v["bev"];
       entry[std::string(kApPrefix) + cls + "_3d_moderate_r40"] = v["3d"];
     }
+    entry["boxes"] = r.boxes;
+    for (const auto& [cls, v] : r.boxes.items()) {
+      for (const char* k : {"dl", "dw", "dh"})
+        if (v.contains(k)) entry[std::string(kSizePrefix) + cls + "_" + k] = v[k];
+    }
+    entry["time/eval_s"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     append_metrics(entry);
     evals.push_back(entry);
     std::ostringstream line;
@@ -512,6 +542,7 @@ struct Trainer::State {
       }
       progress->finish();
       warn_empty_batches(run.stage, epoch);
+      append_metrics(epoch_summary.take(run.stage, epoch + 1, run_step));
       run.state.epoch = epoch + 1;
       const bool last = epoch + 1 == run.epochs;
       if (!last && p.eval_every > 0 && (epoch + 1) % p.eval_every == 0)
@@ -650,16 +681,23 @@ struct Trainer::State {
     for (int64_t epoch = run.state.epoch; epoch < run.epochs; ++epoch) {
       if (pseudo && is_round_epoch(a.pseudo_label, epoch)) {
         set_domain(true);
+        const auto round_start = std::chrono::steady_clock::now();
         const nlohmann::json stats = pseudo_label_round(epoch);
         run.state.round = rounds->current_round();
         nlohmann::json line = {{"kind", "round"}, {"round", run.state.round}, {"epoch", epoch},
                                {"step", run_step + 1}};  // it precedes step run_step + 1: replayed on resume
-        for (const char* k : {"positive", "ignored", "fresh_positive", "fresh_ignored", "matched", "added", "removed"})
+        for (const char* k : {"positive", "ignored", "fresh_positive", "fresh_ignored", "matched", "added", "removed",
+                              "candidates", "kept_positive"})
           line[std::string(kPseudoPrefix) + k] = stats[k];
         if (stats.contains("quality")) {
-          line[std::string(kPseudoPrefix) + "precision"] = stats["quality"]["total"]["precision"];
-          line[std::string(kPseudoPrefix) + "recall"] = stats["quality"]["total"]["recall"];
+          const std::string q = kQualityPrefix;
+          line[q + "bank_precision"] = stats["quality"]["total"]["precision"];
+          line[q + "bank_recall"] = stats["quality"]["total"]["recall"];
+          line[q + "fresh_precision"] = stats["fresh_quality"]["total"]["precision"];
+          line[q + "fresh_recall"] = stats["fresh_quality"]["total"]["recall"];
         }
+        line["thresholds"] = stats["thresholds"];
+        line["time/round_s"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - round_start).count();
         line["details"] = stats;
         append_metrics(line);
         say("pseudo-labels round " + std::to_string(run.state.round) + " (epoch " + std::to_string(epoch) +
@@ -709,10 +747,12 @@ struct Trainer::State {
       }
       progress->finish();
       warn_empty_batches(run.stage, epoch);
+      append_metrics(epoch_summary.take(run.stage, epoch + 1, run_step));
       run.state.epoch = epoch + 1;
       const bool last = epoch + 1 == run.epochs;
-      if (!last && pseudo && is_round_epoch(a.pseudo_label, epoch + 1))
-        evaluate("adapt_epoch_" + std::to_string(epoch + 1), "adapt", epoch + 1);
+      const bool eval_now = a.eval_every > 0 ? (epoch + 1) % a.eval_every == 0
+                                             : pseudo && is_round_epoch(a.pseudo_label, epoch + 1);
+      if (!last && eval_now) evaluate("adapt_epoch_" + std::to_string(epoch + 1), "adapt", epoch + 1);
       save_epoch(run);
     }
     save(run, "adapt_final.pt");
@@ -744,6 +784,30 @@ struct Trainer::State {
     return report();
   }
 
+  // What the run cost, from metrics.jsonl (which resume keeps consistent): optimizer steps and the
+  // seconds spent in steps, pseudo-label rounds and evaluations, with the thread count of this
+  // process (the seconds of a resumed run add up its pieces).
+  nlohmann::json compute() const {
+    double step_s = 0, round_s = 0, eval_s = 0;
+    int64_t steps = 0, rounds_done = 0;
+    if (is_main()) {
+      for (const nlohmann::json& line : read_metrics(out + "/metrics.jsonl")) {
+        const std::string kind = line.value("kind", "");
+        if (kind == "step") ++steps, step_s += line.value("time/step_s", 0.0);
+        if (kind == "round") ++rounds_done, round_s += line.value("time/round_s", 0.0);
+        if (kind == "eval") eval_s += line.value("time/eval_s", 0.0);
+      }
+    }
+    return {{"steps", steps},
+            {"rounds", rounds_done},
+            {"step_s", step_s},
+            {"round_s", round_s},
+            {"eval_s", eval_s},
+            {"total_s", step_s + round_s + eval_s},
+            {"threads", at::get_num_threads()},
+            {"ranks", world()}};
+  }
+
   nlohmann::json report() {
     nlohmann::json final_eval = evals.empty() ? nlohmann::json() : evals.back();
     nlohmann::json best = final_eval;
@@ -758,7 +822,8 @@ struct Trainer::State {
                         {"best", best},
                         {"best_note", "the best evaluation is selected with target labels, as the ST3D code bases "
                                       "select their reported checkpoints; the final model is the unselected result"},
-                        {"evaluations", evals}};
+                        {"evaluations", evals},
+                        {"compute", compute()}};
     if (!is_main()) return r;
     write_file_atomic(out + "/report.json", r.dump(2) + "\n");
     try {

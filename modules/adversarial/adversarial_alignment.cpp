@@ -18,12 +18,19 @@ void validate(const AdversarialAlignmentOptions& o) {
               "AdversarialAlignmentOptions: loss_weight must be >= 0, got ", o.loss_weight());
   validate(o.classifier());
   validate(o.grl());
+  if (o.space() == AlignmentSpace::kRegressor) validate(o.regressor());
 }
 
 void AdversarialAlignmentImpl::reset() {
   validate(options);
   grl = register_module("grl", GradientReversal(GradientReversalOptions(grl_lambda(options.grl(), 0.0))));
-  classifier = register_module("classifier", DomainClassifier(options.classifier()));
+  if (options.space() == AlignmentSpace::kFeatures) {
+    classifier = register_module("classifier", DomainClassifier(options.classifier()));
+  } else {
+    RegressorAlignmentOptions r = options.regressor();
+    r.in_channels(options.classifier().in_channels());
+    regressor = register_module("regressor", AdversarialRegressor(r));
+  }
 }
 
 at::Tensor AdversarialAlignmentImpl::location_weights(const at::Tensor& features, const at::Tensor& cls_map) const {
@@ -45,14 +52,50 @@ at::Tensor AdversarialAlignmentImpl::location_weights(const at::Tensor& features
   TORCH_CHECK(false, "AdversarialAlignment: unknown weighting");
 }
 
-AlignmentOutput AdversarialAlignmentImpl::forward(const at::Tensor& features, const at::Tensor& cls_map,
-                                                  const at::Tensor& is_target, double progress) {
+namespace {
+
+void check_inputs(const at::Tensor& features, const at::Tensor& is_target) {
   TORCH_CHECK(features.defined() && features.dim() == 4, "AdversarialAlignment: spatial_features_2d must be [B, C, H, W], got ",
               features.defined() ? features.sizes() : at::IntArrayRef{});
-  const int64_t b = features.size(0), h = features.size(2), w = features.size(3);
+  const int64_t b = features.size(0);
   TORCH_CHECK(is_target.defined() && is_target.dim() == 1 && is_target.size(0) == b,
               "AdversarialAlignment: is_target must be [", b, "] (one flag per sample), got ",
               is_target.defined() ? is_target.sizes() : at::IntArrayRef{});
+}
+
+}  // namespace
+
+AlignmentOutput AdversarialAlignmentImpl::forward(const AlignmentInputs& in) {
+  if (options.space() == AlignmentSpace::kFeatures)
+    return forward(in.spatial_features_2d, in.cls_map, in.is_target, in.progress);
+  check_inputs(in.spatial_features_2d, in.is_target);
+  AlignmentOutput out;
+  out.lambda = grl_lambda(options.grl(), in.progress);
+  grl->set_lambda(out.lambda);
+  const at::Tensor adv = regressor->forward(grl->forward(in.spatial_features_2d));
+  const RegressorDisparity d = regressor->disparity(adv, in.box_preds, in.cls_preds, in.anchors);
+  const at::Tensor target = in.is_target.to(d.per_sample.device(), at::kBool);
+  auto mean_over = [&](const at::Tensor& in_domain) {
+    const at::Tensor sel = in_domain.to(d.per_sample.scalar_type());
+    return (d.per_sample * sel).sum() / sel.sum().clamp_min(1.0);
+  };
+  const at::Tensor ds = mean_over(at::logical_not(target)), dt = mean_over(target);
+  // -D = margin * d_s - d_t: h' agrees on source, disagrees on target; the GRL turns the sign for
+  // the features below it.
+  out.source_loss = ds * (options.regressor().margin() * options.loss_weight());
+  out.target_loss = -dt * options.loss_weight();
+  out.loss = out.source_loss + out.target_loss;
+  out.source_disparity = ds.detach();
+  out.target_disparity = dt.detach();
+  return out;
+}
+
+AlignmentOutput AdversarialAlignmentImpl::forward(const at::Tensor& features, const at::Tensor& cls_map,
+                                                  const at::Tensor& is_target, double progress) {
+  TORCH_CHECK(options.space() == AlignmentSpace::kFeatures,
+              "AdversarialAlignment: regressor alignment needs the anchor head's outputs (forward(AlignmentInputs))");
+  check_inputs(features, is_target);
+  const int64_t b = features.size(0), h = features.size(2), w = features.size(3);
   AlignmentOutput out;
   out.lambda = grl_lambda(options.grl(), progress);
   grl->set_lambda(out.lambda);

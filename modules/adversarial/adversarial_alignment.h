@@ -15,6 +15,10 @@
 //   locations: Z_d = number of the domain's locations (B_d H W): mean over all locations, zeros
 //     included; the scale still depends on k and on S.
 //   none: Z_d = 1, the paper's plain sum.
+//
+// The same module holds RG_AL (space = kRegressor, regressor_alignment.h): the adversary is then a
+// box regressor behind the GRL instead of a domain classifier, and the loss is the regression
+// disparity discrepancy of Table 5's "+ RG_AL" row; the weighting and normaliser do not apply.
 
 #include <torch/arg.h>
 #include <torch/nn/cloneable.h>
@@ -22,6 +26,7 @@
 
 #include "stal3d/modules/adversarial/domain_classifier.h"
 #include "stal3d/modules/adversarial/gradient_reversal.h"
+#include "stal3d/modules/adversarial/regressor_alignment.h"
 
 namespace stal3d::nn {
 
@@ -31,6 +36,8 @@ enum class AlignmentWeighting {
   kChannelAttention,  // ablation "CA": 1 + beta * mean |channel|
 };
 enum class AlignmentNormaliser { kWeightSum, kLocations, kNone };
+// What is aligned: the BEV features (F_AL, BS-AL: a domain classifier) or the box regressor (RG_AL).
+enum class AlignmentSpace { kFeatures, kRegressor };
 
 struct AdversarialAlignmentOptions {
   /* implicit */ AdversarialAlignmentOptions(DomainClassifierOptions classifier) : classifier_(std::move(classifier)) {}
@@ -39,6 +46,10 @@ struct AdversarialAlignmentOptions {
   TORCH_ARG(double, beta) = 2.0;  // kChannelAttention
   TORCH_ARG(AlignmentNormaliser, normaliser) = AlignmentNormaliser::kWeightSum;
   TORCH_ARG(DomainClassifierOptions, classifier);
+  TORCH_ARG(AlignmentSpace, space) = AlignmentSpace::kFeatures;
+  // kRegressor: the adversarial regressor; its in_channels are taken from the classifier options
+  // (the BEV channels), so they are stated once.
+  TORCH_ARG(RegressorAlignmentOptions, regressor) = RegressorAlignmentOptions{};
   TORCH_ARG(GrlScheduleOptions, grl) = GrlScheduleOptions{};
   // The weight of L_rs in the total loss (1.0 in the paper).
   TORCH_ARG(double, loss_weight) = 1.0;
@@ -48,13 +59,28 @@ struct AdversarialAlignmentOptions {
 // classifier and GRL options).
 void validate(const AdversarialAlignmentOptions& options);
 
+// What the detector gives the alignment. kFeatures reads the BEV map and (FRS) the class map;
+// kRegressor also the anchor head's flattened outputs and its anchors.
+struct AlignmentInputs {
+  at::Tensor spatial_features_2d;  // [B, C, H, W]
+  at::Tensor cls_map;              // [B, A * num_class, H, W] raw logits
+  at::Tensor box_preds;            // [B, H * W * A, 7] main regressor residuals
+  at::Tensor cls_preds;            // [B, H * W * A, num_class] logits
+  at::Tensor anchors;              // [H * W * A, 7]
+  at::Tensor is_target;            // [B] bool
+  double progress = 0;             // in [0, 1], drives the GRL schedule
+};
+
 struct AlignmentOutput {
   at::Tensor loss;             // scalar = source_loss + target_loss (both already times loss_weight)
   at::Tensor source_loss;      // scalar; 0 when the batch holds no sample of that domain
   at::Tensor target_loss;
-  at::Tensor domain_accuracy;  // scalar: fraction of all B H W locations on the right side (logit > 0 <=> source)
-  at::Tensor weights;          // [B, H, W] per-location weights before normalisation (detached)
-  at::Tensor logits;           // [B, H, W] domain logits
+  // kFeatures: fraction of all B H W locations on the right side (logit > 0 <=> source), a scalar.
+  at::Tensor domain_accuracy;
+  at::Tensor weights;          // kFeatures: [B, H, W] per-location weights before normalisation (detached)
+  at::Tensor logits;           // kFeatures: [B, H, W] domain logits
+  // kRegressor: mean 1 - GIoU between h and h' per domain (detached scalars; 0 without samples).
+  at::Tensor source_disparity, target_disparity;
   double lambda = 0;           // the GRL lambda of this step
 };
 
@@ -66,8 +92,9 @@ class AdversarialAlignmentImpl : public torch::nn::Cloneable<AdversarialAlignmen
   explicit AdversarialAlignmentImpl(AdversarialAlignmentOptions options) : options(std::move(options)) { reset(); }
   void reset() override;
 
-  // spatial_features_2d [B, C, H, W]; cls_map [B, A * num_class, H, W] (read only by kFrs, may be
-  // undefined otherwise); is_target [B] bool; progress in [0, 1] drives the GRL schedule.
+  AlignmentOutput forward(const AlignmentInputs& inputs);
+  // kFeatures only: spatial_features_2d [B, C, H, W]; cls_map [B, A * num_class, H, W] (read only
+  // by kFrs, may be undefined otherwise); is_target [B] bool; progress in [0, 1].
   AlignmentOutput forward(const at::Tensor& spatial_features_2d, const at::Tensor& cls_map,
                           const at::Tensor& is_target, double progress);
 
@@ -76,7 +103,8 @@ class AdversarialAlignmentImpl : public torch::nn::Cloneable<AdversarialAlignmen
 
   AdversarialAlignmentOptions options;
   GradientReversal grl{nullptr};
-  DomainClassifier classifier{nullptr};
+  DomainClassifier classifier{nullptr};     // kFeatures
+  AdversarialRegressor regressor{nullptr};  // kRegressor
 };
 TORCH_MODULE(AdversarialAlignment);
 

@@ -90,6 +90,8 @@ DetectorOutput SecondIoUImpl::forward(const Batch& batch) {
   DetectorOutput out;
   out.spatial_features_2d = bev;
   out.cls_map = head.cls_map;
+  out.cls_preds = head.cls_preds;
+  out.box_preds = head.box_preds;
   mark("decode");
   const at::Tensor boxes = dense_head->decode(head);
   if (is_training()) {

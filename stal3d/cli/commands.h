@@ -17,5 +17,6 @@ void register_train(CLI::App& app, Action* action);
 void register_infer(CLI::App& app, Action* action);
 void register_viz(CLI::App& app, Action* action);
 void register_compare(CLI::App& app, Action* action);
+void register_paper_tables(CLI::App& app, Action* action);
 
 }  // namespace stal3d::cli

@@ -31,6 +31,7 @@ int main(int argc, char** argv) {
   stal3d::cli::register_infer(app, &action);
   stal3d::cli::register_viz(app, &action);
   stal3d::cli::register_compare(app, &action);
+  stal3d::cli::register_paper_tables(app, &action);
 
   try {
     app.parse(argc, argv);

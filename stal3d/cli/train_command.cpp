@@ -20,6 +20,7 @@ namespace {
 
 struct TrainCommandOptions {
   std::string config;
+  std::vector<std::string> overlays;
   std::vector<std::string> overrides;
   std::string output;
   bool resume = false;
@@ -47,7 +48,7 @@ void run_train(TrainCommandOptions o) {
                 "); the run folder keeps the last checkpoint: rerun with --resume");
     return;
   }
-  config::ExperimentConfig cfg = config::load_experiment_config(o.config, o.overrides);
+  config::ExperimentConfig cfg = config::load_experiment_config(o.config, o.overrides, o.overlays);
   trainers::TrainerOptions to;
   to.output_dir = o.output;
   to.resume = o.resume;
@@ -82,6 +83,9 @@ void register_train(CLI::App& app, Action* action) {
   auto options = std::make_shared<TrainCommandOptions>();
   CLI::App* sub = app.add_subcommand("train", "train an experiment: pre-training on the source, adaptation to the target");
   sub->add_option("--config", options->config, "experiment config (configs/experiments/*.json)")->required();
+  sub->add_option("--overlay", options->overlays,
+                  "JSON merged over the config before --set, e.g. a task (configs/experiments/paper/tasks/*.json); "
+                  "repeatable, in order");
   sub->add_option("--set", options->overrides, "override a config value: key.sub=value (JSON or a plain string)");
   sub->add_option("--output", options->output, "run folder (default output/<experiment>/<tag>)");
   sub->add_flag("--resume", options->resume, "continue the run in the output folder from its last checkpoint");

@@ -47,7 +47,8 @@ SfmDomainSwitches switches(JsonObject o) {
 
 }  // namespace
 
-nn::AdversarialAlignmentOptions parse_adversarial_config(JsonObject o, int64_t in_channels) {
+nn::AdversarialAlignmentOptions parse_adversarial_config(JsonObject o, int64_t in_channels,
+                                                         int64_t anchors_per_location) {
   nn::AdversarialAlignmentOptions a{nn::DomainClassifierOptions(in_channels)};
   const double inf = INFINITY;
   a.loss_weight(number_in(o, "loss_weight", a.loss_weight(), 0, inf));
@@ -86,6 +87,25 @@ nn::AdversarialAlignmentOptions parse_adversarial_config(JsonObject o, int64_t i
     g.finish();
     a.grl(s);
   }
+  a.space(choice<nn::AlignmentSpace>(o, "space", a.space(),
+                                     {{"features", nn::AlignmentSpace::kFeatures},
+                                      {"regressor", nn::AlignmentSpace::kRegressor}}));
+  nn::RegressorAlignmentOptions r(in_channels, anchors_per_location);
+  if (o.has("regressor")) {
+    JsonObject g = o.object("regressor");
+    TORCH_CHECK(a.space() == nn::AlignmentSpace::kRegressor, g.path(),
+                ": only read with \"space\": \"regressor\" (this block aligns the features)");
+    r.hidden_channels(g.get<std::vector<int64_t>>("hidden_channels", r.hidden_channels()));
+    r.anchors_per_sample(g.get<int64_t>("anchors_per_sample", r.anchors_per_sample()));
+    r.margin(number_in(g, "margin", r.margin(), 0, inf));
+    g.finish();
+    try {
+      nn::validate(r);
+    } catch (const c10::Error& e) {
+      TORCH_CHECK(false, g.path(), ": ", e.what_without_backtrace());
+    }
+  }
+  a.regressor(r);
   o.finish();
   try {
     nn::validate(a);
@@ -96,8 +116,8 @@ nn::AdversarialAlignmentOptions parse_adversarial_config(JsonObject o, int64_t i
 }
 
 nn::AdversarialAlignmentOptions parse_adversarial_config(const nlohmann::json& block, const std::string& source,
-                                                         int64_t in_channels) {
-  return parse_adversarial_config(JsonObject(block, source + ":"), in_channels);
+                                                         int64_t in_channels, int64_t anchors_per_location) {
+  return parse_adversarial_config(JsonObject(block, source + ":"), in_channels, anchors_per_location);
 }
 
 SfmConfig parse_sfm_config(JsonObject o) {

@@ -4,7 +4,10 @@
 //     {"loss_weight": 1.0, "weighting": "frs" | "uniform" | "channel_attention", "topk": 0.2, "beta": 2.0,
 //      "normaliser": "weight_sum" | "locations" | "none",
 //      "classifier": {"hidden_channels": [256, 128], "kernel_sizes": [3, 1, 1]},
-//      "grl": {"schedule": "fixed" | "dann", "lambda": 1.0}}
+//      "grl": {"schedule": "fixed" | "dann", "lambda": 1.0},
+//      "space": "features" | "regressor",
+//      "regressor": {"hidden_channels": [64], "anchors_per_sample": 64, "margin": 1.0}}
+//     space "regressor" is RG_AL (regressor_alignment.h); "regressor" is only read there.
 //   "sfm": the Scale Filtering Module's per-domain loss switches, e.g. the paper's STAL3D setting
 //     {"source": {"cls": true,  "reg": true, "size_filter": true},
 //      "target": {"cls": false, "reg": true, "size_filter": true}}
@@ -23,11 +26,13 @@
 
 namespace stal3d::config {
 
-// `in_channels`: the channels of spatial_features_2d (the model's BEV output), never restated in JSON.
-nn::AdversarialAlignmentOptions parse_adversarial_config(JsonObject block, int64_t in_channels);
+// `in_channels`: the channels of spatial_features_2d (the model's BEV output) and
+// `anchors_per_location`: the anchor head's A, both from the model, never restated in JSON.
+nn::AdversarialAlignmentOptions parse_adversarial_config(JsonObject block, int64_t in_channels,
+                                                         int64_t anchors_per_location);
 // `source` names the origin in error messages (a file name).
 nn::AdversarialAlignmentOptions parse_adversarial_config(const nlohmann::json& block, const std::string& source,
-                                                         int64_t in_channels);
+                                                         int64_t in_channels, int64_t anchors_per_location);
 
 struct SfmDomainSwitches {
   bool cls = true;

@@ -47,6 +47,20 @@ PseudoLabelConfig pseudo_label(JsonObject o) {
   p.enabled = o.get<bool>("enabled", p.enabled);
   p.pos_thresh = o.get<std::vector<double>>("pos_thresh", p.pos_thresh);
   p.neg_thresh = o.get<std::vector<double>>("neg_thresh", p.neg_thresh);
+  if (o.has("threshold_rule")) {
+    const std::string rule = o.require<std::string>("threshold_rule");
+    TORCH_CHECK(rule == "fixed" || rule == "quantile", o.path(), ".threshold_rule: expected fixed or quantile, got '",
+                rule, "'");
+    p.threshold_rule = rule == "fixed" ? ThresholdRule::kFixed : ThresholdRule::kQuantile;
+  }
+  p.pos_quantile = o.get<std::vector<double>>("pos_quantile", p.pos_quantile);
+  p.neg_quantile = o.get<std::vector<double>>("neg_quantile", p.neg_quantile);
+  if (o.has("quantile_from")) {
+    const std::string from = o.require<std::string>("quantile_from");
+    TORCH_CHECK(from == "each_round" || from == "first_round", o.path(),
+                ".quantile_from: expected each_round or first_round, got '", from, "'");
+    p.quantile_each_round = from == "each_round";
+  }
   p.update_epochs = o.get<std::vector<int64_t>>("update_epochs", p.update_epochs);
   p.interval = o.get<int64_t>("interval", p.interval);
   if (o.has("memory")) {
@@ -66,6 +80,11 @@ PseudoLabelConfig pseudo_label(JsonObject o) {
   for (size_t i = 0; i < p.pos_thresh.size(); ++i)
     TORCH_CHECK(0 <= p.neg_thresh[i] && p.neg_thresh[i] <= p.pos_thresh[i] && p.pos_thresh[i] <= 1, o.path(),
                 ": need 0 <= neg_thresh <= pos_thresh <= 1, got ", p.neg_thresh[i], " and ", p.pos_thresh[i]);
+  TORCH_CHECK(!p.pos_quantile.empty() && p.pos_quantile.size() == p.neg_quantile.size(), o.path(),
+              ": pos_quantile and neg_quantile need the same number (>= 1) of values");
+  for (size_t i = 0; i < p.pos_quantile.size(); ++i)
+    TORCH_CHECK(0 <= p.neg_quantile[i] && p.neg_quantile[i] <= p.pos_quantile[i] && p.pos_quantile[i] <= 1, o.path(),
+                ": need 0 <= neg_quantile <= pos_quantile <= 1, got ", p.neg_quantile[i], " and ", p.pos_quantile[i]);
   TORCH_CHECK(p.interval > 0, o.path(), ".interval: must be positive, got ", p.interval);
   return p;
 }
@@ -147,6 +166,7 @@ ExperimentConfig parse_experiment_config(const nlohmann::json& json, const std::
     if (a.has("optimizer")) c.adapt.optim = optimizer(a.object("optimizer"), adapt_optim);
     c.adapt.init_checkpoint = a.get<std::string>("init_checkpoint", "");
     if (a.has("pseudo_label")) c.adapt.pseudo_label = pseudo_label(a.object("pseudo_label"));
+    c.adapt.eval_every = a.get<int64_t>("eval_every", c.adapt.eval_every);
     if (a.has("source")) c.adapt.source = domain_loss(a.object("source"), c.adapt.source);
     if (a.has("target")) c.adapt.target = domain_loss(a.object("target"), c.adapt.target);
     c.adapt.target_augment = a.get<bool>("target_augment", c.adapt.target_augment);
@@ -162,6 +182,7 @@ ExperimentConfig parse_experiment_config(const nlohmann::json& json, const std::
     a.finish();
     TORCH_CHECK(c.adapt.epochs >= 1, a.path(), ".epochs: must be >= 1");
     TORCH_CHECK(c.adapt.batch_size >= 1, a.path(), ".batch_size: must be >= 1");
+    TORCH_CHECK(c.adapt.eval_every >= 0, a.path(), ".eval_every: must be >= 0, got ", c.adapt.eval_every);
     TORCH_CHECK(c.adapt.accumulate_steps >= 1, a.path(), ".accumulate_steps: must be >= 1, got ",
                 c.adapt.accumulate_steps);
     TORCH_CHECK(c.adapt.source.use || c.adapt.target.use, a.path(), ": source.use and target.use are both false");
@@ -180,8 +201,10 @@ ExperimentConfig parse_experiment_config(const nlohmann::json& json, const std::
   return c;
 }
 
-ExperimentConfig load_experiment_config(const std::string& path, const std::vector<std::string>& overrides) {
+ExperimentConfig load_experiment_config(const std::string& path, const std::vector<std::string>& overrides,
+                                        const std::vector<std::string>& overlays) {
   nlohmann::json json = load_layered_json(path);
+  for (const std::string& overlay : overlays) merge_json(json, load_layered_json(overlay));
   apply_overrides(json, overrides);
   return parse_experiment_config(json, path);
 }

@@ -34,10 +34,22 @@ struct DomainLossConfig {
   double cls = 1.0, box = 1.0, iou = 1.0;
 };
 
+// How a round's score thresholds are set. kFixed: pos_thresh / neg_thresh (ST3D's values, chosen
+// for its full model's score scale). kQuantile: per class, the pos_quantile / neg_quantile of the
+// round's own candidate scores over the whole target split, so every method keeps the same share of
+// its detections whatever its score scale (a method whose scores sink does not starve its memory
+// bank); from the first round only (then frozen) or recomputed every round. A class without
+// candidates falls back to the fixed values.
+enum class ThresholdRule { kFixed, kQuantile };
+
 struct PseudoLabelConfig {
   bool enabled = true;                    // false: target batches bring no detection loss (AL only)
   std::vector<double> pos_thresh{0.6};    // per class (one value = every class)
   std::vector<double> neg_thresh{0.2};
+  ThresholdRule threshold_rule = ThresholdRule::kFixed;
+  std::vector<double> pos_quantile{0.7};  // per class (one value = every class), kQuantile
+  std::vector<double> neg_quantile{0.3};
+  bool quantile_each_round = true;        // false: the first round's quantile thresholds stay
   std::vector<int64_t> update_epochs{0};  // rounds at these epochs ...
   int64_t interval = 2;                   // ... and at every multiple of `interval` (> 0)
   bool memory_ensemble = true;            // consistency ensemble (3-D IoU match, higher score wins)
@@ -62,6 +74,9 @@ struct AdaptConfig {
   trainers::OneCycleOptions optim;
   std::string init_checkpoint;  // Stage-I weights; empty = this run's own pretrain result
   PseudoLabelConfig pseudo_label;
+  // Evaluate on the target val split every N epochs; 0 = at the epochs that start a pseudo-label
+  // round (the final model is always evaluated).
+  int64_t eval_every = 0;
   DomainLossConfig source{true, 1.0, 1.0, 1.0, 1.0};
   DomainLossConfig target{true, 1.0, 1.0, 1.0, 1.0};
   bool target_augment = true;     // the target dataset's augmentation list applies to target batches
@@ -94,7 +109,10 @@ struct ExperimentConfig {
 
 // `source` names the origin in error messages (a file name).
 ExperimentConfig parse_experiment_config(const nlohmann::json& json, const std::string& source);
-// load_layered_json + apply_overrides + parse_experiment_config.
-ExperimentConfig load_experiment_config(const std::string& path, const std::vector<std::string>& overrides = {});
+// load_layered_json of `path`, then of each overlay merged over it in order (an overlay is layered
+// JSON too: a task's data and domain settings applied to any method's config), then
+// apply_overrides, then parse_experiment_config.
+ExperimentConfig load_experiment_config(const std::string& path, const std::vector<std::string>& overrides = {},
+                                        const std::vector<std::string>& overlays = {});
 
 }  // namespace stal3d::config

@@ -298,6 +298,12 @@ std::vector<std::string> plot_metrics(const std::string& metrics_path, const std
       {"loss.png", "step", trainers::kLossPrefix, "step", "step", "Loss terms", "loss"},
       {"ap.png", "eval", trainers::kApPrefix, "round", "epoch", "AP per round", "AP %"},
       {"pseudo_labels.png", "round", trainers::kPseudoPrefix, "round", "epoch", "Pseudo-labels per round", "count"},
+      {"pseudo_label_quality.png", "round", trainers::kQualityPrefix, "round", "epoch",
+       "Pseudo-label precision / recall (fresh round, memory bank)", "fraction"},
+      {"size_error.png", "eval", trainers::kSizePrefix, "epoch", "round", "Mean size error of matched detections",
+       "pred - gt (m)"},
+      {"diagnostics.png", "epoch", trainers::kDiagPrefix, "epoch", "step",
+       "Epoch means: clipping share, domain accuracy, adversarial and detection terms", "value"},
   };
   std::vector<std::string> written;
   for (const Spec& spec : specs) {
@@ -305,7 +311,7 @@ std::vector<std::string> plot_metrics(const std::string& metrics_path, const std
     if (!has_finite_point(series)) continue;
     LinePlotOptions o;
     o.title = spec.title;
-    o.x_label = std::string(spec.kind) == "step" ? "step" : "round";
+    o.x_label = spec.x_key;
     o.y_label = spec.y_label;
     const std::string path = (std::filesystem::path(out_dir) / spec.file).string();
     write_line_plot(path, series, o);

@@ -17,7 +17,7 @@ TEST(AdversarialConfig, ParsesEveryField) {
     "normaliser": "none",
     "classifier": {"hidden_channels": [64], "kernel_sizes": [3, 1]},
     "grl": {"schedule": "dann", "lambda": 0.8}})");
-  const nn::AdversarialAlignmentOptions o = config::parse_adversarial_config(j, "exp.json", 512);
+  const nn::AdversarialAlignmentOptions o = config::parse_adversarial_config(j, "exp.json", 512, 2);
   EXPECT_EQ(o.loss_weight(), 0.5);
   EXPECT_EQ(o.weighting(), nn::AlignmentWeighting::kChannelAttention);
   EXPECT_EQ(o.topk(), 0.1);
@@ -31,19 +31,19 @@ TEST(AdversarialConfig, ParsesEveryField) {
 }
 
 TEST(AdversarialConfig, DefaultsAreThePapersBsAl) {
-  const nn::AdversarialAlignmentOptions o = config::parse_adversarial_config(json::object(), "exp.json", 128);
+  const nn::AdversarialAlignmentOptions o = config::parse_adversarial_config(json::object(), "exp.json", 128, 2);
   EXPECT_EQ(o.weighting(), nn::AlignmentWeighting::kFrs);
   EXPECT_EQ(o.topk(), 0.2);
   EXPECT_EQ(o.normaliser(), nn::AlignmentNormaliser::kWeightSum);
   EXPECT_EQ(o.loss_weight(), 1.0);
   // Hidden layers without kernel sizes: a 3x3 first, 1x1 after.
   const auto c = config::parse_adversarial_config(json::parse(R"({"classifier": {"hidden_channels": [8, 8, 8]}})"),
-                                                  "exp.json", 16);
+                                                  "exp.json", 16, 2);
   EXPECT_EQ(c.classifier().kernel_sizes(), (std::vector<int64_t>{3, 1, 1, 1}));
 }
 
 TEST(AdversarialConfig, ErrorsNameTheKey) {
-  auto parse = [](const char* text) { return config::parse_adversarial_config(json::parse(text), "exp.json", 64); };
+  auto parse = [](const char* text) { return config::parse_adversarial_config(json::parse(text), "exp.json", 64, 2); };
   STAL3D_EXPECT_THROWS_WITH(parse(R"({"topk_ratio": 0.2})"), "exp.json: topk_ratio: unknown key");
   STAL3D_EXPECT_THROWS_WITH(parse(R"({"weighting": "frs2"})"),
                             "exp.json: weighting: expected one of frs, uniform, channel_attention, got 'frs2'");
@@ -58,8 +58,36 @@ TEST(AdversarialConfig, ErrorsNameTheKey) {
   // Inside a bigger file the path carries the block's name.
   const json exp = json::parse(R"({"adversarial": {"beta": -2}})");
   config::JsonObject root(exp, "stal3d.json:");
-  STAL3D_EXPECT_THROWS_WITH(config::parse_adversarial_config(root.object("adversarial"), 64),
+  STAL3D_EXPECT_THROWS_WITH(config::parse_adversarial_config(root.object("adversarial"), 64, 2),
                             "stal3d.json: adversarial.beta: expected a number in [0,");
+}
+
+TEST(AdversarialConfig, RegressorAlignmentTakesTheModelsShape) {
+  const json j = json::parse(R"({"space": "regressor", "loss_weight": 0.5,
+                                 "regressor": {"hidden_channels": [32, 16], "anchors_per_sample": 20, "margin": 2}})");
+  const nn::AdversarialAlignmentOptions o = config::parse_adversarial_config(j, "exp.json", 128, 6);
+  EXPECT_EQ(o.space(), nn::AlignmentSpace::kRegressor);
+  EXPECT_EQ(o.regressor().in_channels(), 128);
+  EXPECT_EQ(o.regressor().anchors_per_location(), 6);
+  EXPECT_EQ(o.regressor().hidden_channels(), (std::vector<int64_t>{32, 16}));
+  EXPECT_EQ(o.regressor().anchors_per_sample(), 20);
+  EXPECT_EQ(o.regressor().margin(), 2.0);
+  nn::AdversarialAlignment m(o);
+  EXPECT_FALSE(m->classifier) << "RG_AL has no domain classifier";
+  EXPECT_EQ(m->regressor->forward(at::zeros({1, 128, 2, 3})).sizes(), (at::IntArrayRef{1, 2 * 3 * 6, 6}));
+  EXPECT_EQ(config::parse_adversarial_config(json::object(), "exp.json", 8, 2).space(), nn::AlignmentSpace::kFeatures);
+
+  auto parse = [](const char* text) { return config::parse_adversarial_config(json::parse(text), "exp.json", 64, 2); };
+  STAL3D_EXPECT_THROWS_WITH(parse(R"({"space": "boxes"})"),
+                            "exp.json: space: expected one of features, regressor, got 'boxes'");
+  STAL3D_EXPECT_THROWS_WITH(parse(R"({"regressor": {"margin": 1}})"),
+                            "exp.json: regressor: only read with \"space\": \"regressor\"");
+  STAL3D_EXPECT_THROWS_WITH(parse(R"({"space": "regressor", "regressor": {"margin": -1}})"),
+                            "exp.json: regressor.margin: expected a number in [0,");
+  STAL3D_EXPECT_THROWS_WITH(parse(R"({"space": "regressor", "regressor": {"anchors_per_sample": 0}})"),
+                            "exp.json: regressor: RegressorAlignmentOptions: anchors_per_sample must be positive");
+  STAL3D_EXPECT_THROWS_WITH(parse(R"({"space": "regressor", "regressor": {"margn": 1}})"),
+                            "exp.json: regressor.margn: unknown key");
 }
 
 TEST(SfmConfig, SwitchesReachTheDetectorOptions) {

@@ -68,7 +68,9 @@ TEST(ExperimentConfigs, EveryShippedExperimentParses) {
   fs::current_path(STAL3D_SOURCE_DIR);
   int64_t n = 0;
   for (const auto& e : fs::recursive_directory_iterator("configs/experiments")) {
-    if (e.path().extension() != ".json" || e.path().string().find("/base/") != std::string::npos) continue;
+    if (e.path().extension() != ".json" || e.path().string().find("/base/") != std::string::npos ||
+        e.path().string().find("paper/tasks/") != std::string::npos)  // overlays, below
+      continue;
     SCOPED_TRACE(e.path().string());
     EXPECT_NO_THROW({
       const config::ExperimentConfig c = config::load_experiment_config(e.path().string());
@@ -111,6 +113,97 @@ TEST(ExperimentConfigs, ErrorsNameTheFileAndTheKey) {
   STAL3D_EXPECT_THROWS_WITH(config::load_experiment_config(f, {"adapt.accumulate_steps=0"}),
                             "adapt.accumulate_steps: must be >= 1, got 0");
   EXPECT_EQ(config::load_experiment_config(f, {"pretrain.accumulate_steps=4"}).pretrain.accumulate_steps, 4);
+  fs::current_path(cwd);
+}
+
+// The paper benchmark's rows share one setting (issue 18): the Stage-II schedule, optimizer and
+// pseudo-label rule come from one base, ROS stays in Stage I, and every task overlay turns any row
+// into that task.
+TEST(ExperimentConfigs, PaperRowsShareOneSettingAndOverlaysSwapTheTask) {
+  const fs::path cwd = fs::current_path();
+  fs::current_path(STAL3D_SOURCE_DIR);
+  auto has_ros = [](const config::ExperimentConfig& c) {
+    for (const auto& a : c.source.dataset.augmentations)
+      if (a.value("name", "") == "random_object_scaling") return true;
+    return false;
+  };
+  const config::ExperimentConfig base = config::load_experiment_config("configs/experiments/paper/stal3d.json");
+  int64_t stage2 = 0;
+  for (const auto& e : fs::recursive_directory_iterator("configs/experiments/paper")) {
+    const std::string path = e.path().string();
+    if (e.path().extension() != ".json" || path.find("/base/") != std::string::npos ||
+        path.find("/tasks/") != std::string::npos)
+      continue;
+    SCOPED_TRACE(path);
+    const config::ExperimentConfig c = config::load_experiment_config(path);
+    EXPECT_EQ(c.model_path, "configs/models/second_iou_bench.json");
+    EXPECT_EQ(c.target.dataset.root, base.target.dataset.root);
+    EXPECT_EQ(has_ros(c), c.name == "source_ros") << "ROS belongs to Stage I's source_ros only";
+    if (!c.adapt.enabled) continue;
+    ++stage2;
+    EXPECT_EQ(c.pretrain.epochs, 0);
+    EXPECT_EQ(c.adapt.epochs, base.adapt.epochs);
+    EXPECT_EQ(c.adapt.batch_size * c.adapt.accumulate_steps, 16) << "the paper's total batch";
+    EXPECT_DOUBLE_EQ(c.adapt.optim.lr_max, 0.0015);
+    EXPECT_EQ(c.adapt.pseudo_label.threshold_rule, config::ThresholdRule::kQuantile);
+    EXPECT_EQ(c.adapt.pseudo_label.pos_quantile, base.adapt.pseudo_label.pos_quantile);
+    EXPECT_EQ(c.adapt.pseudo_label.neg_quantile, base.adapt.pseudo_label.neg_quantile);
+    EXPECT_EQ(c.adapt.pseudo_label.interval, c.name == "st3d_pp" ? 4 : 2) << "ST3D++'s own interval";
+  }
+  EXPECT_EQ(stage2, 8 + 7 + 4);
+  const config::ExperimentConfig ros = config::load_experiment_config("configs/experiments/paper/source_ros.json");
+  EXPECT_EQ(ros.source.dataset.augmentations[0]["scale"], nlohmann::json({0.70, 0.95})) << "ST3D's W->K ROS range";
+  const config::ExperimentConfig st = config::load_experiment_config("configs/experiments/paper/st.json");
+  EXPECT_FALSE(st.adapt.source.use) << "ST trains on the target only";
+
+  // Overlays: the task's data over any row; --set still wins.
+  const config::ExperimentConfig n2k = config::load_experiment_config(
+      "configs/experiments/paper/stal3d.json", {"target.max_val_frames=7"},
+      {"configs/experiments/paper/tasks/nuscenes_to_kitti.json"});
+  EXPECT_EQ(n2k.source.dataset.name, "nuscenes_like");
+  EXPECT_EQ(n2k.source.dataset.root, "data/paper/nuscenes_to_kitti/sim_nuscenes");
+  EXPECT_EQ(n2k.source.dataset.class_names, base.source.dataset.class_names) << "the row's class list survives";
+  EXPECT_EQ(n2k.target.max_val_frames, 7);
+  EXPECT_FALSE(n2k.adapt.sfm.is_null());
+  int64_t overlays = 0;
+  for (const auto& e : fs::directory_iterator("configs/experiments/paper/tasks")) {
+    SCOPED_TRACE(e.path().string());
+    EXPECT_NO_THROW(config::load_experiment_config("configs/experiments/paper/st3d_pp.json", {}, {e.path().string()}));
+    ++overlays;
+  }
+  EXPECT_EQ(overlays, 6);
+  STAL3D_EXPECT_THROWS_WITH(config::load_experiment_config("configs/experiments/paper/st.json", {}, {"nope.json"}),
+                            "nope.json");
+  fs::current_path(cwd);
+}
+
+TEST(ExperimentConfigs, ThresholdRuleAndEvalEvery) {
+  const fs::path cwd = fs::current_path();
+  fs::current_path(STAL3D_SOURCE_DIR);
+  const std::string f = "configs/experiments/stal3d.json";
+  EXPECT_EQ(config::PseudoLabelConfig{}.threshold_rule, config::ThresholdRule::kFixed) << "the default";
+  const config::ExperimentConfig lite = config::load_experiment_config(f);
+  EXPECT_EQ(lite.adapt.pseudo_label.threshold_rule, config::ThresholdRule::kQuantile) << "the lite demo's rule";
+  EXPECT_EQ(lite.adapt.eval_every, 0);
+  EXPECT_EQ(config::load_experiment_config(f, {"adapt.pseudo_label.threshold_rule=fixed"}).adapt.pseudo_label.threshold_rule,
+            config::ThresholdRule::kFixed);
+  const config::ExperimentConfig q = config::load_experiment_config(
+      f, {"adapt.pseudo_label.threshold_rule=quantile", "adapt.pseudo_label.pos_quantile=[0.8,0.6,0.6]",
+          "adapt.pseudo_label.neg_quantile=[0.4,0.2,0.2]", "adapt.pseudo_label.quantile_from=first_round",
+          "adapt.eval_every=3"});
+  EXPECT_EQ(q.adapt.pseudo_label.threshold_rule, config::ThresholdRule::kQuantile);
+  EXPECT_EQ(q.adapt.pseudo_label.pos_quantile, (std::vector<double>{0.8, 0.6, 0.6}));
+  EXPECT_FALSE(q.adapt.pseudo_label.quantile_each_round);
+  EXPECT_EQ(q.adapt.eval_every, 3);
+  STAL3D_EXPECT_THROWS_WITH(config::load_experiment_config(f, {"adapt.pseudo_label.threshold_rule=adaptive"}),
+                            "adapt.pseudo_label.threshold_rule: expected fixed or quantile, got 'adaptive'");
+  STAL3D_EXPECT_THROWS_WITH(config::load_experiment_config(f, {"adapt.pseudo_label.quantile_from=last"}),
+                            "quantile_from: expected each_round or first_round");
+  STAL3D_EXPECT_THROWS_WITH(config::load_experiment_config(f, {"adapt.pseudo_label.pos_quantile=[0.2]",
+                                                               "adapt.pseudo_label.neg_quantile=[0.5]"}),
+                            "need 0 <= neg_quantile <= pos_quantile <= 1, got 0.5 and 0.2");
+  STAL3D_EXPECT_THROWS_WITH(config::load_experiment_config(f, {"adapt.eval_every=-1"}),
+                            "adapt.eval_every: must be >= 0, got -1");
   fs::current_path(cwd);
 }
 

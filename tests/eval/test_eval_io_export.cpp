@@ -10,6 +10,7 @@
 
 #include "eval_test_utils.h"
 #include "stal3d/data/kitti_calib.h"
+#include "stal3d/eval/box_errors.h"
 #include "stal3d/eval/closed_gap.h"
 #include "stal3d/eval/eval_io.h"
 #include "stal3d/eval/eval_table.h"
@@ -207,6 +208,47 @@ TEST(ClosedGap, IsTheShareOfTheSourceToOracleGap) {
   EXPECT_NEAR(eval::closed_gap(20.0, 30.0, 80.0), -20.0, 1e-12);
   STAL3D_EXPECT_THROWS_WITH(eval::closed_gap(50.0, 40.0, 40.0), "no gap to close");
   STAL3D_EXPECT_THROWS_WITH(eval::closed_gap(NAN, 40.0, 60.0), "must be finite");
+}
+
+data::KittiObject camera_object(const std::string& type, double x, double z, double l, double w, double h,
+                                 double ry, double score) {
+  data::KittiObject o;
+  o.type = type;
+  o.x = x, o.y = 1.6, o.z = z;
+  o.l = l, o.w = w, o.h = h;
+  o.ry = ry;
+  o.score = score;
+  return o;
+}
+
+TEST(MatchedBoxErrors, GreedyByScoreOnBevIouWithHandComputedErrors) {
+  eval::FrameAnnotations f;
+  f.frame_id = "000001";
+  f.objects = {camera_object("Car", 0, 10, 4.0, 1.6, 1.5, 0, 1), camera_object("Car", 8, 30, 3.8, 1.6, 1.5, 0.5, 1),
+               camera_object("Pedestrian", 2, 6, 0.8, 0.6, 1.7, 0, 1)};
+  eval::Predictions p;
+  // The best-scoring detection overlaps the first car (BEV IoU 6.4 / 7.92 = 0.81): it is the match.
+  // A lower-scoring duplicate finds that car taken; one far detection matches nothing; the second car
+  // is rotated by 90 degrees in its detection (BEV IoU 1.6 * 1.6 / (2 * 6.08 - 2.56) < 0.5): no match.
+  p["000001"] = {camera_object("Car", 0.2, 10, 4.4, 1.8, 1.6, 0, 0.9), camera_object("Car", 0, 10.1, 4.0, 1.6, 1.5, 0, 0.5),
+                 camera_object("Car", -20, 40, 4.0, 1.6, 1.5, 0, 0.8),
+                 camera_object("Car", 8, 30, 3.8, 1.6, 1.5, 0.5 + M_PI / 2, 0.7)};
+  const nlohmann::json e = eval::matched_box_errors({f}, p, {"Car", "Pedestrian"});
+  EXPECT_EQ(e["Car"]["num_gt"], 2);
+  EXPECT_EQ(e["Car"]["matched"], 1);
+  EXPECT_NEAR(e["Car"]["dl"].get<double>(), 0.4, 1e-9);
+  EXPECT_NEAR(e["Car"]["dw"].get<double>(), 0.2, 1e-9);
+  EXPECT_NEAR(e["Car"]["dh"].get<double>(), 0.1, 1e-9);
+  EXPECT_NEAR(e["Car"]["abs_dl"].get<double>(), 0.4, 1e-9);
+  EXPECT_NEAR(e["Car"]["centre"].get<double>(), 0.2, 1e-9);
+  EXPECT_EQ(e["Pedestrian"]["num_gt"], 1);
+  EXPECT_EQ(e["Pedestrian"]["matched"], 0);
+  EXPECT_FALSE(e["Pedestrian"].contains("dl"));
+  // With a looser match the duplicate stays unmatched (its car is taken) but the rotated one counts.
+  const nlohmann::json loose = eval::matched_box_errors({f}, p, {"Car"}, 0.2);
+  EXPECT_EQ(loose["Car"]["matched"], 2);
+  EXPECT_NEAR(loose["Car"]["dl"].get<double>(), 0.2, 1e-9) << "mean of 0.4 and 0";
+  STAL3D_EXPECT_THROWS_WITH(eval::matched_box_errors({f}, p, {"Car"}, 0.0), "min_bev_iou must be in (0, 1]");
 }
 
 }  // namespace

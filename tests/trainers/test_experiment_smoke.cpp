@@ -7,6 +7,7 @@
 #include <filesystem>
 
 #include "stal3d/config/experiment_config.h"
+#include "stal3d/config/json_reader.h"
 #include "stal3d/trainers/logging/metrics_log.h"
 #include "stal3d/trainers/trainer.h"
 #include "support.h"
@@ -24,6 +25,32 @@ trainers::TrainerOptions quiet(const std::string& out, int64_t crash_after = -1)
   return t;
 }
 
+// Two optimizer steps of `config` (with `overlays`); returns the step records.
+std::vector<nlohmann::json> two_steps(const std::string& config, const std::vector<std::string>& overrides,
+                                      const std::vector<std::string>& overlays, const std::string& out) {
+  std::vector<nlohmann::json> steps;
+  try {
+    trainers::Trainer(config::load_experiment_config(config, overrides, overlays), quiet(out, 2)).run();
+    ADD_FAILURE() << "the run ended before its second step";
+  } catch (const trainers::SimulatedCrash&) {
+    for (const nlohmann::json& r : trainers::read_metrics(out + "/metrics.jsonl")) {
+      if (r["kind"] != "step") continue;
+      steps.push_back(r);
+      EXPECT_TRUE(std::isfinite(r["loss/total"].get<double>()));
+    }
+    EXPECT_EQ(steps.size(), 2u);
+  } catch (const std::exception& ex) {
+    ADD_FAILURE() << ex.what();
+  }
+  return steps;
+}
+
+bool has_key_with_prefix(const nlohmann::json& record, const std::string& prefix) {
+  for (const auto& item : record.items())
+    if (item.key().rfind(prefix, 0) == 0) return true;
+  return false;
+}
+
 TEST(ExperimentSmoke, EveryShippedExperimentRunsTwoSteps) {
   const TinyDomains& d = tiny_domains();
   const fs::path cwd = fs::current_path();
@@ -33,42 +60,63 @@ TEST(ExperimentSmoke, EveryShippedExperimentRunsTwoSteps) {
   const std::vector<std::string> tiny = {"source.set.root=" + d.source, "target.set.root=" + d.target,
                                          "source.max_train_frames=4", "target.max_train_frames=4",
                                          "target.max_val_frames=2", "log_every=1000"};
-  // The Stage-I weights the adaptation configs start from.
+  // The Stage-I weights the adaptation configs start from: the lite model's for the demo configs,
+  // the bench model's for the paper benchmark (configs/experiments/paper).
   std::vector<std::string> ros = tiny;
   ros.insert(ros.end(), {"pretrain.epochs=1", "pretrain.batch_size=2"});
   trainers::Trainer(config::load_experiment_config("configs/experiments/source_ros.json", ros), quiet(tmp + "/ros"))
       .run();
-  const std::string init = tmp + "/ros/ckpt/pretrain_final.pt";
+  trainers::Trainer(config::load_experiment_config("configs/experiments/paper/source_ros.json", ros),
+                    quiet(tmp + "/paper_ros"))
+      .run();
 
-  int64_t n = 0;
-  for (const auto& e : fs::recursive_directory_iterator("configs/experiments")) {
-    if (e.path().extension() != ".json" || e.path().string().find("/base/") != std::string::npos) continue;
-    SCOPED_TRACE(e.path().string());
+  auto overrides = [&](const fs::path& config) {
+    const bool paper = config.string().find("/paper/") != std::string::npos;
     std::vector<std::string> o = tiny;
-    o.insert(o.end(), {"adapt.init_checkpoint=" + init, "pretrain.batch_size=2", "adapt.batch_size=2",
+    o.insert(o.end(), {"adapt.init_checkpoint=" + tmp + (paper ? "/paper_ros" : "/ros") + "/ckpt/pretrain_final.pt",
+                       "pretrain.batch_size=2", "adapt.batch_size=2", "adapt.accumulate_steps=1",
                        "adapt.pseudo_label.pos_thresh=[0.1]", "adapt.pseudo_label.neg_thresh=[0.05]"});
     // oracle trains on the target's labels: its source is the target's folder.
-    if (e.path().stem() == "oracle") o.push_back("source.set.root=" + d.target);
-    const std::string out = tmp + "/" + e.path().stem().string();
-    try {
-      trainers::Trainer(config::load_experiment_config(e.path().string(), o), quiet(out, 2)).run();
-      ADD_FAILURE() << "the run ended before its second step";
-    } catch (const trainers::SimulatedCrash&) {
-      int64_t steps = 0;
-      for (const nlohmann::json& r : trainers::read_metrics(out + "/metrics.jsonl")) {
-        if (r["kind"] != "step") continue;
-        ++steps;
-        EXPECT_TRUE(std::isfinite(r["loss/total"].get<double>()));
+    if (config.stem() == "oracle") o.push_back("source.set.root=" + d.target);
+    return o;
+  };
+  int64_t n = 0;
+  for (const auto& e : fs::recursive_directory_iterator("configs/experiments")) {
+    const std::string path = e.path().string();
+    // base/ files are not experiments; paper/tasks/ files are overlays (below).
+    if (e.path().extension() != ".json" || path.find("/base/") != std::string::npos ||
+        path.find("paper/tasks/") != std::string::npos)
+      continue;
+    SCOPED_TRACE(path);
+    const std::string out = tmp + "/" + std::to_string(n) + "_" + e.path().stem().string();
+    const std::vector<nlohmann::json> steps = two_steps(path, overrides(e.path()), {}, out);
+    if (path == "configs/experiments/paper/st.json" && !steps.empty()) {
+      // ST is self-training on the target only: no source batch, target detection terms.
+      for (const nlohmann::json& r : steps) {
+        EXPECT_FALSE(has_key_with_prefix(r, "loss/src/")) << r.dump();
+        EXPECT_TRUE(has_key_with_prefix(r, "loss/tgt/")) << r.dump();
       }
-      EXPECT_EQ(steps, 2);
-    } catch (const std::exception& ex) {
-      ADD_FAILURE() << ex.what();
     }
+    if (path == "configs/experiments/paper/st_source_label.json" && !steps.empty())
+      EXPECT_TRUE(has_key_with_prefix(steps[0], "loss/src/")) << "the row with source labels trains on them";
     ++n;
   }
+  EXPECT_GE(n, 45);
+  // Every task overlay over the STAL3D row (the overlays' roots point at the tiny folders).
+  int64_t overlays = 0;
+  for (const auto& e : fs::directory_iterator("configs/experiments/paper/tasks")) {
+    SCOPED_TRACE(e.path().string());
+    const std::string out = tmp + "/task_" + e.path().stem().string();
+    two_steps("configs/experiments/paper/stal3d.json", overrides("configs/experiments/paper/stal3d.json"),
+              {e.path().string()}, out);
+    const nlohmann::json resolved = config::load_json_file(out + "/config.json");
+    EXPECT_EQ(resolved["source"]["set"]["root"], d.source) << "--set applies after the overlay";
+    EXPECT_NE(resolved["source"]["dataset"].get<std::string>().find(".json"), std::string::npos);
+    ++overlays;
+  }
+  EXPECT_EQ(overlays, 6);
   fs::current_path(cwd);
   fs::remove_all(tmp);
-  EXPECT_GE(n, 25);
 }
 
 }  // namespace

@@ -6,6 +6,7 @@
 #include <fstream>
 #include <sstream>
 
+#include "stal3d/trainers/logging/epoch_summary.h"
 #include "stal3d/trainers/logging/metrics_log.h"
 #include "support.h"
 
@@ -96,6 +97,26 @@ TEST(MetricsLog, OpeningDropsATornTailAndBadLinesAreErrors) {
   std::ofstream(path, std::ios::trunc) << "[1, 2]\n";
   STAL3D_EXPECT_THROWS_WITH(read_metrics(path), ":1: expected an object with a string \"kind\"");
   fs::remove_all(fs::path(path).parent_path().parent_path());
+}
+
+TEST(EpochSummary, MeansPerTermAndTheShareOfClippedSteps) {
+  trainers::EpochSummary e;
+  EXPECT_TRUE(e.take("adapt", 1, 0).is_null()) << "no steps, no record";
+  e.add({{"src/adv", 0.5}, {"tgt/domain_acc", 0.25}}, true);
+  e.add({{"src/adv", 1.5}}, false);
+  e.add({{"src/adv", 1.0}, {"tgt/domain_acc", 0.75}}, false);
+  EXPECT_EQ(e.steps(), 3);
+  const nlohmann::json r = e.take("adapt", 4, 120);
+  EXPECT_EQ(r["kind"], "epoch");
+  EXPECT_EQ(r["stage"], "adapt");
+  EXPECT_EQ(r["epoch"], 4);
+  EXPECT_EQ(r["step"], 120);
+  EXPECT_EQ(r["steps"], 3);
+  EXPECT_DOUBLE_EQ(r["diag/clip_fraction"].get<double>(), 1.0 / 3);
+  EXPECT_DOUBLE_EQ(r["diag/src/adv"].get<double>(), 1.0);
+  EXPECT_DOUBLE_EQ(r["diag/tgt/domain_acc"].get<double>(), 0.5) << "a term's mean over the steps that have it";
+  EXPECT_EQ(e.steps(), 0) << "take resets";
+  EXPECT_TRUE(e.take("adapt", 5, 120).is_null());
 }
 
 }  // namespace

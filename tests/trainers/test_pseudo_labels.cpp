@@ -47,6 +47,72 @@ std::string temp_dir(const std::string& name) {
   return dir.string();
 }
 
+// Candidates with positive classes, as a round's predict() hands them over.
+PseudoBoxes candidates(const std::vector<float>& scores, const std::vector<int64_t>& labels) {
+  PseudoLabelThresholds everything;
+  everything.pos = {0.0};
+  everything.neg = {0.0};
+  return trainers::select_pseudo_labels(predictions(scores, labels), everything);
+}
+
+TEST(PseudoLabelThresholds, QuantilesOfTheRoundsCandidatesPerClass) {
+  // Class 1: 0.1 .. 0.5 over two frames; class 2: none; class 3: one box.
+  PseudoLabelMap c;
+  c["a"] = candidates({0.5f, 0.1f, 0.9f}, {1, 1, 3});
+  c["b"] = candidates({0.3f, 0.2f, 0.4f}, {1, 1, 1});
+  c["empty"] = PseudoBoxes::make_empty();
+  PseudoLabelThresholds fallback;
+  fallback.pos = {0.6, 0.55, 0.55};
+  fallback.neg = {0.2, 0.15, 0.2};
+  const PseudoLabelThresholds t = trainers::quantile_thresholds(c, {0.7}, {0.3}, 3, fallback);
+  ASSERT_EQ(t.pos.size(), 3u);
+  // Sorted 0.1 0.2 0.3 0.4 0.5: position 0.7 * 4 = 2.8 -> 0.3 + 0.8 * 0.1; 0.3 * 4 = 1.2 -> 0.2 + 0.2 * 0.1.
+  EXPECT_NEAR(t.pos[0], 0.38, 1e-6);
+  EXPECT_NEAR(t.neg[0], 0.22, 1e-6);
+  EXPECT_DOUBLE_EQ(t.pos[1], 0.55) << "no candidates: the fixed value";
+  EXPECT_DOUBLE_EQ(t.neg[1], 0.15);
+  EXPECT_NEAR(t.pos[2], 0.9, 1e-6);
+  EXPECT_NEAR(t.neg[2], 0.9, 1e-6);
+  // Per-class quantiles: class 3 keeps everything.
+  const PseudoLabelThresholds u = trainers::quantile_thresholds(c, {0.7, 0.5, 0.0}, {0.3, 0.0, 0.0}, 3, fallback);
+  EXPECT_NEAR(u.pos[2], 0.9, 1e-6);
+  STAL3D_EXPECT_THROWS_WITH(trainers::quantile_thresholds(c, {0.7}, {0.3}, 2, fallback), "has class 3 beyond 1..2");
+  STAL3D_EXPECT_THROWS_WITH(trainers::quantile_thresholds(c, {0.2}, {0.3}, 3, fallback), "neg 0.3 above pos 0.2");
+
+  // The bands applied to candidates: < neg dropped, [neg, pos) ignored, >= pos positive.
+  const PseudoBoxes b = trainers::apply_thresholds(c["b"], t);
+  EXPECT_EQ(ints(b.classes), (std::vector<int64_t>{-1, 1})) << "0.2 dropped, 0.3 ignored, 0.4 positive";
+  EXPECT_TRUE(at::allclose(b.scores, at::tensor({0.3f, 0.4f})));
+  EXPECT_EQ(ints(b.counters), (std::vector<int64_t>{0, 0}));
+  EXPECT_TRUE(trainers::apply_thresholds(PseudoBoxes::make_empty(), t).empty());
+  PseudoBoxes ignored = c["a"];
+  ignored.classes = -ignored.classes;
+  STAL3D_EXPECT_THROWS_WITH(trainers::apply_thresholds(ignored, t), "candidates must have positive classes");
+}
+
+TEST(PseudoLabelRoundFile, RecordsItsThresholds) {
+  const std::string dir = temp_dir("round_thresholds");
+  PseudoLabelMap labels;
+  labels["000001"] = candidates({0.7f, 0.3f}, {1, 2});
+  PseudoLabelThresholds t;
+  t.pos = {0.61, 0.5};
+  t.neg = {0.2, 0.25};
+  trainers::write_round_file(dir + "/round_0.json", 0, labels, &t);
+  const trainers::RoundFile f = trainers::read_round_file(dir + "/round_0.json");
+  ASSERT_TRUE(f.thresholds.has_value());
+  EXPECT_EQ(f.thresholds->pos, t.pos);
+  EXPECT_EQ(f.thresholds->neg, t.neg);
+  trainers::write_round_file(dir + "/round_1.json", 1, labels);
+  EXPECT_FALSE(trainers::read_round_file(dir + "/round_1.json").thresholds.has_value());
+  // A broken record is named.
+  std::string text = trainers::round_to_text(2, labels, &t);
+  const size_t at = text.find("0.61");
+  ASSERT_NE(at, std::string::npos);
+  text.replace(at, 4, "0.1");
+  STAL3D_EXPECT_THROWS_WITH(trainers::round_from_text(text, "r.json"), "r.json: thresholds: pseudo-label thresholds: class 1 has neg 0.2 above pos 0.1");
+  fs::remove_all(dir);
+}
+
 TEST(PseudoLabelThresholds, EachBandWithOneValueForAllClasses) {
   PseudoLabelThresholds t;
   t.pos = {0.5};

@@ -39,8 +39,8 @@ config::ExperimentConfig experiment(const std::string& name, std::vector<std::st
 // barely trained model produces pseudo-labels at all.
 std::vector<std::string> short_stal3d() {
   return {"pretrain.epochs=1", "pretrain.batch_size=2", "adapt.epochs=2", "adapt.batch_size=2",
-          "adapt.pseudo_label.interval=1", "adapt.pseudo_label.pos_thresh=[0.1]",
-          "adapt.pseudo_label.neg_thresh=[0.05]"};
+          "adapt.pseudo_label.interval=1", "adapt.pseudo_label.threshold_rule=fixed",
+          "adapt.pseudo_label.pos_thresh=[0.1]", "adapt.pseudo_label.neg_thresh=[0.05]"};
 }
 
 trainers::TrainerOptions options(const std::string& out, bool resume = false, int64_t crash_after = -1) {
@@ -77,11 +77,32 @@ TEST(TrainerRun, PretrainRoundsAdaptEvaluateWriteTheRunFolder) {
   for (const auto& e : fs::directory_iterator(out + "/eval/final/data")) results += e.path().extension() == ".txt";
   EXPECT_EQ(results, 4);
 
-  int64_t steps = 0, rounds = 0, evals = 0;
+  int64_t steps = 0, rounds = 0, evals = 0, epochs = 0;
   for (const nlohmann::json& r : trainers::read_metrics(out + "/metrics.jsonl")) {
     const std::string kind = r["kind"];
+    if (kind == "epoch") {
+      // The epoch diagnostics: clipping share and the means of the step terms.
+      ++epochs;
+      EXPECT_GE(r["diag/clip_fraction"].get<double>(), 0.0);
+      EXPECT_LE(r["diag/clip_fraction"].get<double>(), 1.0);
+      if (r["stage"] == "adapt") {
+        EXPECT_TRUE(r.contains("diag/src/domain_acc") && r.contains("diag/tgt/domain_acc") && r.contains("diag/tgt/adv"))
+            << r.dump();
+      }
+    }
+    if (kind == "round") {
+      EXPECT_TRUE(r.contains("thresholds") && r.contains("pl_quality/bank_precision") &&
+                  r.contains("pl_quality/fresh_recall") && r.contains("pseudo/candidates") && r.contains("time/round_s"))
+          << r.dump();
+      EXPECT_EQ(r["thresholds"]["pos"], nlohmann::json({0.1})) << "the fixed rule's thresholds";
+    }
+    if (kind == "eval") {
+      EXPECT_TRUE(r.contains("boxes") && r["boxes"].contains("Car") && r.contains("time/eval_s")) << r.dump();
+    }
     if (kind == "step") {
       ++steps;
+      EXPECT_TRUE(r["clipped"].is_boolean());
+      EXPECT_EQ(r["clipped"].get<bool>(), r["grad_norm"].get<double>() > 10.0);
       EXPECT_EQ(r["step"].get<int64_t>(), steps);  // one line per optimizer step, numbered across both stages
       if (r["stage"] == "adapt") {
         // STAL3D's terms: source detection + adversarial, target regression + adversarial, no target class term.
@@ -94,7 +115,14 @@ TEST(TrainerRun, PretrainRoundsAdaptEvaluateWriteTheRunFolder) {
     evals += kind == "eval";
   }
   EXPECT_EQ(steps, 2 + 2 * 2);  // Stage I: 4 frames / batch 2; Stage II: 2 epochs of 2 target batches
+  EXPECT_EQ(epochs, 1 + 2);
   EXPECT_EQ(rounds, 2);
+  EXPECT_EQ(report["compute"]["steps"], steps);
+  EXPECT_EQ(report["compute"]["rounds"], 2);
+  EXPECT_GT(report["compute"]["total_s"].get<double>(), 0.0);
+  // (size_error.png needs a matched detection, which the barely trained model may not have.)
+  for (const char* png : {"plots/diagnostics.png", "plots/pseudo_label_quality.png"})
+    EXPECT_TRUE(fs::exists(out + "/" + png)) << png;
   EXPECT_GE(evals, 1);
   EXPECT_EQ(report["final"]["name"], "final");
   EXPECT_TRUE(report["best"].contains("ap"));
@@ -137,7 +165,8 @@ TEST(TrainerRun, KilledRunResumesToTheWeightsOfAnUninterruptedOne) {
 TEST(TrainerRun, EmptyPseudoLabelsStillTrain) {
   const std::string out = fresh_dir("empty");
   // A threshold above every score: every target frame has zero boxes (all anchors background).
-  std::vector<std::string> extra = {"adapt.epochs=1", "adapt.batch_size=2", "adapt.pseudo_label.pos_thresh=[1.0]",
+  std::vector<std::string> extra = {"adapt.epochs=1", "adapt.batch_size=2", "adapt.pseudo_label.threshold_rule=fixed",
+                                    "adapt.pseudo_label.pos_thresh=[1.0]",
                                     "adapt.pseudo_label.neg_thresh=[1.0]", "pretrain.epochs=1",
                                     "pretrain.batch_size=2"};
   const config::ExperimentConfig cfg = experiment("st", extra);
@@ -155,11 +184,43 @@ TEST(TrainerRun, NonFiniteLossStopsNamingTheStepAndKeepsTheLastCheckpoint) {
   // A source weight beyond float range turns the (float32) source terms into inf at the first step of Stage II.
   std::vector<std::string> extra = {"pretrain.epochs=1", "pretrain.batch_size=2", "adapt.epochs=1",
                                     "adapt.batch_size=2", "adapt.source.weight=1e39"};
-  const config::ExperimentConfig cfg = experiment("st", extra);
+  const config::ExperimentConfig cfg = experiment("st_source_label", extra);
   STAL3D_EXPECT_THROWS_WITH(trainers::Trainer(cfg, options(out)).run(), "step 3: non-finite loss term src/");
   STAL3D_EXPECT_THROWS_WITH(trainers::Trainer(cfg, options(out, true)).run(), "pretrain_epoch_1.pt");
   EXPECT_TRUE(fs::exists(out + "/ckpt/pretrain_epoch_1.pt"));
   EXPECT_FALSE(fs::exists(out + "/ckpt/adapt_final.pt"));
+}
+
+// The quantile rule: each round keeps the top share of its own candidates as positives and drops
+// the bottom share, and records the thresholds it used; first_round freezes round 0's.
+TEST(TrainerRun, QuantileThresholdsFollowTheRoundsCandidates) {
+  for (const char* from : {"each_round", "first_round"}) {
+    SCOPED_TRACE(from);
+    const std::string out = fresh_dir(std::string("quantile_") + from);
+    std::vector<std::string> extra = {"pretrain.epochs=1", "pretrain.batch_size=2", "adapt.epochs=2",
+                                      "adapt.batch_size=2", "adapt.pseudo_label.interval=1",
+                                      "adapt.pseudo_label.threshold_rule=quantile",
+                                      "adapt.pseudo_label.pos_quantile=[0.7]", "adapt.pseudo_label.neg_quantile=[0.3]",
+                                      std::string("adapt.pseudo_label.quantile_from=") + from};
+    trainers::Trainer(experiment("st", extra), options(out)).run();
+    std::vector<nlohmann::json> rounds;
+    for (const nlohmann::json& r : trainers::read_metrics(out + "/metrics.jsonl"))
+      if (r["kind"] == "round") rounds.push_back(r);
+    ASSERT_EQ(rounds.size(), 2u);
+    // Round 0 is taken as is: its positives and dropped boxes are the top and bottom 30 % of the
+    // candidates (per class; up to one box per class either way at the interpolated edges).
+    const double candidates = rounds[0]["pseudo/candidates"].get<double>();
+    const double positive = rounds[0]["pseudo/fresh_positive"].get<double>();
+    const double kept = positive + rounds[0]["pseudo/fresh_ignored"].get<double>();
+    ASSERT_GE(candidates, 10) << "the tiny model must detect something for this test to mean anything";
+    EXPECT_NEAR(positive, 0.3 * candidates, 3.0);
+    EXPECT_NEAR(candidates - kept, 0.3 * candidates, 3.0);
+    const trainers::RoundFile r0 = trainers::read_round_file(out + "/ps_label/round_0.json");
+    const trainers::RoundFile r1 = trainers::read_round_file(out + "/ps_label/round_1.json");
+    ASSERT_TRUE(r0.thresholds && r1.thresholds);
+    EXPECT_EQ(r0.thresholds->pos, rounds[0]["thresholds"]["pos"].get<std::vector<double>>());
+    if (std::string(from) == "first_round") EXPECT_EQ(r1.thresholds->pos, r0.thresholds->pos);
+  }
 }
 
 }  // namespace

@@ -12,6 +12,7 @@
 #include "stal3d/common/atomic_file.h"
 #include "stal3d/common/progress_bar.h"
 #include "stal3d/data/data_loader.h"
+#include "stal3d/eval/box_errors.h"
 #include "stal3d/eval/eval_table.h"
 #include "stal3d/eval/prediction_export.h"
 
@@ -122,10 +123,12 @@ EvaluateResult evaluate_model(nn::SecondIoU& model, const std::shared_ptr<const 
   EvaluateResult out;
   out.result = eval::evaluate_kitti(gt, predictions, eo);
   out.summary = summarize(out.result);
+  out.boxes = eval::matched_box_errors(gt, predictions, eo.classes);
   if (!options.out_dir.empty()) {
     write_file_atomic(options.out_dir + "/result.txt", eval::format_eval_table(out.result));
     eval::write_eval_json(options.out_dir + "/result.json", out.result);
     write_file_atomic(options.out_dir + "/summary.json", out.summary.dump(2) + "\n");
+    write_file_atomic(options.out_dir + "/box_errors.json", out.boxes.dump(2) + "\n");
   }
   return out;
 }

@@ -29,6 +29,7 @@ struct EvaluateOptions {
 struct EvaluateResult {
   eval::EvalResult result;
   nlohmann::json summary;  // {"<cls>": {"bev": AP, "3d": AP}, "mean": {...}}: moderate, R40, strict
+  nlohmann::json boxes;    // eval::matched_box_errors of the evaluated classes (size bias of the matches)
 };
 
 // The detector's own predictions for every frame of `dataset`, in the dataset's (shifted) frame.

@@ -3,9 +3,13 @@
 // loses at most the line being written. Every record has a string "kind":
 //   {"kind": "step",  "step": 120, "epoch": 3, "lr": 0.0012, "loss/cls": 0.31, "loss/loc": 0.8, ...}
 //   {"kind": "round", "round": 2, "step": 400, "epoch": 2, "pseudo/positive": 812, "pseudo/ignored": 140, ...}
-//   {"kind": "eval",  "round": 2, "step": 400, "epoch": 2, "ap/Car_3d_moderate_r40": 61.2, ...}
+//   {"kind": "eval",  "round": 2, "step": 400, "epoch": 2, "ap/Car_3d_moderate_r40": 61.2,
+//                     "size/Car_dl": 0.31, ...}
+//   {"kind": "epoch", "epoch": 3, "step": 600, "diag/clip_fraction": 0.1, "diag/src/adv": 0.69, ...}
+// Round records also carry "pl_quality/" (precision / recall of the fresh labels and of the bank).
 // plot_metrics (stal3d/viz/line_plot.h) draws the "loss/" terms of step records against "step", the
-// "ap/" values of eval records and the "pseudo/" counts of round records against "round".
+// "ap/" and "size/" values of eval records, the "pseudo/" counts and "pl_quality/" values of round
+// records against "round", and the "diag/" values of epoch records against "epoch".
 
 #include <cstdint>
 #include <fstream>
@@ -19,6 +23,9 @@ namespace stal3d::trainers {
 inline constexpr const char* kLossPrefix = "loss/";
 inline constexpr const char* kApPrefix = "ap/";
 inline constexpr const char* kPseudoPrefix = "pseudo/";
+inline constexpr const char* kQualityPrefix = "pl_quality/";
+inline constexpr const char* kSizePrefix = "size/";
+inline constexpr const char* kDiagPrefix = "diag/";
 
 class MetricsLog {
  public:

@@ -33,6 +33,14 @@ std::vector<double> quality_thresholds(const data::DatasetConfig& d) {
   return t;
 }
 
+PseudoLabelThresholds fixed_thresholds(const config::PseudoLabelConfig& c) {
+  PseudoLabelThresholds t;
+  t.pos = c.pos_thresh;
+  t.neg = c.neg_thresh;
+  validate(t);
+  return t;
+}
+
 nlohmann::json quality_json(const PseudoLabelQuality& q, const data::DatasetConfig& d) {
   auto one = [](const ClassQuality& c) {
     return nlohmann::json{{"iou_thresh", c.iou_thresh}, {"num_gt", c.num_gt},    {"positive", c.num_positive},
@@ -65,27 +73,50 @@ nlohmann::json PseudoLabelRounds::generate(nn::SecondIoU& model, const std::shar
 PseudoLabelMap PseudoLabelRounds::predict(nn::SecondIoU& model, const std::shared_ptr<const data::Dataset>& target,
                                           const std::vector<int64_t>& indices, const data::VoxelGridOptions& voxels,
                                           int64_t epoch, bool show_progress) const {
-  PseudoLabelThresholds thresholds;
-  thresholds.pos = config_.pos_thresh;
-  thresholds.neg = config_.neg_thresh;
-  validate(thresholds);
-  PseudoLabelMap fresh;
+  PseudoLabelThresholds everything;
+  everything.pos = {0.0};
+  everything.neg = {0.0};
+  PseudoLabelMap candidates;
   predict_dataset(
       model, target, indices, kPredictBatch, voxels,
       [&](int64_t index, const nn::FramePredictions& p) {
-        fresh[target->frame_id(index)] = select_pseudo_labels(p, thresholds);
+        candidates[target->frame_id(index)] = select_pseudo_labels(p, everything);
       },
       show_progress ? "pseudo-labels epoch " + std::to_string(epoch) : "");
-  return fresh;
+  return candidates;
 }
 
-nlohmann::json PseudoLabelRounds::merge(PseudoLabelMap fresh, const std::shared_ptr<const data::Dataset>& target,
+PseudoLabelThresholds PseudoLabelRounds::thresholds_for(const PseudoLabelMap& candidates, int64_t num_classes) const {
+  const PseudoLabelThresholds fixed = fixed_thresholds(config_);
+  if (config_.threshold_rule == config::ThresholdRule::kFixed) return fixed;
+  if (!config_.quantile_each_round && first_thresholds_) return *first_thresholds_;
+  return quantile_thresholds(candidates, config_.pos_quantile, config_.neg_quantile, num_classes, fixed);
+}
+
+nlohmann::json PseudoLabelRounds::merge(PseudoLabelMap candidates, const std::shared_ptr<const data::Dataset>& target,
                                         bool publish) {
   const int64_t round = round_ + 1;
+  const int64_t num_classes = static_cast<int64_t>(target->config().class_names.size());
+  const PseudoLabelThresholds thresholds = thresholds_for(candidates, num_classes);
+  if (!first_thresholds_) first_thresholds_ = thresholds;
+  int64_t num_candidates = 0;
+  PseudoLabelMap fresh;
+  for (auto& [id, c] : candidates) {
+    num_candidates += c.size();
+    fresh.emplace(id, apply_thresholds(c, thresholds));
+  }
+  candidates.clear();
+  const PseudoLabelMap fresh_copy = publish && target->has_labels() ? fresh : PseudoLabelMap{};
   // ST3D applies the ensemble from the second round on; the first round's labels are taken as is.
   const MemoryRoundStats& stats = bank_.update(round, std::move(fresh));
   round_ = round;
-  if (publish) write_round_file(round_path(round), round, bank_.labels());
+  if (publish) write_round_file(round_path(round), round, bank_.labels(), &thresholds);
+  // Positives the bank carries over without a re-detection this round (their counter grew).
+  int64_t kept_positive = 0;
+  for (const auto& [id, b] : bank_.labels()) {
+    if (b.empty()) continue;
+    kept_positive += at::logical_and(b.classes > 0, b.counters > 0).sum().item<int64_t>();
+  }
 
   nlohmann::json out = {{"round", round},
                         {"frames", stats.frames},
@@ -100,6 +131,9 @@ nlohmann::json PseudoLabelRounds::merge(PseudoLabelMap fresh, const std::shared_
                         {"aged_ignored", stats.merge.aged_ignored},
                         {"removed", stats.merge.removed},
                         {"added", stats.merge.added},
+                        {"candidates", num_candidates},
+                        {"kept_positive", kept_positive},
+                        {"thresholds", {{"pos", thresholds.pos}, {"neg", thresholds.neg}}},
                         {"file", round_path(round)}};
   std::ostringstream summary;
   summary << stats.positive << " positive, " << stats.ignored << " ignored boxes on " << stats.frames << " frames";
@@ -116,6 +150,7 @@ nlohmann::json PseudoLabelRounds::merge(PseudoLabelMap fresh, const std::shared_
     qo.num_classes = static_cast<int64_t>(target->config().class_names.size());
     const PseudoLabelQuality q = pseudo_label_quality(bank_.labels(), gt, qo);
     out["quality"] = quality_json(q, target->config());
+    out["fresh_quality"] = quality_json(pseudo_label_quality(fresh_copy, gt, qo), target->config());
     summary << "; precision " << q.total.precision << ", recall " << q.total.recall << " (3-D IoU 0.7 car / 0.5)";
   }
   out["summary"] = summary.str();
@@ -125,6 +160,13 @@ nlohmann::json PseudoLabelRounds::merge(PseudoLabelMap fresh, const std::shared_
 void PseudoLabelRounds::restore(int64_t round) {
   RoundFile f = read_round_file(round_path(round));
   TORCH_CHECK(f.round == round, round_path(round), ": holds round ", f.round, ", expected ", round);
+  if (config_.threshold_rule == config::ThresholdRule::kQuantile && !config_.quantile_each_round) {
+    // The frozen thresholds are those of round 0.
+    const RoundFile first = round == 0 ? f : read_round_file(round_path(0));
+    TORCH_CHECK(first.thresholds.has_value(), round_path(0),
+                ": records no thresholds, which the quantile rule (quantile_from first_round) needs to resume");
+    first_thresholds_ = first.thresholds;
+  }
   bank_.restore(round, std::move(f.labels));
   round_ = round;
 }

@@ -2,13 +2,17 @@
 // One self-training round (spec 2.3-2.5): the current model labels the whole target training
 // split (eval mode, no augmentation, test voxel limits), thresholds split the boxes into positive /
 // ignored / dropped, the memory bank merges them with what it holds, the round is written to
-// ps_label/round_<k>.json, and, where the target has labels (for evaluation only), their
-// precision / recall is measured. The labels never enter training.
+// ps_label/round_<k>.json, and, where the target has labels (for evaluation only), the precision /
+// recall of the round's fresh labels and of the merged bank are measured, with the size error of
+// the matched positives. The labels never enter training. The thresholds are fixed or quantiles of
+// the round's candidate scores (config::ThresholdRule); either way they are set from all the
+// candidates of the split, so data-parallel ranks hand over candidates and threshold after merging.
 
 #include <nlohmann/json.hpp>
 
 #include <map>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -17,6 +21,7 @@
 #include "stal3d/data/dataset.h"
 #include "stal3d/modules/detectors/second_iou.h"
 #include "stal3d/trainers/pseudo_label/memory_bank.h"
+#include "stal3d/trainers/pseudo_label/thresholds.h"
 
 namespace stal3d::trainers {
 
@@ -29,13 +34,18 @@ class PseudoLabelRounds {
                           const data::VoxelGridOptions& voxels, int64_t epoch, bool show_progress);
 
   // The two halves of generate, for data-parallel ranks that each label a share of the frames:
-  // the thresholded predictions of the frames `indices` of `target` ...
+  // the candidate boxes (every post-processed detection, classes positive) of the frames `indices`
+  // of `target` ...
   PseudoLabelMap predict(nn::SecondIoU& model, const std::shared_ptr<const data::Dataset>& target,
                          const std::vector<int64_t>& indices, const data::VoxelGridOptions& voxels, int64_t epoch,
                          bool show_progress) const;
-  // ... and, once every share is in `fresh`, the memory-bank merge of round current_round() + 1.
-  // `publish` (rank 0) writes the round file and measures the labels against the target's own.
-  nlohmann::json merge(PseudoLabelMap fresh, const std::shared_ptr<const data::Dataset>& target, bool publish);
+  // ... and, once every share is in `candidates`, the thresholds, the thresholded fresh labels and
+  // the memory-bank merge of round current_round() + 1. `publish` (rank 0) writes the round file
+  // and measures the labels against the target's own.
+  nlohmann::json merge(PseudoLabelMap candidates, const std::shared_ptr<const data::Dataset>& target, bool publish);
+
+  // The thresholds of round current_round() + 1 for these candidates (the configured rule).
+  PseudoLabelThresholds thresholds_for(const PseudoLabelMap& candidates, int64_t num_classes) const;
 
   // Frames labelled per forward pass (ranks split the target in blocks of this size, so batches
   // and hence predictions are those of a single process).
@@ -54,6 +64,7 @@ class PseudoLabelRounds {
   std::string dir_;
   int64_t round_ = -1;
   MemoryBank bank_;
+  std::optional<PseudoLabelThresholds> first_thresholds_;  // quantile rule, first_round mode
 };
 
 }  // namespace stal3d::trainers

@@ -88,7 +88,7 @@ std::string round_file_path(const std::string& dir, int64_t round) {
   return (std::filesystem::path(dir) / ("round_" + std::to_string(round) + ".json")).string();
 }
 
-std::string round_to_text(int64_t round, const PseudoLabelMap& labels) {
+std::string round_to_text(int64_t round, const PseudoLabelMap& labels, const PseudoLabelThresholds* thresholds) {
   TORCH_CHECK(round >= 0, "round_to_text: round must be >= 0, got ", round);
   nlohmann::json frames = nlohmann::json::object();
   int64_t boxes = 0, positive = 0, ignored = 0;
@@ -98,18 +98,23 @@ std::string round_to_text(int64_t round, const PseudoLabelMap& labels) {
     positive += p.num_positive();
     ignored += p.num_ignored();
   }
-  const nlohmann::json root = {
+  nlohmann::json root = {
       {"format", kFormat},
       {"version", kVersion},
       {"round", round},
       {"totals",
        {{"frames", static_cast<int64_t>(labels.size())}, {"boxes", boxes}, {"positive", positive}, {"ignored", ignored}}},
       {"frames", std::move(frames)}};
+  if (thresholds) {
+    validate(*thresholds);
+    root["thresholds"] = {{"pos", thresholds->pos}, {"neg", thresholds->neg}};
+  }
   return root.dump(1) + "\n";
 }
 
-void write_round_file(const std::string& path, int64_t round, const PseudoLabelMap& labels) {
-  write_file_atomic(path, round_to_text(round, labels));
+void write_round_file(const std::string& path, int64_t round, const PseudoLabelMap& labels,
+                      const PseudoLabelThresholds* thresholds) {
+  write_file_atomic(path, round_to_text(round, labels, thresholds));
 }
 
 RoundFile read_round_file(const std::string& path) {
@@ -140,6 +145,19 @@ RoundFile round_from_text(const std::string& text, const std::string& path) {
   const int64_t positive_total = totals.require<int64_t>("positive");
   const int64_t ignored_total = totals.require<int64_t>("ignored");
   totals.finish();
+  if (root.has("thresholds")) {
+    config::JsonObject t = root.object("thresholds");
+    PseudoLabelThresholds th;
+    th.pos = t.require<std::vector<double>>("pos");
+    th.neg = t.require<std::vector<double>>("neg");
+    t.finish();
+    try {
+      validate(th);
+    } catch (const c10::Error& e) {
+      TORCH_CHECK(false, t.path(), ": ", e.what_without_backtrace());
+    }
+    out.thresholds = th;
+  }
   config::JsonObject frames = root.object("frames");  // checks it is an object, marks it read
   root.finish();
   int64_t boxes = 0, positive = 0, ignored = 0;

@@ -4,6 +4,7 @@
 #include <c10/util/Exception.h>
 
 #include <algorithm>
+#include <cmath>
 
 namespace stal3d::trainers {
 namespace {
@@ -65,6 +66,65 @@ PseudoBoxes select_pseudo_labels(const nn::FramePredictions& p, const PseudoLabe
   out.cls_scores = p.cls_scores.to(at::kCPU, at::kFloat).index_select(0, index);
   out.iou_scores = p.iou_scores.to(at::kCPU, at::kFloat).index_select(0, index);
   out.counters = at::zeros({static_cast<int64_t>(keep.size())}, at::kLong);
+  return out;
+}
+
+PseudoBoxes apply_thresholds(const PseudoBoxes& c, const PseudoLabelThresholds& t) {
+  if (c.empty()) return PseudoBoxes::make_empty();
+  c.check("apply_thresholds: candidates");
+  const at::Tensor classes = c.classes.contiguous();
+  const at::Tensor scores = c.scores.contiguous();
+  const int64_t* cls = classes.data_ptr<int64_t>();
+  const float* sc = scores.data_ptr<float>();
+  std::vector<int64_t> keep, signed_classes;
+  for (int64_t i = 0; i < c.size(); ++i) {
+    TORCH_CHECK(cls[i] >= 1, "apply_thresholds: candidates must have positive classes, got ", cls[i], " at row ", i);
+    if (sc[i] < t.neg_for(cls[i])) continue;
+    keep.push_back(i);
+    signed_classes.push_back(sc[i] >= t.pos_for(cls[i]) ? cls[i] : -cls[i]);
+  }
+  PseudoBoxes out = c.index_select(at::tensor(keep, at::kLong));
+  out.classes = at::tensor(signed_classes, at::kLong);
+  return out;
+}
+
+PseudoLabelThresholds quantile_thresholds(const PseudoLabelMap& candidates, const std::vector<double>& pos_q,
+                                          const std::vector<double>& neg_q, int64_t num_classes,
+                                          const PseudoLabelThresholds& fallback) {
+  TORCH_CHECK(num_classes >= 1, "quantile_thresholds: num_classes must be >= 1, got ", num_classes);
+  const PseudoLabelThresholds q{pos_q, neg_q};
+  validate(q);  // same shape rules as thresholds, values in [0, 1]
+  std::vector<std::vector<float>> by_class(static_cast<size_t>(num_classes));
+  for (const auto& [id, boxes] : candidates) {
+    if (boxes.empty()) continue;
+    const at::Tensor classes = boxes.classes.contiguous(), scores = boxes.scores.contiguous();
+    for (int64_t i = 0; i < boxes.size(); ++i) {
+      const int64_t c = std::abs(classes.data_ptr<int64_t>()[i]);
+      TORCH_CHECK(c >= 1 && c <= num_classes, "quantile_thresholds: frame ", id, " has class ", c, " beyond 1..",
+                  num_classes);
+      by_class[static_cast<size_t>(c - 1)].push_back(scores.data_ptr<float>()[i]);
+    }
+  }
+  auto quantile = [](const std::vector<float>& sorted, double p) {
+    const double pos = p * static_cast<double>(sorted.size() - 1);
+    const size_t lo = static_cast<size_t>(std::floor(pos));
+    const size_t hi = std::min(lo + 1, sorted.size() - 1);
+    return sorted[lo] + (pos - static_cast<double>(lo)) * (sorted[hi] - sorted[lo]);
+  };
+  PseudoLabelThresholds out;
+  out.pos.clear();  // the struct's defaults are one value each
+  out.neg.clear();
+  for (int64_t c = 1; c <= num_classes; ++c) {
+    std::vector<float>& s = by_class[static_cast<size_t>(c - 1)];
+    if (s.empty()) {
+      out.pos.push_back(fallback.pos_for(c));
+      out.neg.push_back(fallback.neg_for(c));
+      continue;
+    }
+    std::sort(s.begin(), s.end());
+    out.pos.push_back(quantile(s, q.pos_for(c)));
+    out.neg.push_back(quantile(s, q.neg_for(c)));
+  }
   return out;
 }
 

@@ -28,4 +28,15 @@ void validate(const PseudoLabelThresholds& thresholds);
 PseudoBoxes select_pseudo_labels(const nn::FramePredictions& predictions,
                                  const PseudoLabelThresholds& thresholds);
 
+// The same rule on candidate boxes (positive classes, as select_pseudo_labels with thresholds 0
+// gives them): score < neg dropped, < pos ignored (class negated), else positive.
+PseudoBoxes apply_thresholds(const PseudoBoxes& candidates, const PseudoLabelThresholds& thresholds);
+
+// Per class c = 1..num_classes: the pos / neg quantiles (linear interpolation between the sorted
+// scores, numpy's default) of the class's candidate scores over every frame of `candidates`; a class
+// without candidates keeps `fallback`'s values. Quantile lists hold one value or one per class.
+PseudoLabelThresholds quantile_thresholds(const PseudoLabelMap& candidates, const std::vector<double>& pos_quantile,
+                                          const std::vector<double>& neg_quantile, int64_t num_classes,
+                                          const PseudoLabelThresholds& fallback);
+
 }  // namespace stal3d::trainers

@@ -1,0 +1,23 @@
+#pragma once
+// How far the matched detections' boxes are from the ground truth, per class: the size bias that
+// STAL3D's Scale Filtering Module targets shows up here long before it shows in AP. Per frame and
+// class, detections are taken in descending score and each claims the not yet matched
+// ground-truth box of highest BEV IoU, if that IoU reaches `min_bev_iou` (0.5: a box that found
+// its object, even with a biased size). Both sets are KITTI camera-frame objects, as evaluated.
+//   {"Car": {"num_gt": G, "matched": M, "dl": .., "dw": .., "dh": ..,           mean signed (pred - gt), m
+//            "abs_dl": .., "abs_dw": .., "abs_dh": .., "centre": ..}, ...}     mean |.|, BEV centre distance
+// A class without matches has counts only.
+
+#include <nlohmann/json.hpp>
+
+#include <string>
+#include <vector>
+
+#include "stal3d/eval/kitti_eval.h"
+
+namespace stal3d::eval {
+
+nlohmann::json matched_box_errors(const std::vector<FrameAnnotations>& gt, const Predictions& predictions,
+                                  const std::vector<std::string>& classes, double min_bev_iou = 0.5);
+
+}  // namespace stal3d::eval

@@ -1,0 +1,375 @@
+#include "stal3d/report/paper_tables.h"
+
+#include <c10/util/Exception.h>
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <set>
+
+#include "stal3d/config/json_reader.h"
+#include "stal3d/trainers/logging/metrics_log.h"
+
+namespace stal3d::report {
+namespace fs = std::filesystem;
+
+Summary summarize(const std::vector<double>& v) {
+  Summary s;
+  s.n = static_cast<int64_t>(v.size());
+  if (v.empty()) return s;
+  double sum = 0;
+  for (double x : v) sum += x;
+  s.mean = sum / static_cast<double>(v.size());
+  s.min = *std::min_element(v.begin(), v.end());
+  s.max = *std::max_element(v.begin(), v.end());
+  if (v.size() >= 2) {
+    double ss = 0;
+    for (double x : v) ss += (x - s.mean) * (x - s.mean);
+    s.sd = std::sqrt(ss / static_cast<double>(v.size() - 1));
+  }
+  return s;
+}
+
+const char* verdict_name(Verdict v) {
+  switch (v) {
+    case Verdict::kAgrees: return "agrees";
+    case Verdict::kContradicts: return "contradicts";
+    case Verdict::kUndecided: return "undecided";
+    case Verdict::kNoData: return "no data";
+  }
+  return "?";
+}
+
+PairedDiff paired_difference(const std::map<uint64_t, double>& row, const std::map<uint64_t, double>& reference,
+                             double paper_diff) {
+  PairedDiff p;
+  std::vector<double> d;
+  for (const auto& [seed, value] : row) {
+    const auto ref = reference.find(seed);
+    if (ref == reference.end()) continue;
+    p.seeds.push_back(seed);
+    d.push_back(value - ref->second);
+  }
+  p.diff = summarize(d);
+  if (p.diff.n < 2) {
+    p.verdict = Verdict::kNoData;
+  } else if (std::abs(p.diff.mean) > p.diff.max - p.diff.min) {
+    p.verdict = (p.diff.mean > 0) == (paper_diff > 0) ? Verdict::kAgrees : Verdict::kContradicts;
+  } else {
+    p.verdict = Verdict::kUndecided;
+  }
+  return p;
+}
+
+namespace {
+
+nlohmann::json summary_json(const Summary& s) {
+  return {{"n", s.n}, {"mean", s.mean}, {"sd", s.sd}, {"min", s.min}, {"max", s.max}};
+}
+
+// What metrics.jsonl says about a Stage II run (empty for a Stage I run).
+nlohmann::json run_diagnostics(const std::string& dir, const std::string& cls) {
+  nlohmann::json d = nlohmann::json::object();
+  const std::string path = dir + "/metrics.jsonl";
+  if (!fs::exists(path)) return d;
+  nlohmann::json rounds = nlohmann::json::array();
+  std::vector<double> clip;
+  nlohmann::json last_epoch;
+  for (const nlohmann::json& r : trainers::read_metrics(path)) {
+    const std::string kind = r.value("kind", "");
+    if (kind == "round") {
+      const nlohmann::json& det = r.contains("details") ? r["details"] : nlohmann::json::object();
+      nlohmann::json one = {{"round", r.value("round", -1)},
+                            {"fresh_positive", r.value("pseudo/fresh_positive", 0)},
+                            {"positive", r.value("pseudo/positive", 0)},
+                            {"added", det.value("added", 0)},
+                            {"replaced", det.value("replaced", 0)},
+                            {"kept_positive", r.value("pseudo/kept_positive", 0)}};
+      for (const char* k : {"bank_precision", "bank_recall", "fresh_precision", "fresh_recall"}) {
+        const std::string key = std::string(trainers::kQualityPrefix) + k;
+        if (r.contains(key) && r[key].is_number()) one[k] = r[key];
+      }
+      if (r.contains("thresholds")) one["thresholds"] = r["thresholds"];
+      rounds.push_back(one);
+    } else if (kind == "epoch" && r.value("stage", "") == "adapt") {
+      clip.push_back(r.value(std::string(trainers::kDiagPrefix) + "clip_fraction", 0.0));
+      last_epoch = r;
+    } else if (kind == "eval") {
+      if (r.contains("boxes") && r["boxes"].contains(cls)) d["size_error"] = r["boxes"][cls];
+    }
+  }
+  if (!rounds.empty()) {
+    d["rounds"] = rounds;
+    const nlohmann::json& last = rounds.back();
+    const double pos = std::max(1.0, last["positive"].get<double>());
+    // Share of the bank that the last round wrote (new boxes + higher-scoring replacements).
+    d["last_round_refresh"] = (last["added"].get<double>() + last["replaced"].get<double>()) / pos;
+  }
+  if (!clip.empty()) d["clip_fraction"] = summarize(clip).mean;
+  if (last_epoch.is_object()) {
+    for (const char* k : {"src/domain_acc", "tgt/domain_acc", "src/adv", "tgt/adv", "src/rg_disparity",
+                          "tgt/rg_disparity"}) {
+      const std::string key = std::string(trainers::kDiagPrefix) + k;
+      if (last_epoch.contains(key)) d[std::string("last_epoch_") + k] = last_epoch[key];
+    }
+  }
+  return d;
+}
+
+struct SeedRun {
+  uint64_t seed = 0;
+  double bev = 0, d3 = 0;
+  nlohmann::json compute, diagnostics;
+};
+
+std::vector<SeedRun> load_seeds(const std::string& dir, const std::vector<uint64_t>& seeds, const std::string& cls,
+                                const std::string& which, nlohmann::json& missing) {
+  std::vector<SeedRun> out;
+  for (uint64_t seed : seeds) {
+    const std::string run = dir + "/seed" + std::to_string(seed);
+    const std::string path = run + "/report.json";
+    if (!fs::exists(path)) {
+      missing.push_back(run);
+      continue;
+    }
+    const nlohmann::json r = config::load_json_file(path);
+    TORCH_CHECK(r.contains(which) && r[which].is_object() && r[which].contains("ap") && r[which]["ap"].contains(cls),
+                path, ": no '", which, "' evaluation with class ", cls);
+    SeedRun s;
+    s.seed = seed;
+    s.bev = r[which]["ap"][cls]["bev"].get<double>();
+    s.d3 = r[which]["ap"][cls]["3d"].get<double>();
+    s.compute = r.value("compute", nlohmann::json::object());
+    s.diagnostics = run_diagnostics(run, cls);
+    out.push_back(std::move(s));
+  }
+  return out;
+}
+
+}  // namespace
+
+nlohmann::json collect_paper_tables(const nlohmann::json& spec, const std::string& runs_root, const std::string& which) {
+  TORCH_CHECK(which == "final" || which == "best", "paper tables: which must be final or best, got ", which);
+  config::JsonObject root(spec, "paper tables spec:");
+  nlohmann::json out = {{"title", root.require<std::string>("title")},
+                        {"class", root.require<std::string>("class")},
+                        {"which", which},
+                        {"runs", runs_root},
+                        {"setting", root.get<std::vector<std::string>>("setting", {})},
+                        {"verdict_rule", "decisive when |mean paired difference| > its spread (max - min) over >= 2 "
+                                         "seeds; agrees / contradicts = same / opposite sign as the paper's"},
+                        {"tables", nlohmann::json::array()},
+                        {"missing", nlohmann::json::array()}};
+  const std::string cls = out["class"];
+  std::map<std::string, std::vector<uint64_t>> task_seeds;
+  std::map<std::string, std::string> task_titles;
+  for (config::JsonObject t : std::vector<config::JsonObject>{root.object("tasks")}) {
+    for (const auto& item : spec.at("tasks").items()) {
+      config::JsonObject task(item.value(), t.path() + ".tasks." + item.key());
+      task_titles[item.key()] = task.require<std::string>("title");
+      const std::vector<int64_t> s = task.require<std::vector<int64_t>>("seeds");
+      TORCH_CHECK(!s.empty(), task.path(), ".seeds: expected at least one seed");
+      for (int64_t v : s) {
+        TORCH_CHECK(v >= 0, task.path(), ".seeds: expected seeds >= 0, got ", v);
+        task_seeds[item.key()].push_back(static_cast<uint64_t>(v));
+      }
+      task.finish();
+    }
+  }
+  std::set<std::string> missing;
+  std::map<std::string, nlohmann::json> diagnostics;  // "<task>/<run>" -> per seed
+  for (config::JsonObject& t : root.objects("tables")) {
+    nlohmann::json table = {{"id", t.require<std::string>("id")},
+                            {"title", t.require<std::string>("title")},
+                            {"task", t.require<std::string>("task")},
+                            {"note", t.get<std::string>("note", "")},
+                            {"rows", nlohmann::json::array()}};
+    const std::string task = table["task"];
+    TORCH_CHECK(task_seeds.count(task), t.path(), ".task: '", task, "' is not one of the spec's tasks");
+    struct Row {
+      std::string label, run, vs;
+      std::vector<double> paper;
+      std::vector<SeedRun> seeds;
+    };
+    std::vector<Row> rows;
+    for (config::JsonObject& r : t.objects("rows")) {
+      Row row;
+      row.label = r.require<std::string>("label");
+      row.run = r.require<std::string>("run");
+      row.paper = r.require<std::vector<double>>("paper");
+      TORCH_CHECK(row.paper.size() == 2, r.path(), ".paper: expected [AP_BEV, AP_3D], got ", row.paper.size(),
+                  " values");
+      row.vs = r.get<std::string>("vs", "");
+      r.finish();
+      nlohmann::json miss = nlohmann::json::array();
+      row.seeds = load_seeds(runs_root + "/" + task + "/" + row.run, task_seeds[task], cls, which, miss);
+      for (const auto& m : miss) missing.insert(m.get<std::string>());
+      rows.push_back(std::move(row));
+    }
+    nlohmann::json gap_spec = nlohmann::json();
+    if (t.has("closed_gap")) {
+      config::JsonObject g = t.object("closed_gap");
+      gap_spec = {{"source_only", g.require<std::string>("source_only")}, {"oracle", g.require<std::string>("oracle")}};
+      g.finish();
+    }
+    t.finish();
+    auto find = [&](const std::string& run, const std::string& where) -> const Row& {
+      for (const Row& r : rows)
+        if (r.run == run) return r;
+      TORCH_CHECK(false, where, ": '", run, "' is not a run of table ", table["id"].get<std::string>());
+      return rows.front();
+    };
+    auto means = [](const Row& r) {
+      std::vector<double> b, d;
+      for (const SeedRun& s : r.seeds) b.push_back(s.bev), d.push_back(s.d3);
+      return std::make_pair(summarize(b), summarize(d));
+    };
+    for (const Row& r : rows) {
+      const auto [bev, d3] = means(r);
+      nlohmann::json j = {{"label", r.label}, {"run", r.run}, {"paper", {{"bev", r.paper[0]}, {"3d", r.paper[1]}}},
+                          {"bev", summary_json(bev)}, {"3d", summary_json(d3)}, {"seeds", nlohmann::json::array()}};
+      std::vector<double> compute_s;
+      for (const SeedRun& s : r.seeds) {
+        j["seeds"].push_back({{"seed", s.seed}, {"bev", s.bev}, {"3d", s.d3}, {"compute", s.compute}});
+        compute_s.push_back(s.compute.value("total_s", 0.0));
+        diagnostics[task + "/" + r.run]["seed" + std::to_string(s.seed)] = s.diagnostics;
+      }
+      j["compute_s"] = summary_json(summarize(compute_s));
+      if (d3.n > 0) j["minus_paper"] = {{"bev", bev.mean - r.paper[0]}, {"3d", d3.mean - r.paper[1]}};
+      if (!r.vs.empty()) {
+        const Row& ref = find(r.vs, table["id"].get<std::string>() + " row " + r.label);
+        nlohmann::json vs = {{"run", r.vs}, {"label", ref.label}};
+        for (int m = 0; m < 2; ++m) {
+          std::map<uint64_t, double> a, b;
+          for (const SeedRun& s : r.seeds) a[s.seed] = m == 0 ? s.bev : s.d3;
+          for (const SeedRun& s : ref.seeds) b[s.seed] = m == 0 ? s.bev : s.d3;
+          const double paper_diff = r.paper[m] - ref.paper[m];
+          const PairedDiff p = paired_difference(a, b, paper_diff);
+          vs[m == 0 ? "bev" : "3d"] = {{"paper_diff", paper_diff}, {"diff", summary_json(p.diff)},
+                                        {"seeds", p.seeds}, {"verdict", verdict_name(p.verdict)}};
+        }
+        j["vs"] = vs;
+      }
+      table["rows"].push_back(j);
+    }
+    if (!gap_spec.is_null()) {
+      const Row& src = find(gap_spec["source_only"], table["id"].get<std::string>() + " closed_gap.source_only");
+      const Row& ora = find(gap_spec["oracle"], table["id"].get<std::string>() + " closed_gap.oracle");
+      const auto [sb, s3] = means(src);
+      const auto [ob, o3] = means(ora);
+      table["closed_gap_of"] = gap_spec;
+      for (nlohmann::json& j : table["rows"]) {
+        if (j["3d"]["n"].get<int64_t>() == 0 || s3.n == 0 || o3.n == 0) continue;
+        const double b = j["bev"]["mean"], d = j["3d"]["mean"];
+        j["closed_gap"] = {{"bev", ob.mean != sb.mean ? (b - sb.mean) / (ob.mean - sb.mean) * 100.0 : NAN},
+                           {"3d", o3.mean != s3.mean ? (d - s3.mean) / (o3.mean - s3.mean) * 100.0 : NAN}};
+      }
+      table["oracle_minus_source_only_3d"] = (s3.n && o3.n) ? nlohmann::json(o3.mean - s3.mean) : nlohmann::json();
+    }
+    out["tables"].push_back(table);
+  }
+  root.finish();
+  for (const auto& m : missing) out["missing"].push_back(m);
+  out["diagnostics"] = diagnostics;
+  out["task_titles"] = task_titles;
+  return out;
+}
+
+namespace {
+
+std::string pm(const nlohmann::json& s) {
+  const int64_t n = s["n"];
+  if (n == 0) return "-";
+  if (n == 1) return fmt::format("{:.2f}", s["mean"].get<double>());
+  return fmt::format("{:.2f} ± {:.2f}", s["mean"].get<double>(), s["sd"].get<double>());
+}
+
+std::string num(const nlohmann::json& j, const char* key, const char* f = "{:.2f}") {
+  return j.contains(key) && j[key].is_number() ? fmt::format(fmt::runtime(f), j[key].get<double>()) : "-";
+}
+
+}  // namespace
+
+std::string paper_tables_markdown(const nlohmann::json& t, const std::string& reading) {
+  std::string md = "# " + t["title"].get<std::string>() + "\n\n";
+  md += "Generated by `stal3d paper-tables` (`scripts/paper_tables.sh`). " + t["class"].get<std::string>() +
+        " AP_BEV / AP_3D, moderate, R40, IoU 0.7, " + t["which"].get<std::string>() +
+        " model of each run, mean ± sample std over the seeds (n).\n\n";
+  if (!t["setting"].empty()) {
+    md += "## Setting\n\n";
+    for (const auto& line : t["setting"]) md += "- " + line.get<std::string>() + "\n";
+    md += "\n";
+  }
+  md += "Verdict rule: " + t["verdict_rule"].get<std::string>() + ".\n\n";
+  if (!reading.empty()) md += reading + (reading.back() == '\n' ? "\n" : "\n\n");
+  for (const auto& table : t["tables"]) {
+    md += "## " + table["title"].get<std::string>() + "\n\n";
+    if (!table["note"].get<std::string>().empty()) md += table["note"].get<std::string>() + "\n\n";
+    const bool gap = table.contains("closed_gap_of");
+    md += "| row | paper BEV / 3D | ours AP_BEV | ours AP_3D | n | 3D - paper | vs | paired Δ AP_3D [min, max] | paper Δ | "
+          "verdict (3D) | paired Δ AP_BEV | verdict (BEV) |";
+    md += gap ? " closed gap 3D |" : "";
+    md += " compute / seed |\n|---|---|---|---|---|---|---|---|---|---|---|---|";
+    md += gap ? "---|" : "";
+    md += "---|\n";
+    for (const auto& r : table["rows"]) {
+      md += fmt::format("| {} | {:.2f} / {:.2f} | {} | {} | {} | {} |", r["label"].get<std::string>(),
+                        r["paper"]["bev"].get<double>(), r["paper"]["3d"].get<double>(), pm(r["bev"]), pm(r["3d"]),
+                        r["3d"]["n"].get<int64_t>(),
+                        r.contains("minus_paper") ? fmt::format("{:+.2f}", r["minus_paper"]["3d"].get<double>()) : "-");
+      if (r.contains("vs")) {
+        const auto& v3 = r["vs"]["3d"];
+        const auto& vb = r["vs"]["bev"];
+        auto diff = [](const nlohmann::json& v) {
+          const auto& d = v["diff"];
+          if (d["n"].get<int64_t>() == 0) return std::string("-");
+          return fmt::format("{:+.2f} ± {:.2f} [{:+.2f}, {:+.2f}]", d["mean"].get<double>(), d["sd"].get<double>(),
+                             d["min"].get<double>(), d["max"].get<double>());
+        };
+        md += fmt::format(" {} | {} | {:+.2f} | {} | {} | {} |", r["vs"]["label"].get<std::string>(), diff(v3),
+                          v3["paper_diff"].get<double>(), v3["verdict"].get<std::string>(), diff(vb),
+                          vb["verdict"].get<std::string>());
+      } else {
+        md += " | | | | | |";
+      }
+      if (gap) md += r.contains("closed_gap") ? fmt::format(" {:+.1f} % |", r["closed_gap"]["3d"].get<double>()) : " - |";
+      md += r["compute_s"]["n"].get<int64_t>() > 0
+                ? fmt::format(" {:.1f} min |", r["compute_s"]["mean"].get<double>() / 60.0)
+                : " - |";
+      md += "\n";
+    }
+    if (table.contains("oracle_minus_source_only_3d") && table["oracle_minus_source_only_3d"].is_number())
+      md += fmt::format("\nOracle - Source-only: {:+.2f} AP_3D.\n", table["oracle_minus_source_only_3d"].get<double>());
+    md += "\n";
+  }
+  md += "## Diagnostics of the runs (per seed, last round / last epoch / final evaluation)\n\n";
+  md += "| run | seed | rounds | fresh positives (first → last) | last round refresh | bank precision / recall | "
+        "domain acc src / tgt | clip share | " + t["class"].get<std::string>() + " size error dl / dw / dh (m) |\n";
+  md += "|---|---|---|---|---|---|---|---|---|\n";
+  for (const auto& [run, seeds] : t["diagnostics"].items()) {
+    for (const auto& [seed, d] : seeds.items()) {
+      std::string rounds = "-", fresh = "-", refresh = "-", pr = "-";
+      if (d.contains("rounds")) {
+        const auto& r = d["rounds"];
+        rounds = std::to_string(r.size());
+        fresh = fmt::format("{} → {}", r.front()["fresh_positive"].get<int64_t>(), r.back()["fresh_positive"].get<int64_t>());
+        refresh = fmt::format("{:.0f} %", d["last_round_refresh"].get<double>() * 100);
+        pr = num(r.back(), "bank_precision") + " / " + num(r.back(), "bank_recall");
+      }
+      const std::string acc = num(d, "last_epoch_src/domain_acc") + " / " + num(d, "last_epoch_tgt/domain_acc");
+      std::string size = "-";
+      if (d.contains("size_error"))
+        size = num(d["size_error"], "dl") + " / " + num(d["size_error"], "dw") + " / " + num(d["size_error"], "dh");
+      md += fmt::format("| {} | {} | {} | {} | {} | {} | {} | {} | {} |\n", run, seed, rounds, fresh, refresh, pr, acc,
+                        num(d, "clip_fraction"), size);
+    }
+  }
+  if (!t["missing"].empty()) {
+    md += "\n## Not run yet\n\n";
+    for (const auto& m : t["missing"]) md += "- `" + m.get<std::string>() + "`\n";
+  }
+  return md;
+}
+
+}  // namespace stal3d::report

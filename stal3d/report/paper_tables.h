@@ -1,0 +1,51 @@
+#pragma once
+// The paper-table report (`stal3d paper-tables`, scripts/paper_tables.sh): for every table of a
+// spec (configs/paper/paper_tables.json: the paper's rows, their run names and the paper's figures),
+// the runs' final AP over seeds (mean +- sample std), the difference to the paper's figure, the
+// per-seed paired difference against the row it is compared with in the paper, a verdict, the
+// compute, and per-run diagnostics from metrics.jsonl (pseudo-label rounds, the memory bank's
+// refresh, domain accuracy, clipping, size error). Runs live at <runs>/<task>/<run>/seed<k>/; a run
+// without report.json counts as not run (the report lists what is missing).
+//
+// Verdict rule, the same for every comparison: with n >= 2 paired seeds, the difference is decisive
+// when |mean| exceeds the spread (max - min) of the per-seed differences (for n = 3 about a 90 %
+// paired t-test); it "agrees" with the paper when its sign is the paper's, "contradicts" otherwise,
+// and is "undecided" when not decisive.
+
+#include <nlohmann/json.hpp>
+
+#include <cstdint>
+#include <map>
+#include <string>
+#include <vector>
+
+namespace stal3d::report {
+
+struct Summary {
+  int64_t n = 0;
+  double mean = 0, sd = 0, min = 0, max = 0;  // sd: sample (n - 1); 0 for n < 2
+};
+Summary summarize(const std::vector<double>& values);
+
+enum class Verdict { kAgrees, kContradicts, kUndecided, kNoData };
+const char* verdict_name(Verdict v);
+
+struct PairedDiff {
+  Summary diff;                  // row - reference over the seeds both have
+  std::vector<uint64_t> seeds;   // those seeds
+  Verdict verdict = Verdict::kNoData;
+};
+// `paper_diff`: the paper's row - reference (its sign is what "agrees" means).
+PairedDiff paired_difference(const std::map<uint64_t, double>& row, const std::map<uint64_t, double>& reference,
+                             double paper_diff);
+
+// Reads the spec's runs under `runs_root` ("final" or "best" evaluation of each run); errors name
+// the spec key or the run file.
+nlohmann::json collect_paper_tables(const nlohmann::json& spec, const std::string& runs_root,
+                                    const std::string& which = "final");
+
+// The Markdown report: title, setting, `reading` (hand-written, may be empty), the tables, the
+// diagnostics and what is missing.
+std::string paper_tables_markdown(const nlohmann::json& tables, const std::string& reading);
+
+}  // namespace stal3d::report
