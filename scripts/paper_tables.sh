@@ -80,63 +80,108 @@ ros_of() { echo "${task_ros[$1]:-[0.7,0.95]}"; }
 folder_of() { case "$1" in kitti_like_rain) echo sim_kitti_rain ;; *) echo "sim_${1%_like}" ;; esac; }
 dataset_of() { echo "configs/datasets/${1%_rain}.json"; }
 
-simulate() {  # task
-  local t=$1 s=${task_src[$1]} g=${task_tgt[$1]}
-  "$bin" --threads 2 simulate --domain "configs/domains/$s.json" --frames "$src_frames" --seed 1 \
-    --out "$data/$t/$(folder_of "$s")" --no-progress
-  local rain=()
-  [[ $g == kitti_like_rain ]] && rain=(--rain-random)
-  "$bin" --threads 2 simulate --domain "configs/domains/${g%_rain}.json" --frames "$tgt_frames" --seed 2 \
-    --out "$data/$t/$(folder_of "$g")" --no-progress "${rain[@]}"
+# One folder per domain, shared by every task that uses it (data/paper/sim_<domain>): a domain is
+# always the same frames. KITTI-rain is the KITTI-like scenes with random rain (same seed), as the
+# paper's KITTI-rain is KITTI with simulated rain.
+declare -A domain_seed=([waymo_like]=1 [kitti_like]=2 [kitti_like_rain]=2 [lyft_like]=3 [nuscenes_like]=4)
+simulate_domain() {  # domain
+  local d=$1 n=$tgt_frames rain=()
+  [[ $d == waymo_like ]] && n=$src_frames
+  [[ $d == kitti_like_rain ]] && rain=(--rain-random)
+  "$bin" --threads 2 simulate --domain "configs/domains/${d%_rain}.json" --frames "$n" --seed "${domain_seed[$d]}" \
+    --out "$data/$(folder_of "$d")" --no-progress "${rain[@]}"
 }
 
 # The settings a run of task t needs on top of its row config.
 task_args() {  # task
   local t=$1 s=${task_src[$1]} g=${task_tgt[$1]}
-  local a=(--set "source.set.root=$data/$t/$(folder_of "$s")" --set "target.set.root=$data/$t/$(folder_of "$g")")
+  local a=(--set "source.set.root=$data/$(folder_of "$s")" --set "target.set.root=$data/$(folder_of "$g")")
   [[ $t != waymo_to_kitti ]] && a=(--overlay "$cfg/tasks/$t.json" "${a[@]}")
   printf '%s\n' "${a[@]}"
 }
 
+# Stage-I rows see only their training data, so tasks share them: the source rows (source_only,
+# sn, source_ros with the same ROS range) across tasks with the same source domain, the oracle
+# across tasks with the same target domain. The first task to need one trains it; the others
+# evaluate the same weights on their own target (stal3d train --resume on a copy of its checkpoints
+# and step records, which finds Stage I complete and only evaluates).
+share_key() {  # task row
+  case "$2" in
+    source_only | sn) echo "${task_src[$1]}" ;;
+    source_ros) echo "${task_src[$1]}:$(ros_of "$1")" ;;
+    oracle) echo "${task_tgt[$1]}" ;;
+  esac
+}
+shared_run() {  # task row seed -> a finished run of the same weights under another task, if any
+  local key
+  key=$(share_key "$1" "$2")
+  [[ -z $key ]] && return 0
+  for other in "${!task_src[@]}"; do
+    [[ $other == "$1" ]] && continue
+    local d="$out/$other/$2/seed$3"
+    if [[ -f $d/report.json && $(share_key "$other" "$2") == "$key" ]]; then
+      echo "$d"
+      return 0
+    fi
+  done
+}
+adopt_stage1() {  # from to
+  mkdir -p "$2/ckpt"
+  local last
+  last=$(head -n 1 "$1/ckpt/latest.txt")
+  cp "$1/ckpt/pretrain_final.pt" "$1/ckpt/$last" "$1/ckpt/latest.txt" "$2/ckpt/"
+  grep -v '"kind":"eval"' "$1/metrics.jsonl" > "$2/metrics.jsonl" || true
+  echo "shares the Stage-I weights of $1" > "$2/shared_from.txt"
+}
+
 # ---------------------------------------------------------------------------------------------
-# The job list, "task row config init seed [variant]" each, in priority order: the main task's
-# seeds, then Waymo -> KITTI's, then the other tasks; per seed the Stage-I rows, then the Stage-II
-# rows (which wait for their Stage-I weights).
+# The job list, "task row config init seed [variant]" each, in priority order: the main task's rows
+# in groups (Table 3's first, then Table 5's, Tables 1-2's, 4's, 6's), every seed of a group before
+# the next group; then Waymo -> KITTI's Table 1 rows; then the other tasks. A Stage-II row waits for
+# its seed's Stage-I weights.
 #
-# The main task carries Tables 3-6 with every row: simulated Waymo -> KITTI-rain. Simulated
+# The main task carries Tables 2-6 with every row: simulated Waymo -> KITTI-rain. Simulated
 # Waymo -> KITTI is too easy to decide anything (its Oracle beats Source-only by 3.9 AP_3D with the
 # bench model, 8.5 with the lite one; a benchmark needs >= 15), the rain target is not
 # (results/paper_tables.md).
 main=waymo_to_kitti_rain
 joblist=()
 add() { task_wanted "$1" && joblist+=("$*") || true; }
-full_rows() {  # task seed: every row of Tables 1-6 on this task
-  local t=$1 seed=$2
-  add "$t" source_ros source_ros.json - "$seed"
-  add "$t" source_only source_only.json - "$seed"
-  add "$t" oracle oracle.json - "$seed"  # early: the closed gap and the size check need it
-  if want 3 || want 5; then add "$t" st st.json source_ros "$seed"; fi
-  if want 3 || want 4 || want 6; then add "$t" st_bsal st_bsal.json source_ros "$seed"; fi
-  if want 1 || want 2 || want 3 || want 6; then add "$t" stal3d stal3d.json source_ros "$seed"; fi
-  if want 5; then
-    add "$t" st_source_label st_source_label.json source_ros "$seed"
-    add "$t" f_al f_al.json source_only "$seed"
-    add "$t" rg_al rg_al.json source_only "$seed"
-  fi
-  if want 1 || want 2; then
-    add "$t" sn sn.json - "$seed"
-    add "$t" st3d st3d.json source_ros "$seed"
-    add "$t" st3d_pp st3d_pp.json source_ros "$seed"
-  fi
-  if want 4; then
-    for f in "$cfg"/table4/*.json; do add "$t" "$(basename "$f" .json)" "table4/$(basename "$f")" source_ros "$seed"; done
-  fi
-  if want 6; then
-    for f in "$cfg"/table6/*.json; do add "$t" "$(basename "$f" .json)" "table6/$(basename "$f")" source_ros "$seed"; done
-  fi
-  if [[ $fixed == 1 ]]; then
-    for r in st st_bsal stal3d; do add "$t" "${r}_fixed" "$r.json" source_ros "$seed" fixed; done
-  fi
+group() {  # name task seed: one priority group of rows
+  local g=$1 t=$2 seed=$3
+  case "$g" in
+    table3)
+      add "$t" source_ros source_ros.json - "$seed"
+      add "$t" source_only source_only.json - "$seed"
+      add "$t" oracle oracle.json - "$seed"  # the closed gap and the size check need it
+      if want 3 || want 5; then add "$t" st st.json source_ros "$seed"; fi
+      if want 3 || want 4 || want 6; then add "$t" st_bsal st_bsal.json source_ros "$seed"; fi
+      if want 1 || want 2 || want 3 || want 6; then add "$t" stal3d stal3d.json source_ros "$seed"; fi ;;
+    table5)
+      if want 5; then
+        add "$t" st_source_label st_source_label.json source_ros "$seed"
+        add "$t" f_al f_al.json source_only "$seed"
+        add "$t" rg_al rg_al.json source_only "$seed"
+      fi ;;
+    table12)
+      if want 1 || want 2; then
+        add "$t" sn sn.json - "$seed"
+        add "$t" st3d st3d.json source_ros "$seed"
+        add "$t" st3d_pp st3d_pp.json source_ros "$seed"
+      fi ;;
+    table4)
+      if want 4; then
+        for f in "$cfg"/table4/*.json; do add "$t" "$(basename "$f" .json)" "table4/$(basename "$f")" source_ros "$seed"; done
+      fi ;;
+    table6)
+      if want 6; then
+        for f in "$cfg"/table6/*.json; do add "$t" "$(basename "$f" .json)" "table6/$(basename "$f")" source_ros "$seed"; done
+      fi ;;
+    fixed)
+      if [[ $fixed == 1 ]]; then
+        for r in st st_bsal stal3d; do add "$t" "${r}_fixed" "$r.json" source_ros "$seed" fixed; done
+      fi ;;
+  esac
 }
 table1_rows() {  # task seed: Table 1's rows (Source only, SN, ST3D, ST3D++, STAL3D, Oracle)
   local t=$1 seed=$2
@@ -155,7 +200,9 @@ short_rows() {  # task: Source-only / ST3D++ / STAL3D / Oracle (+ the ROS weight
   add "$1" st3d_pp st3d_pp.json source_ros 0
   add "$1" stal3d stal3d.json source_ros 0
 }
-for ((seed = 0; seed < seeds; ++seed)); do full_rows "$main" "$seed"; done
+for g in table3 table5 table12 table4 table6 fixed; do
+  for ((seed = 0; seed < seeds; ++seed)); do group "$g" "$main" "$seed"; done
+done
 if want 1; then
   for ((seed = 0; seed < seeds; ++seed)); do table1_rows waymo_to_kitti "$seed"; done
   for t in waymo_to_lyft waymo_to_nuscenes nuscenes_to_kitti lyft_to_kitti; do short_rows "$t"; done
@@ -175,25 +222,26 @@ run_one() {  # task row config init seed [fixed]
     args+=(--set "source.set.augmentations[0].scale=$(ros_of "$t")")
   fi
   if [[ $row == oracle ]]; then
-    # The oracle trains on the target's labelled train split, with as many optimizer steps as the
-    # source rows (more epochs over its smaller split).
-    local g=${task_tgt[$t]} s=${task_src[$t]}
-    local n_src n_tgt epochs
-    n_src=$(wc -l < "$data/$t/$(folder_of "$s")/ImageSets/train.txt")
-    n_tgt=$(wc -l < "$data/$t/$(folder_of "$g")/ImageSets/train.txt")
-    epochs=${pre_epochs:-$(grep -o '"epochs": *[0-9]*' "$cfg/base/paper_task.json" | head -1 | grep -o '[0-9]*$')}
-    args+=(--set "source.dataset=$(dataset_of "$g")" --set "source.set.root=$data/$t/$(folder_of "$g")"
-           --set "pretrain.epochs=$(((epochs * n_src + n_tgt - 1) / n_tgt))")
+    # The oracle trains on the target's labelled train split for the Stage-I epochs (the splits are
+    # about the size of the sources': 388 KITTI-like frames against 385 Waymo-like ones).
+    local g=${task_tgt[$t]}
+    args+=(--set "source.dataset=$(dataset_of "$g")" --set "source.set.root=$data/$(folder_of "$g")")
   fi
   [[ $init != - ]] && args+=(--set "adapt.init_checkpoint=$out/$t/$init/seed$seed/ckpt/pretrain_final.pt")
   if [[ $variant == fixed ]]; then
     args+=(--set "adapt.pseudo_label.threshold_rule=fixed" --set "name=${row}")
   fi
+  mkdir -p "$dir"
+  if [[ ! -f "$dir/ckpt/latest.txt" ]]; then
+    local from
+    from=$(shared_run "$t" "$row" "$seed")
+    [[ -n $from ]] && adopt_stage1 "$from" "$dir"
+  fi
   local resume=()
   [[ -f "$dir/ckpt/latest.txt" ]] && resume=(--resume)
-  mkdir -p "$dir"
-  "$bin" --threads "$threads" train --config "$cfg/$config" --output "$dir" --no-progress "${args[@]}" \
-    "${resume[@]}" > "$dir/stdout.txt" 2>&1
+  # One process per run folder, even when the script is started twice.
+  flock -n "$dir/.lock" "$bin" --threads "$threads" train --config "$cfg/$config" --output "$dir" --no-progress \
+    "${args[@]}" "${resume[@]}" >> "$dir/stdout.txt" 2>&1
 }
 
 # Runs the jobs, $jobs at a time, in order; a job whose Stage-I weights are not there yet waits for
@@ -247,9 +295,11 @@ run_jobs() {
 if [[ $report_only == 0 ]]; then
   tasks_needed=()
   for j in "${joblist[@]}"; do read -r t _ <<< "$j"; tasks_needed+=("$t"); done
-  for t in $(printf '%s\n' "${tasks_needed[@]}" | sort -u); do
-    echo "== simulating $t into $data/$t (frames already there are kept)"
-    simulate "$t"
+  domains=()
+  for t in $(printf '%s\n' "${tasks_needed[@]}" | sort -u); do domains+=("${task_src[$t]}" "${task_tgt[$t]}"); done
+  for d in $(printf '%s\n' "${domains[@]}" | sort -u); do
+    echo "== simulating $d into $data/$(folder_of "$d") (frames already there are kept)"
+    simulate_domain "$d"
   done
   run_jobs "${joblist[@]}"
 fi

@@ -36,7 +36,7 @@ const char* verdict_name(Verdict v) {
     case Verdict::kAgrees: return "agrees";
     case Verdict::kContradicts: return "contradicts";
     case Verdict::kUndecided: return "undecided";
-    case Verdict::kNoData: return "no data";
+    case Verdict::kNoData: return "n < 2";
   }
   return "?";
 }
@@ -262,8 +262,11 @@ nlohmann::json collect_paper_tables(const nlohmann::json& spec, const std::strin
       for (nlohmann::json& j : table["rows"]) {
         if (j["3d"]["n"].get<int64_t>() == 0 || s3.n == 0 || o3.n == 0) continue;
         const double b = j["bev"]["mean"], d = j["3d"]["mean"];
-        j["closed_gap"] = {{"bev", ob.mean != sb.mean ? (b - sb.mean) / (ob.mean - sb.mean) * 100.0 : NAN},
-                           {"3d", o3.mean != s3.mean ? (d - s3.mean) / (o3.mean - s3.mean) * 100.0 : NAN}};
+        // No gap to close (oracle = source only) gives null, not a division by zero.
+        auto gap = [](double v, double lo, double hi) {
+          return hi != lo ? nlohmann::json((v - lo) / (hi - lo) * 100.0) : nlohmann::json();
+        };
+        j["closed_gap"] = {{"bev", gap(b, sb.mean, ob.mean)}, {"3d", gap(d, s3.mean, o3.mean)}};
       }
       table["oracle_minus_source_only_3d"] = (s3.n && o3.n) ? nlohmann::json(o3.mean - s3.mean) : nlohmann::json();
     }
@@ -333,7 +336,10 @@ std::string paper_tables_markdown(const nlohmann::json& t, const std::string& re
       } else {
         md += " | | | | | |";
       }
-      if (gap) md += r.contains("closed_gap") ? fmt::format(" {:+.1f} % |", r["closed_gap"]["3d"].get<double>()) : " - |";
+      if (gap)
+        md += r.contains("closed_gap") && r["closed_gap"]["3d"].is_number()
+                  ? fmt::format(" {:+.1f} % |", r["closed_gap"]["3d"].get<double>())
+                  : " - |";
       md += r["compute_s"]["n"].get<int64_t>() > 0
                 ? fmt::format(" {:.1f} min |", r["compute_s"]["mean"].get<double>() / 60.0)
                 : " - |";

@@ -161,7 +161,7 @@ TEST(ExperimentConfigs, PaperRowsShareOneSettingAndOverlaysSwapTheTask) {
       "configs/experiments/paper/stal3d.json", {"target.max_val_frames=7"},
       {"configs/experiments/paper/tasks/nuscenes_to_kitti.json"});
   EXPECT_EQ(n2k.source.dataset.name, "nuscenes_like");
-  EXPECT_EQ(n2k.source.dataset.root, "data/paper/nuscenes_to_kitti/sim_nuscenes");
+  EXPECT_EQ(n2k.source.dataset.root, "data/paper/sim_nuscenes");
   EXPECT_EQ(n2k.source.dataset.class_names, base.source.dataset.class_names) << "the row's class list survives";
   EXPECT_EQ(n2k.target.max_val_frames, 7);
   EXPECT_FALSE(n2k.adapt.sfm.is_null());
