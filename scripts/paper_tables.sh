@@ -16,7 +16,12 @@
 #            --tasks waymo_to_kitti,... (only these tasks' runs; default all),
 #            --fixed-thresholds (also the Table 3 rows with ST3D's fixed 0.6 / 0.2 thresholds),
 #            --quick (tiny data and schedules into output/paper_quick: a smoke run of the script)
+#            --refreeze (take the current build's binaries instead of the frozen ones, below)
 # Environment: STAL3D_PAPER_OUT (output/paper), STAL3D_PAPER_DATA (data/paper).
+#
+# Every run of a benchmark uses the same build: at the first start the script copies the stal3d
+# binary and its libraries into <out>/bin (with the git revision they were built from) and runs
+# those, so rebuilding the tree while the benchmark runs changes nothing in it.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -28,6 +33,7 @@ threads=1
 fixed=0
 report_only=0
 quick=0
+refreeze=0
 while (($#)); do
   case "$1" in
     --tables) tables="$2"; shift ;;
@@ -38,6 +44,7 @@ while (($#)); do
     --fixed-thresholds) fixed=1 ;;
     --report-only) report_only=1 ;;
     --quick) quick=1 ;;
+    --refreeze) refreeze=1 ;;
     *) echo "usage: scripts/paper_tables.sh [--tables 1,2,3,4,5,6] [--tasks t1,t2] [--seeds N] [--jobs J] [--threads T]" \
             "[--fixed-thresholds] [--report-only] [--quick]" >&2; exit 2 ;;
   esac
@@ -46,8 +53,6 @@ done
 want() { [[ ",$tables," == *",$1,"* ]]; }
 task_wanted() { [[ -z $tasks || ",$tasks," == *",$1,"* ]]; }
 
-scripts/setup.sh
-bin="${STAL3D_BUILD_DIR:-build}/stal3d/stal3d"
 if [[ $quick == 1 ]]; then
   out="${STAL3D_PAPER_OUT:-output/paper_quick}"; data="${STAL3D_PAPER_DATA:-data/paper_quick}"
   src_frames=24; tgt_frames=32; pre_epochs=1; adapt_epochs=2
@@ -64,6 +69,21 @@ else
 fi
 cfg=configs/experiments/paper
 mkdir -p "$out"
+if [[ ! -x $out/bin/stal3d || $refreeze == 1 ]]; then
+  scripts/setup.sh
+  build="${STAL3D_BUILD_DIR:-build}"
+  mkdir -p "$out/bin.tmp"
+  cp "$build/stal3d/stal3d" "$build"/stal3d/libstal3d.so.* "$build"/ops/libstal3d_ops.so.* "$out/bin.tmp/"
+  { git rev-parse HEAD 2>/dev/null || echo unknown; git status --porcelain 2>/dev/null | grep -q . && echo "(with uncommitted changes)"; } \
+    > "$out/bin.tmp/REVISION" || true
+  rm -rf "$out/bin"
+  mv "$out/bin.tmp" "$out/bin"
+  echo "== froze the binaries of $(head -n 1 "$out/bin/REVISION") into $out/bin"
+else
+  scripts/setup.sh --no-build
+fi
+bin="$out/bin/stal3d"
+export LD_LIBRARY_PATH="$out/bin${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"  # before the build tree's RUNPATH
 
 # task -> source domain, target domain (rain: the KITTI-like target with random rain), ROS range.
 # ROS: ST3D's Waymo -> KITTI range [0.70, 0.95] (secondiou_old_anchor_ros.yaml) and its
