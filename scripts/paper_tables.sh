@@ -264,16 +264,16 @@ run_one() {  # task row config init seed [fixed]
     "${args[@]}" "${resume[@]}" >> "$dir/stdout.txt" 2>&1
 }
 
-# Runs the jobs, $jobs at a time, in order; a job whose Stage-I weights are not there yet waits for
-# running jobs to finish (and is skipped when none is left to make them). A progress line per
-# finished run with the rate and ETA.
+# Runs the jobs, $jobs at a time: whenever a slot is free, the first job in the list whose Stage-I
+# weights are there (or that needs none) starts; jobs whose weights can no longer appear are
+# skipped. A progress line per finished run with the rate and ETA.
 run_jobs() {
-  local todo=()
+  local pending=()
   for j in "$@"; do
     read -r t row config init seed _ <<< "$j"
-    [[ -f "$out/$t/$row/seed$seed/report.json" ]] || todo+=("$j")
+    [[ -f "$out/$t/$row/seed$seed/report.json" ]] || pending+=("$j")
   done
-  local total=${#todo[@]} finished=0 start
+  local total=${#pending[@]} finished=0 start
   start=$(date +%s)
   echo "== $total runs to do ($(( $# - total )) finished earlier), $jobs at a time, $threads thread(s) each"
   ((total == 0)) && return 0
@@ -284,18 +284,30 @@ run_jobs() {
     awk -v f="$finished" -v n="$total" -v e="$el" -v eta="$eta" \
       'BEGIN { printf "   [%d/%d] %.1f runs/h, elapsed %dm, ETA %dm\n", f, n, f * 3600 / (e + 1), e / 60, eta / 60 }'
   }
-  for j in "${todo[@]}"; do
-    read -r t row config init seed _ <<< "$j"
+  ready() {  # job: its Stage-I weights are there (or it needs none)
+    local t row config init seed
+    read -r t row config init seed _ <<< "$1"
+    [[ $init == - || -f "$out/$t/$init/seed$seed/ckpt/pretrain_final.pt" ]]
+  }
+  while ((${#pending[@]} > 0)); do
     while (($(jobs -rp | wc -l) >= jobs)); do wait -n || true; progress; done
-    if [[ $init != - ]]; then
-      local weights="$out/$t/$init/seed$seed/ckpt/pretrain_final.pt"
-      while [[ ! -f $weights ]] && (($(jobs -rp | wc -l) > 0)); do wait -n || true; progress; done
-      if [[ ! -f $weights ]]; then
+    local pick=-1 i
+    for i in "${!pending[@]}"; do
+      if ready "${pending[$i]}"; then pick=$i; break; fi
+    done
+    if ((pick < 0)); then
+      if (($(jobs -rp | wc -l) > 0)); then wait -n || true; progress; continue; fi
+      for j in "${pending[@]}"; do
+        read -r t row config init seed _ <<< "$j"
         echo "   skip $t/$row/seed$seed: $init/seed$seed has no Stage-I weights"
         finished=$((finished + 1))
-        continue
-      fi
+      done
+      break
     fi
+    local j=${pending[$pick]}
+    unset 'pending[pick]'
+    pending=("${pending[@]}")
+    read -r t row config init seed _ <<< "$j"
     (
       s=$(date +%s)
       if run_one $j; then r=ok; else r="FAILED (see $out/$t/$row/seed$seed/stdout.txt)"; fi
@@ -305,11 +317,11 @@ run_jobs() {
   done
   while (($(jobs -rp | wc -l) > 0)); do wait -n || true; progress; done
   local ok=0
-  for j in "${todo[@]}"; do
+  for j in "$@"; do
     read -r t row config init seed _ <<< "$j"
     [[ -f "$out/$t/$row/seed$seed/report.json" ]] && ok=$((ok + 1))
   done
-  echo "== $ok of $total runs finished, $(( $(date +%s) - start )) s"
+  echo "== $ok of $# runs finished, $(( $(date +%s) - start )) s"
 }
 
 if [[ $report_only == 0 ]]; then
