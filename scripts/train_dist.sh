@@ -7,10 +7,15 @@
 #     output/dist_example/stal3d, simulating the data first if data/dist_example is missing.
 #
 # Several machines (a shared file system for the run folder, so that any rank can resume): start
-# the same command on every machine, rank 0 first, each with its own rank:
+# the same command on every machine, rank 0 first, each with its own rank and the job's secret in
+# STAL3D_DIST_TOKEN (the same on every machine; the rendezvous store admits only processes that
+# prove it, and it seals the ranks' exchanges):
 #   scripts/train_dist.sh node <rank> <world_size> <master_addr> [port] [-- extra train args]
-#   e.g. on host A (10.0.0.1):  scripts/train_dist.sh node 0 2 10.0.0.1
+#   e.g. once:                  export STAL3D_DIST_TOKEN=$(head -c 32 /dev/urandom | base64)
+#                               (hand the same value to every machine, e.g. through your scheduler)
+#        on host A (10.0.0.1):  scripts/train_dist.sh node 0 2 10.0.0.1
 #        on host B:             scripts/train_dist.sh node 1 2 10.0.0.1
+# Rank 0 serves the store on <master_addr> only.
 # Pass --dist-interface eth0 (or GLOO_SOCKET_IFNAME=eth0) or --dist-addr <this host's address>
 # when the host name does not resolve to a routable address (containers). The same flags can come
 # from torchrun's RANK / WORLD_SIZE / MASTER_ADDR / MASTER_PORT environment. A rank that dies stops
@@ -45,6 +50,9 @@ case "$mode" in
     ;;
   node)
     [[ $# -ge 3 ]] || { echo "usage: scripts/train_dist.sh node <rank> <world_size> <master_addr> [port] [-- args]" >&2; exit 2; }
+    [[ -n "${STAL3D_DIST_TOKEN:-}" ]] || {
+      echo "scripts/train_dist.sh node: set STAL3D_DIST_TOKEN to the job's secret, the same on every machine" \
+           "(e.g. export STAL3D_DIST_TOKEN=\$(head -c 32 /dev/urandom | base64))" >&2; exit 2; }
     rank=$1 world=$2 addr=$3; shift 3
     port=29500
     if [[ $# -gt 0 && "$1" != "--" ]]; then port=$1; shift; fi

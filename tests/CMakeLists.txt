@@ -82,6 +82,7 @@ target_include_directories(stal3d_dist_worker PRIVATE ${CMAKE_CURRENT_SOURCE_DIR
 target_link_libraries(stal3d_dist_worker PRIVATE stal3d)
 stal3d_add_test_suite(stal3d_dist_tests
   distributed/test_process_group.cpp
+  distributed/test_dist_security.cpp
   distributed/test_distributed_trainer.cpp)
 add_dependencies(stal3d_dist_tests stal3d_dist_worker stal3d_cli)
 target_compile_definitions(stal3d_dist_tests PRIVATE STAL3D_DIST_WORKER="$<TARGET_FILE:stal3d_dist_worker>"

@@ -15,6 +15,9 @@ target_sources(stal3d PRIVATE
   evaluation/evaluate_checkpoint.cpp
   evaluation/predict_frame.cpp
   distributed/dist_options.cpp
+  distributed/hmac_sha256.cpp
+  distributed/job_secret.cpp
+  distributed/auth_store.cpp
   distributed/process_group.cpp
   distributed/local_launcher.cpp
   trainer.cpp)

@@ -141,8 +141,11 @@ struct Trainer::State {
     tty = opt.progress && isatty(1) != 0 && is_main();
     say("stal3d train: " + cfg.name + " (" + cfg.tag + ") -> " + out);
     if (pg)
-      say("data-parallel: " + std::to_string(world()) + " ranks (rendezvous " + pg->options().master_addr + ":" +
-          std::to_string(pg->options().master_port) + "), global batch = ranks x batch_size x accumulate_steps");
+      say("data-parallel: " + std::to_string(world()) + " ranks (rendezvous " +
+          (pg->options().store_file.empty()
+               ? "store " + pg->options().master_addr + ":" + std::to_string(pg->options().master_port)
+               : std::string("file store on this machine")) +
+          "), global batch = ranks x batch_size x accumulate_steps");
 
     at::manual_seed(static_cast<uint64_t>(cfg.seed));
     model = nn::SecondIoU(cfg.model.model);

@@ -53,7 +53,9 @@ void run_train(TrainCommandOptions o) {
   to.output_dir = o.output;
   to.resume = o.resume;
   to.progress = !o.no_progress;
-  const trainers::dist::DistOptions& dist = o.dist;  // flags, else the environment (CLI11 envname)
+  trainers::dist::DistOptions dist = o.dist;  // flags, else the environment (CLI11 envname)
+  // The ranks --nproc starts meet in the launcher's private file store.
+  if (const char* f = std::getenv("STAL3D_DIST_STORE_FILE"); f != nullptr && *f != '\0') dist.store_file = f;
   to.crash_after_steps = test_crash_after_steps(dist.rank);
   if (dist.distributed()) {
     try {
@@ -100,6 +102,10 @@ void register_train(CLI::App& app, Action* action) {
   sub->add_option("--master-port", d.master_port, "the rendezvous port")->envname("MASTER_PORT");
   sub->add_option("--dist-interface", d.interface, "network interface for Gloo")->envname("GLOO_SOCKET_IFNAME");
   sub->add_option("--dist-addr", d.local_addr, "this rank's address for Gloo (default: from the host name)");
+  sub->add_option("--dist-token", d.token,
+                  "the job's secret, the same on every rank of a multi-machine job (the store admits only processes "
+                  "that prove it; --nproc makes its own)")
+      ->envname("STAL3D_DIST_TOKEN");
   sub->add_option("--dist-timeout", d.timeout_s, "seconds a rank waits for its peers before stopping with an error")
       ->envname("STAL3D_DIST_TIMEOUT");
   sub->callback([options, action] { *action = [options] { run_train(*options); }; });

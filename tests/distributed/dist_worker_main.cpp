@@ -2,6 +2,9 @@
 // MASTER_PORT in the environment:
 //   stal3d_dist_worker sync  <out_dir>   broadcast, K averaged steps of the toy problem, collectives
 //   stal3d_dist_worker crash <out_dir>   rank 1 dies after one step; rank 0 must get an error
+//   stal3d_dist_worker tamper <out_dir>  rank 1 forges its share of an exchange; rank 0 must refuse it
+//   stal3d_dist_worker probe <out_dir>   not a rank: connects to the job's store with the
+//                                        STAL3D_DIST_TOKEN it has (maybe none); must be refused
 // Results go to <out_dir>/rank<r>.*; exit status 0 = the scenario ran as designed.
 
 #include <ATen/ATen.h>
@@ -12,8 +15,15 @@
 #include <iostream>
 #include <string>
 
+#include <torch/csrc/distributed/c10d/PrefixStore.hpp>
+
+#include <chrono>
+#include <thread>
+
 #include "distributed/toy_problem.h"
 #include "stal3d/common/runtime.h"
+#include "stal3d/trainers/distributed/auth_store.h"
+#include "stal3d/trainers/distributed/job_secret.h"
 #include "stal3d/trainers/distributed/process_group.h"
 
 using namespace stal3d;
@@ -43,7 +53,7 @@ void step(trainers::dist::ProcessGroup& pg, toy::Params& p, trainers::AdamOneCyc
 
 int main(int argc, char** argv) {
   if (argc != 3) {
-    std::cerr << "usage: stal3d_dist_worker sync|crash <out_dir>\n";
+    std::cerr << "usage: stal3d_dist_worker sync|crash|tamper|probe <out_dir>\n";
     return 2;
   }
   RuntimeOptions ro;
@@ -53,6 +63,16 @@ int main(int argc, char** argv) {
   trainers::dist::DistOptions o = trainers::dist::dist_options_from_env();
   o.timeout_s = 30;
   o.bucket_bytes = 100;  // several buckets even for this small model
+  if (scenario == "probe") {
+    try {
+      trainers::dist::AuthStore store(o.master_addr, o.master_port, o.token, std::chrono::seconds(30));
+      store.set("probe", {1});
+      return 4;  // admitted: the store let a stranger in
+    } catch (const std::exception& e) {
+      std::ofstream(out + "/probe.error") << e.what() << "\n";
+      return 0;
+    }
+  }
   try {
     trainers::dist::ProcessGroup pg(o);
     const std::string me = out + "/rank" + std::to_string(pg.rank());
@@ -70,6 +90,25 @@ int main(int argc, char** argv) {
       f << "unused_grad_defined " << p.all[5].grad().defined() << "\n";
       pg.barrier();
       return 0;
+    }
+    if (scenario == "tamper") {
+      if (pg.rank() == 1) {
+        // Write a share under rank 1's key that was sealed with another secret.
+        auto store = c10::make_intrusive<trainers::dist::AuthStore>(o.master_addr, o.master_port, o.token,
+                                                                    std::chrono::seconds(30));
+        c10d::PrefixStore job(trainers::dist::JobSecret(o.token).key_prefix(), store);
+        const std::string forged = trainers::dist::JobSecret("not the job's").seal("names", 1, "rank-1-says-hi");
+        job.set("stal3d/names/1", std::vector<uint8_t>(forged.begin(), forged.end()));
+        std::this_thread::sleep_for(std::chrono::seconds(3));
+        return 0;
+      }
+      try {
+        pg.all_gather("names", "rank-0-says-hi");
+      } catch (const c10::Error& e) {
+        std::ofstream(me + ".error") << e.what_without_backtrace() << "\n";
+        return 0;
+      }
+      return 4;  // merged the forged share
     }
     if (scenario == "crash") {
       step(pg, p, opt, 0);

@@ -11,7 +11,10 @@
 #include <filesystem>
 #include <fstream>
 #include <sstream>
+#include <thread>
 
+#include "distributed/net_sockets.h"
+#include "distributed/spawn.h"
 #include "stal3d/config/config_loader.h"
 #include "stal3d/config/experiment_config.h"
 #include "stal3d/modules/detectors/second_iou.h"
@@ -115,7 +118,7 @@ TEST(DistributedTrainer, TwoRanksEqualOneProcessAccumulatingTheirMicroBatches) {
   train_here("stal3d", adapt_overrides({"adapt.accumulate_steps=2"}), acc);
   train_here("stal3d", adapt_overrides({}), plain);
   const std::string log = read_text(dist + ".log");
-  EXPECT_NE(log.find("launching 2 ranks on 127.0.0.1"), std::string::npos) << log;
+  EXPECT_NE(log.find("launching 2 ranks (rendezvous: a private file store"), std::string::npos) << log;
   EXPECT_NE(log.find("data-parallel: 2 ranks"), std::string::npos) << log;
 
   // The round: each rank labelled half of the target split, rank 0 merged the shares.
@@ -193,6 +196,38 @@ TEST(DistributedTrainer, AKilledRankStopsTheJobWithAnErrorAndTheJobResumes) {
   const std::string resumed = read_text(out + ".resume.log");
   EXPECT_NE(resumed.find("resumed adapt after epoch 1"), std::string::npos) << resumed;
   EXPECT_TRUE(fs::exists(out + "/report.json"));
+}
+
+// Issue 25: the ranks of `--nproc` meet in a private file store and talk over loopback, so while
+// the job runs none of its processes has a TCP socket (listening or connected) on an address another
+// machine could reach.
+TEST(DistributedTrainer, LocalRanksListenOnLoopbackOnly) {
+  const std::string out = fresh_dir("loopback");
+  std::string cmd = "cd " + quote(STAL3D_SOURCE_DIR) + " && exec " + quote(STAL3D_CLI) +
+                    " --threads 2 train --no-progress --nproc 2 --config " +
+                    quote(source_path("configs/experiments/stal3d.json")) + " --output " + quote(out);
+  for (const std::string& s : tiny_overrides()) cmd += " --set " + quote(s);
+  for (const std::string& s : adapt_overrides({})) cmd += " --set " + quote(s);
+  cmd += " > " + quote(out + ".log") + " 2>&1";
+  const pid_t launcher = spawn({"/bin/sh", "-c", cmd}, {});
+  std::vector<TcpSocket> seen;
+  int status = -1;
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(300);
+  while (std::chrono::steady_clock::now() < deadline) {
+    if (::waitpid(launcher, &status, WNOHANG) == launcher) break;
+    std::vector<int> pids = children_of(launcher);
+    pids.push_back(launcher);
+    for (const TcpSocket& l : tcp_sockets(pids)) seen.push_back(l);
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  ASSERT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << read_text(out + ".log");
+  EXPECT_FALSE(seen.empty()) << "the check has teeth: the ranks' Gloo connections must show up";
+  for (const TcpSocket& l : seen) {
+    EXPECT_TRUE(l.loopback()) << "a rank had a " << (l.listening ? "listening" : "connected") << " socket on "
+                              << l.address << ":" << l.port;
+  }
+  const std::string log = read_text(out + ".log");
+  EXPECT_NE(log.find("private file store"), std::string::npos) << log;
 }
 
 }  // namespace

@@ -9,6 +9,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <optional>
 #include <sstream>
 
 #include "distributed/spawn.h"
@@ -28,14 +29,27 @@ std::string fresh_dir(const std::string& name) {
   return p.string();
 }
 
-// Starts ranks 0 and 1 of `scenario`; returns their exit statuses (-1 = still running at the deadline).
-std::vector<int> run_pair(const std::string& scenario, const std::string& dir, double deadline_s) {
+const std::string kToken = "the-test-job's-secret";
+
+// Starts ranks 0 and 1 of `scenario` as a multi-machine job on loopback (the authenticated store),
+// and, when `stranger_token` is given, a third process that tries to join the store with it while
+// the job runs; returns the exit statuses (-1 = still running at the deadline), the stranger's last.
+std::vector<int> run_pair(const std::string& scenario, const std::string& dir, double deadline_s,
+                          const std::optional<std::string>& stranger_token = std::nullopt) {
   const int port = trainers::dist::free_local_port();
+  const std::vector<std::string> job = {"WORLD_SIZE=2", "MASTER_ADDR=127.0.0.1", "MASTER_PORT=" + std::to_string(port)};
   std::vector<pid_t> pids;
   for (int r = 0; r < 2; ++r) {
-    pids.push_back(spawn({STAL3D_DIST_WORKER, scenario, dir},
-                         {"RANK=" + std::to_string(r), "WORLD_SIZE=2", "MASTER_ADDR=127.0.0.1",
-                          "MASTER_PORT=" + std::to_string(port)}));
+    std::vector<std::string> env = job;
+    env.insert(env.end(), {"RANK=" + std::to_string(r), "STAL3D_DIST_TOKEN=" + kToken});
+    pids.push_back(spawn({STAL3D_DIST_WORKER, scenario, dir}, env));
+  }
+  if (stranger_token) {
+    std::vector<std::string> env = job;
+    env.push_back("RANK=1");
+    // unsetenv is not spawn's business: an empty value is "no token".
+    env.push_back("STAL3D_DIST_TOKEN=" + *stranger_token);
+    pids.push_back(spawn({STAL3D_DIST_WORKER, "probe", dir}, env));
   }
   std::vector<int> codes;
   for (pid_t p : pids) codes.push_back(wait_for(p, deadline_s));
@@ -106,6 +120,37 @@ TEST(ProcessGroup, ADeadRankMakesTheOtherStopWithAnError) {
   EXPECT_LT(seconds, 60.0);
 }
 
+// Issue 25: a process without the job's secret, or with a wrong one, is refused by the store while
+// the job runs, and the job ends exactly as it does alone.
+TEST(ProcessGroup, StrangersAreRefusedAndTheJobGoesOn) {
+  std::vector<float> ref;
+  for (const at::Tensor& t : toy::reference(2)) {
+    for (int64_t i = 0; i < t.numel(); ++i) ref.push_back(t.reshape({-1})[i].item<float>());
+  }
+  for (const std::string token : {"", "a wrong guess"}) {
+    SCOPED_TRACE(token.empty() ? "no token" : "a wrong token");
+    const std::string dir = fresh_dir(token.empty() ? "stranger_none" : "stranger_wrong");
+    const std::vector<int> codes = run_pair("sync", dir, 120, token);
+    ASSERT_EQ(codes, (std::vector<int>{0, 0, 0})) << "the ranks finish, the stranger is refused (4 = admitted)";
+    const std::string refusal = read_text(dir + "/probe.error");
+    EXPECT_NE(refusal.find("does not hold the job's secret"), std::string::npos) << refusal;
+    const std::vector<float> r0 = read_floats(dir + "/rank0.bin"), r1 = read_floats(dir + "/rank1.bin");
+    ASSERT_EQ(r0.size(), ref.size());
+    EXPECT_EQ(r0, r1);
+    double worst = 0;
+    for (size_t i = 0; i < ref.size(); ++i) worst = std::max(worst, std::abs(static_cast<double>(ref[i] - r0[i])));
+    EXPECT_LT(worst, 1e-5);
+  }
+}
+
+TEST(ProcessGroup, ATamperedShareStopsTheExchangeNamingTheRank) {
+  const std::string dir = fresh_dir("tamper");
+  const std::vector<int> codes = run_pair("tamper", dir, 90);
+  EXPECT_EQ(codes, (std::vector<int>{0, 0})) << "4 = rank 0 merged the forged share";
+  const std::string error = read_text(dir + "/rank0.error");
+  EXPECT_NE(error.find("the share of rank 1 under 'names' fails its check"), std::string::npos) << error;
+}
+
 TEST(DistOptions, ValidationNamesTheField) {
   trainers::dist::DistOptions o;
   o.world_size = 2;
@@ -117,6 +162,13 @@ TEST(DistOptions, ValidationNamesTheField) {
   o.master_port = 29500;
   o.timeout_s = 0;
   STAL3D_EXPECT_THROWS_WITH(trainers::dist::validate(o), "timeout must be > 0");
+  o.timeout_s = 10;
+  STAL3D_EXPECT_THROWS_WITH(trainers::dist::validate(o), "a multi-machine job needs a secret that every rank holds");
+  o.token = "t";
+  EXPECT_NO_THROW(trainers::dist::validate(o));
+  o.token.clear();
+  o.store_file = "/tmp/some/store";  // the ranks of one machine (--nproc)
+  EXPECT_NO_THROW(trainers::dist::validate(o));
 }
 
 TEST(DistOptions, ReadsTheTorchrunEnvironment) {

@@ -97,8 +97,9 @@ TEST(ExperimentSmoke, EveryShippedExperimentRunsTwoSteps) {
         EXPECT_TRUE(has_key_with_prefix(r, "loss/tgt/")) << r.dump();
       }
     }
-    if (path == "configs/experiments/paper/st_source_label.json" && !steps.empty())
+    if (path == "configs/experiments/paper/st_source_label.json" && !steps.empty()) {
       EXPECT_TRUE(has_key_with_prefix(steps[0], "loss/src/")) << "the row with source labels trains on them";
+    }
     ++n;
   }
   EXPECT_GE(n, 45);

@@ -219,7 +219,9 @@ TEST(TrainerRun, QuantileThresholdsFollowTheRoundsCandidates) {
     const trainers::RoundFile r1 = trainers::read_round_file(out + "/ps_label/round_1.json");
     ASSERT_TRUE(r0.thresholds && r1.thresholds);
     EXPECT_EQ(r0.thresholds->pos, rounds[0]["thresholds"]["pos"].get<std::vector<double>>());
-    if (std::string(from) == "first_round") EXPECT_EQ(r1.thresholds->pos, r0.thresholds->pos);
+    if (std::string(from) == "first_round") {
+      EXPECT_EQ(r1.thresholds->pos, r0.thresholds->pos);
+    }
   }
 }
 

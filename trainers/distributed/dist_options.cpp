@@ -30,6 +30,8 @@ DistOptions dist_options_from_env(DistOptions o) {
   if (const char* a = env("MASTER_ADDR")) o.master_addr = a;
   o.master_port = static_cast<int>(env_int("MASTER_PORT", o.master_port));
   if (const char* i = env("GLOO_SOCKET_IFNAME")) o.interface = i;
+  if (const char* t = env("STAL3D_DIST_TOKEN")) o.token = t;
+  if (const char* f = env("STAL3D_DIST_STORE_FILE")) o.store_file = f;
   if (const char* t = env("STAL3D_DIST_TIMEOUT")) {
     char* end = nullptr;
     o.timeout_s = std::strtod(t, &end);
@@ -47,6 +49,10 @@ void validate(const DistOptions& o) {
   TORCH_CHECK(!o.master_addr.empty(), "distributed: the master address is empty");
   TORCH_CHECK(o.timeout_s > 0, "distributed: timeout must be > 0 seconds, got ", o.timeout_s);
   TORCH_CHECK(o.bucket_bytes > 0, "distributed: bucket size must be > 0 bytes, got ", o.bucket_bytes);
+  TORCH_CHECK(!o.distributed() || !o.store_file.empty() || !o.token.empty(),
+              "distributed: a multi-machine job needs a secret that every rank holds: pass the same --dist-token "
+              "(or STAL3D_DIST_TOKEN) to every rank, e.g. one from `head -c 32 /dev/urandom | base64`; the store "
+              "admits only processes that prove it");
 }
 
 }  // namespace stal3d::trainers::dist

@@ -8,11 +8,17 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <cerrno>
 #include <chrono>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
 #include <fstream>
 #include <iostream>
 #include <iterator>
 #include <thread>
+
+#include "stal3d/trainers/distributed/hmac_sha256.h"
 
 namespace stal3d::trainers::dist {
 namespace {
@@ -79,16 +85,29 @@ int free_local_port() {
   return ntohs(addr.sin_port);
 }
 
+std::string private_dir() {
+  const char* tmp = std::getenv("TMPDIR");
+  std::string templ = std::string(tmp != nullptr && *tmp != '\0' ? tmp : "/tmp") + "/stal3d-dist-XXXXXX";
+  // mkdtemp makes the folder with mode 0700: no other user can open the store file in it.
+  TORCH_CHECK(::mkdtemp(templ.data()) != nullptr, "launch_local_ranks: cannot create a private folder under ",
+              templ.substr(0, templ.size() - 18), ": ", std::strerror(errno));
+  return templ;
+}
+
 int launch_local_ranks(const std::vector<std::string>& argv, const LaunchOptions& o) {
   TORCH_CHECK(o.nproc >= 1, "--nproc must be >= 1, got ", o.nproc);
   TORCH_CHECK(o.threads_per_rank >= 1, "launch_local_ranks: threads per rank must be >= 1");
-  const int port = o.master_port > 0 ? o.master_port : free_local_port();
   const std::vector<std::string> args = rank_argv(argv, o.threads_per_rank);
   std::vector<char*> cargs;
   for (const std::string& a : args) cargs.push_back(const_cast<char*>(a.c_str()));
   cargs.push_back(nullptr);
-  std::cout << "stal3d: launching " << o.nproc << " ranks on 127.0.0.1:" << port << ", " << o.threads_per_rank
-            << " threads each" << std::endl;
+  // The rendezvous is a file store in a private folder and Gloo runs on loopback: the job opens no
+  // port outside this machine. The ranks share a fresh secret that seals their exchanges.
+  const std::string dir = private_dir();
+  const std::string store = dir + "/store";
+  const std::string token = to_hex(sha256(random_bytes(32)));
+  std::cout << "stal3d: launching " << o.nproc << " ranks (rendezvous: a private file store in " << dir
+            << ", collectives on loopback), " << o.threads_per_rank << " threads each" << std::endl;
 
   std::vector<pid_t> pids;
   for (int r = 0; r < o.nproc; ++r) {
@@ -98,7 +117,8 @@ int launch_local_ranks(const std::vector<std::string>& argv, const LaunchOptions
       ::setenv("RANK", std::to_string(r).c_str(), 1);
       ::setenv("WORLD_SIZE", std::to_string(o.nproc).c_str(), 1);
       ::setenv("MASTER_ADDR", "127.0.0.1", 1);
-      ::setenv("MASTER_PORT", std::to_string(port).c_str(), 1);
+      ::setenv("STAL3D_DIST_STORE_FILE", store.c_str(), 1);
+      ::setenv("STAL3D_DIST_TOKEN", token.c_str(), 1);
       ::execv("/proc/self/exe", cargs.data());
       std::cerr << "stal3d: rank " << r << ": exec of " << args[0] << " failed" << std::endl;
       ::_exit(127);
@@ -142,6 +162,8 @@ int launch_local_ranks(const std::vector<std::string>& argv, const LaunchOptions
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(50));
   }
+  std::error_code ec;
+  std::filesystem::remove_all(dir, ec);
   return first_failure;
 }
 

@@ -9,12 +9,15 @@
 #include <ATen/ATen.h>
 #include <c10/util/Exception.h>
 #include <torch/utils.h>
+#include <torch/csrc/distributed/c10d/FileStore.hpp>
 #include <torch/csrc/distributed/c10d/PrefixStore.hpp>
 #include <torch/csrc/distributed/c10d/ProcessGroupGloo.hpp>
-#include <torch/csrc/distributed/c10d/TCPStore.hpp>
 
 #include <chrono>
 #include <map>
+
+#include "stal3d/trainers/distributed/auth_store.h"
+#include "stal3d/trainers/distributed/job_secret.h"
 
 namespace stal3d::trainers::dist {
 namespace {
@@ -34,6 +37,8 @@ std::string where(const DistOptions& o) {
 }  // namespace
 
 struct ProcessGroup::Impl {
+  std::unique_ptr<AuthStoreServer> server;  // rank 0 of a multi-machine job
+  JobSecret secret;
   c10::intrusive_ptr<c10d::Store> store;
   c10::intrusive_ptr<c10d::ProcessGroupGloo> pg;
   std::vector<at::Tensor> buckets;  // reused gradient buffers (no fresh pages every step)
@@ -57,27 +62,37 @@ struct ProcessGroup::Impl {
 ProcessGroup::ProcessGroup(const DistOptions& options) : options_(options), impl_(std::make_unique<Impl>()) {
   validate(options_);
   const std::chrono::milliseconds timeout = to_ms(options_.timeout_s);
-  c10d::TCPStoreOptions so;
-  so.port = static_cast<std::uint16_t>(options_.master_port);
-  so.isServer = options_.rank == 0;
-  so.numWorkers = static_cast<std::size_t>(options_.world_size);
-  so.waitWorkers = true;
-  so.timeout = timeout;
+  impl_->secret = JobSecret(options_.token);
+  const bool local = !options_.store_file.empty();
+  c10::intrusive_ptr<c10d::Store> store;
   try {
-    impl_->store = c10::make_intrusive<c10d::TCPStore>(options_.master_addr, so);
+    if (local) {
+      store = c10::make_intrusive<c10d::FileStore>(options_.store_file, options_.world_size);
+      store->setTimeout(timeout);
+    } else {
+      // Rank 0 serves the store on the master address the job was given, and nowhere else.
+      if (options_.rank == 0)
+        impl_->server = std::make_unique<AuthStoreServer>(options_.master_addr, options_.master_port, options_.token);
+      store = c10::make_intrusive<AuthStore>(options_.master_addr, options_.master_port, options_.token, timeout);
+    }
   } catch (const std::exception& e) {
-    TORCH_CHECK(false, "distributed: ", where(options_), " could not ", options_.rank == 0 ? "serve" : "reach",
-                " the rendezvous store at ", options_.master_addr, ":", options_.master_port, " within ",
-                options_.timeout_s, " s (are all ", options_.world_size,
-                " ranks started with the same MASTER_ADDR / MASTER_PORT?): ", e.what());
+    TORCH_CHECK(false, "distributed: ", where(options_), " could not ",
+                local ? "open the file store " + options_.store_file
+                      : std::string(options_.rank == 0 ? "serve" : "reach") + " the rendezvous store at " +
+                            options_.master_addr + ":" + std::to_string(options_.master_port),
+                " within ", options_.timeout_s, " s (are all ", options_.world_size,
+                " ranks started with the same MASTER_ADDR / MASTER_PORT and --dist-token?): ",
+                c10::GetExceptionString(e));
   }
+  // The job's keys live under a prefix only holders of the secret can name.
+  impl_->store = c10::make_intrusive<c10d::PrefixStore>(impl_->secret.key_prefix(), store);
   auto po = c10d::ProcessGroupGloo::Options::create(timeout);
   try {
     if (!options_.interface.empty()) {
       po->devices.push_back(c10d::ProcessGroupGloo::createDeviceForInterface(options_.interface));
     } else if (!options_.local_addr.empty()) {
       po->devices.push_back(c10d::ProcessGroupGloo::createDeviceForHostname(options_.local_addr));
-    } else if (is_loopback(options_.master_addr)) {
+    } else if (local || is_loopback(options_.master_addr)) {
       po->devices.push_back(c10d::ProcessGroupGloo::createDeviceForHostname("127.0.0.1"));
     } else {
       po->devices.push_back(c10d::ProcessGroupGloo::createDefaultDevice());
@@ -221,7 +236,10 @@ void ProcessGroup::barrier() { impl_->wait(impl_->pg->barrier(), options_, "barr
 
 std::vector<std::string> ProcessGroup::all_gather(const std::string& key, const std::string& mine) {
   const std::string base = "stal3d/" + key + "/";
-  impl_->store->set(base + std::to_string(options_.rank), std::vector<uint8_t>(mine.begin(), mine.end()));
+  // Each share carries its rank and a seal keyed by the job's secret: a share that was changed, or
+  // written by a process that is not a rank of this job, stops the exchange naming the rank.
+  const std::string sealed = impl_->secret.seal(key, options_.rank, mine);
+  impl_->store->set(base + std::to_string(options_.rank), std::vector<uint8_t>(sealed.begin(), sealed.end()));
   std::vector<std::string> all;
   for (int r = 0; r < options_.world_size; ++r) {
     if (r == options_.rank) {
@@ -235,7 +253,7 @@ std::vector<std::string> ProcessGroup::all_gather(const std::string& key, const 
       TORCH_CHECK(false, "distributed: ", where(options_), " did not receive '", key, "' from rank ", r, " within ",
                   options_.timeout_s, " s: ", e.what());
     }
-    all.emplace_back(bytes.begin(), bytes.end());
+    all.push_back(impl_->secret.open(key, r, std::string(bytes.begin(), bytes.end())));
   }
   // Everyone has read every value before any is dropped from the store.
   barrier();

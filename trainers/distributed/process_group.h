@@ -1,5 +1,6 @@
 #pragma once
-// The collectives data-parallel training needs, on PyTorch's own c10d engine (TCPStore rendezvous,
+// The collectives data-parallel training needs, on PyTorch's own c10d engine (a rendezvous store: c10d's
+// FileStore for the ranks of one machine, the authenticated auth_store.h across machines;
 // ProcessGroupGloo). LibTorch's C++ frontend has no DistributedDataParallel, so this is the recipe
 // DDP runs, made explicit: identical replicas (broadcast from rank 0), local forward / backward,
 // gradients all-reduced in a few flat buckets and averaged, then the same optimizer step
@@ -60,7 +61,9 @@ class ProcessGroup {
   void barrier();
 
   // Every rank contributes one string under `key`; all ranks receive all of them, in rank order.
-  // Carried by the store (no shared file system needed); `key` must be new for each exchange.
+  // Carried by the store (no shared file system needed); `key` must be new for each exchange. Each
+  // share is sealed with the job's secret (job_secret.h): one that was changed or not written by
+  // that rank of this job throws, naming the rank, instead of being returned.
   std::vector<std::string> all_gather(const std::string& key, const std::string& mine);
 
  private:
