@@ -1,5 +1,7 @@
-# Installs the build tree into a scratch prefix, then configures, builds and runs tests/consumer
-# against it. Run as: cmake -DBUILD_DIR=... -DCONSUMER_SOURCE=... -DWORK_DIR=... -P check_consumer.cmake
+# Installs the build tree into a scratch prefix, runs the installed CLI (--version, eval on the real
+# KITTI sample) and loads the installed ops library from Python, all with LD_LIBRARY_PATH unset, then
+# configures, builds and runs tests/consumer against the prefix.
+# Run as: cmake -DBUILD_DIR=... -DCONSUMER_SOURCE=... -DWORK_DIR=... -DSHARED_DATA=... -P check_consumer.cmake
 file(REMOVE_RECURSE "${WORK_DIR}")
 set(prefix "${WORK_DIR}/prefix")
 execute_process(COMMAND ${CMAKE_COMMAND} --install "${BUILD_DIR}" --prefix "${prefix}"
@@ -12,6 +14,32 @@ foreach(f include/stal3d/ops/ops.h include/stal3d/version.h include/stal3d/commo
     message(FATAL_ERROR "the install tree lacks ${f}")
   endif()
 endforeach()
+# The installed program and libraries find each other from the prefix alone.
+set(no_path ${CMAKE_COMMAND} -E env --unset=LD_LIBRARY_PATH)
+execute_process(COMMAND ${no_path} "${prefix}/bin/stal3d" --version RESULT_VARIABLE rc OUTPUT_VARIABLE out
+                ERROR_VARIABLE err)
+if(NOT rc EQUAL 0 OR NOT out MATCHES "^stal3d [0-9]")
+  message(FATAL_ERROR "the installed stal3d --version failed (${rc}): ${out}${err}")
+endif()
+set(sample "${SHARED_DATA}/real/kitti_eval_sample")
+if(EXISTS "${sample}/frame_ids.txt")
+  execute_process(COMMAND ${no_path} "${prefix}/bin/stal3d" --threads 1 eval --gt "${sample}/gt"
+                          --frames "${sample}/frame_ids.txt" --pred "${sample}/det/data" --classes Car
+                  RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
+  if(NOT rc EQUAL 0 OR NOT out MATCHES "Car AP_R40@0.70")
+    message(FATAL_ERROR "the installed stal3d eval failed (${rc}): ${out}${err}")
+  endif()
+endif()
+file(GLOB ops_lib "${prefix}/lib*/libstal3d_ops.so" "${prefix}/lib*/*/libstal3d_ops.so")
+find_program(system_python python3 PATHS /usr/bin NO_DEFAULT_PATH)
+if(system_python AND ops_lib)
+  execute_process(COMMAND ${no_path} ${system_python} -c
+                          "import sys\ntry:\n import torch\nexcept ImportError:\n sys.exit(77)\ntorch.ops.load_library(sys.argv[1])\nprint(torch.ops.stal3d.version())"
+                          ${ops_lib} RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
+  if(NOT rc EQUAL 0 AND NOT rc EQUAL 77)
+    message(FATAL_ERROR "python could not load the installed ${ops_lib} (${rc}): ${out}${err}")
+  endif()
+endif()
 execute_process(COMMAND ${CMAKE_COMMAND} -S "${CONSUMER_SOURCE}" -B "${WORK_DIR}/build"
                         -DCMAKE_PREFIX_PATH=${prefix} -DCMAKE_BUILD_TYPE=Release
                 RESULT_VARIABLE rc)

@@ -5,6 +5,8 @@
 //   stal3d_dist_worker tamper <out_dir>  rank 1 forges its share of an exchange; rank 0 must refuse it
 //   stal3d_dist_worker probe <out_dir>   not a rank: connects to the job's store with the
 //                                        STAL3D_DIST_TOKEN it has (maybe none); must be refused
+//   stal3d_dist_worker sync_stranger ... sync, but rank 0 (the store's host) stays until the
+//                                        probe is done, so the probe cannot arrive after the job
 // Results go to <out_dir>/rank<r>.*; exit status 0 = the scenario ran as designed.
 
 #include <ATen/ATen.h>
@@ -70,6 +72,7 @@ int main(int argc, char** argv) {
       return 4;  // admitted: the store let a stranger in
     } catch (const std::exception& e) {
       std::ofstream(out + "/probe.error") << e.what() << "\n";
+      std::ofstream(out + "/probe.done") << "done\n";
       return 0;
     }
   }
@@ -79,7 +82,7 @@ int main(int argc, char** argv) {
     toy::Params p = toy::init(1000 + static_cast<uint64_t>(pg.rank()));  // different until broadcast
     pg.broadcast(p.all);
     trainers::AdamOneCycle opt(p.all, toy::optim());
-    if (scenario == "sync") {
+    if (scenario == "sync" || scenario == "sync_stranger") {
       for (int64_t s = 0; s < toy::kSteps; ++s) step(pg, p, opt, s);
       write_params(me + ".bin", p);
       std::ofstream f(me + ".txt");
@@ -89,6 +92,13 @@ int main(int argc, char** argv) {
       f << "min " << pg.min({static_cast<double>(pg.rank())})[0] << "\n";
       f << "unused_grad_defined " << p.all[5].grad().defined() << "\n";
       pg.barrier();
+      if (scenario == "sync_stranger" && pg.rank() == 0) {
+        // A fast job can end before a probe on a loaded machine even connects; the bound keeps
+        // an admitted (hanging) probe from holding the test forever.
+        const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+        while (!std::ifstream(out + "/probe.done") && std::chrono::steady_clock::now() < give_up)
+          std::this_thread::sleep_for(std::chrono::milliseconds(50));
+      }
       return 0;
     }
     if (scenario == "tamper") {

@@ -130,7 +130,7 @@ TEST(ProcessGroup, StrangersAreRefusedAndTheJobGoesOn) {
   for (const std::string token : {"", "a wrong guess"}) {
     SCOPED_TRACE(token.empty() ? "no token" : "a wrong token");
     const std::string dir = fresh_dir(token.empty() ? "stranger_none" : "stranger_wrong");
-    const std::vector<int> codes = run_pair("sync", dir, 120, token);
+    const std::vector<int> codes = run_pair("sync_stranger", dir, 120, token);
     ASSERT_EQ(codes, (std::vector<int>{0, 0, 0})) << "the ranks finish, the stranger is refused (4 = admitted)";
     const std::string refusal = read_text(dir + "/probe.error");
     EXPECT_NE(refusal.find("does not hold the job's secret"), std::string::npos) << refusal;
