@@ -46,3 +46,4 @@ if(STAL3D_BUILD_TESTS)
 endif()
 
 include(Stal3dInstall)
+include(Stal3dPackage)

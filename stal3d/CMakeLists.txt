@@ -2,6 +2,7 @@
 add_library(stal3d SHARED
   common/runtime.cpp
   common/atomic_file.cpp
+  common/crc32c.cpp
   common/progress_bar.cpp
   io/point_cloud_io.cpp
   viz/bev_image.cpp

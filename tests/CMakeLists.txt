@@ -67,6 +67,7 @@ stal3d_add_test_suite(stal3d_trainer_tests
   trainers/test_pseudo_labels.cpp
   trainers/test_progress_bar.cpp
   trainers/test_metrics_log.cpp
+  trainers/test_tensorboard.cpp
   trainers/test_line_plot.cpp
   trainers/test_trainer_run.cpp
   trainers/test_experiment_smoke.cpp)
@@ -209,6 +210,20 @@ add_test(NAME install.consumer
            -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/check_consumer.cmake)
 set_tests_properties(install.consumer PROPERTIES LABELS slow TIMEOUT 900 RUN_SERIAL TRUE)
 
+# The Debian package (cmake/Stal3dPackage.cmake): declared dependencies, contents, and the CLI run
+# from the unpacked package.
+find_program(STAL3D_DPKG_DEB dpkg-deb)
+if(STAL3D_DPKG_DEB)
+  add_test(NAME package.deb
+           COMMAND ${CMAKE_COMMAND}
+             -DBUILD_DIR=${CMAKE_BINARY_DIR}
+             -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/deb_check
+             -DSHARED_DATA=${STAL3D_SHARED_DATA}
+             -DVERSION=${PROJECT_VERSION}
+             -P ${CMAKE_CURRENT_SOURCE_DIR}/package/check_deb.cmake)
+  set_tests_properties(package.deb PROPERTIES LABELS slow TIMEOUT 900 RUN_SERIAL TRUE)
+endif()
+
 # Python sees the same ops through torch.ops.load_library (Debian's python3-torch, same 1.13).
 find_program(STAL3D_SYSTEM_PYTHON python3 PATHS /usr/bin NO_DEFAULT_PATH)
 if(STAL3D_SYSTEM_PYTHON)
@@ -218,6 +233,19 @@ if(STAL3D_SYSTEM_PYTHON)
   # Exit code 77: python3-torch is not installed on this machine.
   set_tests_properties(python.load_library PROPERTIES SKIP_RETURN_CODE 77)
 endif()
+
+# The CLI tests that read ../shared/data/real do not run (ctest shows them "Disabled") in a clone
+# without it; the GoogleTest cases skip themselves, naming the folder (STAL3D_REQUIRE_REAL_DATA).
+foreach(_real kitti_object:cli.ops_demo kitti_object:cli.dataset_stats_real kitti_eval_sample:cli.eval_kitti_sample
+              kitti_eval_sample:cli.eval_unknown_frame)
+  string(REPLACE ":" ";" _real "${_real}")
+  list(GET _real 0 _folder)
+  list(GET _real 1 _test)
+  if(NOT EXISTS "${STAL3D_SHARED_DATA}/real/${_folder}")
+    message(STATUS "${_test} disabled: ${STAL3D_SHARED_DATA}/real/${_folder} is not there")
+    set_tests_properties(${_test} PROPERTIES DISABLED TRUE)
+  endif()
+endforeach()
 
 if(STAL3D_BUILD_BENCH)
   add_executable(stal3d_bench bench/bench_main.cpp bench/bench_sparse_conv.cpp bench/bench_eval.cpp

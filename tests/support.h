@@ -6,6 +6,8 @@
 #include <c10/util/Exception.h>
 #include <gtest/gtest.h>
 
+#include <cstdlib>
+#include <filesystem>
 #include <string>
 
 namespace stal3d::test {
@@ -16,12 +18,24 @@ class SeededTest : public ::testing::Test {
   void SetUp() override { at::manual_seed(0); }
 };
 
-// Path of the shared fixtures (../shared/data/real), from STAL3D_SHARED_DATA set by CMake.
+// Path of the shared fixtures (../shared/data/real), from STAL3D_SHARED_DATA set by CMake; the
+// environment variable of the same name overrides it (a clone elsewhere, or a check that the
+// tests which need the fixtures skip without them).
 inline std::string real_data(const std::string& relative) {
-  return std::string(STAL3D_SHARED_DATA) + "/real/" + relative;
+  const char* env = std::getenv("STAL3D_SHARED_DATA");
+  return std::string(env != nullptr && *env != '\0' ? env : STAL3D_SHARED_DATA) + "/real/" + relative;
 }
 
 }  // namespace stal3d::test
+
+// Skips the calling test, naming the folder, when a real fixture folder is missing (a clone without
+// ../shared/data/real still passes everything else).
+#define STAL3D_REQUIRE_REAL_DATA(relative)                                                          \
+  do {                                                                                              \
+    const std::string needed_ = ::stal3d::test::real_data(relative);                                \
+    if (!std::filesystem::exists(needed_))                                                          \
+      GTEST_SKIP() << "needs the real fixtures in " << needed_ << " (not in this checkout)";         \
+  } while (0)
 
 // Asserts that `statement` throws a c10::Error or std::exception whose message contains `substring`.
 #define STAL3D_EXPECT_THROWS_WITH(statement, substring)                                   \

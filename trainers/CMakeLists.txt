@@ -8,12 +8,15 @@ target_sources(stal3d PRIVATE
   pseudo_label/quality.cpp
   logging/metrics_log.cpp
   logging/epoch_summary.cpp
+  logging/tensorboard_writer.cpp
+  logging/tensorboard_mirror.cpp
   pseudo_label/pseudo_label_round.cpp
   checkpoint/checkpoint.cpp
   checkpoint/checkpoint_model.cpp
   evaluation/evaluate_model.cpp
   evaluation/evaluate_checkpoint.cpp
   evaluation/predict_frame.cpp
+  evaluation/bev_snapshot.cpp
   distributed/dist_options.cpp
   distributed/hmac_sha256.cpp
   distributed/job_secret.cpp

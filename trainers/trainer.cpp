@@ -24,9 +24,11 @@
 #include "stal3d/modules/adversarial/adversarial_alignment.h"
 #include "stal3d/modules/norm/domain_batch_norm.h"
 #include "stal3d/trainers/checkpoint/checkpoint.h"
+#include "stal3d/trainers/evaluation/bev_snapshot.h"
 #include "stal3d/trainers/evaluation/evaluate_model.h"
 #include "stal3d/trainers/logging/epoch_summary.h"
 #include "stal3d/trainers/logging/metrics_log.h"
+#include "stal3d/trainers/logging/tensorboard_mirror.h"
 #include "stal3d/trainers/optim/one_cycle.h"
 #include "stal3d/trainers/pseudo_label/pseudo_label_round.h"
 #include "stal3d/trainers/pseudo_label/round_file.h"
@@ -88,6 +90,7 @@ struct Trainer::State {
   std::string out;
   std::ofstream log_file;
   std::unique_ptr<MetricsLog> metrics;  // rank 0 only
+  std::unique_ptr<TensorBoardMirror> tensorboard;  // rank 0 only: metrics.jsonl as TensorBoard curves
   bool tty = false;
   std::shared_ptr<dist::ProcessGroup> pg;  // null: a single process
   std::ostream quiet{nullptr};             // where the other ranks' progress bars go
@@ -137,6 +140,8 @@ struct Trainer::State {
       write_file_atomic(out + "/config.json", cfg.resolved.dump(2) + "\n");
       log_file.open(out + "/log.txt", std::ios::app);
       metrics = std::make_unique<MetricsLog>(out + "/metrics.jsonl");
+      tensorboard = std::make_unique<TensorBoardMirror>(out + "/tensorboard", out);
+      tensorboard->rebuild(read_metrics(out + "/metrics.jsonl"));
     }
     tty = opt.progress && isatty(1) != 0 && is_main();
     say("stal3d train: " + cfg.name + " (" + cfg.tag + ") -> " + out);
@@ -247,7 +252,11 @@ struct Trainer::State {
   }
 
   void append_metrics(const nlohmann::json& line) {
-    if (metrics && !line.is_null()) metrics->append(line);
+    if (!metrics || line.is_null()) return;
+    nlohmann::json stamped = line;
+    if (!stamped.contains("wall_time")) stamped["wall_time"] = wall_time_now();
+    metrics->append(stamped);
+    tensorboard->add(stamped);
   }
 
   std::vector<at::Tensor> trainable() const {
@@ -481,6 +490,14 @@ struct Trainer::State {
         if (v.contains(k)) entry[std::string(kSizePrefix) + cls + "_" + k] = v[k];
     }
     entry["time/eval_s"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    // The first val frame, the same at every evaluation: its picture shows how the model changes.
+    const std::string picture = "eval/" + name + "/bev.png";
+    viz::BevView view;
+    const std::vector<double>& range = eo.voxels.point_cloud_range;
+    view.x_min = range[0], view.y_min = range[1], view.x_max = range[3], view.y_max = range[4];
+    view.pixels_per_metre = 6;
+    write_bev_snapshot(model, target_val, 0, eo.voxels, view, out + "/" + picture);
+    entry[kImageKey] = picture;
     append_metrics(entry);
     evals.push_back(entry);
     std::ostringstream line;
@@ -561,8 +578,10 @@ struct Trainer::State {
     run_step = state.meta.value("run_step", int64_t{0});
     if (!is_main()) return;
     metrics->truncate_after(run_step);
+    const std::vector<nlohmann::json> kept = read_metrics(out + "/metrics.jsonl");
+    tensorboard->rebuild(kept);
     evals = nlohmann::json::array();
-    for (const nlohmann::json& line : read_metrics(out + "/metrics.jsonl")) {
+    for (const nlohmann::json& line : kept) {
       if (line.value("kind", "") == "eval") evals.push_back(line);
     }
   }

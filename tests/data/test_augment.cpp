@@ -233,6 +233,7 @@ TEST(Augment, GtSamplingPastesNonOverlappingObjectsWithTheirPoints) {
 }
 
 TEST(Augment, GtDatabaseFromTheRealKittiFrames) {
+  STAL3D_REQUIRE_REAL_DATA("kitti_object");
   auto cfg = kitti_config(real_kitti_root("augment_db"));
   auto ds = make_dataset(cfg, "train");
   const auto db = GtDatabase::build(*ds, {{1, 5}, {2, 5}, {3, 5}});

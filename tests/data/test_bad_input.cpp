@@ -32,6 +32,7 @@ std::string custom_root(const std::string& name, const std::string& label) {
 }
 
 TEST(DataBadInput, TruncatedBin) {
+  STAL3D_REQUIRE_REAL_DATA("kitti_object");
   const std::string root = real_kitti_root("bad_truncated", {"000000"});
   fs::resize_file(root + "/training/velodyne/000000.bin", 4 * 4 * 100 + 6);
   auto ds = data::make_dataset(kitti_config(root), "train");
@@ -51,6 +52,7 @@ TEST(DataBadInput, NonFinitePoints) {
 }
 
 TEST(DataBadInput, LabelLines) {
+  STAL3D_REQUIRE_REAL_DATA("kitti_object");
   auto ds = data::make_dataset(custom_config(custom_root("bad_fields", "1 2 3 4 5 6 Car\n")), "train");
   STAL3D_EXPECT_THROWS_WITH(ds->load(0), "0.txt:1: expected 8 fields 'x y z dx dy dz heading class', got 7");
   ds = data::make_dataset(custom_config(custom_root("bad_number", "\n1 2 3 4 five 6 0 Car\n")), "train");
@@ -62,6 +64,7 @@ TEST(DataBadInput, LabelLines) {
 }
 
 TEST(DataBadInput, UnknownClassNames) {
+  STAL3D_REQUIRE_REAL_DATA("kitti_object");
   auto ds = data::make_dataset(custom_config(custom_root("bad_class", "1 1 0 4 2 1.5 0 Car\n1 1 0 4 2 1.5 0 Kar\n")),
                                "train");
   STAL3D_EXPECT_THROWS_WITH(ds->load(0), "0.txt:2: unknown class name 'Kar' (expected one of: Car");
@@ -73,6 +76,7 @@ TEST(DataBadInput, UnknownClassNames) {
 }
 
 TEST(DataBadInput, MissingFilesAndEmptySplit) {
+  STAL3D_REQUIRE_REAL_DATA("kitti_object");
   std::string root = real_kitti_root("bad_missing_calib", {"000000", "000001"});
   fs::remove(root + "/training/calib/000001.txt");
   STAL3D_EXPECT_THROWS_WITH(data::make_dataset(kitti_config(root), "train"),
@@ -88,6 +92,7 @@ TEST(DataBadInput, MissingFilesAndEmptySplit) {
 }
 
 TEST(DataBadInput, SkipBadFramesLogsAndSkips) {
+  STAL3D_REQUIRE_REAL_DATA("kitti_object");
   std::string root = real_kitti_root("bad_skip", {"000000", "000001", "000002"});
   fs::remove(root + "/training/calib/000001.txt");
   fs::resize_file(root + "/training/velodyne/000002.bin", 1001);

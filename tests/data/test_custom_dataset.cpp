@@ -110,6 +110,7 @@ TEST(CustomDataset, WriterRoundTripAndSplitFiles) {
 }
 
 TEST(CustomDataset, RealNuScenesKeyFrameCountsMatchTheAnnotations) {
+  STAL3D_REQUIRE_REAL_DATA("nuscenes_mini_demo");
   // labels_lidar.txt carries num_lidar_pts; convert to the custom layout and count again.
   const std::string root = scratch_dir("custom_nuscenes");
   const std::string src = real_data("nuscenes_mini_demo/");

@@ -17,6 +17,7 @@ namespace {
 std::string real_dir() { return real_data("kitti_object/training/"); }
 
 TEST(KittiDataset, BoxesReprojectToTheOriginalLabels) {
+  STAL3D_REQUIRE_REAL_DATA("kitti_object");
   auto cfg = kitti_config(real_kitti_root("kitti_reproject"));
   cfg.shift_coor = {0, 0, 1.6};
   auto ds = data::make_dataset(cfg, "train");
@@ -45,6 +46,7 @@ TEST(KittiDataset, BoxesReprojectToTheOriginalLabels) {
 }
 
 TEST(KittiDataset, VisibleObjectsContainPointsAndShiftMovesEverything) {
+  STAL3D_REQUIRE_REAL_DATA("kitti_object");
   auto cfg = kitti_config(real_kitti_root("kitti_points"));
   cfg.point_cloud_range = {-200, -200, -10, 200, 200, 10};  // nothing is range-filtered
   auto plain = data::make_dataset(cfg, "train");
@@ -70,6 +72,7 @@ TEST(KittiDataset, VisibleObjectsContainPointsAndShiftMovesEverything) {
 }
 
 TEST(KittiDataset, ClassMapAndAnnotationsKeepEverything) {
+  STAL3D_REQUIRE_REAL_DATA("kitti_object");
   auto cfg = kitti_config(real_kitti_root("kitti_classes", {"000001"}));
   cfg.class_names = {"Car"};
   cfg.class_map = {{"Truck", "Car"}};
@@ -87,6 +90,7 @@ TEST(KittiDataset, ClassMapAndAnnotationsKeepEverything) {
 }
 
 TEST(KittiDataset, FovOnlyKeepsExactlyTheProjectingPoints) {
+  STAL3D_REQUIRE_REAL_DATA("kitti_object");
   auto cfg = kitti_config(real_kitti_root("kitti_fov", {"000002"}));
   cfg.fov_points_only = true;
   cfg.point_cloud_range = {-200, -200, -10, 200, 200, 10};  // only the FOV filter acts
@@ -110,6 +114,7 @@ TEST(KittiDataset, FovOnlyKeepsExactlyTheProjectingPoints) {
 }
 
 TEST(KittiDataset, RangeAndMinPointFilters) {
+  STAL3D_REQUIRE_REAL_DATA("kitti_object");
   auto cfg = kitti_config(real_kitti_root("kitti_range", {"000001"}));
   cfg.point_cloud_range = {0, -40, -3, 50, 40, 1};
   cfg.min_points_in_gt = 10;
@@ -136,6 +141,7 @@ TEST(KittiDataset, RangeAndMinPointFilters) {
 }
 
 TEST(KittiDataset, PseudoLabelsReplaceLabelsAndEmptyFramesStayValid) {
+  STAL3D_REQUIRE_REAL_DATA("kitti_object");
   auto cfg = kitti_config(real_kitti_root("kitti_pseudo"));
   auto ds = data::make_dataset(cfg, "train");
   const auto own = ds->load(2);

@@ -22,6 +22,7 @@ std::string write_temp(const std::string& name, const std::string& text) {
 }
 
 TEST(KittiIo, CameraLidarRoundTripOnRealFrames) {
+  STAL3D_REQUIRE_REAL_DATA("kitti_object");
   for (const char* frame : {"000000", "000001", "000002"}) {
     const std::string root = real_data("kitti_object/training/");
     const auto calib = data::load_kitti_calib(root + "calib/" + frame + ".txt");
@@ -42,6 +43,7 @@ TEST(KittiIo, CameraLidarRoundTripOnRealFrames) {
 }
 
 TEST(KittiIo, LidarToImageProjectsInsideTheBox2d) {
+  STAL3D_REQUIRE_REAL_DATA("kitti_object");
   // The projection of a car's LiDAR centre lands inside its labelled 2-D box.
   const std::string root = real_data("kitti_object/training/");
   const auto calib = data::load_kitti_calib(root + "calib/000002.txt");
@@ -59,6 +61,7 @@ TEST(KittiIo, LidarToImageProjectsInsideTheBox2d) {
 }
 
 TEST(KittiIo, LabelFieldsParsed) {
+  STAL3D_REQUIRE_REAL_DATA("kitti_object");
   const auto objs = data::load_kitti_objects(real_data("kitti_object/training/label_2/000000.txt"));
   ASSERT_EQ(objs.size(), 1u);
   EXPECT_EQ(objs[0].type, "Pedestrian");
@@ -84,6 +87,7 @@ TEST(KittiIo, BadFilesNameFileLineAndField) {
 }
 
 TEST(PointCloudIo, TruncatedAndNonFiniteFilesAreRejected) {
+  STAL3D_REQUIRE_REAL_DATA("kitti_object");
   const std::string truncated = write_temp("truncated.bin", std::string(4 * 4 * 3 + 2, '\0'));
   STAL3D_EXPECT_THROWS_WITH(io::load_points_bin(truncated, 4), "not a multiple of the point stride 16");
   const float bad[8] = {1, 2, 3, 0, 1, NAN, 3, 0};

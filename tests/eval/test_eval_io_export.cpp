@@ -105,6 +105,7 @@ TEST(EvalTable, PrintsOpenPcdetRowsAndJsonHoldsEveryNumber) {
 }
 
 TEST(PredictionExport, LidarBoxesBecomeTheKittiLinesTheyCameFrom) {
+  STAL3D_REQUIRE_REAL_DATA("kitti_object");
   // Real labels -> LiDAR boxes with KITTI's SHIFT_COOR (+1.6 m z) -> export: the camera box comes
   // back, the 2-D box encloses the projected centre and lies inside the image.
   const std::string root = real_data("kitti_object/training/");
@@ -172,6 +173,7 @@ TEST(PredictionExport, LidarBoxesBecomeTheKittiLinesTheyCameFrom) {
 }
 
 TEST(PredictionExport, FovFilterKeepsCentresInsideTheImagePlusMargin) {
+  STAL3D_REQUIRE_REAL_DATA("kitti_object");
   const auto calib = data::load_kitti_calib(real_data("kitti_object/training/calib/000001.txt"));
   const eval::ImageSize image{1242, 375};
   // Find LiDAR points whose projection lies 4 px and 6 px right of the image at 20 m depth.

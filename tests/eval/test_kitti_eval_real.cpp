@@ -70,6 +70,7 @@ eval::EvalResult evaluate_sample(bool official_height = true) {
 }
 
 TEST(KittiEvalSample, ReproducesTheOfficialR40Numbers) {
+  STAL3D_REQUIRE_REAL_DATA("kitti_eval_sample");
   const auto r = evaluate_sample().get("Car");
   const std::string out = sample("expected/r40_kitti_native_evaluation_stdout.txt");
   const std::pair<int, const char*> rows[] = {{kMetricBbox, "car_detection_AP"},
@@ -87,6 +88,7 @@ TEST(KittiEvalSample, ReproducesTheOfficialR40Numbers) {
 }
 
 TEST(KittiEvalSample, ReproducesTheR11NumbersUpToTheHeightQuirk) {
+  STAL3D_REQUIRE_REAL_DATA("kitti_eval_sample");
   // prclibo/kitti_eval drops a GT only when its height is < the limit (official: <=). Here the only
   // GT at exactly a limit (000039, Car, 40.00 px) is occluded, hence outside Easy anyway: both
   // rules must give the oracle's numbers.
@@ -107,6 +109,7 @@ TEST(KittiEvalSample, ReproducesTheR11NumbersUpToTheHeightQuirk) {
 }
 
 TEST(KittiEvalSample, PrecisionCurvesMatchTheOraclesFiles) {
+  STAL3D_REQUIRE_REAL_DATA("kitti_eval_sample");
   // The oracles print the 41 interpolated precisions with 6 decimals.
   const auto r = evaluate_sample().get("Car");
   const std::string dir = sample("expected/r40_kitti_native_evaluation_precision/");
@@ -138,6 +141,7 @@ TEST(KittiEvalSample, PrecisionCurvesMatchTheOraclesFiles) {
 }
 
 TEST(KittiEvalSample, InvariantToFrameNamesFrameOrderAndDetectionOrder) {
+  STAL3D_REQUIRE_REAL_DATA("kitti_eval_sample");
   const auto ids = eval::read_frame_ids(sample("frame_ids.txt"));
   const auto gt = eval::load_ground_truth(sample("gt/label_2"), ids);
   const auto pred = eval::load_predictions(sample("det/data"));
@@ -168,6 +172,7 @@ TEST(KittiEvalSample, InvariantToFrameNamesFrameOrderAndDetectionOrder) {
 }
 
 TEST(KittiEvalSample, SameNumbersOnTwoThreads) {
+  STAL3D_REQUIRE_REAL_DATA("kitti_eval_sample");
   const auto one = evaluate_sample();
   at::set_num_threads(2);
   const auto two = evaluate_sample();
@@ -181,6 +186,7 @@ TEST(KittiEvalSample, SameNumbersOnTwoThreads) {
 }
 
 TEST(KittiEvalSample, BevApIsAtLeast3dAp) {
+  STAL3D_REQUIRE_REAL_DATA("kitti_eval_sample");
   const auto r = evaluate_sample();
   for (const auto& c : r.results)
     for (int d = 0; d < 3; ++d) {
@@ -219,6 +225,7 @@ Perturbed perturbed_kitti_object(double frac) {
 }
 
 TEST(KittiEvalReal, PerturbedLabelsGiveTheGeometricIous) {
+  STAL3D_REQUIRE_REAL_DATA("kitti_object");
   for (const double frac : {0.05, 0.1, 0.2, 0.4}) {
     const auto p = perturbed_kitti_object(frac);
     const double expected = (1 - frac) / (1 + frac);
@@ -240,6 +247,7 @@ TEST(KittiEvalReal, PerturbedLabelsGiveTheGeometricIous) {
 }
 
 TEST(KittiEvalReal, PerturbedLabelsMatchOnlyAboveTheClassThreshold) {
+  STAL3D_REQUIRE_REAL_DATA("kitti_object");
   // Valid GTs: one Car (000002, 33 px high: Moderate/Hard; the 000001 Car is 21.6 px, too small)
   // and one Pedestrian (000000, Easy); the Cyclist (000001) is occluded 3, in no difficulty. A
   // single GT with a single TP gives precision 1 in slot 0 only: R11 = 100/11, R40 = 0; a miss

@@ -81,6 +81,7 @@ struct FrameCounts {
 };
 
 TEST_F(PointsInBoxesTest, RealKittiLabelsContainTheirPoints) {
+  STAL3D_REQUIRE_REAL_DATA("kitti_object");
   const std::vector<FrameCounts> frames = {
       {"000000", {{"Pedestrian", 376}}},
       {"000001", {{"Truck", 70}, {"Car", 9}, {"Cyclist", 18}}},

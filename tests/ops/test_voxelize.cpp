@@ -176,6 +176,7 @@ TEST_F(VoxelizeTest, NonFiniteCoordinateInsideAVectorBlockIsReported) {
 }
 
 TEST_F(VoxelizeTest, RealKittiFrameMatchesSpconvCounts) {
+  STAL3D_REQUIRE_REAL_DATA("kitti_object");
   // Counts measured with spconv's Point2Voxel on this frame (cpu_performance.md 6.2.1).
   const at::Tensor p =
       io::load_points_bin(real_data("kitti_object/training/velodyne/000000.bin"), 4);
@@ -199,6 +200,7 @@ TEST_F(VoxelizeTest, RealKittiFrameMatchesSpconvCounts) {
 }
 
 TEST_F(VoxelizeTest, PartitionedPassMatchesReferenceOnAnyThreadCount) {
+  STAL3D_REQUIRE_REAL_DATA("kitti_object");
   // Clouds above 16k points are split into cell partitions processed by separate threads and
   // merged by first appearance; the result must not depend on it, including where the voxel cap
   // falls between partitions.

@@ -17,6 +17,7 @@
 #include "stal3d/trainers/pseudo_label/round_file.h"
 #include "stal3d/trainers/trainer.h"
 #include "support.h"
+#include "trainers/tensorboard_reader.h"
 #include "trainers/trainer_test_data.h"
 
 namespace stal3d::test {
@@ -70,7 +71,7 @@ TEST(TrainerRun, PretrainRoundsAdaptEvaluateWriteTheRunFolder) {
 
   for (const char* f : {"config.json", "log.txt", "metrics.jsonl", "report.json", "ckpt/pretrain_final.pt",
                         "ckpt/adapt_final.pt", "ckpt/latest.txt", "ps_label/round_0.json", "ps_label/round_1.json",
-                        "eval/final/result.json", "eval/final/result.txt", "plots/loss.png"})
+                        "eval/final/result.json", "eval/final/result.txt", "eval/final/bev.png", "plots/loss.png"})
     EXPECT_TRUE(fs::exists(out + "/" + f)) << f;
   // One KITTI result file per target val frame.
   int64_t results = 0;
@@ -78,8 +79,12 @@ TEST(TrainerRun, PretrainRoundsAdaptEvaluateWriteTheRunFolder) {
   EXPECT_EQ(results, 4);
 
   int64_t steps = 0, rounds = 0, evals = 0, epochs = 0;
+  std::vector<std::pair<int64_t, double>> total_loss;
   for (const nlohmann::json& r : trainers::read_metrics(out + "/metrics.jsonl")) {
     const std::string kind = r["kind"];
+    EXPECT_TRUE(r["wall_time"].is_number()) << r.dump();
+    if (kind == "step")
+      total_loss.emplace_back(r["step"].get<int64_t>(), static_cast<float>(r["loss/total"].get<double>()));
     if (kind == "epoch") {
       // The epoch diagnostics: clipping share and the means of the step terms.
       ++epochs;
@@ -127,6 +132,17 @@ TEST(TrainerRun, PretrainRoundsAdaptEvaluateWriteTheRunFolder) {
   EXPECT_EQ(report["final"]["name"], "final");
   EXPECT_TRUE(report["best"].contains("ap"));
 
+  // TensorBoard mirrors metrics.jsonl: the same total loss at every step, a picture per evaluation.
+  if (have_python3()) {
+    const std::vector<std::string> files = event_files(out + "/tensorboard");
+    ASSERT_EQ(files.size(), 1u);
+    const std::optional<nlohmann::json> events = read_tfevents(files[0]);
+    ASSERT_TRUE(events) << files[0];
+    EXPECT_EQ(scalar_series(*events, "loss/total"), total_loss);
+    EXPECT_EQ(static_cast<int64_t>((*events)["images"].size()), evals);
+    EXPECT_FALSE(scalar_series(*events, "pseudo/positive").empty());
+  }
+
   // The round file counts what the memory bank holds.
   const trainers::RoundFile round = trainers::read_round_file(out + "/ps_label/round_1.json");
   EXPECT_EQ(round.round, 1);
@@ -157,6 +173,16 @@ TEST(TrainerRun, KilledRunResumesToTheWeightsOfAnUninterruptedOne) {
   int64_t steps = 0;
   for (const nlohmann::json& r : trainers::read_metrics(killed + "/metrics.jsonl")) steps += r["kind"] == "step";
   EXPECT_EQ(steps, 6);
+  if (have_python3()) {
+    // Nor do they show twice in TensorBoard: the resume rebuilt its event file.
+    const std::vector<std::string> files = event_files(killed + "/tensorboard");
+    ASSERT_EQ(files.size(), 1u);
+    const std::optional<nlohmann::json> events = read_tfevents(files[0]);
+    ASSERT_TRUE(events);
+    std::vector<int64_t> logged;
+    for (const auto& [step, v] : scalar_series(*events, "loss/total")) logged.push_back(step);
+    EXPECT_EQ(logged, (std::vector<int64_t>{1, 2, 3, 4, 5, 6}));
+  }
   // The rounds match too (the memory bank was restored, not rebuilt from scratch).
   std::ifstream r1(straight + "/ps_label/round_1.json"), r2(killed + "/ps_label/round_1.json");
   EXPECT_EQ(std::string(std::istreambuf_iterator<char>(r1), {}), std::string(std::istreambuf_iterator<char>(r2), {}));
