@@ -15,6 +15,9 @@ packages=(
   # Python sees the ops through torch.ops.load_library (tests/python).
   python3 python3-torch
 )
+# Callers add their own (scripts/test.sh: chromium for the HTML viewer's test).
+read -r -a extra <<< "${STAL3D_EXTRA_PACKAGES:-}"
+packages+=("${extra[@]}")
 
 missing=()
 for p in "${packages[@]}"; do

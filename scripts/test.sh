@@ -4,7 +4,8 @@
 #   `--all` runs them too. `slow` marks tests of 10 s or more that still run by default.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-scripts/setup.sh
+# Headless Chromium renders the 3-D HTML viewer in its test (tests/viz/test_html_scene.cpp).
+STAL3D_EXTRA_PACKAGES="chromium" scripts/setup.sh
 build_dir="${STAL3D_BUILD_DIR:-build}"
 args=(--output-on-failure)
 if [ "${1:-}" = "--all" ]; then

@@ -8,6 +8,8 @@ add_library(stal3d SHARED
   viz/bev_image.cpp
   viz/bitmap_font.cpp
   viz/line_plot.cpp
+  viz/html_scene.cpp
+  ${CMAKE_CURRENT_BINARY_DIR}/web_assets.cpp
   data/kitti_calib.cpp
   data/kitti_label.cpp
   data/frame.cpp
@@ -56,6 +58,9 @@ add_library(stal3d SHARED
   sim/simulator.cpp
   sim/dataset_stats.cpp)
 add_library(stal3d::stal3d ALIAS stal3d)
+include(Stal3dWebAssets)
+stal3d_embed_web_assets("${CMAKE_CURRENT_BINARY_DIR}/web_assets.cpp")
+set_source_files_properties("${CMAKE_CURRENT_BINARY_DIR}/web_assets.cpp" PROPERTIES SKIP_PRECOMPILE_HEADERS ON)
 set_target_properties(stal3d PROPERTIES EXPORT_NAME stal3d VERSION ${PROJECT_VERSION}
                                         SOVERSION ${PROJECT_VERSION_MAJOR})
 stal3d_configure_target(stal3d)

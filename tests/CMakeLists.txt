@@ -68,6 +68,7 @@ stal3d_add_test_suite(stal3d_trainer_tests
   trainers/test_progress_bar.cpp
   trainers/test_metrics_log.cpp
   trainers/test_tensorboard.cpp
+  viz/test_html_scene.cpp
   trainers/test_line_plot.cpp
   trainers/test_trainer_run.cpp
   trainers/test_experiment_smoke.cpp)
@@ -234,9 +235,17 @@ if(STAL3D_SYSTEM_PYTHON)
   set_tests_properties(python.load_library PROPERTIES SKIP_RETURN_CODE 77)
 endif()
 
+# `stal3d viz --html`: the 3-D page of a real KITTI frame with its labels.
+add_test(NAME cli.viz_html COMMAND stal3d_cli viz --points "${STAL3D_SHARED_DATA}/real/kitti_object/training/velodyne/000001.bin"
+         --labels "${STAL3D_SHARED_DATA}/real/kitti_object/training/label_2/000001.txt"
+         --calib "${STAL3D_SHARED_DATA}/real/kitti_object/training/calib/000001.txt"
+         --html "${CMAKE_CURRENT_BINARY_DIR}/cli_viz/000001.html")
+set_tests_properties(cli.viz_html PROPERTIES PASS_REGULAR_EXPRESSION
+  "wrote [^ ]*000001.html \\(120268 points, 3 ground-truth boxes, 0 predictions, 3-D view\\)")
+
 # The CLI tests that read ../shared/data/real do not run (ctest shows them "Disabled") in a clone
 # without it; the GoogleTest cases skip themselves, naming the folder (STAL3D_REQUIRE_REAL_DATA).
-foreach(_real kitti_object:cli.ops_demo kitti_object:cli.dataset_stats_real kitti_eval_sample:cli.eval_kitti_sample
+foreach(_real kitti_object:cli.ops_demo kitti_object:cli.dataset_stats_real kitti_object:cli.viz_html kitti_eval_sample:cli.eval_kitti_sample
               kitti_eval_sample:cli.eval_unknown_frame)
   string(REPLACE ":" ";" _real "${_real}")
   list(GET _real 0 _folder)

@@ -1,6 +1,6 @@
 // `stal3d infer`: a trained checkpoint on a folder of point clouds. With KITTI calibration files
 // the output is one KITTI result file per frame (camera frame, 16 fields); without, one LiDAR-frame
-// line per box: x y z dx dy dz heading class score.
+// line per box: x y z dx dy dz heading class score. --html DIR adds one 3-D page per frame.
 
 #include <ATen/ATen.h>
 #include <c10/util/Exception.h>
@@ -19,6 +19,7 @@
 #include "stal3d/io/point_cloud_io.h"
 #include "stal3d/trainers/checkpoint/checkpoint_model.h"
 #include "stal3d/trainers/evaluation/predict_frame.h"
+#include "stal3d/viz/html_scene.h"
 
 namespace stal3d::cli {
 namespace fs = std::filesystem;
@@ -31,6 +32,7 @@ struct InferOptions {
   std::string out_dir;
   int64_t num_features = 4;
   std::vector<double> shift;  // default: the checkpoint's target shift_coor
+  std::string html_dir;       // one <frame>.html per point file
 };
 
 void run_infer(const InferOptions& o) {
@@ -86,12 +88,29 @@ void run_infer(const InferOptions& o) {
       }
       write_file_atomic(out_path, text);
     }
+    if (!o.html_dir.empty()) {
+      viz::HtmlScene scene;
+      scene.title = f.filename().string();
+      scene.points = io::load_points_bin(f.string(), o.num_features);
+      viz::HtmlBoxLayer layer;
+      layer.name = "predictions";
+      at::Tensor unshifted = p.boxes.to(at::kFloat).clone();
+      for (int k = 0; k < 3; ++k) unshifted.select(1, k).sub_(static_cast<float>(shift[k]));
+      layer.boxes = unshifted;
+      for (const auto& lp : preds) {
+        layer.classes.push_back(lp.name);
+        layer.scores.push_back(lp.score);
+      }
+      scene.layers.push_back(layer);
+      viz::write_html_scene(scene, o.html_dir + "/" + id + ".html");
+    }
     boxes_written += static_cast<int64_t>(preds.size());
     bar.update(++done);
   }
   bar.finish();
   std::cout << fmt::format("wrote {} boxes for {} frames to {} ({})\n", boxes_written, files.size(), o.out_dir,
                            o.calib_dir.empty() ? "LiDAR-frame lines" : "KITTI result files");
+  if (!o.html_dir.empty()) std::cout << fmt::format("wrote {} 3-D pages to {}\n", files.size(), o.html_dir);
 }
 
 }  // namespace
@@ -107,6 +126,7 @@ void register_infer(CLI::App& app, Action* action) {
   sub->add_option("--shift", o->shift, "x y z added to the points (default: the checkpoint's target shift_coor)")
       ->expected(3)
       ->delimiter(',');
+  sub->add_option("--html", o->html_dir, "also write one self-contained 3-D HTML page per frame into this folder");
   sub->callback([o, action] { *action = [o] { run_infer(*o); }; });
 }
 

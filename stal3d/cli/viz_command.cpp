@@ -1,7 +1,7 @@
 // `stal3d viz`: a BEV picture of any frame: points, ground truth (KITTI labels + calib, or
 // LiDAR-frame box lines), predictions (a KITTI result file, box lines, or a checkpoint run on the
 // frame) and, with --frs, STAL3D's Feature Richness Score map and its top-k mask beside the points
-// (the paper's Fig. 5).
+// (the paper's Fig. 5). With --html, the same frame as a self-contained 3-D page (three.js).
 
 #include <ATen/ATen.h>
 #include <c10/util/Exception.h>
@@ -21,6 +21,7 @@
 #include "stal3d/trainers/checkpoint/checkpoint_model.h"
 #include "stal3d/trainers/evaluation/predict_frame.h"
 #include "stal3d/viz/bev_image.h"
+#include "stal3d/viz/html_scene.h"
 
 namespace stal3d::cli {
 namespace {
@@ -35,7 +36,47 @@ struct VizOptions {
   std::vector<double> shift;  // added to the points before the model sees them
   double pixels_per_metre = 8;
   std::string out = "output/viz.png";
+  bool out_given = false;
+  std::string html;  // the 3-D page; then the PNG only when --out is given too
 };
+
+constexpr viz::Rgb kGtColour = {60, 220, 60}, kPredColour = {240, 70, 60};
+
+// Boxes of one kind (ground truth or predictions) from every source, for the HTML layers.
+struct BoxList {
+  std::vector<float> flat;
+  std::vector<std::string> classes;
+  std::vector<double> scores;
+  bool any_score = false;
+
+  void add(const at::Tensor& boxes, const std::vector<std::string>& names, const std::vector<double>& box_scores) {
+    const at::Tensor b = boxes.to(at::kFloat).contiguous();
+    for (int64_t i = 0; i < b.size(0); ++i) {
+      for (int k = 0; k < 7; ++k) flat.push_back(b[i][k].item<float>());
+      classes.push_back(i < static_cast<int64_t>(names.size()) ? names[i] : "");
+      scores.push_back(i < static_cast<int64_t>(box_scores.size()) ? box_scores[i] : 1.0);
+    }
+    any_score = any_score || !box_scores.empty();
+  }
+  viz::HtmlBoxLayer layer(const std::string& name, viz::Rgb colour) const {
+    viz::HtmlBoxLayer l;
+    l.name = name;
+    l.boxes = at::tensor(flat, at::kFloat).reshape({-1, 7});
+    l.classes = classes;
+    if (any_score) l.scores = scores;
+    l.colour = colour;
+    return l;
+  }
+};
+
+// The class names and scores of a KITTI label or result file, in kitti_boxes' order.
+void kitti_names(const std::string& path, std::vector<std::string>* names, std::vector<double>* scores) {
+  for (const data::KittiObject& o : data::load_kitti_objects(path)) {
+    if (o.type == "DontCare") continue;
+    names->push_back(o.type);
+    if (o.has_score) scores->push_back(o.score);
+  }
+}
 
 // KITTI label or result file (camera frame) -> LiDAR boxes [M, 7]; DontCare skipped.
 at::Tensor kitti_boxes(const std::string& path, const data::KittiCalib& calib) {
@@ -91,20 +132,30 @@ void run_viz(const VizOptions& o) {
   viz::BevImage image(view);
   image.draw_points(points);
   int64_t num_gt = 0, num_pred = 0;
+  BoxList gt_list, pred_list;
   if (!o.labels.empty()) {
     const at::Tensor gt = kitti_boxes(o.labels, data::load_kitti_calib(o.calib));
-    image.draw_boxes(gt, {60, 220, 60}, 2);
+    image.draw_boxes(gt, kGtColour, 2);
     num_gt += gt.size(0);
+    std::vector<std::string> names;
+    std::vector<double> unused;
+    kitti_names(o.labels, &names, &unused);
+    gt_list.add(gt, names, {});
   }
   if (!o.boxes.empty()) {
     const at::Tensor gt = box_lines(o.boxes);
-    image.draw_boxes(gt, {60, 220, 60}, 2);
+    image.draw_boxes(gt, kGtColour, 2);
     num_gt += gt.size(0);
+    gt_list.add(gt, {}, {});
   }
   if (!o.pred.empty()) {
     const at::Tensor p = kitti_boxes(o.pred, data::load_kitti_calib(o.calib));
-    image.draw_boxes(p, {240, 70, 60}, 1);
+    image.draw_boxes(p, kPredColour, 1);
     num_pred += p.size(0);
+    std::vector<std::string> names;
+    std::vector<double> scores;
+    kitti_names(o.pred, &names, &scores);
+    pred_list.add(p, names, scores);
   }
   nn::DetectorOutput out;
   if (m) {
@@ -113,8 +164,37 @@ void run_viz(const VizOptions& o) {
     out = trainers::predict_points(m->model, m->config, shifted);
     at::Tensor boxes = out.predictions.at(0).boxes.clone();
     for (int k = 0; k < 3; ++k) boxes.select(1, k).sub_(m->target_shift_coor[k]);
-    image.draw_boxes(boxes, {240, 70, 60}, 1);
+    image.draw_boxes(boxes, kPredColour, 1);
     num_pred += boxes.size(0);
+    std::vector<std::string> names;
+    std::vector<double> scores;
+    const nn::FramePredictions& fp = out.predictions.at(0);
+    for (int64_t i = 0; i < boxes.size(0); ++i) {
+      names.push_back(m->config.model.classes().at(fp.labels[i].item<int64_t>() - 1).name);
+      scores.push_back(fp.scores[i].item<double>());
+    }
+    pred_list.add(boxes, names, scores);
+  }
+  if (!o.html.empty()) {
+    viz::HtmlScene scene;
+    scene.title = std::filesystem::path(o.points).filename().string();
+    scene.points = points;
+    if (!gt_list.classes.empty()) scene.layers.push_back(gt_list.layer("ground truth", kGtColour));
+    if (!pred_list.classes.empty() || m) scene.layers.push_back(pred_list.layer("predictions", kPredColour));
+    if (o.frs) {
+      const at::Tensor frs = nn::feature_richness(out.cls_map)[0];
+      const auto& r = m->config.model.point_cloud_range();
+      const auto& sh = m->target_shift_coor;
+      viz::HtmlOverlay overlay;
+      overlay.values = frs / frs.max().clamp_min(1e-6);
+      overlay.x_min = r[0] - sh[0], overlay.x_max = r[3] - sh[0], overlay.y_min = r[1] - sh[1], overlay.y_max = r[4] - sh[1];
+      overlay.z = r[2] - sh[2] + 0.05;
+      scene.overlay = overlay;
+    }
+    viz::write_html_scene(scene, o.html);
+    std::cout << fmt::format("wrote {} ({} points, {} ground-truth boxes, {} predictions, 3-D view)\n", o.html,
+                             points.size(0), num_gt, num_pred);
+    if (!o.out_given) return;
   }
   std::filesystem::path out_path(o.out);
   if (out_path.has_parent_path()) std::filesystem::create_directories(out_path.parent_path());
@@ -157,8 +237,13 @@ void register_viz(CLI::App& app, Action* action) {
   sub->add_option("--shift", o->shift, "x,y,z added to the points for the model (default: the checkpoint's target shift)")
       ->delimiter(',');
   sub->add_option("--ppm", o->pixels_per_metre, "pixels per metre")->capture_default_str();
-  sub->add_option("--out", o->out, "PNG path")->capture_default_str();
-  sub->callback([o, action] { *action = [o] { run_viz(*o); }; });
+  CLI::Option* out = sub->add_option("--out", o->out, "PNG path")->capture_default_str();
+  sub->add_option("--html", o->html,
+                  "also (or, without --out, only) write the frame as a self-contained 3-D HTML page");
+  sub->callback([o, out, action] {
+    o->out_given = out->count() > 0;
+    *action = [o] { run_viz(*o); };
+  });
 }
 
 }  // namespace stal3d::cli

@@ -17,6 +17,7 @@
 #include "stal3d/common/runtime.h"
 #include "stal3d/io/point_cloud_io.h"
 #include "stal3d/ops/ops.h"
+#include "stal3d/viz/html_scene.h"
 
 namespace sb = stal3d::bench;
 
@@ -57,6 +58,23 @@ void bench_nms(sb::Report& report) {
   report.add("nms_rotated_9000_to_512_at_0.8", ms2, "ms", 25);
 }
 
+// `stal3d viz --html` on a full KITTI frame: the page built in memory, and its size.
+void bench_html(sb::Report& report, const std::string& frame) {
+  stal3d::viz::HtmlScene scene;
+  scene.title = "bench";
+  scene.points = stal3d::io::load_points_bin(frame, 4);
+  stal3d::viz::HtmlBoxLayer boxes;
+  boxes.name = "predictions";
+  boxes.boxes = sb::random_boxes(50, 3, false).to(at::kFloat);
+  scene.layers.push_back(boxes);
+  size_t bytes = 0;
+  const double ms = sb::median_ms([&] { bytes = stal3d::viz::html_scene(scene).size(); }, 11);
+  report.add("html_scene_kitti_full_frame", ms, "ms", 1000);
+  // "MB" is not a bench unit: the size goes out as how many times it fits the 5 MB budget.
+  report.add("html_scene_kitti_5mb_over_size", static_cast<double>(5 << 20) / static_cast<double>(bytes), "x", 1);
+  std::cerr << "# html: " << scene.points.size(0) << " points -> " << bytes << " bytes\n";
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -67,7 +85,7 @@ int main(int argc, char** argv) {
   app.add_option("--threads", runtime.num_threads, "threads (0 = all cores)");
   app.add_option("--json", json_path, "also write the figures to this JSON file");
   app.add_option("--frame", frame, "KITTI velodyne frame for the voxelization figures");
-  app.add_option("--only", only, "run only the group with this name (voxelize, iou, nms, sparse, eval, sim, detector, data, dist)");
+  app.add_option("--only", only, "run only the group with this name (voxelize, iou, nms, sparse, eval, sim, detector, data, dist, html)");
   CLI11_PARSE(app, argc, argv);
   try {
     stal3d::init_runtime(runtime);
@@ -83,6 +101,7 @@ int main(int argc, char** argv) {
     if (only.empty() || only == "sim") sb::bench_sim(report);
     if (only.empty() || only == "data") sb::bench_data(report, frame);
     if (only.empty() || only == "dist") sb::bench_dist(report);
+    if (only.empty() || only == "html") bench_html(report, frame);
     if (!json_path.empty()) {
       nlohmann::json j = nlohmann::json::array();
       for (const auto& f : report.figures())
