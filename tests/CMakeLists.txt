@@ -68,6 +68,7 @@ stal3d_add_test_suite(stal3d_trainer_tests
   trainers/test_progress_bar.cpp
   trainers/test_metrics_log.cpp
   trainers/test_tensorboard.cpp
+  trainers/test_checkpoint.cpp
   viz/test_html_scene.cpp
   trainers/test_line_plot.cpp
   trainers/test_trainer_run.cpp

@@ -9,8 +9,11 @@
 
 namespace stal3d {
 
-// `crc` continues an earlier call (0 to start).
+// `crc` continues an earlier call (0 to start). Uses SSE 4.2's crc32 instruction when the build
+// targets it, else crc32c_bytewise.
 uint32_t crc32c(const void* data, std::size_t size, uint32_t crc = 0);
+// The same by a byte table (the portable path, and the reference for the fast one).
+uint32_t crc32c_bytewise(const void* data, std::size_t size, uint32_t crc = 0);
 inline uint32_t crc32c(std::string_view bytes) { return crc32c(bytes.data(), bytes.size()); }
 
 inline uint32_t mask_crc32c(uint32_t crc) { return ((crc >> 15) | (crc << 17)) + 0xa282ead8u; }

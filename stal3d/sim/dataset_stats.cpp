@@ -52,7 +52,11 @@ DatasetStats compute_dataset_stats(const std::string& root) {
   std::sort(ids.begin(), ids.end());
   for (const auto& id : ids) {
     const fs::path label = training / "label_2" / (id + ".txt"), calib_path = training / "calib" / (id + ".txt");
-    if (!fs::exists(label) || !fs::exists(calib_path)) continue;
+    // A listed frame without its label or calib is a broken dataset, not a smaller one.
+    TORCH_CHECK(fs::exists(label), "dataset-stats: ", label.string(), " is missing (frame ", id,
+                " has a point file; every frame needs label_2/<id>.txt and calib/<id>.txt)");
+    TORCH_CHECK(fs::exists(calib_path), "dataset-stats: ", calib_path.string(), " is missing (frame ", id,
+                " has a point file; every frame needs label_2/<id>.txt and calib/<id>.txt)");
     const at::Tensor points = io::load_points_bin((training / "velodyne" / (id + ".bin")).string(), 4);
     const auto calib = data::load_kitti_calib(calib_path.string());
     const auto objects = data::load_kitti_objects(label.string());

@@ -9,11 +9,13 @@
 #include <filesystem>
 #include <fstream>
 #include <sstream>
+#include <unistd.h>
 
 #include "sim_support.h"
 #include "stal3d/data/kitti_calib.h"
 #include "stal3d/data/kitti_label.h"
 #include "stal3d/io/point_cloud_io.h"
+#include "stal3d/sim/dataset_stats.h"
 #include "stal3d/sim/kitti_writer.h"
 #include "stal3d/sim/simulator.h"
 #include "support.h"
@@ -114,6 +116,23 @@ TEST(SimDataset, ReadsBackThroughKittiReaders) {
   }
   EXPECT_GT(labels, 0);
   fs::remove_all(dir);
+}
+
+// A frame listed by its point file but missing its label or calib is an error naming the file
+// (it used to be left out silently, and the statistics covered fewer frames than the folder holds).
+TEST(DatasetStats, AFrameWithoutItsCalibOrLabelIsAnErrorNamingTheFile) {
+  namespace fs = std::filesystem;
+  const fs::path root = fs::temp_directory_path() / ("stal3d_stats_missing_" + std::to_string(::getpid()));
+  fs::remove_all(root);
+  for (const char* sub : {"velodyne", "label_2", "calib"}) fs::create_directories(root / "training" / sub);
+  const float point[4] = {10, 0, -1, 0.5};
+  std::ofstream(root / "training/velodyne/000000.bin", std::ios::binary)
+      .write(reinterpret_cast<const char*>(point), sizeof(point));
+  std::ofstream(root / "training/label_2/000000.txt") << "";
+  STAL3D_EXPECT_THROWS_WITH(sim::compute_dataset_stats(root.string()), "calib/000000.txt is missing (frame 000000");
+  fs::remove(root / "training/label_2/000000.txt");
+  STAL3D_EXPECT_THROWS_WITH(sim::compute_dataset_stats(root.string()), "label_2/000000.txt is missing");
+  fs::remove_all(root);
 }
 
 }  // namespace stal3d::test

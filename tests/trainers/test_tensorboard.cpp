@@ -44,6 +44,16 @@ TEST(Crc32c, MatchesThePublishedVectors) {
   EXPECT_EQ(crc32c(ascending), 0x46DD794Eu);
   // Continuing a CRC over a second piece equals the CRC of the whole.
   EXPECT_EQ(crc32c(ascending.data() + 10, 22, crc32c(ascending.data(), 10)), crc32c(ascending));
+  // The fast path equals the byte table at every length and alignment.
+  std::string bytes(1000, '\0');
+  uint32_t x = 12345;
+  for (char& c : bytes) c = static_cast<char>((x = x * 1103515245u + 12345u) >> 24);
+  for (size_t begin : {0, 1, 3, 7}) {
+    for (size_t n : {0, 1, 7, 8, 9, 63, 64, 65, 990}) {
+      EXPECT_EQ(crc32c(bytes.data() + begin, n), crc32c_bytewise(bytes.data() + begin, n)) << begin << " " << n;
+    }
+  }
+  EXPECT_EQ(crc32c_bytewise("123456789", 9), 0xE3069283u);
 }
 
 TEST(TensorBoardWriter, AnIndependentReaderSeesTheScalarsAndImages) {

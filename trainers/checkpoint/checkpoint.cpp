@@ -6,11 +6,14 @@
 #include <torch/serialize/input-archive.h>
 #include <torch/serialize/output-archive.h>
 
+#include <cstdio>
 #include <filesystem>
+#include <fstream>
 #include <mutex>
 #include <sstream>
 
 #include "stal3d/common/atomic_file.h"
+#include "stal3d/common/crc32c.h"
 
 namespace stal3d::trainers {
 namespace {
@@ -36,10 +39,49 @@ CheckpointState state_from_json(const std::string& text, const std::string& path
   return s;
 }
 
-void open_archive(torch::serialize::InputArchive& archive, const std::string& path) {
+// The file: this magic line, "<CRC-32C of the archive, 8 hex digits> <archive bytes>\n", then
+// LibTorch's archive. LibTorch reads a zip archive without checking its data, so a few changed
+// bytes inside a tensor used to load silently; the checksum catches them, and the length catches
+// a cut file before the archive reader sees it.
+constexpr const char* kMagic = "STAL3D-CHECKPOINT 2\n";
+
+std::string with_checksum(const std::string& archive) {
+  char head[64];
+  std::snprintf(head, sizeof(head), "%08x %zu\n", crc32c(archive), archive.size());
+  return std::string(kMagic) + head + archive;
+}
+
+// The archive bytes of a checkpoint file, checked.
+std::string checked_archive(const std::string& path) {
   TORCH_CHECK(std::filesystem::exists(path), path, ": checkpoint file does not exist");
+  std::ifstream in(path, std::ios::binary);
+  TORCH_CHECK(in.good(), path, ": cannot open the checkpoint");
+  std::stringstream buf;
+  buf << in.rdbuf();
+  std::string bytes = buf.str();
+  const std::string magic = kMagic;
+  if (bytes.compare(0, 4, "PK\x03\x04") == 0) return bytes;  // written before checksums (no check possible)
+  TORCH_CHECK(bytes.compare(0, magic.size(), magic) == 0, path,
+              ": not a stal3d checkpoint (it does not start with 'STAL3D-CHECKPOINT'; ", bytes.size(), " bytes)");
+  const size_t eol = bytes.find('\n', magic.size());
+  unsigned int crc = 0;
+  size_t size = 0;
+  TORCH_CHECK(eol != std::string::npos && eol - magic.size() < 40 &&
+                  std::sscanf(bytes.c_str() + magic.size(), "%8x %zu", &crc, &size) == 2,
+              path, ": the checkpoint's header is damaged");
+  const size_t have = bytes.size() - eol - 1;
+  TORCH_CHECK(have == size, path, ": the checkpoint is ", have < size ? "truncated" : "longer than written", " (",
+              have, " archive bytes, the header says ", size, ")");
+  bytes.erase(0, eol + 1);
+  TORCH_CHECK(crc32c(bytes) == crc, path,
+              ": the checkpoint is corrupted (its contents do not match the checksum written with them)");
+  return bytes;
+}
+
+void open_archive(torch::serialize::InputArchive& archive, const std::string& path) {
+  std::istringstream bytes(checked_archive(path));
   try {
-    archive.load_from(path);
+    archive.load_from(bytes);
   } catch (const c10::Error& e) {
     TORCH_CHECK(false, path, ": not a readable stal3d checkpoint (", e.what_without_backtrace(), ")");
   }
@@ -91,7 +133,7 @@ void save_checkpoint(const std::string& path, const CheckpointParts& parts, cons
   std::ostringstream bytes;
   archive.save_to(bytes);
   std::filesystem::create_directories(std::filesystem::path(path).parent_path());
-  write_file_atomic(path, bytes.str());
+  write_file_atomic(path, with_checksum(bytes.str()));
 }
 
 CheckpointState load_checkpoint(const std::string& path, const CheckpointParts& parts) {

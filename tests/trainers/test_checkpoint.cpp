@@ -1,0 +1,135 @@
+// Checkpoint files: a round trip restores every part; a changed, cut, empty or foreign file is
+// refused with an error naming the file and what is wrong (LibTorch alone loads a zip archive with a
+// few changed bytes inside a tensor without a word); a checkpoint written before checksums (a bare
+// LibTorch archive) still loads.
+
+#include <ATen/ATen.h>
+#include <gtest/gtest.h>
+#include <torch/nn/modules/linear.h>
+#include <torch/optim/adam.h>
+#include <torch/serialize/output-archive.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "stal3d/trainers/checkpoint/checkpoint.h"
+#include "support.h"
+
+namespace stal3d::test {
+namespace {
+namespace fs = std::filesystem;
+
+std::string scratch(const std::string& name) {
+  const fs::path p = fs::temp_directory_path() / ("stal3d_ckpt_" + std::to_string(::getpid()));
+  fs::create_directories(p);
+  return (p / name).string();
+}
+
+std::string read_bytes(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+void write_bytes(const std::string& path, const std::string& bytes) {
+  std::ofstream(path, std::ios::binary | std::ios::trunc) << bytes;
+}
+
+trainers::CheckpointState state() {
+  trainers::CheckpointState s;
+  s.stage = "adapt";
+  s.epoch = 3;
+  s.global_step = 120;
+  s.round = 1;
+  s.meta = {{"run_step", 170}};
+  return s;
+}
+
+TEST(Checkpoint, RoundTripRestoresEveryPart) {
+  at::manual_seed(1);
+  torch::nn::Linear model(16, 8), aux(8, 2);
+  torch::optim::Adam opt(model->parameters(), torch::optim::AdamOptions(1e-3));
+  model(at::randn({4, 16})).sum().backward();
+  opt.step();
+  std::map<std::string, at::Tensor> extras = {{"stats", at::arange(6, at::kFloat)}};
+  const std::string path = scratch("round_trip.pt");
+  trainers::save_checkpoint(path, {model.get(), aux.get(), &opt, &extras}, state());
+
+  at::manual_seed(2);
+  torch::nn::Linear model2(16, 8), aux2(8, 2);
+  torch::optim::Adam opt2(model2->parameters(), torch::optim::AdamOptions(1e-3));
+  std::map<std::string, at::Tensor> extras2 = {{"stats", at::zeros(6)}};
+  const trainers::CheckpointState got = trainers::load_checkpoint(path, {model2.get(), aux2.get(), &opt2, &extras2});
+  EXPECT_EQ(got.stage, "adapt");
+  EXPECT_EQ(got.epoch, 3);
+  EXPECT_EQ(got.global_step, 120);
+  EXPECT_EQ(got.round, 1);
+  EXPECT_EQ(got.meta["run_step"], 170);
+  EXPECT_TRUE(at::equal(model->weight, model2->weight));
+  EXPECT_TRUE(at::equal(aux->bias, aux2->bias));
+  EXPECT_TRUE(at::equal(extras2["stats"], at::arange(6, at::kFloat)));
+  EXPECT_EQ(read_bytes(path).rfind("STAL3D-CHECKPOINT 2\n", 0), 0u);
+}
+
+TEST(Checkpoint, DamagedFilesAreRefusedNamingTheFile) {
+  torch::nn::Linear model(64, 64);
+  const std::string path = scratch("good.pt");
+  trainers::save_checkpoint(path, {model.get()}, state());
+  const std::string good = read_bytes(path);
+  torch::nn::Linear into(64, 64);
+
+  // 8 bytes overwritten at a third of the file: inside the weights.
+  std::string changed = good;
+  for (size_t i = 0; i < 8; ++i) changed[good.size() / 3 + i] ^= 0x5a;
+  const std::string bad = scratch("changed.pt");
+  write_bytes(bad, changed);
+  STAL3D_EXPECT_THROWS_WITH(trainers::load_model_weights(bad, *into), bad + ": the checkpoint is corrupted");
+  STAL3D_EXPECT_THROWS_WITH(trainers::read_checkpoint_state(bad), "the checkpoint is corrupted");
+  // One flipped bit is enough.
+  std::string flipped = good;
+  flipped[good.size() / 2] ^= 0x01;
+  write_bytes(bad, flipped);
+  STAL3D_EXPECT_THROWS_WITH(trainers::load_model_weights(bad, *into), "the checkpoint is corrupted");
+
+  write_bytes(bad, good.substr(0, good.size() - 100));
+  STAL3D_EXPECT_THROWS_WITH(trainers::load_model_weights(bad, *into), "the checkpoint is truncated");
+  write_bytes(bad, good + "extra");
+  STAL3D_EXPECT_THROWS_WITH(trainers::load_model_weights(bad, *into), "longer than written");
+  write_bytes(bad, "");
+  STAL3D_EXPECT_THROWS_WITH(trainers::load_model_weights(bad, *into), bad + ": not a stal3d checkpoint");
+  write_bytes(bad, std::string(4096, '\x7f'));
+  STAL3D_EXPECT_THROWS_WITH(trainers::load_model_weights(bad, *into), "not a stal3d checkpoint");
+  std::string header = good;
+  header.replace(20, 8, "zzzzzzzz");  // the CRC field of the header line
+  write_bytes(bad, header);
+  STAL3D_EXPECT_THROWS_WITH(trainers::load_model_weights(bad, *into), "header is damaged");
+  STAL3D_EXPECT_THROWS_WITH(trainers::load_model_weights(scratch("none.pt"), *into), "does not exist");
+
+  // The intact file still loads.
+  EXPECT_NO_THROW(trainers::load_model_weights(path, *into));
+  EXPECT_TRUE(at::equal(into->weight, model->weight));
+}
+
+TEST(Checkpoint, FilesFromBeforeChecksumsStillLoad) {
+  // A bare LibTorch archive with the state and model records, as checkpoints were written before.
+  torch::nn::Linear model(4, 3);
+  torch::serialize::OutputArchive archive, part;
+  archive.write("state", c10::IValue(std::string(R"({"format": 1, "stage": "pretrain", "epoch": 2, )"
+                                                 R"("global_step": 9, "round": -1, "meta": {}})")));
+  model->save(part);
+  archive.write("model", part);
+  const std::string path = scratch("legacy.pt");
+  archive.save_to(path);
+  ASSERT_EQ(read_bytes(path).rfind("PK", 0), 0u) << "LibTorch writes a zip archive";
+  torch::nn::Linear into(4, 3);
+  const trainers::CheckpointState s = trainers::load_model_weights(path, *into);
+  EXPECT_EQ(s.stage, "pretrain");
+  EXPECT_EQ(s.epoch, 2);
+  EXPECT_TRUE(at::equal(into->weight, model->weight));
+}
+
+}  // namespace
+}  // namespace stal3d::test
