@@ -13,6 +13,7 @@ target_sources(stal3d PRIVATE
   pseudo_label/pseudo_label_round.cpp
   checkpoint/checkpoint.cpp
   checkpoint/checkpoint_model.cpp
+  checkpoint/run_lock.cpp
   evaluation/evaluate_model.cpp
   evaluation/evaluate_checkpoint.cpp
   evaluation/predict_frame.cpp

@@ -4,6 +4,7 @@
 #include <c10/util/Exception.h>
 #include <torch/utils.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
@@ -11,6 +12,7 @@
 #include <fstream>
 #include <iomanip>
 #include <iostream>
+#include <optional>
 #include <sstream>
 #include <unistd.h>
 
@@ -24,6 +26,7 @@
 #include "stal3d/modules/adversarial/adversarial_alignment.h"
 #include "stal3d/modules/norm/domain_batch_norm.h"
 #include "stal3d/trainers/checkpoint/checkpoint.h"
+#include "stal3d/trainers/checkpoint/run_lock.h"
 #include "stal3d/trainers/evaluation/bev_snapshot.h"
 #include "stal3d/trainers/evaluation/evaluate_model.h"
 #include "stal3d/trainers/logging/epoch_summary.h"
@@ -89,6 +92,7 @@ struct Trainer::State {
   TrainerOptions opt;
   std::string out;
   std::ofstream log_file;
+  std::unique_ptr<RunLock> run_lock;      // rank 0 only: one process per run folder
   std::unique_ptr<MetricsLog> metrics;  // rank 0 only
   std::unique_ptr<TensorBoardMirror> tensorboard;  // rank 0 only: metrics.jsonl as TensorBoard curves
   bool tty = false;
@@ -108,6 +112,7 @@ struct Trainer::State {
   int64_t empty_batches = 0;  // batches with no voxel in the model's range (a sign of a bad augmentation or range)
   const bool timing = std::getenv("STAL3D_TIMING") != nullptr;  // per-pass stage times on stderr
   int64_t run_step = 0;       // optimizer steps of the whole run (both stages), the metrics' "step"
+  std::string resume_path;    // the checkpoint a resume starts from (find_resume_point)
   nlohmann::json model_json;  // the model config as read, stored in checkpoints for `stal3d infer`
   nlohmann::json evals = nlohmann::json::array();
   EpochSummary epoch_summary;
@@ -133,6 +138,7 @@ struct Trainer::State {
       TORCH_CHECK(pg->max(mine) == pg->min(mine), "distributed: the ranks disagree on --resume or the seed");
     }
     if (is_main()) {
+      run_lock = std::make_unique<RunLock>(out);
       for (const char* sub : {"ckpt", "ps_label", "eval", "plots"}) fs::create_directories(out + "/" + sub);
       TORCH_CHECK(opt.resume || !fs::exists(ckpt_path("latest.txt")), out,
                   " already holds a run (ckpt/latest.txt); pass --resume to continue it, or choose another --output "
@@ -408,6 +414,55 @@ struct Trainer::State {
     return name.empty() ? "" : ckpt_path(name);
   }
 
+  // Where a resume starts: the checkpoint latest.txt names when it reads back intact, else the
+  // newest epoch checkpoint that does (adapt before pretrain, later epochs first), with a warning;
+  // an error when none does.
+  std::optional<CheckpointState> find_resume_point() {
+    const std::string named = latest_checkpoint();
+    std::string why;
+    try {
+      CheckpointState s = read_checkpoint_state(named);
+      resume_path = named;
+      return s;
+    } catch (const c10::Error& e) {
+      why = e.what_without_backtrace();
+    }
+    std::vector<std::pair<std::pair<int, int64_t>, std::string>> candidates;
+    for (const auto& e : fs::directory_iterator(out + "/ckpt")) {
+      const std::string f = e.path().filename().string();
+      for (const auto& [stage, rank] : {std::pair<std::string, int>{"adapt", 1}, {"pretrain", 0}}) {
+        const std::string head = stage + "_epoch_";
+        if (f.rfind(head, 0) != 0 || e.path().extension() != ".pt" || e.path().string() == named) continue;
+        const std::string digits = f.substr(head.size(), f.size() - head.size() - 3);
+        if (digits.empty() || digits.find_first_not_of("0123456789") != std::string::npos) continue;
+        candidates.push_back({{rank, std::stoll(digits)}, e.path().string()});
+      }
+    }
+    std::sort(candidates.rbegin(), candidates.rend());
+    for (const auto& [key, path] : candidates) {
+      try {
+        CheckpointState s = read_checkpoint_state(path);
+        say("warning: resume: " + why + "; resuming from the newest intact checkpoint, " + path);
+        resume_path = path;
+        return s;
+      } catch (const c10::Error&) {
+      }
+    }
+    TORCH_CHECK(false, "resume: ", why, ", and no other checkpoint in ", out, "/ckpt reads back intact");
+  }
+
+  // A run killed after a stage's last epoch checkpoint but before its final file: the final file is
+  // that epoch checkpoint (nothing changes the weights in between).
+  void complete_final_file(const std::string& stage) {
+    const std::string final_path = ckpt_path(stage + "_final.pt");
+    if (!is_main() || fs::exists(final_path)) return;
+    std::ifstream in(resume_path, std::ios::binary);
+    std::stringstream bytes;
+    bytes << in.rdbuf();
+    write_file_atomic(final_path, bytes.str());
+    say("resume: " + final_path + " was missing; written from " + resume_path);
+  }
+
   std::string last_checkpoint_name() const {
     const std::string path = latest_checkpoint();
     return path.empty() ? "(none yet)" : path;
@@ -534,7 +589,7 @@ struct Trainer::State {
     const int64_t micro = p.accumulate_steps;
     StageRun run = make_stage("pretrain", p.epochs, loader.num_batches() / micro, p.optim, trainable());
     if (resume_from) {
-      run.state = load_checkpoint(latest_checkpoint(), parts(run));
+      run.state = load_checkpoint(resume_path, parts(run));
       sync_replicas();
       restore_metrics(run.state);
       say("resumed pretrain after epoch " + std::to_string(run.state.epoch));
@@ -672,7 +727,7 @@ struct Trainer::State {
       std::map<std::string, at::Tensor> extras = dsnorm_extras();
       CheckpointParts p = parts(run);
       if (dsnorm) p.tensors = &extras;
-      run.state = load_checkpoint(latest_checkpoint(), p);
+      run.state = load_checkpoint(resume_path, p);
       if (dsnorm) load_dsnorm_extras(extras);
       sync_replicas();
       restore_metrics(run.state);
@@ -785,10 +840,12 @@ struct Trainer::State {
   nlohmann::json run() {
     prepare();
     std::optional<CheckpointState> latest;
-    if (opt.resume && fs::exists(ckpt_path("latest.txt"))) latest = read_checkpoint_state(latest_checkpoint());
+    if (opt.resume && fs::exists(ckpt_path("latest.txt"))) latest = find_resume_point();
     if (latest) restore_metrics(*latest);
     const bool pretrain_done =
         latest && (latest->stage == "adapt" || (latest->stage == "pretrain" && latest->epoch >= cfg.pretrain.epochs));
+    if (pretrain_done && latest->stage == "pretrain") complete_final_file("pretrain");
+    if (latest && latest->stage == "adapt" && latest->epoch >= cfg.adapt.epochs) complete_final_file("adapt");
     if (cfg.pretrain.epochs > 0 && !pretrain_done) {
       pretrain(latest && latest->stage == "pretrain" ? latest : std::nullopt);
       if (!cfg.adapt.enabled || cfg.pretrain.eval_every > 0) evaluate("pretrain_final", "pretrain", cfg.pretrain.epochs);
@@ -862,7 +919,14 @@ Trainer::Trainer(config::ExperimentConfig config, TrainerOptions options)
 
 Trainer::~Trainer() = default;
 
-nlohmann::json Trainer::run() { return s_->run(); }
+nlohmann::json Trainer::run() {
+  // The folder is held while a run runs, not while a finished (or failed) Trainer lives on.
+  struct Release {
+    State& s;
+    ~Release() { s.run_lock.reset(); }
+  } release{*s_};
+  return s_->run();
+}
 
 const std::string& Trainer::output_dir() const { return s_->out; }
 

@@ -13,6 +13,7 @@
 #include "stal3d/config/experiment_config.h"
 #include "stal3d/modules/detectors/second_iou.h"
 #include "stal3d/trainers/checkpoint/checkpoint.h"
+#include "stal3d/trainers/checkpoint/run_lock.h"
 #include "stal3d/trainers/logging/metrics_log.h"
 #include "stal3d/trainers/pseudo_label/round_file.h"
 #include "stal3d/trainers/trainer.h"
@@ -186,6 +187,66 @@ TEST(TrainerRun, KilledRunResumesToTheWeightsOfAnUninterruptedOne) {
   // The rounds match too (the memory bank was restored, not rebuilt from scratch).
   std::ifstream r1(straight + "/ps_label/round_1.json"), r2(killed + "/ps_label/round_1.json");
   EXPECT_EQ(std::string(std::istreambuf_iterator<char>(r1), {}), std::string(std::istreambuf_iterator<char>(r2), {}));
+}
+
+std::string file_text(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  return std::string(std::istreambuf_iterator<char>(in), {});
+}
+
+// Issue 21: a torn or damaged newest checkpoint does not end the run: the resume starts from the
+// newest one that reads back, and says so.
+TEST(TrainerRun, ResumeFallsBackToTheNewestIntactCheckpoint) {
+  const config::ExperimentConfig cfg = experiment("stal3d", short_stal3d());
+  const std::string out = fresh_dir("fallback");
+  EXPECT_THROW(trainers::Trainer(cfg, options(out, false, 5)).run(), trainers::SimulatedCrash);
+  ASSERT_EQ(file_text(out + "/ckpt/latest.txt"), "adapt_epoch_1.pt\n");
+  std::string bytes = file_text(out + "/ckpt/adapt_epoch_1.pt");
+  bytes[bytes.size() / 2] ^= 0x10;
+  std::ofstream(out + "/ckpt/adapt_epoch_1.pt", std::ios::binary | std::ios::trunc) << bytes;
+
+  trainers::Trainer(cfg, options(out, true)).run();
+  EXPECT_TRUE(fs::exists(out + "/ckpt/adapt_final.pt"));
+  const std::string log = file_text(out + "/log.txt");
+  EXPECT_NE(log.find("the checkpoint is corrupted"), std::string::npos) << log;
+  EXPECT_NE(log.find("resuming from the newest intact checkpoint, " + out + "/ckpt/pretrain_epoch_1.pt"),
+            std::string::npos)
+      << log;
+  std::vector<int64_t> steps;
+  for (const nlohmann::json& r : trainers::read_metrics(out + "/metrics.jsonl"))
+    if (r["kind"] == "step") steps.push_back(r["step"].get<int64_t>());
+  EXPECT_EQ(steps, (std::vector<int64_t>{1, 2, 3, 4, 5, 6})) << "Stage II ran again from its start, once";
+
+  // With every checkpoint damaged the resume stops, naming the file.
+  for (const auto& e : fs::directory_iterator(out + "/ckpt"))
+    if (e.path().extension() == ".pt") std::ofstream(e.path(), std::ios::trunc) << "x";
+  STAL3D_EXPECT_THROWS_WITH(trainers::Trainer(cfg, options(out, true)).run(), "reads back intact");
+}
+
+// A run killed after Stage I's last epoch checkpoint but before pretrain_final.pt resumes: the
+// final file is that epoch's checkpoint. And one process per run folder.
+TEST(TrainerRun, AResumeBeforeTheStagesFinalFileWritesItAndOneProcessHoldsTheFolder) {
+  const config::ExperimentConfig cfg = experiment("stal3d", short_stal3d());
+  const std::string out = fresh_dir("final_file");
+  trainers::Trainer(cfg, options(out)).run();
+  for (const auto& e : fs::directory_iterator(out + "/ckpt")) {
+    const std::string f = e.path().filename().string();
+    if (f == "pretrain_final.pt" || f.rfind("adapt_", 0) == 0) fs::remove(e.path());
+  }
+  std::ofstream(out + "/ckpt/latest.txt", std::ios::trunc) << "pretrain_epoch_1.pt\n";
+
+  {
+    // Another process holds the folder (a second open file description conflicts like one).
+    trainers::RunLock holder(out);
+    STAL3D_EXPECT_THROWS_WITH(trainers::Trainer(cfg, options(out, true)).run(),
+                              "is in use by another stal3d train (pid " + std::to_string(::getpid()));
+  }
+  // The holder is gone; its lock file stays behind, and does not block.
+  ASSERT_TRUE(fs::exists(trainers::RunLock::file_of(out)));
+  trainers::Trainer(cfg, options(out, true)).run();
+  EXPECT_EQ(file_text(out + "/ckpt/pretrain_final.pt"), file_text(out + "/ckpt/pretrain_epoch_1.pt"));
+  EXPECT_TRUE(fs::exists(out + "/ckpt/adapt_final.pt"));
+  EXPECT_NE(file_text(out + "/log.txt").find("pretrain_final.pt was missing; written from"), std::string::npos);
 }
 
 TEST(TrainerRun, EmptyPseudoLabelsStillTrain) {
