@@ -14,7 +14,8 @@
 #   scripts/paper_tables.sh --report-only        only rewrite the report from the runs there are
 #   options: --seeds N (3), --jobs J (parallel runs, 2), --threads T (per run, 1),
 #            --tasks waymo_to_kitti,... (only these tasks' runs; default all),
-#            --fixed-thresholds (also the Table 3 rows with ST3D's fixed 0.6 / 0.2 thresholds),
+#            --no-fixed-thresholds (leave out the Table 3 rows with ST3D's fixed 0.6 / 0.2
+#            thresholds, which run by default right after Table 3's: the issue asks for both rules),
 #            --quick (tiny data and schedules into output/paper_quick: a smoke run of the script)
 #            --refreeze (take the current build's binaries instead of the frozen ones, below)
 # Environment: STAL3D_PAPER_OUT (output/paper), STAL3D_PAPER_DATA (data/paper).
@@ -30,7 +31,7 @@ tasks=""
 seeds=3
 jobs=2
 threads=1
-fixed=0
+fixed=1
 report_only=0
 quick=0
 refreeze=0
@@ -42,6 +43,7 @@ while (($#)); do
     --jobs) jobs="$2"; shift ;;
     --threads) threads="$2"; shift ;;
     --fixed-thresholds) fixed=1 ;;
+    --no-fixed-thresholds) fixed=0 ;;
     --report-only) report_only=1 ;;
     --quick) quick=1 ;;
     --refreeze) refreeze=1 ;;
@@ -156,7 +158,8 @@ adopt_stage1() {  # from to
 
 # ---------------------------------------------------------------------------------------------
 # The job list, "task row config init seed [variant]" each, in priority order: the main task's rows
-# in groups (Table 3's first, then Table 5's, Tables 1-2's, 4's, 6's), every seed of a group before
+# in groups (Table 3's with both threshold rules, seed by seed, then Table 5's, Tables 1-2's, 4's,
+# 6's), every seed of a group before
 # the next group; then Waymo -> KITTI's Table 1 rows; then the other tasks. A Stage-II row waits for
 # its seed's Stage-I weights.
 #
@@ -220,7 +223,11 @@ short_rows() {  # task: Source-only / ST3D++ / STAL3D / Oracle (+ the ROS weight
   add "$1" st3d_pp st3d_pp.json source_ros 0
   add "$1" stal3d stal3d.json source_ros 0
 }
-for g in table3 table5 table12 table4 table6 fixed; do
+# The fixed-threshold rows come with each seed of Table 3's: the first ST run (seed 0) showed the
+# quantile rule's labels at 10-20 % precision on the rain target (results/paper_tables_reading.md),
+# so the comparison of the two rules is needed early.
+for ((seed = 0; seed < seeds; ++seed)); do group table3 "$main" "$seed"; group fixed "$main" "$seed"; done
+for g in table5 table12 table4 table6; do
   for ((seed = 0; seed < seeds; ++seed)); do group "$g" "$main" "$seed"; done
 done
 if want 1; then
