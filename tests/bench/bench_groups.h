@@ -12,6 +12,8 @@ void bench_detector(Report& report, const std::string& frame);
 void bench_sim(Report& report);
 // `frame`: a velodyne file of a KITTI training folder; every frame of that folder is used.
 void bench_data(Report& report, const std::string& frame);
+// Resident-memory growth of a 500-frame inference loop (`frame`'s folder supplies the frames).
+void bench_memory(Report& report, const std::string& frame);
 // Data-parallel training through `stal3d train --nproc 2` (lite and DA models).
 void bench_dist(Report& report);
 

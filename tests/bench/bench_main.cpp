@@ -85,7 +85,7 @@ int main(int argc, char** argv) {
   app.add_option("--threads", runtime.num_threads, "threads (0 = all cores)");
   app.add_option("--json", json_path, "also write the figures to this JSON file");
   app.add_option("--frame", frame, "KITTI velodyne frame for the voxelization figures");
-  app.add_option("--only", only, "run only the group with this name (voxelize, iou, nms, sparse, eval, sim, detector, data, dist, html)");
+  app.add_option("--only", only, "run only the group with this name (voxelize, iou, nms, sparse, eval, sim, detector, data, dist, html, memory)");
   CLI11_PARSE(app, argc, argv);
   try {
     stal3d::init_runtime(runtime);
@@ -102,6 +102,7 @@ int main(int argc, char** argv) {
     if (only.empty() || only == "data") sb::bench_data(report, frame);
     if (only.empty() || only == "dist") sb::bench_dist(report);
     if (only.empty() || only == "html") bench_html(report, frame);
+    if (only.empty() || only == "memory") sb::bench_memory(report, frame);
     if (!json_path.empty()) {
       nlohmann::json j = nlohmann::json::array();
       for (const auto& f : report.figures())
