@@ -73,9 +73,9 @@ std::string html_scene(const HtmlScene& scene) {
     for (int64_t i = 0; i < n; ++i) max_intensity = std::max(max_intensity, p[i * c + 3]);
   }
   const float intensity_scale = max_intensity > 1.0f ? 255.0f / max_intensity : 255.0f;
-  std::vector<int16_t> xyz;
+  std::vector<uint8_t> xyz;  // int16 centimetres, little endian whatever this machine's order
   std::vector<uint8_t> intensity;
-  xyz.reserve(3 * n);
+  xyz.reserve(6 * n);
   intensity.reserve(n);
   int64_t dropped = 0;
   float z_lo = 1e9f, z_hi = -1e9f;
@@ -86,19 +86,21 @@ std::string html_scene(const HtmlScene& scene) {
       ++dropped;
       continue;
     }
-    for (int k = 0; k < 3; ++k) xyz.push_back(static_cast<int16_t>(std::lround(q[k] * 100.0f)));
+    for (int k = 0; k < 3; ++k) {
+      const auto cm = static_cast<uint16_t>(static_cast<int16_t>(std::lround(q[k] * 100.0f)));
+      xyz.push_back(static_cast<uint8_t>(cm & 0xff));
+      xyz.push_back(static_cast<uint8_t>(cm >> 8));
+    }
     intensity.push_back(c > 3 ? static_cast<uint8_t>(std::clamp(q[3] * intensity_scale, 0.0f, 255.0f)) : 128);
     z_lo = std::min(z_lo, q[2]), z_hi = std::max(z_hi, q[2]);
     sx += q[0], sy += q[1];
   }
   const int64_t kept = static_cast<int64_t>(intensity.size());
-  // Little endian on the page: int16 bytes go out in the order this (x86) machine stores them.
-  static_assert(sizeof(int16_t) == 2);
   nlohmann::json s;
   s["title"] = scene.title;
   s["points"] = {{"count", kept},
                  {"dropped", dropped},
-                 {"xyz_cm", base64(xyz.data(), xyz.size() * sizeof(int16_t))},
+                 {"xyz_cm", base64(xyz.data(), xyz.size())},
                  {"intensity", base64(intensity.data(), intensity.size())}};
   // Height colours over the bulk of the frame: ground to a little above car roofs.
   const double lo = kept > 0 ? std::max<double>(z_lo, -3.0) : -2.5;
