@@ -146,8 +146,7 @@ struct Trainer::State {
       write_file_atomic(out + "/config.json", cfg.resolved.dump(2) + "\n");
       log_file.open(out + "/log.txt", std::ios::app);
       metrics = std::make_unique<MetricsLog>(out + "/metrics.jsonl");
-      tensorboard = std::make_unique<TensorBoardMirror>(out + "/tensorboard", out);
-      tensorboard->rebuild(read_metrics(out + "/metrics.jsonl"));
+      tensorboard = std::make_unique<TensorBoardMirror>(out + "/tensorboard", out, read_metrics(out + "/metrics.jsonl"));
     }
     tty = opt.progress && isatty(1) != 0 && is_main();
     say("stal3d train: " + cfg.name + " (" + cfg.tag + ") -> " + out);

@@ -105,27 +105,6 @@ std::string html_scene(const HtmlScene& scene) {
   // Height colours over the bulk of the frame: ground to a little above car roofs.
   const double lo = kept > 0 ? std::max<double>(z_lo, -3.0) : -2.5;
   s["z_range"] = {lo, std::max(lo + 0.5, std::min<double>(z_hi, lo + 4.0))};
-  // Look at the objects when there are any (they are what a reader opens the page for), else at
-  // the middle of the cloud.
-  double cx = kept > 0 ? sx / kept : 0, cy = kept > 0 ? sy / kept : 0, distance = 45.0;
-  int64_t num_boxes = 0;
-  double bx = 0, by = 0, b_lo[2] = {1e9, 1e9}, b_hi[2] = {-1e9, -1e9};
-  for (const HtmlBoxLayer& layer : scene.layers) {
-    if (!layer.boxes.defined() || layer.boxes.dim() != 2 || layer.boxes.size(1) < 7) continue;
-    const at::Tensor b = layer.boxes.to(at::kDouble).contiguous();
-    for (int64_t i = 0; i < b.size(0); ++i) {
-      const double x = b[i][0].item<double>(), y = b[i][1].item<double>();
-      bx += x, by += y, ++num_boxes;
-      b_lo[0] = std::min(b_lo[0], x), b_lo[1] = std::min(b_lo[1], y);
-      b_hi[0] = std::max(b_hi[0], x), b_hi[1] = std::max(b_hi[1], y);
-    }
-  }
-  if (num_boxes > 0) {
-    cx = bx / num_boxes, cy = by / num_boxes;
-    distance = std::clamp(1.5 * std::max(b_hi[0] - b_lo[0], b_hi[1] - b_lo[1]) + 15.0, 25.0, 120.0);
-  }
-  s["target"] = {cx, cy, lo + 1.0};
-  s["distance"] = distance;
   s["boxes"] = nlohmann::json::array();
   for (const HtmlBoxLayer& layer : scene.layers) {
     const at::Tensor b = layer.boxes.defined() ? layer.boxes.to(at::kDouble).contiguous() : at::zeros({0, 7}, at::kDouble);
@@ -146,6 +125,25 @@ std::string html_scene(const HtmlScene& scene) {
     }
     s["boxes"].push_back(j);
   }
+  // Look at the objects when there are any (they are what a reader opens the page for), else at
+  // the middle of the cloud.
+  double cx = kept > 0 ? sx / kept : 0, cy = kept > 0 ? sy / kept : 0, distance = 45.0;
+  int64_t num_boxes = 0;
+  double bx = 0, by = 0, b_lo[2] = {1e9, 1e9}, b_hi[2] = {-1e9, -1e9};
+  for (const nlohmann::json& layer : s["boxes"]) {
+    for (const nlohmann::json& box : layer["boxes"]) {
+      const double x = box[0].get<double>(), y = box[1].get<double>();
+      bx += x, by += y, ++num_boxes;
+      b_lo[0] = std::min(b_lo[0], x), b_lo[1] = std::min(b_lo[1], y);
+      b_hi[0] = std::max(b_hi[0], x), b_hi[1] = std::max(b_hi[1], y);
+    }
+  }
+  if (num_boxes > 0) {
+    cx = bx / num_boxes, cy = by / num_boxes;
+    distance = std::clamp(1.5 * std::max(b_hi[0] - b_lo[0], b_hi[1] - b_lo[1]) + 15.0, 25.0, 120.0);
+  }
+  s["target"] = {cx, cy, lo + 1.0};
+  s["distance"] = distance;
   if (scene.overlay) {
     const HtmlOverlay& o = *scene.overlay;
     TORCH_CHECK(o.values.defined() && o.values.dim() == 2 && o.x_max > o.x_min && o.y_max > o.y_min,

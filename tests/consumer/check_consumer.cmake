@@ -15,21 +15,9 @@ foreach(f include/stal3d/ops/ops.h include/stal3d/version.h include/stal3d/commo
   endif()
 endforeach()
 # The installed program and libraries find each other from the prefix alone.
+include("${CMAKE_CURRENT_LIST_DIR}/../cmake/check_installed_cli.cmake")
+stal3d_check_installed_cli("${prefix}/bin/stal3d" installed "^stal3d [0-9]" "Car AP_R40@0.70" "${SHARED_DATA}")
 set(no_path ${CMAKE_COMMAND} -E env --unset=LD_LIBRARY_PATH)
-execute_process(COMMAND ${no_path} "${prefix}/bin/stal3d" --version RESULT_VARIABLE rc OUTPUT_VARIABLE out
-                ERROR_VARIABLE err)
-if(NOT rc EQUAL 0 OR NOT out MATCHES "^stal3d [0-9]")
-  message(FATAL_ERROR "the installed stal3d --version failed (${rc}): ${out}${err}")
-endif()
-set(sample "${SHARED_DATA}/real/kitti_eval_sample")
-if(EXISTS "${sample}/frame_ids.txt")
-  execute_process(COMMAND ${no_path} "${prefix}/bin/stal3d" --threads 1 eval --gt "${sample}/gt"
-                          --frames "${sample}/frame_ids.txt" --pred "${sample}/det/data" --classes Car
-                  RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
-  if(NOT rc EQUAL 0 OR NOT out MATCHES "Car AP_R40@0.70")
-    message(FATAL_ERROR "the installed stal3d eval failed (${rc}): ${out}${err}")
-  endif()
-endif()
 file(GLOB ops_lib "${prefix}/lib*/libstal3d_ops.so" "${prefix}/lib*/*/libstal3d_ops.so")
 find_program(system_python python3 PATHS /usr/bin NO_DEFAULT_PATH)
 if(system_python AND ops_lib)

@@ -52,20 +52,6 @@ execute_process(COMMAND dpkg-deb -x "${deb}" "${root}" RESULT_VARIABLE rc)
 if(NOT rc EQUAL 0)
   message(FATAL_ERROR "dpkg-deb -x failed (${rc})")
 endif()
-set(no_path ${CMAKE_COMMAND} -E env --unset=LD_LIBRARY_PATH)
-execute_process(COMMAND ${no_path} "${root}/usr/bin/stal3d" --version RESULT_VARIABLE rc OUTPUT_VARIABLE out
-                ERROR_VARIABLE err)
-if(NOT rc EQUAL 0 OR NOT out MATCHES "^stal3d ${VERSION}")
-  message(FATAL_ERROR "the unpacked stal3d --version failed (${rc}): ${out}${err}")
-endif()
-set(sample "${SHARED_DATA}/real/kitti_eval_sample")
-if(EXISTS "${sample}/frame_ids.txt")
-  execute_process(COMMAND ${no_path} "${root}/usr/bin/stal3d" --threads 1 eval --gt "${sample}/gt"
-                          --frames "${sample}/frame_ids.txt" --pred "${sample}/det/data" --classes Car
-                  RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
-  if(NOT rc EQUAL 0 OR NOT out MATCHES "3d   AP:80\\.0643, 73\\.9723, 68\\.8555")
-    message(FATAL_ERROR "the unpacked stal3d eval failed (${rc}): ${out}${err}")
-  endif()
-else()
-  message(STATUS "skipped the eval check: ${sample} is not there")
-endif()
+include("${CMAKE_CURRENT_LIST_DIR}/../cmake/check_installed_cli.cmake")
+stal3d_check_installed_cli("${root}/usr/bin/stal3d" unpacked "^stal3d ${VERSION}" "3d   AP:80\\.0643, 73\\.9723, 68\\.8555"
+                           "${SHARED_DATA}")

@@ -16,23 +16,16 @@
 
 #include "stal3d/trainers/checkpoint/checkpoint.h"
 #include "support.h"
+#include "test_files.h"
 
 namespace stal3d::test {
 namespace {
-namespace fs = std::filesystem;
-
-std::string scratch(const std::string& name) {
-  const fs::path p = fs::temp_directory_path() / ("stal3d_ckpt_" + std::to_string(::getpid()));
-  fs::create_directories(p);
-  return (p / name).string();
+const std::string& scratch_root() {
+  static const std::string root = fresh_temp_dir("stal3d_ckpt");
+  return root;
 }
-
-std::string read_bytes(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
+std::string scratch(const std::string& name) { return scratch_root() + "/" + name; }
+std::string read_bytes(const std::string& path) { return read_file_bytes(path); }
 
 void write_bytes(const std::string& path, const std::string& bytes) {
   std::ofstream(path, std::ios::binary | std::ios::trunc) << bytes;

@@ -14,25 +14,15 @@
 #include "stal3d/trainers/logging/tensorboard_writer.h"
 #include "stal3d/viz/bev_image.h"
 #include "support.h"
+#include "test_files.h"
 #include "trainers/tensorboard_reader.h"
 
 namespace stal3d::test {
 namespace {
 namespace fs = std::filesystem;
 
-std::string fresh_dir(const std::string& name) {
-  const fs::path p = fs::temp_directory_path() / ("stal3d_tb_" + name + "_" + std::to_string(::getpid()));
-  fs::remove_all(p);
-  fs::create_directories(p);
-  return p.string();
-}
-
-std::string read_bytes(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
+std::string fresh_dir(const std::string& name) { return fresh_temp_dir("stal3d_tb_" + name); }
+std::string read_bytes(const std::string& path) { return read_file_bytes(path); }
 
 TEST(Crc32c, MatchesThePublishedVectors) {
   // RFC 3720 (iSCSI) appendix B.4 and the usual "123456789" check value.

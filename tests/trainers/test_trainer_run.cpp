@@ -18,6 +18,7 @@
 #include "stal3d/trainers/pseudo_label/round_file.h"
 #include "stal3d/trainers/trainer.h"
 #include "support.h"
+#include "test_files.h"
 #include "trainers/tensorboard_reader.h"
 #include "trainers/trainer_test_data.h"
 
@@ -189,25 +190,20 @@ TEST(TrainerRun, KilledRunResumesToTheWeightsOfAnUninterruptedOne) {
   EXPECT_EQ(std::string(std::istreambuf_iterator<char>(r1), {}), std::string(std::istreambuf_iterator<char>(r2), {}));
 }
 
-std::string file_text(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  return std::string(std::istreambuf_iterator<char>(in), {});
-}
-
 // Issue 21: a torn or damaged newest checkpoint does not end the run: the resume starts from the
 // newest one that reads back, and says so.
 TEST(TrainerRun, ResumeFallsBackToTheNewestIntactCheckpoint) {
   const config::ExperimentConfig cfg = experiment("stal3d", short_stal3d());
   const std::string out = fresh_dir("fallback");
   EXPECT_THROW(trainers::Trainer(cfg, options(out, false, 5)).run(), trainers::SimulatedCrash);
-  ASSERT_EQ(file_text(out + "/ckpt/latest.txt"), "adapt_epoch_1.pt\n");
-  std::string bytes = file_text(out + "/ckpt/adapt_epoch_1.pt");
+  ASSERT_EQ(read_file_bytes(out + "/ckpt/latest.txt"), "adapt_epoch_1.pt\n");
+  std::string bytes = read_file_bytes(out + "/ckpt/adapt_epoch_1.pt");
   bytes[bytes.size() / 2] ^= 0x10;
   std::ofstream(out + "/ckpt/adapt_epoch_1.pt", std::ios::binary | std::ios::trunc) << bytes;
 
   trainers::Trainer(cfg, options(out, true)).run();
   EXPECT_TRUE(fs::exists(out + "/ckpt/adapt_final.pt"));
-  const std::string log = file_text(out + "/log.txt");
+  const std::string log = read_file_bytes(out + "/log.txt");
   EXPECT_NE(log.find("the checkpoint is corrupted"), std::string::npos) << log;
   EXPECT_NE(log.find("resuming from the newest intact checkpoint, " + out + "/ckpt/pretrain_epoch_1.pt"),
             std::string::npos)
@@ -244,9 +240,9 @@ TEST(TrainerRun, AResumeBeforeTheStagesFinalFileWritesItAndOneProcessHoldsTheFol
   // The holder is gone; its lock file stays behind, and does not block.
   ASSERT_TRUE(fs::exists(trainers::RunLock::file_of(out)));
   trainers::Trainer(cfg, options(out, true)).run();
-  EXPECT_EQ(file_text(out + "/ckpt/pretrain_final.pt"), file_text(out + "/ckpt/pretrain_epoch_1.pt"));
+  EXPECT_EQ(read_file_bytes(out + "/ckpt/pretrain_final.pt"), read_file_bytes(out + "/ckpt/pretrain_epoch_1.pt"));
   EXPECT_TRUE(fs::exists(out + "/ckpt/adapt_final.pt"));
-  EXPECT_NE(file_text(out + "/log.txt").find("pretrain_final.pt was missing; written from"), std::string::npos);
+  EXPECT_NE(read_file_bytes(out + "/log.txt").find("pretrain_final.pt was missing; written from"), std::string::npos);
 }
 
 TEST(TrainerRun, EmptyPseudoLabelsStillTrain) {

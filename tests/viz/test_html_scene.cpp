@@ -20,17 +20,13 @@
 #include "stal3d/io/point_cloud_io.h"
 #include "stal3d/viz/html_scene.h"
 #include "support.h"
+#include "test_files.h"
 
 namespace stal3d::test {
 namespace {
 namespace fs = std::filesystem;
 
-std::string fresh_dir(const std::string& name) {
-  const fs::path p = fs::temp_directory_path() / ("stal3d_html_" + name + "_" + std::to_string(::getpid()));
-  fs::remove_all(p);
-  fs::create_directories(p);
-  return p.string();
-}
+std::string fresh_dir(const std::string& name) { return fresh_temp_dir("stal3d_html_" + name); }
 
 std::vector<uint8_t> unbase64(const std::string& text) {
   auto value = [](char c) -> int {

@@ -51,16 +51,22 @@ std::string with_checksum(const std::string& archive) {
   return std::string(kMagic) + head + archive;
 }
 
-// The archive bytes of a checkpoint file, checked.
-std::string checked_archive(const std::string& path) {
+// A checkpoint file in memory and where its archive starts in it, checked.
+struct ArchiveBytes {
+  std::string file;
+  size_t begin = 0;
+};
+
+ArchiveBytes checked_archive(const std::string& path) {
   TORCH_CHECK(std::filesystem::exists(path), path, ": checkpoint file does not exist");
   std::ifstream in(path, std::ios::binary);
   TORCH_CHECK(in.good(), path, ": cannot open the checkpoint");
   std::stringstream buf;
   buf << in.rdbuf();
-  std::string bytes = buf.str();
+  ArchiveBytes a{buf.str(), 0};
+  const std::string& bytes = a.file;
   const std::string magic = kMagic;
-  if (bytes.compare(0, 4, "PK\x03\x04") == 0) return bytes;  // written before checksums (no check possible)
+  if (bytes.compare(0, 4, "PK\x03\x04") == 0) return a;  // written before checksums (no check possible)
   TORCH_CHECK(bytes.compare(0, magic.size(), magic) == 0, path,
               ": not a stal3d checkpoint (it does not start with 'STAL3D-CHECKPOINT'; ", bytes.size(), " bytes)");
   const size_t eol = bytes.find('\n', magic.size());
@@ -69,19 +75,19 @@ std::string checked_archive(const std::string& path) {
   TORCH_CHECK(eol != std::string::npos && eol - magic.size() < 40 &&
                   std::sscanf(bytes.c_str() + magic.size(), "%8x %zu", &crc, &size) == 2,
               path, ": the checkpoint's header is damaged");
-  const size_t have = bytes.size() - eol - 1;
+  a.begin = eol + 1;
+  const size_t have = bytes.size() - a.begin;
   TORCH_CHECK(have == size, path, ": the checkpoint is ", have < size ? "truncated" : "longer than written", " (",
               have, " archive bytes, the header says ", size, ")");
-  bytes.erase(0, eol + 1);
-  TORCH_CHECK(crc32c(bytes) == crc, path,
+  TORCH_CHECK(crc32c(bytes.data() + a.begin, have) == crc, path,
               ": the checkpoint is corrupted (its contents do not match the checksum written with them)");
-  return bytes;
+  return a;
 }
 
 void open_archive(torch::serialize::InputArchive& archive, const std::string& path) {
-  std::istringstream bytes(checked_archive(path));
+  const ArchiveBytes a = checked_archive(path);
   try {
-    archive.load_from(bytes);
+    archive.load_from(a.file.data() + a.begin, a.file.size() - a.begin);
   } catch (const c10::Error& e) {
     TORCH_CHECK(false, path, ": not a readable stal3d checkpoint (", e.what_without_backtrace(), ")");
   }

@@ -70,26 +70,23 @@ void write_all(int fd, const std::string& s) {
   }
 }
 
-std::string u32(uint32_t v) {
-  std::string s(4, '\0');
-  for (int i = 0; i < 4; ++i) s[i] = static_cast<char>(v >> (24 - 8 * i));
+// Big-endian integers of N bytes on the wire.
+template <int N>
+std::string big_endian(uint64_t v) {
+  std::string s(N, '\0');
+  for (int i = 0; i < N; ++i) s[i] = static_cast<char>(v >> (8 * (N - 1 - i)));
   return s;
 }
-uint32_t get_u32(const std::string& s, size_t at) {
-  uint32_t v = 0;
-  for (int i = 0; i < 4; ++i) v = v << 8 | static_cast<uint8_t>(s[at + i]);
-  return v;
-}
-std::string u64(uint64_t v) {
-  std::string s(8, '\0');
-  for (int i = 0; i < 8; ++i) s[i] = static_cast<char>(v >> (56 - 8 * i));
-  return s;
-}
-uint64_t get_u64(const std::string& s, size_t at) {
+template <int N>
+uint64_t from_big_endian(const std::string& s, size_t at) {
   uint64_t v = 0;
-  for (int i = 0; i < 8; ++i) v = v << 8 | static_cast<uint8_t>(s[at + i]);
+  for (int i = 0; i < N; ++i) v = v << 8 | static_cast<uint8_t>(s[at + i]);
   return v;
 }
+std::string u32(uint32_t v) { return big_endian<4>(v); }
+uint32_t get_u32(const std::string& s, size_t at) { return static_cast<uint32_t>(from_big_endian<4>(s, at)); }
+std::string u64(uint64_t v) { return big_endian<8>(v); }
+uint64_t get_u64(const std::string& s, size_t at) { return from_big_endian<8>(s, at); }
 
 // A frame: [u32 length][u64 counter][body][mac over direction + counter + body].
 void send_frame(int fd, const std::string& key, char direction, uint64_t counter, const std::string& body) {

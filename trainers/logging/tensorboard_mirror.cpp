@@ -41,15 +41,14 @@ std::pair<int, int> png_size(const std::string& png, const std::string& what) {
   return {static_cast<int>(be32(16)), static_cast<int>(be32(20))};
 }
 
-TensorBoardMirror::TensorBoardMirror(std::string dir, std::string run_dir)
+TensorBoardMirror::TensorBoardMirror(std::string dir, std::string run_dir, const std::vector<nlohmann::json>& records)
     : dir_(std::move(dir)), run_dir_(std::move(run_dir)) {
-  writer_ = std::make_unique<TensorBoardWriter>(dir_);
+  rebuild(records);
 }
 
 void TensorBoardMirror::add(const nlohmann::json& record) {
+  if (!record.is_object() || !record.contains("step") || !record["step"].is_number()) return;
   const std::vector<std::pair<std::string, double>> scalars = tensorboard_scalars(record);
-  if (scalars.empty() && !record.contains(kImageKey)) return;
-  if (!record.contains("step") || !record["step"].is_number()) return;
   const int64_t step = record["step"].get<int64_t>();
   const double wall_time = record.contains("wall_time") && record["wall_time"].is_number()
                                ? record["wall_time"].get<double>()

@@ -29,8 +29,9 @@ std::pair<int, int> png_size(const std::string& png, const std::string& what);
 
 class TensorBoardMirror {
  public:
-  // `dir`: the event files' folder; `run_dir`: what a record's picture path is relative to.
-  TensorBoardMirror(std::string dir, std::string run_dir);
+  // `dir`: the event files' folder; `run_dir`: what a record's picture path is relative to. Starts
+  // as rebuild(records) does.
+  TensorBoardMirror(std::string dir, std::string run_dir, const std::vector<nlohmann::json>& records = {});
 
   void add(const nlohmann::json& record);
   // Removes the folder's event files and writes `records` again.
