@@ -33,6 +33,7 @@ find_package(fmt REQUIRED)
 find_package(spdlog REQUIRED)
 
 include(Stal3dTargets)
+include(Stal3dSanitize)
 
 add_subdirectory(ops)
 add_subdirectory(stal3d)
@@ -43,6 +44,10 @@ if(STAL3D_BUILD_TESTS)
   enable_testing()
   find_package(GTest REQUIRED)
   add_subdirectory(tests)
+endif()
+
+if(STAL3D_FUZZ)
+  add_subdirectory(tests/fuzz)
 endif()
 
 include(Stal3dInstall)

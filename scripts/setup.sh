@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Installs what stal3d needs on a fresh Debian 12 machine (idempotent), then configures and builds
 # in Release. Usage: scripts/setup.sh [--no-build]   Environment: STAL3D_BUILD_DIR (default build),
-# STAL3D_JOBS (default: number of cores).
+# STAL3D_JOBS (default: number of cores), STAL3D_CMAKE_ARGS (more configure arguments, first
+# configure only).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -46,6 +47,8 @@ jobs="${STAL3D_JOBS:-$(nproc)}"
 export CCACHE_SLOPPINESS="pch_defines,time_macros,include_file_mtime,include_file_ctime"
 export CCACHE_MAXSIZE="${CCACHE_MAXSIZE:-5G}"
 if [ ! -f "$build_dir/build.ninja" ]; then
-  cmake -S . -B "$build_dir" -G Ninja -DCMAKE_BUILD_TYPE=Release
+  # STAL3D_CMAKE_ARGS: more configure arguments (scripts/test.sh --sanitize sets the sanitizers).
+  read -r -a cmake_args <<< "${STAL3D_CMAKE_ARGS:-}"
+  cmake -S . -B "$build_dir" -G Ninja -DCMAKE_BUILD_TYPE=Release "${cmake_args[@]}"
 fi
 cmake --build "$build_dir" -j "$jobs"

@@ -4,6 +4,7 @@ add_library(stal3d SHARED
   common/atomic_file.cpp
   common/crc32c.cpp
   common/progress_bar.cpp
+  common/resident_memory.cpp
   io/point_cloud_io.cpp
   viz/bev_image.cpp
   viz/bitmap_font.cpp
@@ -80,7 +81,8 @@ add_executable(stal3d_cli
   cli/infer_command.cpp
   cli/viz_command.cpp
   cli/compare_command.cpp
-  cli/paper_tables_command.cpp)
+  cli/paper_tables_command.cpp
+  cli/export_command.cpp)
 set_target_properties(stal3d_cli PROPERTIES OUTPUT_NAME stal3d)
 stal3d_configure_target(stal3d_cli)
 stal3d_use_torch_pch(stal3d_cli)

@@ -65,10 +65,12 @@ stal3d_add_test_suite(stal3d_adversarial_tests
 stal3d_add_test_suite(stal3d_trainer_tests
   trainers/test_memory_bank.cpp
   trainers/test_pseudo_labels.cpp
+  trainers/test_calibration.cpp
   trainers/test_progress_bar.cpp
   trainers/test_metrics_log.cpp
   trainers/test_tensorboard.cpp
   trainers/test_checkpoint.cpp
+  trainers/test_model_zoo.cpp
   viz/test_html_scene.cpp
   trainers/test_line_plot.cpp
   trainers/test_trainer_run.cpp
@@ -90,6 +92,11 @@ stal3d_add_test_suite(stal3d_dist_tests
 add_dependencies(stal3d_dist_tests stal3d_dist_worker stal3d_cli)
 target_compile_definitions(stal3d_dist_tests PRIVATE STAL3D_DIST_WORKER="$<TARGET_FILE:stal3d_dist_worker>"
                                                      STAL3D_CLI="$<TARGET_FILE:stal3d_cli>")
+
+# Faults (issue 21): `stal3d train` killed with SIGKILL at random moments and resumed.
+stal3d_add_test_suite(stal3d_fault_tests faults/test_kill_anywhere.cpp)
+add_dependencies(stal3d_fault_tests stal3d_cli)
+target_compile_definitions(stal3d_fault_tests PRIVATE STAL3D_CLI="$<TARGET_FILE:stal3d_cli>")
 
 # The data pipeline (issue 5): datasets, augmentations, collate, loader.
 stal3d_add_test_suite(stal3d_data_tests
@@ -202,6 +209,30 @@ add_test(NAME cli.compare_bad_gap_class COMMAND stal3d_cli compare --run "a=${_c
 set_tests_properties(cli.compare_bad_gap_class PROPERTIES
   PASS_REGULAR_EXPRESSION "--gap-class Truck: not a class of the runs" FIXTURES_REQUIRED cli_train)
 
+# `stal3d export` (the model zoo's files): the exported weights evaluate to the run's own AP, and
+# `compare` reads the evaluation folder beside run folders.
+add_test(NAME cli.export COMMAND stal3d_cli export --checkpoint "${_cli_run}/ckpt/pretrain_final.pt"
+         --out "${_cli_run}/zoo/source_only.pt")
+set_tests_properties(cli.export PROPERTIES FIXTURES_REQUIRED cli_train FIXTURES_SETUP cli_export
+  PASS_REGULAR_EXPRESSION "exported .*pretrain_final.pt .* to .*zoo/source_only.pt: [0-9.]+ MB \\(the checkpoint was")
+add_test(NAME cli.eval_exported COMMAND stal3d_cli --threads 1 eval --config configs/experiments/source_only.json
+         --set "target.set.root=${_cli_sim}" --checkpoint "${_cli_run}/zoo/source_only.pt"
+         --out "${_cli_run}/eval_exported" WORKING_DIRECTORY "${CMAKE_SOURCE_DIR}")
+set_tests_properties(cli.eval_exported PROPERTIES FIXTURES_REQUIRED "cli_train_data;cli_export"
+  FIXTURES_SETUP cli_eval_exported PASS_REGULAR_EXPRESSION "wrote .*eval_exported/result.json")
+add_test(NAME cli.export_same_ap COMMAND ${CMAKE_COMMAND} -DEVAL=${_cli_run}/eval_exported -DRUN=${_cli_run}
+         -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/check_same_ap.cmake)
+set_tests_properties(cli.export_same_ap PROPERTIES FIXTURES_REQUIRED cli_eval_exported
+  PASS_REGULAR_EXPRESSION "same AP for 4 entries")
+add_test(NAME cli.compare_eval_folder COMMAND stal3d_cli compare --run "zoo=${_cli_run}/eval_exported"
+         --run "run=${_cli_run}" --run "none=${_cli_run}/ckpt")
+set_tests_properties(cli.compare_eval_folder PROPERTIES FIXTURES_REQUIRED cli_eval_exported
+  PASS_REGULAR_EXPRESSION "none=.*ckpt holds neither a run's report.json nor an evaluation's summary.json")
+add_test(NAME cli.compare_with_eval_folder COMMAND stal3d_cli compare --run "zoo=${_cli_run}/eval_exported"
+         --run "run=${_cli_run}")
+set_tests_properties(cli.compare_with_eval_folder PROPERTIES FIXTURES_REQUIRED cli_eval_exported
+  PASS_REGULAR_EXPRESSION "\\| zoo \\| [0-9.]+ / [0-9.]+ \\|.*\\| run \\| [0-9.]+ / [0-9.]+ \\|")
+
 # An outside project builds against the installed package (find_package(stal3d) + stal3d::stal3d).
 add_test(NAME install.consumer
          COMMAND ${CMAKE_COMMAND}
@@ -260,7 +291,7 @@ endforeach()
 if(STAL3D_BUILD_BENCH)
   add_executable(stal3d_bench bench/bench_main.cpp bench/bench_sparse_conv.cpp bench/bench_eval.cpp
                               bench/bench_sim.cpp bench/bench_detector.cpp bench/bench_data.cpp
-                              bench/bench_dist.cpp bench/bench_memory.cpp)
+                              bench/bench_dist.cpp bench/bench_memory.cpp bench/bench_train_memory.cpp)
   stal3d_configure_target(stal3d_bench)
   target_compile_definitions(stal3d_bench PRIVATE STAL3D_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
                                                  STAL3D_CLI="$<TARGET_FILE:stal3d_cli>")

@@ -6,6 +6,7 @@ target_sources(stal3d PRIVATE
   pseudo_label/memory_bank.cpp
   pseudo_label/round_file.cpp
   pseudo_label/quality.cpp
+  pseudo_label/calibration.cpp
   logging/metrics_log.cpp
   logging/epoch_summary.cpp
   logging/tensorboard_writer.cpp

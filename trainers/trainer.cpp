@@ -18,6 +18,7 @@
 
 #include "stal3d/common/atomic_file.h"
 #include "stal3d/common/progress_bar.h"
+#include "stal3d/common/resident_memory.h"
 #include "stal3d/config/adversarial_config.h"
 #include "stal3d/config/json_reader.h"
 #include "stal3d/data/augment/pipeline.h"
@@ -347,8 +348,12 @@ struct Trainer::State {
   // ---------------------------------------------------------------------------------------------
   // One domain's forward + backward; returns the weighted loss terms (already backpropagated).
   // `scale` = 1 / micro-batches per step: the terms and gradients of a step are micro-batch means.
-  void domain_pass(const nn::Batch& batch, const config::DomainLossConfig& w, bool detection, double progress,
-                   int64_t step, const std::string& prefix, double scale, std::map<std::string, double>& terms) {
+  // `align`: the adversarial branch joins (Stage II only: Stage I is the source-only pre-training,
+  // and a classifier trained there on source batches alone would make Stage II start differently
+  // after a resume, which reads no adversarial weights from the Stage-I file).
+  void domain_pass(const nn::Batch& batch, const config::DomainLossConfig& w, bool detection, bool align,
+                   double progress, int64_t step, const std::string& prefix, double scale,
+                   std::map<std::string, double>& terms) {
     set_domain(batch.is_target.defined() && batch.is_target.any().item<bool>());
     if (batch.voxels.size(0) == 0) ++empty_batches;
     if (timing) {
@@ -367,7 +372,7 @@ struct Trainer::State {
         loss = loss + weighted;
       }
     }
-    if (adversarial) {
+    if (adversarial && align) {
       nn::AlignmentInputs in;
       in.spatial_features_2d = outp.spatial_features_2d;
       in.cls_map = outp.cls_map;
@@ -480,7 +485,8 @@ struct Trainer::State {
     const bool clipped = run.grad_norm_clip > 0 && grad_norm > run.grad_norm_clip;
     nlohmann::json line = {{"kind", "step"}, {"stage", run.stage}, {"epoch", epoch},  {"step", run_step},
                            {"lr", lr},       {"grad_norm", grad_norm}, {"clipped", clipped},
-                           {"loss/total", total}, {"time/step_s", step_s}};
+                           {"loss/total", total}, {"time/step_s", step_s},
+                           {"mem/rss_mb", resident_memory_mb()}};
     for (const auto& [n, v] : terms) (is_diagnostic(n) ? line[n] : line["loss/" + n]) = v;
     if (pg) {
       line["dist/allreduce_ms"] = allreduce.seconds * 1e3;
@@ -606,7 +612,7 @@ struct Trainer::State {
           seed_micro_batch(m);
           std::optional<nn::Batch> batch = loader.next();
           TORCH_CHECK(batch.has_value(), "pretrain: the source loader ended early");
-          domain_pass(*batch, config::DomainLossConfig{}, true, 0.0, run_step + 1, "", 1.0 / micro, terms);
+          domain_pass(*batch, config::DomainLossConfig{}, true, false, 0.0, run_step + 1, "", 1.0 / micro, terms);
         }
         sync_gradients(terms);
         const double lr = run.optimizer->schedule().lr(run.state.global_step);
@@ -680,6 +686,26 @@ struct Trainer::State {
 
   int64_t current_round() const { return rounds ? rounds->current_round() : -1; }
 
+  // The source_precision rule, before the first round: the Stage-I weights label the labelled
+  // source val split once and the calibrated thresholds serve every round. Every rank calibrates on
+  // the whole split: the same weights give the same boxes, so no exchange is needed.
+  void calibrate_thresholds() {
+    const auto start = std::chrono::steady_clock::now();
+    const std::shared_ptr<data::Dataset> source_val =
+        open_split(cfg.source, cfg.source.val_split, cfg.source.max_val_frames);
+    set_domain(false);
+    const nlohmann::json c = rounds->calibrate(model, source_val, data::voxel_grid(cfg.model, false), tty);
+    model->train();
+    nlohmann::json line = {{"kind", "calibration"}, {"step", run_step + 1}, {"thresholds", c["thresholds"]},
+                           {"frames", c["frames"]}, {"details", c}};
+    line["time/calibration_s"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    append_metrics(line);
+    say("pseudo-label thresholds calibrated on " + cfg.source.dataset.name + "/" + cfg.source.val_split + " (" +
+        std::to_string(source_val->size()) + " frames, precision " + c["pos_precision"].dump() + " / " +
+        c["neg_precision"].dump() + "): pos " + c["thresholds"]["pos"].dump() + ", neg " +
+        c["thresholds"]["neg"].dump());
+  }
+
   void adapt(const std::optional<CheckpointState>& resume_from) {
     const config::AdaptConfig& a = cfg.adapt;
     apply_sfm();
@@ -748,6 +774,7 @@ struct Trainer::State {
       if (a.dsnorm) dsnorm = std::make_unique<nn::DomainBatchNorm>(*model);
       say("adapt: starting from " + init);
     }
+    if (pseudo && !rounds->has_thresholds()) calibrate_thresholds();
     if (use_target && !pseudo) {
       // Target batches bring only the adversarial term; their labels never enter training.
       target_train->set_pseudo_labels(std::make_shared<std::map<std::string, data::PseudoLabels>>());
@@ -807,12 +834,12 @@ struct Trainer::State {
               sb = source_loader->next();
             }
             TORCH_CHECK(sb.has_value(), "adapt: the source loader gives no batch");
-            domain_pass(*sb, a.source, true, frac, run_step + 1, "src/", 1.0 / micro, terms);
+            domain_pass(*sb, a.source, true, true, frac, run_step + 1, "src/", 1.0 / micro, terms);
           }
           if (target_loader) {
             std::optional<nn::Batch> tb = target_loader->next();
             TORCH_CHECK(tb.has_value(), "adapt: the target loader ended early");
-            domain_pass(*tb, a.target, pseudo, frac, run_step + 1, "tgt/", 1.0 / micro, terms);
+            domain_pass(*tb, a.target, pseudo, true, frac, run_step + 1, "tgt/", 1.0 / micro, terms);
           }
         }
         sync_gradients(terms);

@@ -18,5 +18,6 @@ void register_infer(CLI::App& app, Action* action);
 void register_viz(CLI::App& app, Action* action);
 void register_compare(CLI::App& app, Action* action);
 void register_paper_tables(CLI::App& app, Action* action);
+void register_export(CLI::App& app, Action* action);
 
 }  // namespace stal3d::cli

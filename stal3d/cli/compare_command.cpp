@@ -2,6 +2,7 @@
 // AP_BEV / AP_3D, moderate, R40 per class and the mean, with the closed gap against a source-only
 // and an oracle run. Written as Markdown and JSON; the final model of each run by default, or the
 // best evaluation (selected with target labels, as the ST3D code bases select; the table says so).
+// A --run folder may also be an evaluation folder of `stal3d eval --config --checkpoint --out`.
 
 #include <c10/util/Exception.h>
 #include <fmt/format.h>
@@ -44,6 +45,17 @@ void run_compare(const CompareOptions& o) {
     TORCH_CHECK(eq != std::string::npos && eq > 0, "--run ", r, ": expected name=run_folder");
     Run run{r.substr(0, eq), r.substr(eq + 1), {}};
     const std::string path = run.dir + "/report.json";
+    const std::string summary = run.dir + "/summary.json";
+    if (!std::filesystem::exists(path) && std::filesystem::exists(summary)) {
+      // An evaluation folder of `stal3d eval --config --checkpoint --out` (a model-zoo checkpoint,
+      // say): its one evaluation is both the final and the best.
+      run.ap = config::load_json_file(summary);
+      TORCH_CHECK(run.ap.is_object() && run.ap.contains("mean"), summary, ": expected the AP summary of stal3d eval");
+      runs.push_back(run);
+      continue;
+    }
+    TORCH_CHECK(std::filesystem::exists(path), "--run ", r, ": ", run.dir,
+                " holds neither a run's report.json nor an evaluation's summary.json");
     const nlohmann::json report = config::load_json_file(path);
     TORCH_CHECK(report.contains(o.which) && report[o.which].is_object() && report[o.which].contains("ap"), path,
                 ": no '", o.which, "' evaluation (did the run finish?)");
@@ -127,7 +139,7 @@ void run_compare(const CompareOptions& o) {
 void register_compare(CLI::App& app, Action* action) {
   auto o = std::make_shared<CompareOptions>();
   CLI::App* sub = app.add_subcommand("compare", "AP table of finished runs with the closed gap");
-  sub->add_option("--run", o->runs, "name=run folder (holds report.json); repeat, in table order")->required();
+  sub->add_option("--run", o->runs, "name=run folder (report.json) or stal3d eval --out folder (summary.json); repeat, in table order")->required();
   sub->add_option("--source-only", o->source_only, "name of the source-only run (closed gap)");
   sub->add_option("--oracle", o->oracle, "name of the oracle run (closed gap)");
   sub->add_option("--which", o->which, "final (default) or best evaluation of each run")->capture_default_str();

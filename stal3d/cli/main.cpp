@@ -32,6 +32,7 @@ int main(int argc, char** argv) {
   stal3d::cli::register_viz(app, &action);
   stal3d::cli::register_compare(app, &action);
   stal3d::cli::register_paper_tables(app, &action);
+  stal3d::cli::register_export(app, &action);
 
   try {
     app.parse(argc, argv);

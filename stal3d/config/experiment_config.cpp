@@ -49,10 +49,15 @@ PseudoLabelConfig pseudo_label(JsonObject o) {
   p.neg_thresh = o.get<std::vector<double>>("neg_thresh", p.neg_thresh);
   if (o.has("threshold_rule")) {
     const std::string rule = o.require<std::string>("threshold_rule");
-    TORCH_CHECK(rule == "fixed" || rule == "quantile", o.path(), ".threshold_rule: expected fixed or quantile, got '",
-                rule, "'");
-    p.threshold_rule = rule == "fixed" ? ThresholdRule::kFixed : ThresholdRule::kQuantile;
+    TORCH_CHECK(rule == "fixed" || rule == "quantile" || rule == "source_precision", o.path(),
+                ".threshold_rule: expected fixed, quantile or source_precision, got '", rule, "'");
+    p.threshold_rule = rule == "fixed"      ? ThresholdRule::kFixed
+                       : rule == "quantile" ? ThresholdRule::kQuantile
+                                            : ThresholdRule::kSourcePrecision;
   }
+  p.pos_precision = o.get<std::vector<double>>("pos_precision", p.pos_precision);
+  p.neg_precision = o.get<std::vector<double>>("neg_precision", p.neg_precision);
+  p.calibration_iou = o.get<std::vector<double>>("calibration_iou", p.calibration_iou);
   p.pos_quantile = o.get<std::vector<double>>("pos_quantile", p.pos_quantile);
   p.neg_quantile = o.get<std::vector<double>>("neg_quantile", p.neg_quantile);
   if (o.has("quantile_from")) {
@@ -85,6 +90,14 @@ PseudoLabelConfig pseudo_label(JsonObject o) {
   for (size_t i = 0; i < p.pos_quantile.size(); ++i)
     TORCH_CHECK(0 <= p.neg_quantile[i] && p.neg_quantile[i] <= p.pos_quantile[i] && p.pos_quantile[i] <= 1, o.path(),
                 ": need 0 <= neg_quantile <= pos_quantile <= 1, got ", p.neg_quantile[i], " and ", p.pos_quantile[i]);
+  TORCH_CHECK(!p.pos_precision.empty() && p.pos_precision.size() == p.neg_precision.size(), o.path(),
+              ": pos_precision and neg_precision need the same number (>= 1) of values");
+  for (size_t i = 0; i < p.pos_precision.size(); ++i)
+    TORCH_CHECK(0 < p.neg_precision[i] && p.neg_precision[i] <= p.pos_precision[i] && p.pos_precision[i] <= 1,
+                o.path(), ": need 0 < neg_precision <= pos_precision <= 1, got ", p.neg_precision[i], " and ",
+                p.pos_precision[i]);
+  for (double v : p.calibration_iou)
+    TORCH_CHECK(0 < v && v <= 1, o.path(), ".calibration_iou: values must be in (0, 1], got ", v);
   TORCH_CHECK(p.interval > 0, o.path(), ".interval: must be positive, got ", p.interval);
   return p;
 }

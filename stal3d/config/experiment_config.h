@@ -39,8 +39,12 @@ struct DomainLossConfig {
 // round's own candidate scores over the whole target split, so every method keeps the same share of
 // its detections whatever its score scale (a method whose scores sink does not starve its memory
 // bank); from the first round only (then frozen) or recomputed every round. A class without
-// candidates falls back to the fixed values.
-enum class ThresholdRule { kFixed, kQuantile };
+// candidates falls back to the fixed values. kSourcePrecision: calibrated once, before the first
+// round, from the Stage-I weights on the labelled source val split: per class the lowest scores at
+// which the detections above them reach pos_precision / neg_precision (trainers/pseudo_label/
+// calibration.h); the same values for every round and every method from those weights. A class
+// that never reaches a precision keeps its fixed value.
+enum class ThresholdRule { kFixed, kQuantile, kSourcePrecision };
 
 struct PseudoLabelConfig {
   bool enabled = true;                    // false: target batches bring no detection loss (AL only)
@@ -50,6 +54,9 @@ struct PseudoLabelConfig {
   std::vector<double> pos_quantile{0.7};  // per class (one value = every class), kQuantile
   std::vector<double> neg_quantile{0.3};
   bool quantile_each_round = true;        // false: the first round's quantile thresholds stay
+  std::vector<double> pos_precision{0.8};  // per class (one value = every class), kSourcePrecision
+  std::vector<double> neg_precision{0.5};
+  std::vector<double> calibration_iou;      // 3-D IoU of a right detection per class; empty = 0.7 car / 0.5
   std::vector<int64_t> update_epochs{0};  // rounds at these epochs ...
   int64_t interval = 2;                   // ... and at every multiple of `interval` (> 0)
   bool memory_ensemble = true;            // consistency ensemble (3-D IoU match, higher score wins)

@@ -50,6 +50,7 @@ std::vector<CustomLabel> load_custom_labels(const std::string& path) {
 }
 
 at::Tensor load_points_npy(const std::string& path, int64_t num_features) {
+  TORCH_CHECK(num_features >= 1, "load_points_npy: num_features must be >= 1, got ", num_features);
   std::ifstream in(path, std::ios::binary | std::ios::ate);
   TORCH_CHECK(in.good(), "cannot open point file '", path, "'");
   const std::streamoff bytes = in.tellg();
@@ -69,6 +70,11 @@ at::Tensor load_points_npy(const std::string& path, int64_t num_features) {
     in.read(reinterpret_cast<char*>(l), 4);
     header_len = l[0] | (l[1] << 8) | (l[2] << 16) | (static_cast<uint32_t>(l[3]) << 24);
   }
+  // The length comes from the file: check it against the file before allocating (a 100-byte file
+  // must not make the reader allocate gigabytes; found by fuzzing).
+  const std::streamoff prefix = in.tellg();
+  TORCH_CHECK(in.good() && static_cast<std::streamoff>(header_len) <= bytes - prefix, "point file '", path,
+              "': truncated .npy header (", header_len, " header bytes declared, ", bytes - prefix, " in the file)");
   std::string header(header_len, '\0');
   in.read(header.data(), header_len);
   TORCH_CHECK(in.good(), "point file '", path, "': truncated .npy header");
@@ -79,6 +85,8 @@ at::Tensor load_points_npy(const std::string& path, int64_t num_features) {
   const auto sp = header.find("'shape':");
   TORCH_CHECK(sp != std::string::npos, "point file '", path, "': no shape in the .npy header");
   const auto open = header.find('(', sp), close = header.find(')', sp);
+  TORCH_CHECK(open != std::string::npos && close != std::string::npos && open < close, "point file '", path,
+              "': the .npy shape is not a tuple, header is ", header);
   std::vector<int64_t> shape;
   {
     std::string dims = header.substr(open + 1, close - open - 1);
@@ -90,9 +98,11 @@ at::Tensor load_points_npy(const std::string& path, int64_t num_features) {
               num_features, "), got ", c10::IntArrayRef(shape));
   const int64_t item = f4 ? 4 : 8;
   const int64_t data_bytes = bytes - static_cast<int64_t>(in.tellg());
-  TORCH_CHECK(data_bytes == shape[0] * shape[1] * item, "point file '", path, "': expected ",
-              shape[0] * shape[1] * item, " data bytes for shape (", shape[0], ", ", shape[1], "), got ", data_bytes,
-              " (truncated?)");
+  const int64_t row_bytes = shape[1] * item;
+  // Rows checked against the file by division: a fuzzed shape must not overflow the product.
+  TORCH_CHECK(shape[0] >= 0 && shape[0] <= data_bytes / row_bytes && data_bytes == shape[0] * row_bytes,
+              "point file '", path, "': shape (", shape[0], ", ", shape[1], ") needs ", row_bytes,
+              " bytes per point, the file holds ", data_bytes, " data bytes (truncated?)");
   at::Tensor t = at::empty({shape[0], shape[1]}, f4 ? at::kFloat : at::kDouble);
   in.read(reinterpret_cast<char*>(t.data_ptr()), data_bytes);
   TORCH_CHECK(in.good() || data_bytes == 0, "failed reading point file '", path, "'");

@@ -14,6 +14,7 @@ void bench_sim(Report& report);
 void bench_data(Report& report, const std::string& frame);
 // Resident-memory growth of a 500-frame inference loop (`frame`'s folder supplies the frames).
 void bench_memory(Report& report, const std::string& frame);
+void bench_train_memory(Report& report);
 // Data-parallel training through `stal3d train --nproc 2` (lite and DA models).
 void bench_dist(Report& report);
 

@@ -102,7 +102,10 @@ int main(int argc, char** argv) {
     if (only.empty() || only == "data") sb::bench_data(report, frame);
     if (only.empty() || only == "dist") sb::bench_dist(report);
     if (only.empty() || only == "html") bench_html(report, frame);
-    if (only.empty() || only == "memory") sb::bench_memory(report, frame);
+    if (only.empty() || only == "memory") {
+      sb::bench_memory(report, frame);
+      sb::bench_train_memory(report);
+    }
     if (!json_path.empty()) {
       nlohmann::json j = nlohmann::json::array();
       for (const auto& f : report.figures())

@@ -15,22 +15,12 @@
 
 #include "bench_groups.h"
 #include "bench_util.h"
+#include "stal3d/common/resident_memory.h"
 #include "stal3d/config/model_config.h"
 #include "stal3d/io/point_cloud_io.h"
 #include "stal3d/trainers/evaluation/predict_frame.h"
 
 namespace stal3d::bench {
-namespace {
-
-double resident_mb() {
-  std::ifstream statm("/proc/self/statm");
-  long long size = 0, resident = 0;
-  statm >> size >> resident;
-  return static_cast<double>(resident) * static_cast<double>(::sysconf(_SC_PAGESIZE)) / (1 << 20);
-}
-
-}  // namespace
-
 void bench_memory(Report& report, const std::string& frame) {
   namespace fs = std::filesystem;
   const fs::path velodyne = fs::path(frame).parent_path();
@@ -45,9 +35,9 @@ void bench_memory(Report& report, const std::string& frame) {
   double after_warmup = 0;
   for (int i = 0; i < frames; ++i) {
     trainers::predict_points(model, cfg, clouds[static_cast<size_t>(i) % clouds.size()]);
-    if (i + 1 == warmup) after_warmup = resident_mb();
+    if (i + 1 == warmup) after_warmup = resident_memory_mb();
   }
-  const double end = resident_mb();
+  const double end = resident_memory_mb();
   std::cerr << "# memory: lite inference, " << frames << " frames over " << clouds.size() << " real frames: resident "
             << after_warmup << " MB after " << warmup << ", " << end << " MB at the end\n";
   // Bench units read "%" as higher-is-better: the figure is warm-up size / final size, so growth of

@@ -196,7 +196,20 @@ TEST(ExperimentConfigs, ThresholdRuleAndEvalEvery) {
   EXPECT_FALSE(q.adapt.pseudo_label.quantile_each_round);
   EXPECT_EQ(q.adapt.eval_every, 3);
   STAL3D_EXPECT_THROWS_WITH(config::load_experiment_config(f, {"adapt.pseudo_label.threshold_rule=adaptive"}),
-                            "adapt.pseudo_label.threshold_rule: expected fixed or quantile, got 'adaptive'");
+                            "adapt.pseudo_label.threshold_rule: expected fixed, quantile or source_precision, got "
+                            "'adaptive'");
+  const config::ExperimentConfig sp = config::load_experiment_config(
+      f, {"adapt.pseudo_label.threshold_rule=source_precision", "adapt.pseudo_label.pos_precision=[0.9]",
+          "adapt.pseudo_label.neg_precision=[0.6]"});
+  EXPECT_EQ(sp.adapt.pseudo_label.threshold_rule, config::ThresholdRule::kSourcePrecision);
+  EXPECT_EQ(sp.adapt.pseudo_label.pos_precision, (std::vector<double>{0.9}));
+  EXPECT_EQ(sp.adapt.pseudo_label.neg_precision, (std::vector<double>{0.6}));
+  STAL3D_EXPECT_THROWS_WITH(config::load_experiment_config(f, {"adapt.pseudo_label.neg_precision=[0]"}),
+                            "need 0 < neg_precision <= pos_precision <= 1, got 0 and 0.8");
+  STAL3D_EXPECT_THROWS_WITH(config::load_experiment_config(f, {"adapt.pseudo_label.pos_precision=[0.9,0.8]"}),
+                            "pos_precision and neg_precision need the same number");
+  STAL3D_EXPECT_THROWS_WITH(config::load_experiment_config(f, {"adapt.pseudo_label.calibration_iou=[1.5]"}),
+                            "adapt.pseudo_label.calibration_iou: values must be in (0, 1], got 1.5");
   STAL3D_EXPECT_THROWS_WITH(config::load_experiment_config(f, {"adapt.pseudo_label.quantile_from=last"}),
                             "quantile_from: expected each_round or first_round");
   STAL3D_EXPECT_THROWS_WITH(config::load_experiment_config(f, {"adapt.pseudo_label.pos_quantile=[0.2]",

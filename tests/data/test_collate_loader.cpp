@@ -4,8 +4,11 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <atomic>
+#include <chrono>
 #include <set>
 #include <sstream>
+#include <thread>
 
 #include "data_fixtures.h"
 #include "stal3d/config/model_config.h"
@@ -161,6 +164,47 @@ TEST(DataLoader, SameSeedSameBatchesForAnyWorkerCount) {
   loader.set_epoch(3);
   for (size_t i = 0; i < 4; ++i) expect_equal(*loader.next(), runs[0][i]);
   EXPECT_FALSE(loader.next().has_value());
+}
+
+// A dataset that counts its loads (the loader's workers call load()).
+class CountingDataset : public Dataset {
+ public:
+  explicit CountingDataset(std::shared_ptr<Dataset> inner)
+      : Dataset(inner->config(), inner->split()), inner_(std::move(inner)) {
+    ids_ = inner_->frame_ids();
+  }
+  Frame load(int64_t i) const override {
+    ++loads;
+    return inner_->load(i);
+  }
+  bool has_labels() const override { return inner_->has_labels(); }
+  eval::FrameAnnotations annotations(int64_t i) const override { return inner_->annotations(i); }
+  KittiCalib calib(int64_t i) const override { return inner_->calib(i); }
+  mutable std::atomic<int64_t> loads{0};
+
+ private:
+  std::shared_ptr<Dataset> inner_;
+};
+
+// Issue 21: the loader's queue is bounded. A consumer that stops reading holds at most
+// prefetch_batches batches built ahead of it, whatever the workers could do meanwhile.
+TEST(DataLoader, WorkersStayWithinThePrefetchWindowOfASlowConsumer) {
+  auto ds = std::make_shared<CountingDataset>(synthetic_dataset("loader_bound", 12));
+  LoaderOptions opt;
+  opt.batch_size = 1;
+  opt.num_workers = 2;
+  opt.prefetch_batches = 3;
+  opt.voxels = grid();
+  DataLoader loader(ds, opt);
+  loader.set_epoch(0);
+  ASSERT_TRUE(loader.next().has_value());
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  EXPECT_LE(ds->loads.load(), 1 + 3) << "batch 0 taken, at most 3 ahead of it";
+  EXPECT_GE(ds->loads.load(), 2) << "the workers do build ahead";
+  int64_t taken = 1;
+  while (loader.next()) ++taken;
+  EXPECT_EQ(taken, 12);
+  EXPECT_EQ(ds->loads.load(), 12) << "each frame loaded once";
 }
 
 TEST(DataLoader, SubsetsDropLastAndUnshuffledOrder) {

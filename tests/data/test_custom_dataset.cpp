@@ -82,6 +82,42 @@ TEST(CustomDataset, BinAndNpyFramesWithoutSplitFile) {
   EXPECT_GT(ann.objects[0].bbox[3] - ann.objects[0].bbox[1], 0);
 }
 
+// Found by fuzzing the reader (scripts/fuzz.sh, target points_npy): the header length and the
+// shape come from the file, and a file of a few bytes made the reader allocate gigabytes (a v2
+// header length of 4 GB) or multiply a fuzzed shape past int64. Each is now a clean error naming
+// the file, checked against the file's size before anything is allocated.
+TEST(CustomDataset, NpyHeadersThatLieAboutTheirSizeAreRefused) {
+  const std::string dir = scratch_dir("npy_lies");
+  auto write_raw = [&](const std::string& name, const std::string& bytes) {
+    std::ofstream(dir + "/" + name, std::ios::binary) << bytes;
+    return dir + "/" + name;
+  };
+  // Version 2.0: a 4-byte header length, here 0xFFFFFFF0, in a 20-byte file.
+  const std::string huge = write_raw("huge_header.npy", std::string("\x93NUMPY\x02\x00\xF0\xFF\xFF\xFF", 12) + "{'descr'");
+  STAL3D_EXPECT_THROWS_WITH(data::load_points_npy(huge, 4), "huge_header.npy': truncated .npy header (4294967280 header bytes declared, 8 in the file)");
+  auto npy = [&](const std::string& name, const std::string& dict, size_t data_bytes) {
+    std::string header = dict;
+    while ((10 + header.size() + 1) % 64) header += ' ';
+    header += '\n';
+    std::string b("\x93NUMPY\x01\x00", 8);
+    b += static_cast<char>(header.size() & 0xff);
+    b += static_cast<char>(header.size() >> 8);
+    return write_raw(name, b + header + std::string(data_bytes, '\0'));
+  };
+  // A shape whose byte count overflows int64 (2^62 points of 16 bytes), over 32 data bytes.
+  const std::string overflow =
+      npy("overflow.npy", "{'descr': '<f4', 'fortran_order': False, 'shape': (4611686018427387904, 4), }", 32);
+  STAL3D_EXPECT_THROWS_WITH(data::load_points_npy(overflow, 4),
+                            "shape (4611686018427387904, 4) needs 16 bytes per point, the file holds 32 data bytes");
+  const std::string negative = npy("negative.npy", "{'descr': '<f4', 'fortran_order': False, 'shape': (-2, 4), }", 32);
+  STAL3D_EXPECT_THROWS_WITH(data::load_points_npy(negative, 4), "shape (-2, 4) needs 16 bytes per point");
+  const std::string no_tuple = npy("no_tuple.npy", "{'descr': '<f4', 'fortran_order': False, 'shape': 2, 4) }", 32);
+  STAL3D_EXPECT_THROWS_WITH(data::load_points_npy(no_tuple, 4), "the .npy shape is not a tuple");
+  // The honest file of the same size still reads.
+  const std::string good = npy("good.npy", "{'descr': '<f4', 'fortran_order': False, 'shape': (2, 4), }", 32);
+  EXPECT_EQ(data::load_points_npy(good, 4).sizes(), (std::vector<int64_t>{2, 4}));
+}
+
 TEST(CustomDataset, WriterRoundTripAndSplitFiles) {
   const std::string root = scratch_dir("custom_split");
   at::manual_seed(1);

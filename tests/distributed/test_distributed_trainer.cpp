@@ -145,7 +145,8 @@ TEST(DistributedTrainer, TwoRanksEqualOneProcessAccumulatingTheirMicroBatches) {
   ASSERT_EQ(sd.size(), 2u);
   ASSERT_EQ(sa.size(), 2u);
   for (const auto& [key, value] : sa[0].items()) {
-    if (!value.is_number_float() || key.rfind("time/", 0) == 0) continue;  // wall times differ
+    // Wall times and the processes' resident sets differ.
+    if (!value.is_number_float() || key.rfind("time/", 0) == 0 || key.rfind("mem/", 0) == 0) continue;
     const double x = value.get<double>(), y = sd[0].at(key).get<double>();
     EXPECT_NEAR(y, x, 1e-5 * std::max(1.0, std::abs(x))) << key;
   }

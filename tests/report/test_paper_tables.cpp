@@ -6,6 +6,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <set>
 
 #include "stal3d/report/paper_tables.h"
 #include "support.h"
@@ -131,6 +132,27 @@ TEST(PaperTables, TablesFromRunFolders) {
   bad = spec;
   bad["tables"][0]["rows"][0]["paper"] = json::array({1.0});
   STAL3D_EXPECT_THROWS_WITH(report::collect_paper_tables(bad, root.string()), "rows[0].paper: expected [AP_BEV, AP_3D]");
+  fs::remove_all(root);
+}
+
+// The shipped spec (configs/paper/paper_tables.json) reads without errors against a run root with
+// nothing in it: every run it names is listed as missing, the Table 3 rows of both threshold rules
+// among them.
+TEST(PaperTables, TheShippedSpecListsEveryRunAsMissingOnAnEmptyRoot) {
+  const fs::path root = fs::temp_directory_path() / ("stal3d_paper_tables_empty_" + std::to_string(::getpid()));
+  fs::remove_all(root);
+  fs::create_directories(root);
+  std::ifstream in(std::string(STAL3D_SOURCE_DIR) + "/configs/paper/paper_tables.json");
+  const json spec = json::parse(in);
+  const json out = report::collect_paper_tables(spec, root.string());
+  std::set<std::string> missing;
+  for (const auto& m : out["missing"]) missing.insert(fs::path(m.get<std::string>()).lexically_relative(root).string());
+  for (const char* run : {"waymo_to_kitti_rain/st/seed0", "waymo_to_kitti_rain/st_fixed/seed0",
+                          "waymo_to_kitti_rain/stal3d_fixed/seed2", "waymo_to_kitti/st3d_pp/seed1"})
+    EXPECT_TRUE(missing.count(run)) << run;
+  std::set<std::string> ids;
+  for (const auto& t : out["tables"]) ids.insert(t["id"].get<std::string>());
+  EXPECT_TRUE(ids.count("table3") && ids.count("table3_fixed"));
   fs::remove_all(root);
 }
 

@@ -14,12 +14,17 @@
 #include <fstream>
 #include <sstream>
 
+#include "stal3d/config/json_reader.h"
+#include "stal3d/config/model_config.h"
+#include "stal3d/modules/detectors/second_iou.h"
 #include "stal3d/trainers/checkpoint/checkpoint.h"
+#include "stal3d/trainers/checkpoint/checkpoint_model.h"
 #include "support.h"
 #include "test_files.h"
 
 namespace stal3d::test {
 namespace {
+namespace fs = std::filesystem;
 const std::string& scratch_root() {
   static const std::string root = fresh_temp_dir("stal3d_ckpt");
   return root;
@@ -122,6 +127,52 @@ TEST(Checkpoint, FilesFromBeforeChecksumsStillLoad) {
   EXPECT_EQ(s.stage, "pretrain");
   EXPECT_EQ(s.epoch, 2);
   EXPECT_TRUE(at::equal(into->weight, model->weight));
+}
+
+// The model zoo's files: `stal3d export` keeps the detector's weights, buffers and metadata and
+// drops the optimizer moments and the adversarial branch; the result rebuilds the same detector.
+TEST(Checkpoint, ExportKeepsTheDetectorAndDropsWhatOnlyTrainingNeeds) {
+  const std::string model_path = std::string(STAL3D_SOURCE_DIR) + "/configs/models/second_iou_lite.json";
+  const nlohmann::json model_json = config::load_json_file(model_path);
+  at::manual_seed(4);
+  nn::SecondIoU model(config::load_model_config(model_path).model);
+  torch::nn::Linear aux(8, 2);
+  torch::optim::Adam opt(model->parameters(), torch::optim::AdamOptions(1e-3));
+  for (auto& p : model->parameters()) p.mutable_grad() = at::randn_like(p);
+  opt.step();  // Adam now holds two moments per parameter
+  trainers::CheckpointState st = state();
+  st.meta["model_config"] = model_json;
+  st.meta["target_shift_coor"] = {0.0, 0.0, 1.6};
+  const std::string full = scratch("zoo_full.pt"), slim = scratch("zoo/slim.pt");
+  trainers::save_checkpoint(full, {model.get(), aux.get(), &opt}, st);
+
+  const nlohmann::json meta = trainers::export_model_weights(full, slim);
+  EXPECT_EQ(meta["exported_from"], full);
+  EXPECT_LT(fs::file_size(slim) * 2, fs::file_size(full)) << "the moments were twice the weights";
+  trainers::CheckpointModel a = trainers::load_checkpoint_model(full), b = trainers::load_checkpoint_model(slim);
+  const auto pa = a.model->named_parameters(), pb = b.model->named_parameters();
+  ASSERT_EQ(pa.size(), pb.size());
+  for (const auto& p : pa) EXPECT_TRUE(at::equal(p.value(), pb[p.key()])) << p.key();
+  const auto ba = a.model->named_buffers(), bb = b.model->named_buffers();
+  ASSERT_EQ(ba.size(), bb.size());
+  for (const auto& x : ba) EXPECT_TRUE(at::equal(x.value(), bb[x.key()])) << x.key();
+  EXPECT_EQ(b.target_shift_coor[2], 1.6);
+  const trainers::CheckpointState s = trainers::read_checkpoint_state(slim);
+  EXPECT_EQ(s.stage, "adapt");
+  EXPECT_EQ(s.meta["model_config"], model_json);
+  EXPECT_EQ(s.meta["weights_only"], true);
+
+  // Not a run to resume: the optimizer is not there, and the error says which part.
+  torch::optim::Adam opt2(b.model->parameters(), torch::optim::AdamOptions(1e-3));
+  trainers::CheckpointParts resume_parts;
+  resume_parts.model = b.model.get();
+  resume_parts.optimizer = &opt2;
+  STAL3D_EXPECT_THROWS_WITH(trainers::load_checkpoint(slim, resume_parts), "checkpoint has no optimizer state");
+  STAL3D_EXPECT_THROWS_WITH(trainers::export_model_weights(slim, slim), "is the checkpoint being read");
+  torch::nn::Linear plain(4, 3);
+  const std::string no_config = scratch("no_config.pt");
+  trainers::save_checkpoint(no_config, {plain.get()}, state());
+  STAL3D_EXPECT_THROWS_WITH(trainers::export_model_weights(no_config, scratch("x.pt")), "carries no model config");
 }
 
 }  // namespace

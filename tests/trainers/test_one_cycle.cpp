@@ -37,11 +37,17 @@ TEST(OneCycle, LearningRateAndMomentumCurves) {
   STAL3D_EXPECT_THROWS_WITH(OneCycleSchedule(OneCycleOptions{0.1, 10, 1.5}), "pct_start must lie in (0, 1)");
 }
 
-TEST(OneCycle, DecoupledWeightDecayAndClipping) {
+// Peak LR 0.01 over 10 steps (step 0 at 0.001), decoupled weight decay 0.5.
+OneCycleOptions decay_options() {
   OneCycleOptions o;
   o.lr_max = 0.01;
   o.total_steps = 10;
   o.weight_decay = 0.5;
+  return o;
+}
+
+TEST(OneCycle, DecoupledWeightDecayAndClipping) {
+  const OneCycleOptions o = decay_options();
   at::Tensor w = at::full({3}, 2.0, at::kDouble).requires_grad_(true);
   trainers::AdamOneCycle opt({w}, o);
   // Zero gradient: Adam moves nothing, so only the decay (1 - lr wd) acts, exactly.
@@ -60,6 +66,20 @@ TEST(OneCycle, DecoupledWeightDecayAndClipping) {
   const double b1 = opt.schedule().beta1(1);
   EXPECT_TRUE(at::allclose(moved, at::full({3}, lr1 * std::sqrt(1.99) / (1 + b1), at::kDouble), 1e-5, 1e-9)) << moved;
   EXPECT_NEAR(static_cast<torch::optim::AdamOptions&>(opt.adam().param_groups()[0].options()).lr(), lr1, 1e-15);
+}
+
+// A parameter without a gradient (a module unused in this stage) is neither moved nor decayed: the
+// kill-anywhere test found Stage I decaying the unused domain classifier, so a run resumed after
+// Stage I started Stage II from other weights than an uninterrupted one.
+TEST(OneCycle, AParameterWithoutAGradientIsNotDecayed) {
+  const OneCycleOptions o = decay_options();
+  at::Tensor used = at::full({2}, 2.0, at::kDouble).requires_grad_(true);
+  at::Tensor unused = at::full({2}, 3.0, at::kDouble).requires_grad_(true);
+  trainers::AdamOneCycle opt({used, unused}, o);
+  used.mutable_grad() = at::zeros({2}, at::kDouble);
+  opt.step(0);
+  EXPECT_TRUE(at::allclose(used.detach(), at::full({2}, 2.0 * (1 - 0.001 * 0.5), at::kDouble), 0, 1e-12));
+  EXPECT_TRUE(at::equal(unused.detach(), at::full({2}, 3.0, at::kDouble)));
 }
 
 }  // namespace

@@ -308,5 +308,60 @@ TEST(TrainerRun, QuantileThresholdsFollowTheRoundsCandidates) {
   }
 }
 
+// The source_precision rule: before round 0 the Stage-I weights label the source val split once;
+// every round uses those thresholds (a calibrated class at the precision asked for, the others at
+// the fixed values), and a resumed run reads them back instead of calibrating again.
+TEST(TrainerRun, SourcePrecisionThresholdsAreCalibratedOnceAndKeptOnResume) {
+  const std::string out = fresh_dir("source_precision");
+  const std::vector<std::string> extra = {"pretrain.epochs=1", "pretrain.batch_size=2", "adapt.epochs=2",
+                                          "adapt.batch_size=2", "adapt.pseudo_label.interval=1",
+                                          "adapt.pseudo_label.threshold_rule=source_precision",
+                                          "adapt.pseudo_label.pos_precision=[0.2]",
+                                          "adapt.pseudo_label.neg_precision=[0.05]",
+                                          // A 1-epoch model on 4 frames is never right at 0.7.
+                                          "adapt.pseudo_label.calibration_iou=[0.1]"};
+  const config::ExperimentConfig cfg = experiment("st", extra);
+  // Killed in the second adaptation epoch (2 Stage-I steps + 2 of epoch 1 + 1), after round 1.
+  EXPECT_THROW(trainers::Trainer(cfg, options(out, false, 5)).run(), trainers::SimulatedCrash);
+  ASSERT_TRUE(fs::exists(out + "/ps_label/round_1.json")) << "the crash must come after round 1";
+  trainers::Trainer(cfg, options(out, true)).run();
+
+  std::vector<nlohmann::json> calibrations, rounds;
+  for (const nlohmann::json& r : trainers::read_metrics(out + "/metrics.jsonl")) {
+    if (r["kind"] == "calibration") calibrations.push_back(r);
+    if (r["kind"] == "round") rounds.push_back(r);
+  }
+  ASSERT_EQ(calibrations.size(), 1u) << "calibrated once, not again on resume";
+  ASSERT_EQ(rounds.size(), 2u);
+  const nlohmann::json& c = calibrations[0];
+  EXPECT_LT(c["step"].get<int64_t>(), rounds[0]["step"].get<int64_t>() + 1);
+  const auto pos = c["thresholds"]["pos"].get<std::vector<double>>();
+  const auto neg = c["thresholds"]["neg"].get<std::vector<double>>();
+  ASSERT_EQ(pos.size(), 3u);
+  EXPECT_GT(c["frames"].get<int64_t>(), 0);
+  const std::vector<std::string> names = {"Car", "Pedestrian", "Cyclist"};
+  for (size_t k = 0; k < names.size(); ++k) {
+    SCOPED_TRACE(names[k]);
+    const nlohmann::json& d = c["details"][names[k]];
+    if (d["pos"].is_object()) {
+      EXPECT_DOUBLE_EQ(pos[k], d["pos"]["score"].get<double>());
+      EXPECT_GE(d["pos"]["precision"].get<double>(), 0.2);
+    } else {
+      EXPECT_DOUBLE_EQ(pos[k], cfg.adapt.pseudo_label.pos_thresh.at(k)) << "the fixed value";
+    }
+    EXPECT_LE(neg[k], pos[k]);
+  }
+  bool any_calibrated = false;
+  for (const std::string& n : names) any_calibrated |= c["details"][n]["pos"].is_object();
+  EXPECT_TRUE(any_calibrated) << "the tiny model reaches precision 0.2 on some class for this test to mean anything";
+  EXPECT_EQ(c["details"]["iou"], nlohmann::json::array({0.1}));
+  for (int64_t r : {0, 1}) {
+    const trainers::RoundFile f = trainers::read_round_file(out + "/ps_label/round_" + std::to_string(r) + ".json");
+    ASSERT_TRUE(f.thresholds);
+    EXPECT_EQ(f.thresholds->pos, pos) << "round " << r;
+    EXPECT_EQ(f.thresholds->neg, neg) << "round " << r;
+  }
+}
+
 }  // namespace
 }  // namespace stal3d::test

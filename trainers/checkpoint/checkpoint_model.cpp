@@ -2,6 +2,8 @@
 
 #include <c10/util/Exception.h>
 
+#include <filesystem>
+
 #include "stal3d/trainers/checkpoint/checkpoint.h"
 
 namespace stal3d::trainers {
@@ -23,6 +25,21 @@ CheckpointModel load_checkpoint_model(const std::string& path) {
   load_model_weights(path, *m.model);
   m.model->eval();
   return m;
+}
+
+nlohmann::json export_model_weights(const std::string& in, const std::string& out) {
+  TORCH_CHECK(std::filesystem::absolute(in).lexically_normal() != std::filesystem::absolute(out).lexically_normal(),
+              "export: ", out, " is the checkpoint being read; give another output file");
+  CheckpointModel m = load_checkpoint_model(in);
+  CheckpointState state = read_checkpoint_state(in);
+  state.meta["exported_from"] = in;
+  state.meta["weights_only"] = true;
+  CheckpointParts parts;
+  parts.model = m.model.get();
+  const std::filesystem::path dir = std::filesystem::path(out).parent_path();
+  if (!dir.empty()) std::filesystem::create_directories(dir);
+  save_checkpoint(out, parts, state);
+  return state.meta;
 }
 
 }  // namespace stal3d::trainers

@@ -22,4 +22,11 @@ struct CheckpointModel {
 // The model in eval mode with the checkpoint's weights; errors name the file.
 CheckpointModel load_checkpoint_model(const std::string& path);
 
+// The checkpoint `in` without what only training needs (optimizer moments, the adversarial branch,
+// the RNG state matters not): the detector's weights and buffers and the metadata (model config,
+// experiment, target shift), with "exported_from" added; written atomically to `out`. The result
+// loads wherever a checkpoint's weights are read (`stal3d infer` / `viz` / `eval`,
+// `adapt.init_checkpoint`), not as a run to resume. Returns the metadata written.
+nlohmann::json export_model_weights(const std::string& in, const std::string& out);
+
 }  // namespace stal3d::trainers

@@ -52,7 +52,11 @@ double AdamOneCycle::step(int64_t step) {
   }
   {
     torch::NoGradGuard no_grad;
-    for (auto& p : params_) p.mul_(1.0 - lr * options_.weight_decay);
+    // Only what this step trains decays (as Adam itself skips them, and AdamW does): a module that
+    // is in the list but unused in this stage (the domain classifier in Stage I) keeps its
+    // weights, so Stage II starts from the same ones whether Stage I ran in this process or not.
+    for (auto& p : params_)
+      if (p.grad().defined()) p.mul_(1.0 - lr * options_.weight_decay);
   }
   adam_->step();
   return norm;

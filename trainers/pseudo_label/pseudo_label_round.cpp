@@ -8,12 +8,22 @@
 #include <sstream>
 
 #include "stal3d/trainers/evaluation/evaluate_model.h"
+#include "stal3d/trainers/pseudo_label/calibration.h"
 #include "stal3d/trainers/pseudo_label/quality.h"
 #include "stal3d/trainers/pseudo_label/round_file.h"
 #include "stal3d/trainers/pseudo_label/thresholds.h"
 
 namespace stal3d::trainers {
 namespace {
+
+const char* rule_name(config::ThresholdRule r) {
+  switch (r) {
+    case config::ThresholdRule::kFixed: return "fixed";
+    case config::ThresholdRule::kQuantile: return "quantile (quantile_from first_round)";
+    case config::ThresholdRule::kSourcePrecision: return "source_precision";
+  }
+  return "?";
+}
 
 MemoryBankOptions bank_options(const config::PseudoLabelConfig& c) {
   MemoryBankOptions o;
@@ -54,6 +64,34 @@ nlohmann::json quality_json(const PseudoLabelQuality& q, const data::DatasetConf
   return j;
 }
 
+// Every post-processed detection of the frames `indices`, classes positive.
+PseudoLabelMap candidate_boxes(nn::SecondIoU& model, const std::shared_ptr<const data::Dataset>& dataset,
+                               const std::vector<int64_t>& indices, const data::VoxelGridOptions& voxels,
+                               const std::string& progress_label) {
+  PseudoLabelThresholds everything;
+  everything.pos = {0.0};
+  everything.neg = {0.0};
+  PseudoLabelMap candidates;
+  predict_dataset(
+      model, dataset, indices, PseudoLabelRounds::kPredictBatch, voxels,
+      [&](int64_t index, const nn::FramePredictions& p) {
+        candidates[dataset->frame_id(index)] = select_pseudo_labels(p, everything);
+      },
+      progress_label);
+  return candidates;
+}
+
+// The dataset's own labels (positive classes), frame by frame.
+GtBoxMap ground_truth(const data::Dataset& dataset) {
+  GtBoxMap gt;
+  for (int64_t i = 0; i < dataset.size(); ++i) {
+    const data::Frame f = dataset.load(i);
+    const at::Tensor keep = f.gt_classes > 0;
+    gt[f.id] = GtBoxes{f.gt_boxes.index({keep}), f.gt_classes.index({keep})};
+  }
+  return gt;
+}
+
 }  // namespace
 
 PseudoLabelRounds::PseudoLabelRounds(const config::PseudoLabelConfig& config, std::string dir)
@@ -62,6 +100,19 @@ PseudoLabelRounds::PseudoLabelRounds(const config::PseudoLabelConfig& config, st
 }
 
 std::string PseudoLabelRounds::round_path(int64_t round) const { return round_file_path(dir_, round); }
+
+bool PseudoLabelRounds::frozen_thresholds() const {
+  return config_.threshold_rule == config::ThresholdRule::kSourcePrecision ||
+         (config_.threshold_rule == config::ThresholdRule::kQuantile && !config_.quantile_each_round);
+}
+
+void PseudoLabelRounds::set_thresholds(const PseudoLabelThresholds& thresholds) {
+  TORCH_CHECK(config_.threshold_rule == config::ThresholdRule::kSourcePrecision,
+              "pseudo-labels: set_thresholds is for the source_precision rule only");
+  TORCH_CHECK(round_ < 0, "pseudo-labels: thresholds are set before the first round, not after round ", round_);
+  validate(thresholds);
+  first_thresholds_ = thresholds;
+}
 
 nlohmann::json PseudoLabelRounds::generate(nn::SecondIoU& model, const std::shared_ptr<const data::Dataset>& target,
                                            const data::VoxelGridOptions& voxels, int64_t epoch, bool show_progress) {
@@ -73,22 +124,45 @@ nlohmann::json PseudoLabelRounds::generate(nn::SecondIoU& model, const std::shar
 PseudoLabelMap PseudoLabelRounds::predict(nn::SecondIoU& model, const std::shared_ptr<const data::Dataset>& target,
                                           const std::vector<int64_t>& indices, const data::VoxelGridOptions& voxels,
                                           int64_t epoch, bool show_progress) const {
-  PseudoLabelThresholds everything;
-  everything.pos = {0.0};
-  everything.neg = {0.0};
-  PseudoLabelMap candidates;
-  predict_dataset(
-      model, target, indices, kPredictBatch, voxels,
-      [&](int64_t index, const nn::FramePredictions& p) {
-        candidates[target->frame_id(index)] = select_pseudo_labels(p, everything);
-      },
-      show_progress ? "pseudo-labels epoch " + std::to_string(epoch) : "");
-  return candidates;
+  return candidate_boxes(model, target, indices, voxels,
+                         show_progress ? "pseudo-labels epoch " + std::to_string(epoch) : "");
+}
+
+nlohmann::json PseudoLabelRounds::calibrate(nn::SecondIoU& model, const std::shared_ptr<const data::Dataset>& source_val,
+                                            const data::VoxelGridOptions& voxels, bool show_progress) {
+  TORCH_CHECK(source_val->has_labels(), "pseudo-labels: the source_precision rule calibrates on the labelled source ",
+              "val split, but ", source_val->config().root, " has no labels");
+  std::vector<int64_t> all(static_cast<size_t>(source_val->size()));
+  std::iota(all.begin(), all.end(), int64_t{0});
+  const PseudoLabelMap candidates =
+      candidate_boxes(model, source_val, all, voxels, show_progress ? "threshold calibration (source val)" : "");
+  QualityOptions qo;
+  qo.iou_thresholds = config_.calibration_iou.empty() ? quality_thresholds(source_val->config()) : config_.calibration_iou;
+  qo.num_classes = static_cast<int64_t>(source_val->config().class_names.size());
+  TORCH_CHECK(qo.iou_thresholds.size() == 1 || static_cast<int64_t>(qo.iou_thresholds.size()) == qo.num_classes,
+              "pseudo-labels: calibration_iou needs 1 or ", qo.num_classes, " values (one per class), got ",
+              qo.iou_thresholds.size());
+  const PrecisionCalibration c = precision_thresholds(positive_matches(candidates, ground_truth(*source_val), qo),
+                                                      config_.pos_precision, config_.neg_precision,
+                                                      fixed_thresholds(config_));
+  set_thresholds(c.thresholds);
+  nlohmann::json out = calibration_json(c, source_val->config().class_names);
+  out["frames"] = source_val->size();
+  out["pos_precision"] = config_.pos_precision;
+  out["neg_precision"] = config_.neg_precision;
+  out["iou"] = qo.iou_thresholds;
+  return out;
 }
 
 PseudoLabelThresholds PseudoLabelRounds::thresholds_for(const PseudoLabelMap& candidates, int64_t num_classes) const {
   const PseudoLabelThresholds fixed = fixed_thresholds(config_);
   if (config_.threshold_rule == config::ThresholdRule::kFixed) return fixed;
+  if (config_.threshold_rule == config::ThresholdRule::kSourcePrecision) {
+    TORCH_CHECK(first_thresholds_.has_value(),
+                "pseudo-labels: the source_precision rule needs its calibrated thresholds (set_thresholds) before "
+                "the first round");
+    return *first_thresholds_;
+  }
   if (!config_.quantile_each_round && first_thresholds_) return *first_thresholds_;
   return quantile_thresholds(candidates, config_.pos_quantile, config_.neg_quantile, num_classes, fixed);
 }
@@ -139,12 +213,7 @@ nlohmann::json PseudoLabelRounds::merge(PseudoLabelMap candidates, const std::sh
   summary << stats.positive << " positive, " << stats.ignored << " ignored boxes on " << stats.frames << " frames";
   if (publish && target->has_labels()) {
     // Evaluation only: the target's own labels measure the pseudo-labels, never train on them.
-    GtBoxMap gt;
-    for (int64_t i = 0; i < target->size(); ++i) {
-      const data::Frame f = target->load(i);
-      const at::Tensor keep = f.gt_classes > 0;
-      gt[f.id] = GtBoxes{f.gt_boxes.index({keep}), f.gt_classes.index({keep})};
-    }
+    const GtBoxMap gt = ground_truth(*target);
     QualityOptions qo;
     qo.iou_thresholds = quality_thresholds(target->config());
     qo.num_classes = static_cast<int64_t>(target->config().class_names.size());
@@ -160,11 +229,11 @@ nlohmann::json PseudoLabelRounds::merge(PseudoLabelMap candidates, const std::sh
 void PseudoLabelRounds::restore(int64_t round) {
   RoundFile f = read_round_file(round_path(round));
   TORCH_CHECK(f.round == round, round_path(round), ": holds round ", f.round, ", expected ", round);
-  if (config_.threshold_rule == config::ThresholdRule::kQuantile && !config_.quantile_each_round) {
+  if (frozen_thresholds()) {
     // The frozen thresholds are those of round 0.
     const RoundFile first = round == 0 ? f : read_round_file(round_path(0));
     TORCH_CHECK(first.thresholds.has_value(), round_path(0),
-                ": records no thresholds, which the quantile rule (quantile_from first_round) needs to resume");
+                ": records no thresholds, which the ", rule_name(config_.threshold_rule), " rule needs to resume");
     first_thresholds_ = first.thresholds;
   }
   bank_.restore(round, std::move(f.labels));

@@ -51,6 +51,19 @@ class PseudoLabelRounds {
   // and hence predictions are those of a single process).
   static constexpr int64_t kPredictBatch = 4;
 
+  // The source_precision rule: the model (the Stage-I weights) labels `source_val`, and the
+  // calibrated thresholds (calibration.h) become every round's; returns the calibration (per class:
+  // the scores, the precision and recall they reach, or "fallback").
+  nlohmann::json calibrate(nn::SecondIoU& model, const std::shared_ptr<const data::Dataset>& source_val,
+                           const data::VoxelGridOptions& voxels, bool show_progress);
+  // The source_precision rule's calibrated thresholds, before the first round (and not on a resume
+  // after it: restore reads them back from round 0's file).
+  void set_thresholds(const PseudoLabelThresholds& thresholds);
+  // Whether thresholds for the next round are known (always, except source_precision before set_thresholds).
+  bool has_thresholds() const {
+    return config_.threshold_rule != config::ThresholdRule::kSourcePrecision || first_thresholds_.has_value();
+  }
+
   // Reloads the memory bank as it was after round `round` (resume).
   void restore(int64_t round);
 
@@ -60,11 +73,14 @@ class PseudoLabelRounds {
   std::string round_path(int64_t round) const;
 
  private:
+  // Whether round 0's thresholds serve every round (quantile from first_round; source_precision).
+  bool frozen_thresholds() const;
+
   config::PseudoLabelConfig config_;
   std::string dir_;
   int64_t round_ = -1;
   MemoryBank bank_;
-  std::optional<PseudoLabelThresholds> first_thresholds_;  // quantile rule, first_round mode
+  std::optional<PseudoLabelThresholds> first_thresholds_;  // frozen_thresholds(): every round's
 };
 
 }  // namespace stal3d::trainers

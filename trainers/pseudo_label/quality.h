@@ -53,4 +53,20 @@ struct PseudoLabelQuality {
 PseudoLabelQuality pseudo_label_quality(const PseudoLabelMap& labels, const GtBoxMap& gt,
                                         const QualityOptions& options = {});
 
+// Every positive pseudo-label of one class with its score and whether the matching above matched it
+// (calibration of thresholds against labelled data).
+struct ScoredMatch {
+  float score = 0;
+  bool matched = false;
+};
+struct ClassMatches {
+  int64_t cls = 0;
+  int64_t num_gt = 0;
+  std::vector<ScoredMatch> detections;  // frame by frame, descending score within a frame
+};
+
+// Per class 1..num_classes, under the same matching and the same input checks as pseudo_label_quality.
+std::vector<ClassMatches> positive_matches(const PseudoLabelMap& labels, const GtBoxMap& gt,
+                                           const QualityOptions& options = {});
+
 }  // namespace stal3d::trainers
