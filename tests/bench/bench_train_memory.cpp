@@ -7,6 +7,7 @@
 
 #include <filesystem>
 #include <iostream>
+#include <sstream>
 #include <string>
 
 #include "bench_groups.h"
@@ -43,7 +44,18 @@ void bench_train_memory(Report& report) {
   trainers::TrainerOptions t;
   t.output_dir = (root / "run").string();
   t.progress = false;
-  trainers::Trainer(cfg, t).run();
+  {
+    // The trainer's epoch lines would bury the BENCH lines: this run prints nothing.
+    std::ostringstream quiet;
+    std::streambuf* const saved = std::cout.rdbuf(quiet.rdbuf());
+    try {
+      trainers::Trainer(cfg, t).run();
+    } catch (...) {
+      std::cout.rdbuf(saved);
+      throw;
+    }
+    std::cout.rdbuf(saved);
+  }
   double at_warmup = 0, at_end = 0;
   int64_t last = 0;
   for (const nlohmann::json& r : trainers::read_metrics(t.output_dir + "/metrics.jsonl")) {
