@@ -35,44 +35,29 @@ namespace {
 
 using Target = std::function<void(const uint8_t*, size_t)>;
 
+// A target that hands the input to `read` as the file `name`.
+template <class Read>
+Target from_file(const char* name, Read read) {
+  return [name, read](const uint8_t* d, size_t n) {
+    const std::string p = input_file(name, d, n);
+    refuse_cleanly([&] { (void)read(p); });
+  };
+}
+
 // Each reader as the program that reads that file calls it.
 const std::map<std::string, Target>& targets() {
   static const std::map<std::string, Target> t = {
-      {"kitti_label",
-       [](const uint8_t* d, size_t n) {
-         const std::string p = input_file("label.txt", d, n);
-         refuse_cleanly([&] { (void)data::load_kitti_objects(p); });
-       }},
-      {"kitti_calib",
-       [](const uint8_t* d, size_t n) {
-         const std::string p = input_file("calib.txt", d, n);
-         refuse_cleanly([&] { (void)data::load_kitti_calib(p); });
-       }},
-      {"points_bin",
-       [](const uint8_t* d, size_t n) {
-         const std::string p = input_file("points.bin", d, n);
-         refuse_cleanly([&] { (void)io::load_points_bin(p, 4); });
-       }},
-      {"points_npy",
-       [](const uint8_t* d, size_t n) {
-         const std::string p = input_file("points.npy", d, n);
-         refuse_cleanly([&] { (void)data::load_points_npy(p, 4); });
-       }},
-      {"custom_labels",
-       [](const uint8_t* d, size_t n) {
-         const std::string p = input_file("labels.txt", d, n);
-         refuse_cleanly([&] { (void)data::load_custom_labels(p); });
-       }},
-      {"frame_ids",
-       [](const uint8_t* d, size_t n) {
-         const std::string p = input_file("split.txt", d, n);
-         refuse_cleanly([&] { (void)eval::read_frame_ids(p); });
-       }},
-      {"kitti_results",  // what `stal3d eval --pred` reads: a folder of result files
-       [](const uint8_t* d, size_t n) {
-         const std::string p = input_file("results/000000.txt", d, n);
-         refuse_cleanly([&] { (void)eval::load_predictions(std::filesystem::path(p).parent_path().string()); });
-       }},
+      {"kitti_label", from_file("label.txt", data::load_kitti_objects)},
+      {"kitti_calib", from_file("calib.txt", data::load_kitti_calib)},
+      {"points_bin", from_file("points.bin", [](const std::string& p) { return io::load_points_bin(p, 4); })},
+      {"points_npy", from_file("points.npy", [](const std::string& p) { return data::load_points_npy(p, 4); })},
+      {"custom_labels", from_file("labels.txt", data::load_custom_labels)},
+      {"frame_ids", from_file("split.txt", eval::read_frame_ids)},
+      // What `stal3d eval --pred` reads: a folder of result files.
+      {"kitti_results", from_file("results/000000.txt",
+                                  [](const std::string& p) {
+                                    return eval::load_predictions(std::filesystem::path(p).parent_path().string());
+                                  })},
       {"round_file",
        [](const uint8_t* d, size_t n) {
          const std::string text(reinterpret_cast<const char*>(d), n);

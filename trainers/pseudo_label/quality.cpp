@@ -61,13 +61,17 @@ double iou_thresh_of(const QualityOptions& o, int64_t cls) {
   return o.iou_thresholds.size() == 1 ? o.iou_thresholds[0] : o.iou_thresholds[static_cast<size_t>(cls - 1)];
 }
 
-// Validates the inputs, then calls on_match(cls, match) for every frame of `gt` and class 1..num_classes.
-template <class OnMatch>
-void match_labels(const PseudoLabelMap& labels, const GtBoxMap& gt, const QualityOptions& o, const char* who,
-                  OnMatch&& on_match) {
+void check_options(const QualityOptions& o, const char* who) {
   TORCH_CHECK(o.num_classes >= 1, who, ": num_classes must be >= 1, got ", o.num_classes);
   TORCH_CHECK(o.iou_thresholds.size() == 1 || static_cast<int64_t>(o.iou_thresholds.size()) == o.num_classes, who,
               ": expected 1 or ", o.num_classes, " IoU thresholds, got ", o.iou_thresholds.size());
+}
+
+// Calls on_match(cls, match) for every frame of `gt` and class 1..num_classes (options checked by
+// the caller); bad frames are errors naming `who` and the frame.
+template <class OnMatch>
+void match_labels(const PseudoLabelMap& labels, const GtBoxMap& gt, const QualityOptions& o, const char* who,
+                  OnMatch&& on_match) {
   for (const auto& [id, p] : labels)
     TORCH_CHECK(gt.count(id), who, ": frame ", id, " has pseudo-labels but no ground truth");
   for (const auto& [id, g] : gt) {
@@ -126,9 +130,9 @@ void match_labels(const PseudoLabelMap& labels, const GtBoxMap& gt, const Qualit
 
 PseudoLabelQuality pseudo_label_quality(const PseudoLabelMap& labels, const GtBoxMap& gt,
                                         const QualityOptions& o) {
+  check_options(o, "pseudo_label_quality");
   PseudoLabelQuality out;
-  const bool sizes_ok = o.iou_thresholds.size() == 1 || static_cast<int64_t>(o.iou_thresholds.size()) == o.num_classes;
-  for (int64_t c = 1; sizes_ok && c <= o.num_classes; ++c) {  // match_labels reports bad sizes
+  for (int64_t c = 1; c <= o.num_classes; ++c) {
     ClassQuality q;
     q.cls = c;
     q.iou_thresh = iou_thresh_of(o, c);
@@ -157,7 +161,8 @@ PseudoLabelQuality pseudo_label_quality(const PseudoLabelMap& labels, const GtBo
 
 std::vector<ClassMatches> positive_matches(const PseudoLabelMap& labels, const GtBoxMap& gt,
                                            const QualityOptions& o) {
-  std::vector<ClassMatches> out(static_cast<size_t>(std::max<int64_t>(o.num_classes, 0)));
+  check_options(o, "positive_matches");
+  std::vector<ClassMatches> out(static_cast<size_t>(o.num_classes));
   match_labels(labels, gt, o, "positive_matches", [&](int64_t cls, const FrameClassMatch& m) {
     ClassMatches& c = out[static_cast<size_t>(cls - 1)];
     c.num_gt += m.num_gt;
