@@ -3,6 +3,7 @@
 add_library(stal3d_ops SHARED
   library.cpp
   check.cpp
+  cpu_features.cpp
   voxelize.cpp
   iou3d.cpp
   nms.cpp

@@ -82,7 +82,8 @@ add_executable(stal3d_cli
   cli/viz_command.cpp
   cli/compare_command.cpp
   cli/paper_tables_command.cpp
-  cli/export_command.cpp)
+  cli/export_command.cpp
+  cli/precision_option.cpp)
 set_target_properties(stal3d_cli PROPERTIES OUTPUT_NAME stal3d)
 stal3d_configure_target(stal3d_cli)
 stal3d_use_torch_pch(stal3d_cli)

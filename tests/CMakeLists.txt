@@ -29,6 +29,7 @@ stal3d_add_test_suite(stal3d_tests
   modules/test_detector_parts.cpp
   modules/test_anchor_head_training.cpp
   modules/test_second_iou.cpp
+  modules/test_precision.cpp
   modules/test_roi_head.cpp
   trainers/test_one_cycle.cpp
   config/test_model_config.cpp
@@ -93,8 +94,8 @@ add_dependencies(stal3d_dist_tests stal3d_dist_worker stal3d_cli)
 target_compile_definitions(stal3d_dist_tests PRIVATE STAL3D_DIST_WORKER="$<TARGET_FILE:stal3d_dist_worker>"
                                                      STAL3D_CLI="$<TARGET_FILE:stal3d_cli>")
 
-# Faults (issue 21): `stal3d train` killed with SIGKILL at random moments and resumed.
-stal3d_add_test_suite(stal3d_fault_tests faults/test_kill_anywhere.cpp)
+# Faults (issue 21): `stal3d train` killed with SIGKILL at random moments and resumed; a full disk mid-run.
+stal3d_add_test_suite(stal3d_fault_tests faults/test_kill_anywhere.cpp faults/test_full_disk.cpp)
 add_dependencies(stal3d_fault_tests stal3d_cli)
 target_compile_definitions(stal3d_fault_tests PRIVATE STAL3D_CLI="$<TARGET_FILE:stal3d_cli>")
 
@@ -184,6 +185,13 @@ add_test(NAME cli.infer COMMAND stal3d_cli --threads 1 infer --checkpoint "${_cl
          --points "${_cli_sim}/training/velodyne" --calib "${_cli_sim}/training/calib" --out "${_cli_run}/infer")
 set_tests_properties(cli.infer PROPERTIES FIXTURES_REQUIRED "cli_train_data;cli_train"
   PASS_REGULAR_EXPRESSION "wrote [0-9]+ boxes for 4 frames to .*infer \\(KITTI result files\\)")
+# The same checkpoint in bf16 (issue 20); where the CPU lacks AVX512-BF16 the error says so.
+add_test(NAME cli.infer_bf16 COMMAND stal3d_cli --threads 1 infer --checkpoint "${_cli_run}/ckpt/pretrain_final.pt"
+         --points "${_cli_sim}/training/velodyne" --out "${_cli_run}/infer_bf16" --precision bf16)
+set_tests_properties(cli.infer_bf16 PROPERTIES FIXTURES_REQUIRED "cli_train_data;cli_train"
+  PASS_REGULAR_EXPRESSION "wrote [0-9]+ boxes for 4 frames to .*infer_bf16 \\(LiDAR-frame lines\\)|precision bf16 needs a CPU with AVX512-BF16")
+add_test(NAME cli.precision_unknown COMMAND stal3d_cli infer --checkpoint x.pt --points x --out x --precision fp16)
+set_tests_properties(cli.precision_unknown PROPERTIES PASS_REGULAR_EXPRESSION "--precision: fp16 not in")
 add_test(NAME cli.viz_frs COMMAND stal3d_cli --threads 1 viz --points "${_cli_sim}/training/velodyne/000000.bin"
          --labels "${_cli_sim}/training/label_2/000000.txt" --calib "${_cli_sim}/training/calib/000000.txt"
          --checkpoint "${_cli_run}/ckpt/pretrain_final.pt" --frs --out "${_cli_run}/frame.png")

@@ -11,11 +11,61 @@
 #include <cmath>
 #include <numeric>
 
+#include "stal3d/modules/common/precision.h"
+
 namespace stal3d::nn {
 namespace {
 
 torch::nn::BatchNorm2d bn2d(int64_t c) {
   return torch::nn::BatchNorm2d(torch::nn::BatchNorm2dOptions(c).eps(1e-3).momentum(0.01));
+}
+
+// A transposed convolution whose kernel equals its stride (no padding) is a 1x1 convolution to
+// Cout * k * k channels followed by a pixel shuffle. Under BF16 autocast this form matters: LibTorch
+// 1.13 lowers conv2d but leaves conv_transpose2d in FP32, and oneDNN's BF16 1x1 kernel runs it.
+at::Tensor upsample_as_conv(const at::Tensor& x, const torch::nn::ConvTranspose2dImpl& deconv) {
+  const at::Tensor& w = deconv.weight;  // [Cin, Cout, k, k]
+  const int64_t k = w.size(2);
+  const int64_t cout = w.size(1);
+  const at::Tensor w1 = w.permute({1, 2, 3, 0}).reshape({cout * k * k, w.size(0), 1, 1});
+  const at::Tensor y = at::conv2d(x, w1);  // [B, Cout * k * k, H, W], channel = (o, a, b)
+  if (k == 1) return y;
+  // The pixel shuffle as one permuted copy: at::pixel_shuffle took 3x longer on BF16 here.
+  const int64_t b = y.size(0), h = y.size(2), wd = y.size(3);
+  return y.view({b, cout, k, k, h, wd}).permute({0, 1, 4, 2, 5, 3}).reshape({b, cout, h * k, wd * k});
+}
+
+bool kernel_is_stride(const torch::nn::ConvTranspose2dImpl& deconv) {
+  const auto& o = deconv.options;
+  const auto* pad = c10::get_if<torch::ExpandingArray<2>>(&o.padding());
+  return pad != nullptr && (*pad)->at(0) == 0 && (*pad)->at(1) == 0 && o.kernel_size()->at(0) == o.stride()->at(0) &&
+         o.kernel_size()->at(1) == o.stride()->at(1) && o.kernel_size()->at(0) == o.kernel_size()->at(1) &&
+         o.output_padding()->at(0) == 0 && o.output_padding()->at(1) == 0 && o.groups() == 1 && !o.bias() &&
+         o.dilation()->at(0) == 1 && o.dilation()->at(1) == 1;
+}
+
+// One deblock; under BF16 autocast its transposed convolution takes the 1x1 form.
+at::Tensor run_deblock(torch::nn::SequentialImpl& deblock, const at::Tensor& x) {
+  const auto* deconv = deblock[0]->as<torch::nn::ConvTranspose2dImpl>();
+  if (deconv == nullptr || !bf16_autocast_active() || !kernel_is_stride(*deconv)) return deblock.forward(x);
+  at::Tensor y = upsample_as_conv(x, *deconv);
+  for (auto it = deblock.begin() + 1; it != deblock.end(); ++it) y = it->forward(y);
+  return y;
+}
+
+// The deblock outputs concatenated into one FP32 map: converting while copying is one pass, where
+// at::cat and then .to(kFloat) took 26 ms instead of 4 on the KITTI map here.
+at::Tensor concat_as_float(const std::vector<at::Tensor>& ups) {
+  int64_t channels = 0;
+  for (const at::Tensor& u : ups) channels += u.size(1);
+  const at::Tensor& u0 = ups.front();
+  at::Tensor out = at::empty({u0.size(0), channels, u0.size(2), u0.size(3)}, u0.options().dtype(at::kFloat));
+  int64_t offset = 0;
+  for (const at::Tensor& u : ups) {
+    out.narrow(1, offset, u.size(1)).copy_(u);
+    offset += u.size(1);
+  }
+  return out;
 }
 
 }  // namespace
@@ -76,9 +126,11 @@ at::Tensor BaseBEVBackboneImpl::forward(const at::Tensor& spatial_features) {
   at::Tensor x = spatial_features;
   for (size_t i = 0; i < blocks->size(); ++i) {
     x = blocks[i]->as<torch::nn::Sequential>()->forward(x);
-    if (deblocks->size() > 0) ups.push_back(deblocks[i]->as<torch::nn::Sequential>()->forward(x));
+    if (deblocks->size() > 0) ups.push_back(run_deblock(*deblocks[i]->as<torch::nn::Sequential>(), x));
   }
-  if (ups.empty()) return x;
+  if (ups.empty()) return bf16_autocast_active() ? x.to(at::kFloat) : x;
+  // Under BF16 autocast the map leaves the backbone as FP32 (the heads read it in FP32).
+  if (bf16_autocast_active()) return concat_as_float(ups);
   return ups.size() == 1 ? ups[0] : at::cat(ups, 1);
 }
 

@@ -29,6 +29,7 @@ class BaseBEVBackboneImpl : public torch::nn::Cloneable<BaseBEVBackboneImpl> {
  public:
   explicit BaseBEVBackboneImpl(BaseBEVBackboneOptions options) : options(std::move(options)) { reset(); }
   void reset() override;
+  // Under BF16 autocast (precision.h) the layers run in BF16 and the map comes out as FP32.
   at::Tensor forward(const at::Tensor& spatial_features);
 
   // Channels of spatial_features_2d (the sum of the upsample filters).

@@ -56,7 +56,9 @@ void SecondIoUImpl::reset() {
                                                         .sampler(options.roi_sampler())
                                                         .iou_weight(options.iou_loss_weight())));
   validate(options.post_processing());
+  check_precision_supported(options.precision());
 }
+
 
 DetectorOutput SecondIoUImpl::forward(const Batch& batch) {
   TORCH_CHECK(batch.voxels.defined() && batch.coords.defined() && batch.num_points.defined(),
@@ -77,8 +79,13 @@ DetectorOutput SecondIoUImpl::forward(const Batch& batch) {
   const SparseTensor encoded = backbone_3d->forward(voxels);
   mark("height_compression");
   at::Tensor dense = map_to_bev->forward(encoded);
-  mark("backbone_2d");
-  at::Tensor bev = backbone_2d->forward(dense);
+  // The BEV backbone in the run's precision; the heads read FP32 (precision.h says why).
+  at::Tensor bev;
+  {
+    LowerPrecisionScope lower(options.precision());
+    mark("backbone_2d");
+    bev = backbone_2d->forward(dense);
+  }
   mark("dense_head");
   const AnchorHeadOutput head = dense_head->forward(bev);
   if (t && is_training()) {

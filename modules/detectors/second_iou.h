@@ -15,6 +15,7 @@
 #include "stal3d/modules/backbones_2d/height_compression.h"
 #include "stal3d/modules/backbones_3d/mean_vfe.h"
 #include "stal3d/modules/backbones_3d/voxel_backbone8x.h"
+#include "stal3d/modules/common/precision.h"
 #include "stal3d/modules/dense_heads/anchor_head_loss.h"
 #include "stal3d/modules/dense_heads/anchor_head_single.h"
 #include "stal3d/modules/detectors/batch.h"
@@ -59,6 +60,9 @@ struct SecondIoUOptions {
   TORCH_ARG(CodeWeights, target_code_weights) = CodeWeights{1, 1, 1, 1, 1, 1, 1};
   TORCH_ARG(bool, source_cls_loss) = true;
   TORCH_ARG(bool, target_cls_loss) = true;
+  // Arithmetic of the BEV backbone (precision.h). Not part of
+  // the model's config file: a run setting, so the same checkpoint evaluates in either.
+  TORCH_ARG(Precision, precision) = Precision::kFloat32;
 };
 
 struct DetectorLosses {

@@ -11,6 +11,7 @@
 #include <sstream>
 
 #include "stal3d/cli/commands.h"
+#include "stal3d/cli/precision_option.h"
 #include "stal3d/eval/eval_io.h"
 #include "stal3d/eval/eval_table.h"
 #include "stal3d/eval/kitti_eval.h"
@@ -31,6 +32,7 @@ struct EvalCommandOptions {
   std::string config;
   std::string checkpoint;
   std::vector<std::string> overrides;
+  std::string precision;
   std::string out_dir;
 };
 
@@ -51,7 +53,9 @@ void run_eval(const EvalCommandOptions& o) {
     const std::string out = o.out_dir.empty() ? std::filesystem::path(o.checkpoint).parent_path().parent_path().string() +
                                                     "/eval/" + std::filesystem::path(o.checkpoint).stem().string()
                                               : o.out_dir;
-    const auto r = trainers::evaluate_checkpoint(o.config, o.overrides, o.checkpoint, out);
+    std::vector<std::string> overrides = o.overrides;
+    append_precision_override(o.precision, &overrides);
+    const auto r = trainers::evaluate_checkpoint(o.config, overrides, o.checkpoint, out);
     std::cout << eval::format_eval_table(r.result) << "wrote " << out << "/result.json\n";
     return;
   }
@@ -103,6 +107,7 @@ void register_eval(CLI::App& app, Action* action) {
   sub->add_option("--config", options->config, "experiment config: evaluate --checkpoint on its target val split");
   sub->add_option("--checkpoint", options->checkpoint, "checkpoint written by stal3d train");
   sub->add_option("--set", options->overrides, "override an experiment config value: key.sub=value");
+  add_precision_option(sub, &options->precision);
   sub->add_option("--out", options->out_dir, "model mode: output folder (default <run>/eval/<checkpoint>)");
   sub->add_option("--classes", options->classes, "comma-separated classes")->capture_default_str();
   sub->add_option("--json", options->json_path, "also write every number to this JSON file");

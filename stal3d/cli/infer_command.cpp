@@ -12,6 +12,7 @@
 #include <memory>
 
 #include "stal3d/cli/commands.h"
+#include "stal3d/cli/precision_option.h"
 #include "stal3d/common/atomic_file.h"
 #include "stal3d/common/progress_bar.h"
 #include "stal3d/data/kitti_calib.h"
@@ -33,10 +34,11 @@ struct InferOptions {
   int64_t num_features = 4;
   std::vector<double> shift;  // default: the checkpoint's target shift_coor
   std::string html_dir;       // one <frame>.html per point file
+  std::string precision;
 };
 
 void run_infer(const InferOptions& o) {
-  trainers::CheckpointModel m = trainers::load_checkpoint_model(o.checkpoint);
+  trainers::CheckpointModel m = trainers::load_checkpoint_model(o.checkpoint, precision_from_option(o.precision));
   std::array<double, 3> shift = m.target_shift_coor;
   if (!o.shift.empty()) {
     TORCH_CHECK(o.shift.size() == 3, "--shift: expected x,y,z, got ", o.shift.size(), " values");
@@ -126,6 +128,7 @@ void register_infer(CLI::App& app, Action* action) {
   sub->add_option("--shift", o->shift, "x y z added to the points (default: the checkpoint's target shift_coor)")
       ->expected(3)
       ->delimiter(',');
+  add_precision_option(sub, &o->precision);
   sub->add_option("--html", o->html_dir, "also write one self-contained 3-D HTML page per frame into this folder");
   sub->callback([o, action] { *action = [o] { run_infer(*o); }; });
 }

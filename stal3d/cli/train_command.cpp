@@ -11,6 +11,7 @@
 #include <memory>
 
 #include "stal3d/cli/commands.h"
+#include "stal3d/cli/precision_option.h"
 #include "stal3d/config/experiment_config.h"
 #include "stal3d/trainers/distributed/local_launcher.h"
 #include "stal3d/trainers/trainer.h"
@@ -22,6 +23,7 @@ struct TrainCommandOptions {
   std::string config;
   std::vector<std::string> overlays;
   std::vector<std::string> overrides;
+  std::string precision;
   std::string output;
   bool resume = false;
   bool no_progress = false;
@@ -48,6 +50,7 @@ void run_train(TrainCommandOptions o) {
                 "); the run folder keeps the last checkpoint: rerun with --resume");
     return;
   }
+  append_precision_override(o.precision, &o.overrides);
   config::ExperimentConfig cfg = config::load_experiment_config(o.config, o.overrides, o.overlays);
   trainers::TrainerOptions to;
   to.output_dir = o.output;
@@ -89,6 +92,7 @@ void register_train(CLI::App& app, Action* action) {
                   "JSON merged over the config before --set, e.g. a task (configs/experiments/paper/tasks/*.json); "
                   "repeatable, in order");
   sub->add_option("--set", options->overrides, "override a config value: key.sub=value (JSON or a plain string)");
+  add_precision_option(sub, &options->precision);
   sub->add_option("--output", options->output, "run folder (default output/<experiment>/<tag>)");
   sub->add_flag("--resume", options->resume, "continue the run in the output folder from its last checkpoint");
   sub->add_flag("--no-progress", options->no_progress, "log lines instead of a progress bar");

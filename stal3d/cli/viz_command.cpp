@@ -14,6 +14,7 @@
 #include <sstream>
 
 #include "stal3d/cli/commands.h"
+#include "stal3d/cli/precision_option.h"
 #include "stal3d/data/kitti_calib.h"
 #include "stal3d/data/kitti_label.h"
 #include "stal3d/io/point_cloud_io.h"
@@ -30,6 +31,7 @@ struct VizOptions {
   std::string points;
   int64_t num_features = 4;
   std::string labels, calib, boxes, pred, checkpoint;
+  std::string precision;
   bool frs = false;
   double topk = 0.2;
   std::vector<double> range;  // x_min, x_max, y_min, y_max
@@ -111,7 +113,7 @@ void run_viz(const VizOptions& o) {
   viz::BevView view;
   std::unique_ptr<trainers::CheckpointModel> m;
   if (!o.checkpoint.empty()) {
-    m = std::make_unique<trainers::CheckpointModel>(trainers::load_checkpoint_model(o.checkpoint));
+    m = std::make_unique<trainers::CheckpointModel>(trainers::load_checkpoint_model(o.checkpoint, precision_from_option(o.precision)));
     if (!o.shift.empty()) {
       TORCH_CHECK(o.shift.size() == 3, "--shift: expected x,y,z");
       m->target_shift_coor = {o.shift[0], o.shift[1], o.shift[2]};
@@ -231,6 +233,7 @@ void register_viz(CLI::App& app, Action* action) {
   sub->add_option("--boxes", o->boxes, "LiDAR-frame box lines 'x y z dx dy dz heading ...', drawn green");
   sub->add_option("--pred", o->pred, "KITTI result file (needs --calib), drawn red");
   sub->add_option("--checkpoint", o->checkpoint, "run this checkpoint on the frame, predictions drawn red");
+  add_precision_option(sub, &o->precision);
   sub->add_flag("--frs", o->frs, "add the Feature Richness Score map and its top-k mask (needs --checkpoint)");
   sub->add_option("--topk", o->topk, "fraction of BEV locations the FRS mask keeps")->capture_default_str();
   sub->add_option("--range", o->range, "x_min,x_max,y_min,y_max in metres")->delimiter(',');

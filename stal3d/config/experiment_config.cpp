@@ -120,6 +120,15 @@ ExperimentConfig parse_experiment_config(const nlohmann::json& json, const std::
   c.seed = static_cast<uint64_t>(root.get<int64_t>("seed", 0));
   c.num_workers = root.get<int64_t>("num_workers", c.num_workers);
   c.log_every = root.get<int64_t>("log_every", c.log_every);
+  // The run's arithmetic for training, evaluation and pseudo-labelling; the model file stays
+  // precision-free so that its checkpoints evaluate in either.
+  const std::string precision_field = source + ": precision";
+  c.model.model.precision(nn::parse_precision(root.get<std::string>("precision", "fp32"), precision_field));
+  try {
+    nn::check_precision_supported(c.model.model.precision());
+  } catch (const c10::Error& e) {
+    TORCH_CHECK(false, precision_field, ": ", e.what_without_backtrace());
+  }
   TORCH_CHECK(c.num_workers >= 1, source, ": num_workers must be >= 1");
   TORCH_CHECK(c.log_every >= 1, source, ": log_every must be >= 1");
 

@@ -3,6 +3,7 @@
 // 1.2.1's CPU build was measured (cpu_performance.md 6.1-6.2).
 
 #include <ATen/ATen.h>
+#include <ATen/Parallel.h>
 #include <dnnl.h>
 #include <torch/utils.h>
 
@@ -10,6 +11,7 @@
 
 #include "bench_groups.h"
 #include "bench_util.h"
+#include "gemm_peak.h"
 #include "stal3d/io/point_cloud_io.h"
 #include "stal3d/modules/backbones_3d/voxel_backbone8x.h"
 #include "stal3d/ops/ops.h"
@@ -40,19 +42,6 @@ void build_all_rulebooks(const at::Tensor& indices, std::vector<int64_t> shape, 
       sites = out;
     }
   }
-}
-
-double dense_gemm_gflops() {
-  const int64_t n = 2048;
-  const at::Tensor a = at::randn({n, n}), b = at::randn({n, n});
-  at::Tensor c = at::empty({n, n});
-  const double ms = median_ms(
-      [&] {
-        dnnl_sgemm('N', 'N', n, n, n, 1.0f, a.data_ptr<float>(), n, b.data_ptr<float>(), n, 0.0f,
-                   c.data_ptr<float>(), n);
-      },
-      5, 1);
-  return 2.0 * n * n * n / (ms * 1e6);
 }
 
 }  // namespace
@@ -96,7 +85,7 @@ void bench_sparse_conv(Report& report, const std::string& frame) {
     out.features.sum().backward();
     for (auto& p : net->parameters()) p.mutable_grad().reset();
   });
-  const double peak = dense_gemm_gflops();
+  const double peak = gemm_peak_gflops(at::kFloat);
   const double achieved = gflop / (forward_ms * 1e-3);
   std::cerr << "# sparse conv: " << gflop << " GFLOP per forward, dense 2048^3 sgemm " << peak << " GF/s\n";
   report.add("voxel_backbone8x_rulebooks_8", rulebook_ms, "ms", 10);
@@ -104,8 +93,15 @@ void bench_sparse_conv(Report& report, const std::string& frame) {
   report.add("voxel_backbone8x_forward_backward", train_ms, "ms", 120);
   report.add("voxel_backbone8x_forward_gflops", achieved, "GF/s", 0.0);
   report.add("voxel_backbone8x_fraction_of_dense_gemm", 100.0 * achieved / peak, "%", 35);
-  report.add("voxel_backbone8x_speedup_vs_spconv121_forward", 219.0 / forward_ms, "x", 4.5);
-  report.add("voxel_backbone8x_speedup_vs_spconv121_train", 525.0 / train_ms, "x", 4.5);
+  // spconv 1.2.1 is not rerun here (it needs CUDA-era Python builds): its times are stored, measured
+  // side by side with this code on this machine's kind: 238 / 576 ms (forward / forward+backward)
+  // at 2 threads, 212 / 563 ms at 1. The figure's name says the reference is stored.
+  const bool one_thread = at::get_num_threads() == 1;
+  const double spconv_forward_ms = one_thread ? 212.0 : 238.0, spconv_train_ms = one_thread ? 563.0 : 576.0;
+  std::cerr << "# sparse conv: spconv 1.2.1 reference (stored, this machine's kind, " << (one_thread ? 1 : 2)
+            << " threads): " << spconv_forward_ms << " / " << spconv_train_ms << " ms\n";
+  report.add("voxel_backbone8x_speedup_vs_stored_spconv121_forward", spconv_forward_ms / forward_ms, "x", 4.5);
+  report.add("voxel_backbone8x_speedup_vs_stored_spconv121_train", spconv_train_ms / train_ms, "x", 4.5);
 
   // Dense conv3d on a window small enough to fit, same active sites: one subm 16 -> 16 layer.
   const at::Tensor c = input.indices;

@@ -6,6 +6,7 @@
 #include <chrono>
 #include <cstdio>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace stal3d::bench {
@@ -29,6 +30,28 @@ double median_ms(F&& f, int runs = 21, int warmup = 3) {
   }
   std::nth_element(t.begin(), t.begin() + runs / 2, t.end());
   return t[runs / 2];
+}
+
+// A/B timing on a machine whose speed drifts (steal time on a shared host): `a` and `b` run
+// alternately, `warmup` times each, then `runs` timed times each; returns both medians in ms.
+template <typename A, typename B>
+std::pair<double, double> paired_median_ms(A&& a, B&& b, int runs = 5, int warmup = 1) {
+  for (int i = 0; i < warmup; ++i) {
+    a();
+    b();
+  }
+  std::vector<double> ta(runs), tb(runs);
+  for (int i = 0; i < runs; ++i) {
+    auto start = std::chrono::steady_clock::now();
+    a();
+    ta[i] = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+    start = std::chrono::steady_clock::now();
+    b();
+    tb[i] = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  }
+  std::nth_element(ta.begin(), ta.begin() + runs / 2, ta.end());
+  std::nth_element(tb.begin(), tb.begin() + runs / 2, tb.end());
+  return {ta[runs / 2], tb[runs / 2]};
 }
 
 class Report {

@@ -8,6 +8,7 @@
 
 #include "stal3d/config/config_loader.h"
 #include "stal3d/config/experiment_config.h"
+#include "stal3d/ops/cpu_features.h"
 #include "support.h"
 
 namespace stal3d::test {
@@ -113,6 +114,24 @@ TEST(ExperimentConfigs, ErrorsNameTheFileAndTheKey) {
   STAL3D_EXPECT_THROWS_WITH(config::load_experiment_config(f, {"adapt.accumulate_steps=0"}),
                             "adapt.accumulate_steps: must be >= 1, got 0");
   EXPECT_EQ(config::load_experiment_config(f, {"pretrain.accumulate_steps=4"}).pretrain.accumulate_steps, 4);
+  STAL3D_EXPECT_THROWS_WITH(config::load_experiment_config(f, {"precision=fp16"}),
+                            "stal3d.json: precision: expected \"fp32\" or \"bf16\", got \"fp16\"");
+  fs::current_path(cwd);
+}
+
+// `precision` is the run's, not the model file's: it reaches the model options, fp32 by default.
+TEST(ExperimentConfigs, PrecisionReachesTheModelOptions) {
+  const fs::path cwd = fs::current_path();
+  fs::current_path(STAL3D_SOURCE_DIR);
+  const std::string f = "configs/experiments/stal3d.json";
+  EXPECT_EQ(config::load_experiment_config(f).model.model.precision(), nn::Precision::kFloat32);
+  EXPECT_EQ(config::load_experiment_config(f, {"precision=fp32"}).model.model.precision(), nn::Precision::kFloat32);
+  if (ops::cpu_has_avx512_bf16()) {
+    EXPECT_EQ(config::load_experiment_config(f, {"precision=bf16"}).model.model.precision(), nn::Precision::kBFloat16);
+  } else {
+    STAL3D_EXPECT_THROWS_WITH(config::load_experiment_config(f, {"precision=bf16"}),
+                              "stal3d.json: precision: precision bf16 needs a CPU with AVX512-BF16");
+  }
   fs::current_path(cwd);
 }
 

@@ -11,6 +11,7 @@
 #include <random>
 
 #include "stal3d/modules/detectors/second_iou.h"
+#include "stal3d/ops/cpu_features.h"
 #include "stal3d/ops/iou3d.h"
 #include "stal3d/ops/voxelize.h"
 #include "support.h"
@@ -211,6 +212,87 @@ TEST(SecondIoU, DaConfigurationShapes) {
   EXPECT_EQ(da->roi_head->options.pool().downsample, 8);
   STAL3D_EXPECT_THROWS_WITH(nn::SecondIoU(nn::SecondIoUOptions(3, {0.3, 0.3, 0.15}, {-75.2, -75.2, -2, 75.2, 75.2, 4}, {car})),
                             "divisible by the BEV stride 8");
+}
+
+}  // namespace
+}  // namespace stal3d::test
+
+namespace stal3d::test {
+namespace {
+
+double relative_error(const at::Tensor& got, const at::Tensor& want) {
+  return ((got.to(at::kDouble) - want.to(at::kDouble)).norm() / want.to(at::kDouble).norm()).item<double>();
+}
+
+void copy_weights(const torch::nn::Module& from, torch::nn::Module& to) {
+  torch::NoGradGuard no_grad;
+  const auto params = to.named_parameters(), buffers = to.named_buffers();
+  for (const auto& p : from.named_parameters()) params[p.key()].copy_(p.value());
+  for (const auto& b : from.named_buffers()) buffers[b.key()].copy_(b.value());
+}
+
+// The whole detector in BF16 (precision.h): every output it hands on is FP32, the losses and the
+// gradients stay near the FP32 ones, the weights and their Adam state stay FP32, and the same
+// weights give nearly the same predictions in both precisions.
+TEST(SecondIoU, Bf16TrainsFp32WeightsAndHandsOnFp32Outputs) {
+  if (!ops::cpu_has_avx512_bf16()) GTEST_SKIP() << "bf16 needs AVX512-BF16 (this CPU: " << ops::cpu_feature_summary() << ")";
+  at::manual_seed(3);
+  nn::SecondIoU fp32(lite_options());
+  nn::SecondIoUOptions o = lite_options();
+  o.precision(nn::Precision::kBFloat16);
+  nn::SecondIoU bf16(o);
+  copy_weights(*fp32, *bf16);
+  const nn::Batch batch = synthetic_frame(nullptr);
+  fp32->train();
+  bf16->train();
+  // The RoI sampler draws from the global generator: the same seed gives both the same RoIs.
+  at::manual_seed(4);
+  const nn::DetectorOutput a = fp32->forward(batch);
+  at::manual_seed(4);
+  const nn::DetectorOutput b = bf16->forward(batch);
+  for (const at::Tensor& t : {b.spatial_features_2d, b.cls_map, b.cls_preds, b.box_preds, b.losses.cls, b.losses.loc,
+                              b.losses.dir, b.losses.iou})
+    EXPECT_EQ(t.scalar_type(), at::kFloat);
+  EXPECT_LT(relative_error(b.spatial_features_2d, a.spatial_features_2d), 0.03);
+  for (auto [name, la, lb] : {std::tuple{"cls", a.losses.cls, b.losses.cls}, {"loc", a.losses.loc, b.losses.loc},
+                              {"dir", a.losses.dir, b.losses.dir}, {"iou", a.losses.iou, b.losses.iou}})
+    EXPECT_NEAR(lb.item<double>(), la.item<double>(), 0.02 * std::abs(la.item<double>()) + 1e-4) << name;
+  // The dense-head losses only: the IoU loss depends on which proposals survive NMS, a discrete
+  // choice that rounding may change, and its gradients would differ for that reason alone.
+  (a.losses.cls + a.losses.loc + a.losses.dir).backward();
+  (b.losses.cls + b.losses.loc + b.losses.dir).backward();
+  const auto pa = fp32->named_parameters(), pb = bf16->named_parameters();
+  for (const auto& p : pa) {
+    const at::Tensor& ga = p.value().grad();
+    const at::Tensor& gb = pb[p.key()].grad();
+    if (!ga.defined()) continue;  // the IoU stage
+    ASSERT_TRUE(gb.defined()) << p.key();
+    EXPECT_EQ(gb.scalar_type(), at::kFloat) << p.key();
+    // Loose on purpose: each ReLU on the path adds a few per cent (test_precision.cpp says why).
+    if (ga.norm().item<double>() > 1e-6) EXPECT_LT(relative_error(gb, ga), 0.25) << p.key();
+  }
+  torch::optim::Adam opt(bf16->parameters(), torch::optim::AdamOptions(1e-3));
+  opt.step();
+  for (const auto& p : bf16->parameters()) EXPECT_EQ(p.scalar_type(), at::kFloat);
+
+  // Inference from the same weights: the BF16 boxes overlap the FP32 ones.
+  fp32->eval();
+  bf16->eval();
+  torch::NoGradGuard no_grad;
+  at::manual_seed(5);
+  fp32->train();
+  for (int i = 0; i < 5; ++i) fp32->forward(batch);  // some running statistics
+  fp32->eval();
+  copy_weights(*fp32, *bf16);
+  const auto ea = fp32->forward(batch).predictions.at(0), eb = bf16->forward(batch).predictions.at(0);
+  EXPECT_EQ(eb.boxes.scalar_type(), at::kFloat);
+  EXPECT_EQ(eb.scores.scalar_type(), at::kFloat);
+  ASSERT_EQ(ea.boxes.size(0), eb.boxes.size(0)) << "the same detections survive the score threshold";
+  if (ea.boxes.size(0) > 0) {
+    const at::Tensor iou = ops::boxes_iou_3d(ea.boxes.contiguous(), eb.boxes.contiguous());
+    EXPECT_TRUE((std::get<0>(iou.max(1)) > 0.9).all().item<bool>()) << iou;
+    EXPECT_LT((std::get<0>(ea.scores.sort()) - std::get<0>(eb.scores.sort())).abs().max().item<double>(), 0.05);
+  }
 }
 
 }  // namespace

@@ -8,7 +8,7 @@
 
 namespace stal3d::trainers {
 
-CheckpointModel load_checkpoint_model(const std::string& path) {
+CheckpointModel load_checkpoint_model(const std::string& path, nn::Precision precision) {
   const CheckpointState state = read_checkpoint_state(path);
   TORCH_CHECK(state.meta.contains("model_config") && state.meta["model_config"].is_object(), path,
               ": the checkpoint carries no model config (written by an older stal3d?)");
@@ -21,6 +21,7 @@ CheckpointModel load_checkpoint_model(const std::string& path) {
     TORCH_CHECK(s.size() == 3, path, ": target_shift_coor needs 3 values");
     m.target_shift_coor = {s[0], s[1], s[2]};
   }
+  m.config.model.precision(precision);
   m.model = nn::SecondIoU(m.config.model);
   load_model_weights(path, *m.model);
   m.model->eval();

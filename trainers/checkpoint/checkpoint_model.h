@@ -19,8 +19,9 @@ struct CheckpointModel {
   nlohmann::json meta;
 };
 
-// The model in eval mode with the checkpoint's weights; errors name the file.
-CheckpointModel load_checkpoint_model(const std::string& path);
+// The model in eval mode with the checkpoint's weights, run in `precision` (the weights are FP32
+// whatever precision trained them); errors name the file.
+CheckpointModel load_checkpoint_model(const std::string& path, nn::Precision precision = nn::Precision::kFloat32);
 
 // The checkpoint `in` without what only training needs (optimizer moments, the adversarial branch,
 // the RNG state matters not): the detector's weights and buffers and the metadata (model config,
