@@ -6,6 +6,7 @@ add_library(stal3d SHARED
   common/progress_bar.cpp
   common/resident_memory.cpp
   io/point_cloud_io.cpp
+  io/input_limits.cpp
   viz/bev_image.cpp
   viz/bitmap_font.cpp
   viz/line_plot.cpp

@@ -14,6 +14,7 @@
 #include "stal3d/common/atomic_file.h"
 #include "stal3d/eval/eval_io.h"
 #include "stal3d/eval/prediction_export.h"
+#include "stal3d/io/input_limits.h"
 #include "stal3d/io/point_cloud_io.h"
 
 namespace stal3d::data {
@@ -33,16 +34,14 @@ std::vector<CustomLabel> load_custom_labels(const std::string& path) {
     TORCH_CHECK(tok.size() == 8, path, ":", line_no, ": expected 8 fields 'x y z dx dy dz heading class', got ",
                 tok.size());
     CustomLabel l;
-    static const char* kField[7] = {"x", "y", "z", "dx", "dy", "dz", "heading"};
+    static const char* const kField[7] = {"x", "y", "z", "dx", "dy", "dz", "heading"};
     for (int k = 0; k < 7; ++k) {
       char* end = nullptr;
       l.box[k] = std::strtod(tok[k].c_str(), &end);
       TORCH_CHECK(end != tok[k].c_str() && *end == '\0' && std::isfinite(l.box[k]), path, ":", line_no,
                   ": field ", k + 1, " (", kField[k], ") must be a finite number, got '", tok[k], "'");
     }
-    for (int k = 3; k < 6; ++k)
-      TORCH_CHECK(l.box[k] > 0, path, ":", line_no, ": field ", k + 1, " (", kField[k], ") must be positive, got ",
-                  l.box[k]);
+    io::check_box(l.box.data(), kField, path + ":" + std::to_string(line_no));
     l.name = tok[7];
     out.push_back(std::move(l));
   }

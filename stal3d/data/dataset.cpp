@@ -8,6 +8,7 @@
 
 #include "stal3d/data/custom_dataset.h"
 #include "stal3d/data/kitti_dataset.h"
+#include "stal3d/io/input_limits.h"
 #include "stal3d/ops/points_in_boxes.h"
 
 namespace stal3d::data {
@@ -59,15 +60,8 @@ Frame Dataset::finish(const std::string& id, at::Tensor raw, at::Tensor boxes, a
   Frame f;
   f.id = id;
   f.points = raw.index_select(1, at::tensor(cols, at::kLong)).to(at::kFloat).contiguous();
-  {
-    // NaN / Inf in any used column would poison voxel means and the BEV map.
-    const at::Tensor bad = at::isfinite(f.points).logical_not().any(1);
-    if (bad.any().item<bool>()) {
-      const int64_t row = bad.nonzero()[0][0].item<int64_t>();
-      TORCH_CHECK(false, "point file '", point_file, "': point ", row, " has a non-finite value (expected finite ",
-                  "x, y, z and features)");
-    }
-  }
+  // NaN / Inf in any used column would poison voxel means and the BEV map; see input_limits.h.
+  io::check_points(f.points, point_file);
   const at::Tensor shift = at::tensor({config_.shift_coor[0], config_.shift_coor[1], config_.shift_coor[2]}, at::kFloat);
   f.points.narrow(1, 0, 3).add_(shift);
 

@@ -27,6 +27,7 @@ std::vector<NumberedObject> read_labels(const std::string& path) {
   for (int line_no = 1; std::getline(in, line); ++line_no) {
     if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
     out.push_back({parse_kitti_object(line, path, line_no), line_no});
+    check_label_object(out.back().object, path, line_no);
   }
   return out;
 }

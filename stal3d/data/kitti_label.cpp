@@ -6,6 +6,8 @@
 #include <fstream>
 #include <sstream>
 
+#include "stal3d/io/input_limits.h"
+
 namespace stal3d::data {
 namespace {
 
@@ -49,7 +51,9 @@ KittiObject parse_kitti_object(const std::string& line, const std::string& file,
   return o;
 }
 
-std::vector<KittiObject> load_kitti_objects(const std::string& path) {
+namespace {
+
+std::vector<KittiObject> read_objects(const std::string& path, bool ground_truth) {
   std::ifstream in(path);
   TORCH_CHECK(in.good(), "cannot open KITTI label file '", path, "'");
   std::vector<KittiObject> objects;
@@ -57,8 +61,22 @@ std::vector<KittiObject> load_kitti_objects(const std::string& path) {
   for (int line_no = 1; std::getline(in, line); ++line_no) {
     if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
     objects.push_back(parse_kitti_object(line, path, line_no));
+    if (ground_truth) check_label_object(objects.back(), path, line_no);
   }
   return objects;
+}
+
+}  // namespace
+
+std::vector<KittiObject> load_kitti_objects(const std::string& path) { return read_objects(path, false); }
+
+std::vector<KittiObject> load_kitti_labels(const std::string& path) { return read_objects(path, true); }
+
+void check_label_object(const KittiObject& o, const std::string& file, int line_no) {
+  if (o.type == "DontCare") return;
+  static const char* const kNames[7] = {"x", "y", "z", "h", "w", "l", "ry"};
+  const double box[7] = {o.x, o.y, o.z, o.h, o.w, o.l, o.ry};
+  io::check_box(box, kNames, file + ":" + std::to_string(line_no) + " (" + o.type + ")");
 }
 
 }  // namespace stal3d::data

@@ -49,7 +49,7 @@ std::vector<FrameAnnotations> load_ground_truth(const std::string& label_dir,
     const fs::path p = fs::path(label_dir) / (id + ".txt");
     TORCH_CHECK(fs::is_regular_file(p), "ground truth of frame '", id, "' not found: '", p.string(),
                 "'");
-    frames.push_back({id, data::load_kitti_objects(p.string())});
+    frames.push_back({id, data::load_kitti_labels(p.string())});
   }
   return frames;
 }

@@ -6,6 +6,8 @@
 #include <cmath>
 #include <fstream>
 
+#include "stal3d/io/input_limits.h"
+
 namespace stal3d::io {
 
 at::Tensor load_points_bin(const std::string& path, int64_t num_features) {
@@ -22,12 +24,7 @@ at::Tensor load_points_bin(const std::string& path, int64_t num_features) {
   in.seekg(0);
   in.read(reinterpret_cast<char*>(points.data_ptr<float>()), bytes);
   TORCH_CHECK(in.good() || n == 0, "failed reading point file '", path, "'");
-  const float* p = points.data_ptr<float>();
-  for (int64_t i = 0; i < n; ++i) {
-    const float* row = p + i * num_features;
-    TORCH_CHECK(std::isfinite(row[0]) && std::isfinite(row[1]) && std::isfinite(row[2]),
-                "point file '", path, "': point ", i, " has a non-finite coordinate");
-  }
+  check_points(points, path);
   return points;
 }
 

@@ -80,6 +80,10 @@ TEST(KittiIo, BadFilesNameFileLineAndField) {
   const std::string nan_line =
       write_temp("nan.txt", "Car 0 0 0 1 2 3 4 1 1 1 1 1 1 0\nCar 0 0 0 1 2 3 4 1 1 x 1 1 1 0\n");
   STAL3D_EXPECT_THROWS_WITH(data::load_kitti_objects(nan_line), "nan.txt:2: field 11 (l)");
+  // Ground truth is held to io/input_limits.h; a result file is a model's, scored however bad.
+  const std::string huge = write_temp("huge.txt", "Car 0 0 0 1 2 3 4 1.5 1.6 3.9 1 1 1 0\nTruck 0 0 0 1 2 3 4 1e6 2 8 1 1 1 0\n");
+  STAL3D_EXPECT_THROWS_WITH(data::load_kitti_labels(huge), "huge.txt:2 (Truck): field h is 1e+06, expected a size in (0, 100] m");
+  EXPECT_EQ(data::load_kitti_objects(huge).size(), 2u);
   const std::string calib = write_temp("calib.txt", "P2: 1 2 3\nR0_rect: 1 0 0 0 1 0 0 0 1\n");
   STAL3D_EXPECT_THROWS_WITH(data::load_kitti_calib(calib), "calib.txt:1: P2 must have 12 values");
   const std::string no_tr = write_temp("calib2.txt", "P2: 1 0 0 0 0 1 0 0 0 0 1 0\nR0_rect: 1 0 0 0 1 0 0 0 1\n");
@@ -92,7 +96,10 @@ TEST(PointCloudIo, TruncatedAndNonFiniteFilesAreRejected) {
   STAL3D_EXPECT_THROWS_WITH(io::load_points_bin(truncated, 4), "not a multiple of the point stride 16");
   const float bad[8] = {1, 2, 3, 0, 1, NAN, 3, 0};
   const std::string nan_file = write_temp("nan.bin", std::string(reinterpret_cast<const char*>(bad), sizeof(bad)));
-  STAL3D_EXPECT_THROWS_WITH(io::load_points_bin(nan_file, 4), "point 1 has a non-finite coordinate");
+  STAL3D_EXPECT_THROWS_WITH(io::load_points_bin(nan_file, 4), "point 1 has a non-finite value");
+  const float far[8] = {1, 2, 3, 0, 1, 2, -3e4f, 0};
+  const std::string far_file = write_temp("far.bin", std::string(reinterpret_cast<const char*>(far), sizeof(far)));
+  STAL3D_EXPECT_THROWS_WITH(io::load_points_bin(far_file, 4), "point 1 has a coordinate beyond +-10000 m");
   STAL3D_EXPECT_THROWS_WITH(io::load_points_bin("/nonexistent.bin", 4), "cannot open point file");
   const at::Tensor p = io::load_points_bin(real_data("kitti_object/training/velodyne/000001.bin"), 4);
   EXPECT_EQ(p.size(0), 120268);

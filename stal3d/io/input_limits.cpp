@@ -1,0 +1,35 @@
+#include "stal3d/io/input_limits.h"
+
+#include <ATen/ATen.h>
+#include <c10/util/Exception.h>
+
+#include <cmath>
+
+namespace stal3d::io {
+
+void check_points(const at::Tensor& points, const std::string& file) {
+  TORCH_CHECK(points.dim() == 2 && points.size(1) >= 3, "point file '", file, "': expected [N, >= 3] points, got ",
+              points.sizes());
+  const at::Tensor xyz = points.narrow(1, 0, 3);
+  const at::Tensor bad = at::isfinite(points).logical_not().any(1) | (xyz.abs() > kMaxCoordinateMetres).any(1);
+  if (!bad.any().item<bool>()) return;
+  const int64_t row = bad.nonzero()[0][0].item<int64_t>();
+  const at::Tensor values = points[row].to(at::kDouble);
+  const bool finite = at::isfinite(values).all().item<bool>();
+  TORCH_CHECK(false, "point file '", file, "': point ", row, finite ? " has a coordinate beyond +-" : " has a non-finite value",
+              finite ? std::to_string(static_cast<int64_t>(kMaxCoordinateMetres)) + " m (x, y, z = " +
+                           std::to_string(values[0].item<double>()) + ", " + std::to_string(values[1].item<double>()) +
+                           ", " + std::to_string(values[2].item<double>()) + "): not a LiDAR measurement"
+                     : std::string(" (expected finite x, y, z and features)"));
+}
+
+void check_box(const double box[7], const char* const names[7], const std::string& where) {
+  for (int k = 0; k < 3; ++k)
+    TORCH_CHECK(std::abs(box[k]) <= kMaxCoordinateMetres, where, ": field ", names[k], " is ", box[k],
+                ", beyond +-", kMaxCoordinateMetres, " m");
+  for (int k = 3; k < 6; ++k)
+    TORCH_CHECK(box[k] > 0 && box[k] <= kMaxBoxSizeMetres, where, ": field ", names[k], " is ", box[k],
+                ", expected a size in (0, ", kMaxBoxSizeMetres, "] m");
+}
+
+}  // namespace stal3d::io
