@@ -321,7 +321,12 @@ struct Trainer::State {
     run.state.meta["model_config"] = model_json;
     run.state.meta["target_shift_coor"] = cfg.target.dataset.shift_coor;
     run.state.meta["run_step"] = run_step;
+    // With DSNorm the model part carries the target statistics (what eval / infer / export read and
+    // the run evaluates with), whichever domain's pass came last; the swap is bit-exact both ways.
+    const nn::Domain live = dsnorm ? dsnorm->domain() : nn::Domain::kTarget;
+    if (dsnorm) dsnorm->set_domain(nn::Domain::kTarget);
     save_checkpoint(ckpt_path(name), p, run.state);
+    if (dsnorm) dsnorm->set_domain(live);
     if (pg) pg->barrier();
   }
 

@@ -12,6 +12,7 @@
 #include "stal3d/config/config_loader.h"
 #include "stal3d/config/experiment_config.h"
 #include "stal3d/modules/detectors/second_iou.h"
+#include "stal3d/modules/norm/domain_batch_norm.h"
 #include "stal3d/trainers/checkpoint/checkpoint.h"
 #include "stal3d/trainers/checkpoint/run_lock.h"
 #include "stal3d/trainers/logging/metrics_log.h"
@@ -361,6 +362,47 @@ TEST(TrainerRun, SourcePrecisionThresholdsAreCalibratedOnceAndKeptOnResume) {
     EXPECT_EQ(f.thresholds->pos, pos) << "round " << r;
     EXPECT_EQ(f.thresholds->neg, neg) << "round " << r;
   }
+}
+
+}  // namespace
+}  // namespace stal3d::test
+
+namespace stal3d::test {
+namespace {
+
+// DSNorm (ST3D++): the model part of a checkpoint is what `eval`, `infer` and `export` read, so it
+// must carry the target domain's statistics, the ones the run evaluates and pseudo-labels with,
+// whatever domain the last training step left live (the run's own resume state is the
+// dsnorm_source / dsnorm_target extras next to it).
+TEST(TrainerRun, DsnormCheckpointsCarryTheTargetStatisticsInTheModel) {
+  const std::string out = fresh_dir("dsnorm_eval");
+  const config::ExperimentConfig cfg = experiment("st3d_pp", short_stal3d());
+  ASSERT_TRUE(cfg.adapt.dsnorm);
+  trainers::Trainer(cfg, options(out)).run();
+  nn::SecondIoU model(cfg.model.model);
+  nn::DomainBatchNorm layers(*model);
+  std::map<std::string, at::Tensor> extras;
+  for (const auto& [domain, prefix] : {std::pair{nn::Domain::kSource, "dsnorm_source/"}, {nn::Domain::kTarget, "dsnorm_target/"}})
+    for (const auto& item : layers.statistics(domain)) extras[prefix + item.key()] = item.value().clone();
+  for (const char* file : {"adapt_epoch_1.pt", "adapt_final.pt"}) {
+    SCOPED_TRACE(file);
+    trainers::CheckpointParts parts;
+    parts.model = model.get();
+    parts.tensors = &extras;
+    trainers::load_checkpoint(out + "/ckpt/" + file, parts);
+    const auto buffers = model->named_buffers();
+    int64_t compared = 0, differ_from_source = 0;
+    for (const auto& item : layers.statistics(nn::Domain::kTarget)) {
+      if (item.key().find("num_batches_tracked") != std::string::npos) continue;
+      const at::Tensor& live = buffers[item.key()];
+      EXPECT_TRUE(at::equal(live, extras.at("dsnorm_target/" + item.key()))) << item.key();
+      differ_from_source += !at::equal(live, extras.at("dsnorm_source/" + item.key()));
+      ++compared;
+    }
+    EXPECT_GT(compared, 10);
+    EXPECT_GT(differ_from_source, 0) << "the domains' statistics differ, so the test tells them apart";
+  }
+  fs::remove_all(out);
 }
 
 }  // namespace
