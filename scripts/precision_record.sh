@@ -3,12 +3,12 @@
 #   1. every model-zoo checkpoint (models/lite, FP32 weights) evaluated in fp32 and in bf16 on the
 #      demo's 200 simulated KITTI-like target val frames;
 #   2. Stage I (source with ROS) and Stage II (STAL3D from those weights) trained in bf16 and in
-#      fp32, seeds 0 and 1, with the full demo's data and schedule, each evaluated in its own
+#      fp32, seeds 0, 1 and 2, with the full demo's data and schedule, each evaluated in its own
 #      precision.
 #   3. the bf16-trained checkpoints evaluated in fp32.
 # Writes results/precision_bf16_{eval,training,cross}.{md,json};
 # results/precision_bf16.md is the reading. Runs live in output/precision/ (resumable: a rerun
-# skips finished runs and resumes an interrupted one); about 50 minutes on 2 cores.
+# skips finished runs and resumes an interrupted one); about 70 minutes on 2 cores.
 #
 #   scripts/precision_record.sh
 #
@@ -71,7 +71,7 @@ train() {
 
 echo "== 2. Stage I and Stage II trained in each precision"
 runs=()
-for seed in 0 1; do
+for seed in 0 1 2; do
   for p in bf16 fp32; do
     train "source_ros_${p}_s$seed" source_ros "$p" "$seed" --set "pretrain.epochs=10"
     train "stal3d_${p}_s$seed" stal3d "$p" "$seed" \
@@ -81,15 +81,15 @@ for seed in 0 1; do
 done
 for stage in source_ros stal3d; do
   for p in fp32 bf16; do
-    for seed in 0 1; do runs+=(--run "${stage}_${p}_s$seed=$out/runs/${stage}_${p}_s$seed"); done
+    for seed in 0 1 2; do runs+=(--run "${stage}_${p}_s$seed=$out/runs/${stage}_${p}_s$seed"); done
   done
 done
-"$bin" compare --title "Trained in fp32 and in bf16 (seeds 0, 1), lite waymo_like -> kitti_like, 200 target val frames, AP_BEV / AP_3D (moderate, R40)" \
+"$bin" compare --title "Trained in fp32 and in bf16 (seeds 0, 1, 2), lite waymo_like -> kitti_like, 200 target val frames, AP_BEV / AP_3D (moderate, R40)" \
   "${runs[@]}" --out results/precision_bf16_training
 
 echo "== 3. the bf16-trained checkpoints evaluated in fp32 (checkpoints do not depend on the precision)"
 runs=()
-for seed in 0 1; do
+for seed in 0 1 2; do
   for stage in source_ros stal3d; do
     ckpt="$out/runs/${stage}_bf16_s$seed/ckpt/$([[ $stage == stal3d ]] && echo adapt_final || echo pretrain_final).pt"
     dir="$out/eval/${stage}_bf16_s${seed}_in_fp32"
