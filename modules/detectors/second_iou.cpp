@@ -59,7 +59,6 @@ void SecondIoUImpl::reset() {
   check_precision_supported(options.precision());
 }
 
-
 DetectorOutput SecondIoUImpl::forward(const Batch& batch) {
   TORCH_CHECK(batch.voxels.defined() && batch.coords.defined() && batch.num_points.defined(),
               "SecondIoU: the batch needs voxels, coords and num_points");

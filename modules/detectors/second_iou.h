@@ -60,8 +60,8 @@ struct SecondIoUOptions {
   TORCH_ARG(CodeWeights, target_code_weights) = CodeWeights{1, 1, 1, 1, 1, 1, 1};
   TORCH_ARG(bool, source_cls_loss) = true;
   TORCH_ARG(bool, target_cls_loss) = true;
-  // Arithmetic of the BEV backbone (precision.h). Not part of
-  // the model's config file: a run setting, so the same checkpoint evaluates in either.
+  // Arithmetic of the BEV backbone (precision.h). A run setting, not part of the model's config
+  // file, so the same checkpoint evaluates in either.
   TORCH_ARG(Precision, precision) = Precision::kFloat32;
 };
 

@@ -113,7 +113,8 @@ void run_viz(const VizOptions& o) {
   viz::BevView view;
   std::unique_ptr<trainers::CheckpointModel> m;
   if (!o.checkpoint.empty()) {
-    m = std::make_unique<trainers::CheckpointModel>(trainers::load_checkpoint_model(o.checkpoint, precision_from_option(o.precision)));
+    m = std::make_unique<trainers::CheckpointModel>(
+        trainers::load_checkpoint_model(o.checkpoint, precision_from_option(o.precision)));
     if (!o.shift.empty()) {
       TORCH_CHECK(o.shift.size() == 3, "--shift: expected x,y,z");
       m->target_shift_coor = {o.shift[0], o.shift[1], o.shift[2]};

@@ -34,7 +34,7 @@ KittiObject parse_kitti_object(const std::string& line, const std::string& file,
 // Ground truth: load_kitti_objects plus check_label_object on every line. Result files (a model's
 // boxes, scored however bad they are) are read with load_kitti_objects alone.
 std::vector<KittiObject> load_kitti_labels(const std::string& path);
-// A labelled object (not DontCare, whose KITTI placeholders are -1 sizes at -1000 m) has its
+// A labelled object (not DontCare, which KITTI fills with -1 sizes at -1000 m) has its
 // location and sizes within io/input_limits.h; errors name the file, the line and the field.
 void check_label_object(const KittiObject& object, const std::string& file, int line_no);
 

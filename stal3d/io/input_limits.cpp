@@ -14,13 +14,12 @@ void check_points(const at::Tensor& points, const std::string& file) {
   const at::Tensor bad = at::isfinite(points).logical_not().any(1) | (xyz.abs() > kMaxCoordinateMetres).any(1);
   if (!bad.any().item<bool>()) return;
   const int64_t row = bad.nonzero()[0][0].item<int64_t>();
-  const at::Tensor values = points[row].to(at::kDouble);
-  const bool finite = at::isfinite(values).all().item<bool>();
-  TORCH_CHECK(false, "point file '", file, "': point ", row, finite ? " has a coordinate beyond +-" : " has a non-finite value",
-              finite ? std::to_string(static_cast<int64_t>(kMaxCoordinateMetres)) + " m (x, y, z = " +
-                           std::to_string(values[0].item<double>()) + ", " + std::to_string(values[1].item<double>()) +
-                           ", " + std::to_string(values[2].item<double>()) + "): not a LiDAR measurement"
-                     : std::string(" (expected finite x, y, z and features)"));
+  const at::Tensor p = points[row].to(at::kDouble);
+  TORCH_CHECK(at::isfinite(p).all().item<bool>(), "point file '", file, "': point ", row,
+              " has a non-finite value (expected finite x, y, z and features)");
+  TORCH_CHECK(false, "point file '", file, "': point ", row, " has a coordinate beyond +-", kMaxCoordinateMetres,
+              " m (x, y, z = ", p[0].item<double>(), ", ", p[1].item<double>(), ", ", p[2].item<double>(),
+              "): not a LiDAR measurement");
 }
 
 void check_box(const double box[7], const char* const names[7], const std::string& where) {

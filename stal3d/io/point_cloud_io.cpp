@@ -24,7 +24,8 @@ at::Tensor load_points_bin(const std::string& path, int64_t num_features) {
   in.seekg(0);
   in.read(reinterpret_cast<char*>(points.data_ptr<float>()), bytes);
   TORCH_CHECK(in.good() || n == 0, "failed reading point file '", path, "'");
-  check_points(points, path);
+  // x, y, z only: a dataset checks the feature columns it uses (Dataset::finish), others may hold anything.
+  check_points(points.narrow(1, 0, 3), path);
   return points;
 }
 

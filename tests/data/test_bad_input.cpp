@@ -67,23 +67,24 @@ TEST(DataBadInput, LabelLines) {
 // the field, by every reader of ground truth and points.
 TEST(DataBadInput, AbsurdCoordinatesAndSizesAreRefused) {
   STAL3D_REQUIRE_REAL_DATA("kitti_object");
-  auto ds = data::make_dataset(custom_config(custom_root("absurd_size", "1 2 3 4 500 2 0 Car\n")), "train");
-  STAL3D_EXPECT_THROWS_WITH(ds->load(0), "0.txt:1: field dy is 500, expected a size in (0, 100] m");
-  ds = data::make_dataset(custom_config(custom_root("zero_size", "1 2 3 4 1.8 0 0 Car\n")), "train");
-  STAL3D_EXPECT_THROWS_WITH(ds->load(0), "0.txt:1: field dz is 0, expected a size in (0, 100] m");
-  ds = data::make_dataset(custom_config(custom_root("far_box", "1 2e5 3 4 1.8 1.5 0 Car\n")), "train");
-  STAL3D_EXPECT_THROWS_WITH(ds->load(0), "0.txt:1: field y is 200000, beyond +-10000 m");
+  for (const auto& [name, label, message] :
+       {std::tuple{"absurd_size", "1 2 3 4 500 2 0 Car\n", "0.txt:1: field dy is 500, expected a size in (0, 100] m"},
+        {"zero_size", "1 2 3 4 1.8 0 0 Car\n", "0.txt:1: field dz is 0, expected a size in (0, 100] m"},
+        {"far_box", "1 2e5 3 4 1.8 1.5 0 Car\n", "0.txt:1: field y is 200000, beyond +-10000 m"}}) {
+    SCOPED_TRACE(name);
+    STAL3D_EXPECT_THROWS_WITH(data::make_dataset(custom_config(custom_root(name, label)), "train")->load(0), message);
+  }
   const std::string points = custom_root("far_point", "");
   write_floats(points + "/points/0.bin", {1, 1, 0, 0.5f, 1e30f, 2, 0, 0.5f});
   STAL3D_EXPECT_THROWS_WITH(data::make_dataset(custom_config(points), "train")->load(0),
                             "0.bin': point 1 has a coordinate beyond +-10000 m");
-  // KITTI ground truth: a labelled object with a negative size is refused; DontCare's placeholders
-  // (-1 sizes at -1000 m) are what the format uses and pass.
+  // KITTI ground truth: a labelled object with a negative size is refused; DontCare lines, which the
+  // format fills with -1 sizes at -1000 m, pass.
   const std::string root = real_kitti_root("absurd_kitti", {"000000"});
   write_text(root + "/training/label_2/000000.txt",
              "DontCare -1 -1 -10 503.89 169.71 590.61 190.13 -1 -1 -1 -1000 -1000 -1000 -10\n"
              "Car 0.00 0 -1.5 100 150 200 250 1.5 1.6 -3.9 2.0 1.6 10.0 0.1\n");
-  ds = data::make_dataset(kitti_config(root), "train");
+  auto ds = data::make_dataset(kitti_config(root), "train");
   STAL3D_EXPECT_THROWS_WITH(ds->load(0), "000000.txt:2 (Car): field l is -3.9, expected a size in (0, 100] m");
 }
 
