@@ -25,4 +25,16 @@ target_sources(stal3d PRIVATE
   distributed/auth_store.cpp
   distributed/process_group.cpp
   distributed/local_launcher.cpp
+  distributed/replicas.cpp
+  run/run_folder.cpp
+  checkpoint/checkpoint_set.cpp
+  adaptation/adversarial_method.cpp
+  adaptation/dsnorm_method.cpp
+  adaptation/adaptation_methods.cpp
+  stage/training_run.cpp
+  stage/run_evaluation.cpp
+  stage/epoch_loop.cpp
+  stage/pseudo_label_step.cpp
+  stage/pretrain_stage.cpp
+  stage/adapt_stage.cpp
   trainer.cpp)

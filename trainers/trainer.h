@@ -16,11 +16,14 @@
 
 #include <nlohmann/json.hpp>
 
+#include <functional>
 #include <memory>
 #include <optional>
+#include <stdexcept>
 #include <string>
 
 #include "stal3d/config/experiment_config.h"
+#include "stal3d/modules/detectors/stage_times.h"
 #include "stal3d/trainers/distributed/process_group.h"
 
 namespace stal3d::trainers {
@@ -29,7 +32,12 @@ struct TrainerOptions {
   std::string output_dir;        // empty = output/<name>/<tag>
   bool resume = false;           // continue from ckpt/latest.txt
   bool progress = true;          // progress bar on a terminal, log lines otherwise
-  int64_t crash_after_steps = -1;  // tests: throw SimulatedCrash after this many optimizer steps
+  // Called after every optimizer step with the number of steps this process has taken; what it
+  // throws ends the run there (tests stop a run this way, as a kill would, with SimulatedCrash).
+  std::function<void(int64_t steps)> on_step;
+  // When set, the detector times each domain pass and hands the times to it with the pass's
+  // prefix ("src/", "tgt/" or "" in Stage I) and its voxel count.
+  std::function<void(const std::string& pass, const nn::StageTimes& times, int64_t voxels)> on_pass_timed;
   // Data-parallel training: this process is one rank of the group (null: a single process). Ranks
   // shard the source and target frames per epoch, average gradients before each optimizer step and
   // label the target split together; rank 0 alone writes the run folder. BatchNorm running
@@ -45,6 +53,11 @@ struct SimulatedCrash : std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+// An on_step callback that throws SimulatedCrash once `steps` steps were taken (none when < 0).
+std::function<void(int64_t)> crash_after_steps(int64_t steps);
+
+struct TrainingRun;  // stage/training_run.h
+
 class Trainer {
  public:
   Trainer(config::ExperimentConfig config, TrainerOptions options);
@@ -58,8 +71,7 @@ class Trainer {
   const std::string& output_dir() const;
 
  private:
-  struct State;
-  std::unique_ptr<State> s_;
+  std::unique_ptr<TrainingRun> s_;
 };
 
 }  // namespace stal3d::trainers

@@ -2,7 +2,9 @@
 // The typed batch the detector consumes (OpenPCDet's batch_dict as a struct: named fields keep the
 // data flow checkable and the modules exportable).
 
+#include <ATen/core/Generator.h>
 #include <ATen/core/Tensor.h>
+#include <c10/util/Optional.h>
 
 #include <string>
 #include <vector>
@@ -18,6 +20,9 @@ struct Batch {
   at::Tensor gt_classes;  // [B, M] int64 signed class ids: > 0 class, < 0 ignored box, 0 padding
   at::Tensor is_target;   // [B] bool: sample from the target domain (per-domain loss switches)
   std::vector<std::string> frame_ids;
+  // The training forward's random draws (the IoU stage's RoI sampling) come from this generator;
+  // unset, from LibTorch's global one.
+  c10::optional<at::Generator> generator;
 };
 
 }  // namespace stal3d::nn

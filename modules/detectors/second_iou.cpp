@@ -134,9 +134,9 @@ DetectorOutput SecondIoUImpl::forward(const Batch& batch) {
       proposals = propose(boxes, head.cls_preds, roi_head->options.train_proposals());
     }
     mark("roi_sampling");
-    const SampledRois sampled = sample_rois(proposals, batch.gt_boxes, batch.gt_classes, options.roi_sampler());
+    const SampledRois sampled = sample_rois(proposals, batch.gt_boxes, batch.gt_classes, options.roi_sampler(), batch.generator);
     mark("roi_head");
-    out.losses.iou = roi_head->loss(roi_head->forward(bev, sampled.rois), sampled);
+    out.losses.iou = roi_head->loss(roi_head->forward(bev, sampled.rois, batch.generator), sampled);
   } else {
     mark("proposals_nms");
     const Proposals proposals = propose(boxes, head.cls_preds, roi_head->options.test_proposals());

@@ -12,18 +12,18 @@ namespace stal3d::nn {
 namespace {
 
 // `count` rows of `pool`, without replacement (a random permutation prefix).
-at::Tensor take_without_replacement(const at::Tensor& pool, int64_t count) {
-  return pool.index_select(0, at::randperm(pool.numel(), at::kLong).narrow(0, 0, count));
+at::Tensor take_without_replacement(const at::Tensor& pool, int64_t count, const c10::optional<at::Generator>& g) {
+  return pool.index_select(0, at::randperm(pool.numel(), g, at::kLong).narrow(0, 0, count));
 }
 
-at::Tensor take_with_replacement(const at::Tensor& pool, int64_t count) {
-  return pool.index_select(0, at::randint(pool.numel(), {count}, at::kLong));
+at::Tensor take_with_replacement(const at::Tensor& pool, int64_t count, const c10::optional<at::Generator>& g) {
+  return pool.index_select(0, at::randint(pool.numel(), {count}, g, at::kLong));
 }
 
 }  // namespace
 
 SampledRois sample_rois(const Proposals& p, const at::Tensor& gt_boxes, const at::Tensor& gt_classes,
-                        const RoiSamplerOptions& o) {
+                        const RoiSamplerOptions& o, const c10::optional<at::Generator>& generator) {
   const int64_t b = p.rois.size(0), r = o.roi_per_image;
   SampledRois out;
   out.rois = at::zeros({b, r, 7}, p.rois.options());
@@ -52,16 +52,16 @@ SampledRois sample_rois(const Proposals& p, const at::Tensor& gt_boxes, const at
     std::vector<at::Tensor> picked;
     int64_t n_fg = 0;
     if (hard.numel() + easy.numel() == 0) {
-      if (fg.numel() > 0) picked.push_back(take_with_replacement(fg, r));  // no background at all
+      if (fg.numel() > 0) picked.push_back(take_with_replacement(fg, r, generator));  // no background at all
       n_fg = r;
     } else {
       n_fg = std::min(fg_wanted, fg.numel());
-      if (n_fg > 0) picked.push_back(take_without_replacement(fg, n_fg));
+      if (n_fg > 0) picked.push_back(take_without_replacement(fg, n_fg, generator));
       const int64_t n_bg = r - n_fg;
       int64_t n_hard = hard.numel() > 0 ? std::min<int64_t>(static_cast<int64_t>(n_bg * o.hard_bg_ratio), hard.numel()) : 0;
       if (easy.numel() == 0) n_hard = n_bg;
-      if (n_hard > 0) picked.push_back(take_with_replacement(hard, n_hard));
-      if (n_bg - n_hard > 0) picked.push_back(take_with_replacement(easy, n_bg - n_hard));
+      if (n_hard > 0) picked.push_back(take_with_replacement(hard, n_hard, generator));
+      if (n_bg - n_hard > 0) picked.push_back(take_with_replacement(easy, n_bg - n_hard, generator));
     }
     if (picked.empty()) continue;  // no ROI at all: the sample contributes nothing
     const at::Tensor sel = at::cat(picked);

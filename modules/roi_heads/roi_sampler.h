@@ -3,7 +3,9 @@
 // ROI with the GTs of its own class, then a fixed-size mix of foreground and background ROIs.
 // Ignored GTs (negative ids) never match a positive ROI label, so the IoU head never sees them.
 
+#include <ATen/core/Generator.h>
 #include <ATen/core/Tensor.h>
+#include <c10/util/Optional.h>
 
 #include <cstdint>
 
@@ -28,8 +30,10 @@ struct SampledRois {
   at::Tensor valid;       // [B, R] false for a sample without any proposal
 };
 
-// gt_boxes [B, M, 7], gt_classes [B, M] signed ids (0 = padding).
+// gt_boxes [B, M, 7], gt_classes [B, M] signed ids (0 = padding). The draws come from `generator`
+// (LibTorch's global generator when none is given), so a caller can make them reproducible without
+// reseeding global state.
 SampledRois sample_rois(const Proposals& proposals, const at::Tensor& gt_boxes, const at::Tensor& gt_classes,
-                        const RoiSamplerOptions& options);
+                        const RoiSamplerOptions& options, const c10::optional<at::Generator>& generator = c10::nullopt);
 
 }  // namespace stal3d::nn

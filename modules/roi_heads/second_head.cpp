@@ -26,6 +26,25 @@ void append_fc(torch::nn::Sequential& seq, int64_t in, const std::vector<int64_t
   }
 }
 
+// The layers of `seq` in order; a Dropout layer draws its mask from `generator` (the global one
+// when none is given), as torch::dropout does on the CPU: Bernoulli(1 - p) noise scaled by 1 / (1 - p).
+at::Tensor run_layers(torch::nn::Sequential& seq, at::Tensor x, const c10::optional<at::Generator>& generator) {
+  for (torch::nn::AnyModule& layer : *seq) {
+    const auto* dropout = layer.ptr()->as<torch::nn::DropoutImpl>();
+    if (dropout == nullptr) {
+      x = layer.forward(x);
+      continue;
+    }
+    const double p = dropout->options.p();
+    if (!dropout->is_training() || p == 0 || x.numel() == 0) continue;
+    at::Tensor noise = at::empty_like(x, at::MemoryFormat::Contiguous);
+    noise.bernoulli_(1 - p, generator);
+    noise.div_(1 - p);
+    x = x * noise;
+  }
+  return x;
+}
+
 }  // namespace
 
 void SECONDHeadImpl::reset() {
@@ -48,11 +67,12 @@ void SECONDHeadImpl::reset() {
   }
 }
 
-at::Tensor SECONDHeadImpl::forward(const at::Tensor& features, const at::Tensor& rois) {
+at::Tensor SECONDHeadImpl::forward(const at::Tensor& features, const at::Tensor& rois,
+                                   const c10::optional<at::Generator>& generator) {
   const at::Tensor pooled = roi_grid_pool(features, rois, options.pool());  // [B*K, C, g, g]
   const at::Tensor flat = pooled.reshape({pooled.size(0), -1, 1});
-  const at::Tensor shared = shared_fc_layer->forward(flat);
-  return iou_layers->forward(shared).reshape({rois.size(0), rois.size(1)});
+  const at::Tensor shared = run_layers(shared_fc_layer, flat, generator);
+  return run_layers(iou_layers, shared, generator).reshape({rois.size(0), rois.size(1)});
 }
 
 at::Tensor SECONDHeadImpl::loss(const at::Tensor& iou_logits, const SampledRois& sampled) const {

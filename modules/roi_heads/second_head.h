@@ -36,7 +36,9 @@ class SECONDHeadImpl : public torch::nn::Cloneable<SECONDHeadImpl> {
   void reset() override;
 
   // IoU logits [B, K] for rois [B, K, 7] on features [B, C, H, W].
-  at::Tensor forward(const at::Tensor& spatial_features_2d, const at::Tensor& rois);
+  // Dropout (training) draws from `generator`, LibTorch's global generator when none is given.
+  at::Tensor forward(const at::Tensor& spatial_features_2d, const at::Tensor& rois,
+                     const c10::optional<at::Generator>& generator = c10::nullopt);
 
   // BCE-with-logits on the sampled ROIs' raw IoU targets, averaged over valid ROIs, x iou_weight.
   at::Tensor loss(const at::Tensor& iou_logits, const SampledRois& sampled) const;

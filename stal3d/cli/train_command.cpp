@@ -40,6 +40,13 @@ int64_t test_crash_after_steps(int rank) {
   return std::atoll(steps);
 }
 
+// STAL3D_TIMING=1: each pass's forward and backward seconds per part of the detector, on stderr.
+void print_pass_times(const std::string& pass, const nn::StageTimes& t, int64_t voxels) {
+  std::cerr << pass << "forward " << nn::StageTimes::format(t.forward) << "\n"
+            << pass << "backward (with the adversarial branch's) " << nn::StageTimes::format(t.backward) << "; "
+            << voxels << " voxels\n";
+}
+
 void run_train(TrainCommandOptions o) {
   if (o.nproc > 1) {
     trainers::dist::LaunchOptions lo;
@@ -59,7 +66,8 @@ void run_train(TrainCommandOptions o) {
   trainers::dist::DistOptions dist = o.dist;  // flags, else the environment (CLI11 envname)
   // The ranks --nproc starts meet in the launcher's private file store.
   if (const char* f = std::getenv("STAL3D_DIST_STORE_FILE"); f != nullptr && *f != '\0') dist.store_file = f;
-  to.crash_after_steps = test_crash_after_steps(dist.rank);
+  to.on_step = trainers::crash_after_steps(test_crash_after_steps(dist.rank));
+  if (std::getenv("STAL3D_TIMING") != nullptr) to.on_pass_timed = print_pass_times;
   if (dist.distributed()) {
     try {
       to.process_group = std::make_shared<trainers::dist::ProcessGroup>(dist);

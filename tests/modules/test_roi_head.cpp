@@ -1,6 +1,7 @@
 // ROI grid pooling against hand-computed bilinear samples, proposals, ROI sampling and
 // post-processing score types.
 #include <ATen/ATen.h>
+#include <ATen/CPUGeneratorImpl.h>
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -9,6 +10,7 @@
 #include "stal3d/modules/roi_heads/proposal_layer.h"
 #include "stal3d/modules/roi_heads/roi_grid_pool.h"
 #include "stal3d/modules/roi_heads/roi_sampler.h"
+#include "stal3d/modules/roi_heads/second_head.h"
 #include "support.h"
 
 namespace stal3d::test {
@@ -91,6 +93,63 @@ TEST(RoiSampler, ForegroundHardAndEasyBackground) {
   EXPECT_NEAR(s.iou_targets[0].index({rows == 0}).item<double>(), 1.0, 1e-6);
   EXPECT_NEAR(s.iou_targets[0].index({rows == 1})[0].item<double>(), 1.0 / 3.0, 1e-5);
   EXPECT_EQ(s.iou_targets[0].index({rows == 3}).sum().item<double>(), 0.0) << "ignored GT never matches";
+}
+
+at::Generator seeded(uint64_t seed) { return at::make_generator<at::CPUGeneratorImpl>(seed); }
+
+// Training draws (which ROIs are sampled, the IoU head's dropout masks) come from the generator
+// the caller passes: the same seed gives the same draws, they are the draws LibTorch's own
+// functions make from a global generator seeded alike, and the global generator is left alone.
+TEST(RoiSampler, DrawsFromTheGeneratorItIsGiven) {
+  nn::Proposals p;
+  p.rois = at::zeros({1, 40, 7});
+  p.rois.select(2, 0).copy_(at::arange(40, at::kFloat) * 5);  // ROI 0 on the GT, the rest far away
+  p.rois.narrow(2, 3, 3).fill_(2.0);
+  p.roi_scores = at::zeros({1, 40});
+  p.roi_labels = at::ones({1, 40}, at::kLong);
+  p.valid = at::ones({1, 40}, at::kBool);
+  const at::Tensor gt = at::tensor({0.f, 0.f, 0.f, 2.f, 2.f, 2.f, 0.f}).view({1, 1, 7});
+  const at::Tensor ids = at::ones({1, 1}, at::kLong);
+  nn::RoiSamplerOptions o;
+  o.roi_per_image = 24;
+  const at::Tensor global_before = at::detail::getDefaultCPUGenerator().get_state();
+  const at::Tensor a = nn::sample_rois(p, gt, ids, o, seeded(7)).rows;
+  const at::Tensor b = nn::sample_rois(p, gt, ids, o, seeded(7)).rows;
+  const at::Tensor c = nn::sample_rois(p, gt, ids, o, seeded(8)).rows;
+  EXPECT_TRUE(at::equal(at::detail::getDefaultCPUGenerator().get_state(), global_before));
+  EXPECT_TRUE(at::equal(a, b));
+  EXPECT_FALSE(at::equal(a, c)) << "23 draws with replacement from 39 easy ROIs: another seed differs";
+  at::manual_seed(7);
+  EXPECT_TRUE(at::equal(nn::sample_rois(p, gt, ids, o).rows, a));
+}
+
+TEST(SecondHead, TrainingDropoutDrawsFromTheGeneratorItIsGiven) {
+  nn::RoiGridPoolOptions pool;
+  pool.grid_size = 3;
+  pool.point_cloud_range = {0, -8, -2, 16, 8, 2};
+  pool.voxel_size = {0.1, 0.1, 0.2};
+  pool.downsample = 8;
+  at::manual_seed(3);
+  nn::SECONDHead head(nn::SECONDHeadOptions(4, pool).shared_fc({16, 16}).iou_fc({16, 16}).dropout(0.3));
+  head->train();
+  const at::Tensor features = at::randn({1, 4, 20, 20});
+  const at::Tensor rois = at::tensor({5.f, 0.f, 0.f, 4.f, 2.f, 1.5f, 0.3f, 9.f, 2.f, 0.f, 4.f, 2.f, 1.5f, -0.2f,
+                                      12.f, -3.f, 0.f, 3.f, 2.f, 1.5f, 1.0f})
+                            .view({1, 3, 7});
+  const at::Tensor global_before = at::detail::getDefaultCPUGenerator().get_state();
+  const at::Tensor a = head->forward(features, rois, seeded(11));
+  EXPECT_TRUE(at::equal(at::detail::getDefaultCPUGenerator().get_state(), global_before));
+  EXPECT_TRUE(at::equal(head->forward(features, rois, seeded(11)), a));
+  EXPECT_FALSE(at::equal(head->forward(features, rois, seeded(12)), a)) << "the masks change with the seed";
+  // LibTorch's Dropout modules of the same layers, run by their Sequential from the global generator.
+  at::manual_seed(11);
+  const at::Tensor pooled = nn::roi_grid_pool(features, rois, pool);
+  const at::Tensor reference =
+      head->iou_layers->forward(head->shared_fc_layer->forward(pooled.reshape({3, -1, 1}))).reshape({1, 3});
+  EXPECT_TRUE(at::equal(reference, a));
+  head->eval();
+  EXPECT_TRUE(at::equal(head->forward(features, rois, seeded(11)), head->forward(features, rois, seeded(12))))
+      << "no dropout in evaluation";
 }
 
 TEST(PostProcessing, ScoreTypesThresholdAndNms) {

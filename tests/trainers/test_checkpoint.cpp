@@ -48,19 +48,21 @@ trainers::CheckpointState state() {
 
 TEST(Checkpoint, RoundTripRestoresEveryPart) {
   at::manual_seed(1);
-  torch::nn::Linear model(16, 8), aux(8, 2);
+  torch::nn::Linear model(16, 8), aux(8, 2), other(8, 3);
   torch::optim::Adam opt(model->parameters(), torch::optim::AdamOptions(1e-3));
   model(at::randn({4, 16})).sum().backward();
   opt.step();
   std::map<std::string, at::Tensor> extras = {{"stats", at::arange(6, at::kFloat)}};
   const std::string path = scratch("round_trip.pt");
-  trainers::save_checkpoint(path, {model.get(), aux.get(), &opt, &extras}, state());
+  trainers::save_checkpoint(path, {model.get(), {{"adversarial", aux.get()}, {"other", other.get()}}, &opt, &extras},
+                            state());
 
   at::manual_seed(2);
-  torch::nn::Linear model2(16, 8), aux2(8, 2);
+  torch::nn::Linear model2(16, 8), aux2(8, 2), other2(8, 3);
   torch::optim::Adam opt2(model2->parameters(), torch::optim::AdamOptions(1e-3));
   std::map<std::string, at::Tensor> extras2 = {{"stats", at::zeros(6)}};
-  const trainers::CheckpointState got = trainers::load_checkpoint(path, {model2.get(), aux2.get(), &opt2, &extras2});
+  const trainers::CheckpointState got = trainers::load_checkpoint(
+      path, {model2.get(), {{"adversarial", aux2.get()}, {"other", other2.get()}}, &opt2, &extras2});
   EXPECT_EQ(got.stage, "adapt");
   EXPECT_EQ(got.epoch, 3);
   EXPECT_EQ(got.global_step, 120);
@@ -68,8 +70,47 @@ TEST(Checkpoint, RoundTripRestoresEveryPart) {
   EXPECT_EQ(got.meta["run_step"], 170);
   EXPECT_TRUE(at::equal(model->weight, model2->weight));
   EXPECT_TRUE(at::equal(aux->bias, aux2->bias));
+  EXPECT_TRUE(at::equal(other->weight, other2->weight)) << "every named module comes back, not only one";
   EXPECT_TRUE(at::equal(extras2["stats"], at::arange(6, at::kFloat)));
   EXPECT_EQ(read_bytes(path).rfind("STAL3D-CHECKPOINT 2\n", 0), 0u);
+  // A module the file does not hold is named in the error.
+  torch::nn::Linear missing(8, 2);
+  STAL3D_EXPECT_THROWS_WITH(trainers::load_checkpoint(path, {model2.get(), {{"dsnorm", missing.get()}}}),
+                            "no 'module/dsnorm' part");
+}
+
+// Files of format 1 (before modules had names) held the adversarial branch as "aux": it loads into
+// the one module asked for; asking for two is refused.
+TEST(Checkpoint, FormatOneFilesLoadTheirSingleExtraModule) {
+  at::manual_seed(5);
+  torch::nn::Linear model(16, 8), aux(8, 2);
+  torch::serialize::OutputArchive archive, m, a;
+  archive.write("state", c10::IValue(nlohmann::json{{"format", 1}, {"stage", "adapt"}, {"epoch", 2},
+                                                    {"global_step", 8}, {"round", 0}, {"meta", {{"run_step", 12}}}}
+                                         .dump()));
+  model->save(m);
+  aux->save(a);
+  archive.write("model", m);
+  archive.write("aux", a);
+  const std::string path = scratch("format1.pt");
+  archive.save_to(path);  // a bare archive: files written before the checksum header look like this
+
+  torch::nn::Linear model2(16, 8), aux2(8, 2), other(8, 2);
+  const trainers::CheckpointState got = trainers::load_checkpoint(path, {model2.get(), {{"adversarial", aux2.get()}}});
+  EXPECT_EQ(got.epoch, 2);
+  EXPECT_TRUE(at::equal(model->weight, model2->weight));
+  EXPECT_TRUE(at::equal(aux->weight, aux2->weight));
+  STAL3D_EXPECT_THROWS_WITH(
+      trainers::load_checkpoint(path, {model2.get(), {{"adversarial", aux2.get()}, {"other", other.get()}}}),
+      "a format-1 checkpoint holds one extra module");
+  // A format this build does not know is named with the ones it reads.
+  torch::serialize::OutputArchive future;
+  future.write("state", c10::IValue(nlohmann::json{{"format", 9}, {"stage", "adapt"}, {"epoch", 0},
+                                                   {"global_step", 0}, {"round", -1}, {"meta", {}}}
+                                        .dump()));
+  future.write("model", m);
+  future.save_to(scratch("format9.pt"));
+  STAL3D_EXPECT_THROWS_WITH(trainers::read_checkpoint_state(scratch("format9.pt")), "checkpoint format 9, this build reads formats 1 to 2");
 }
 
 TEST(Checkpoint, DamagedFilesAreRefusedNamingTheFile) {
@@ -144,7 +185,7 @@ TEST(Checkpoint, ExportKeepsTheDetectorAndDropsWhatOnlyTrainingNeeds) {
   st.meta["model_config"] = model_json;
   st.meta["target_shift_coor"] = {0.0, 0.0, 1.6};
   const std::string full = scratch("zoo_full.pt"), slim = scratch("zoo/slim.pt");
-  trainers::save_checkpoint(full, {model.get(), aux.get(), &opt}, st);
+  trainers::save_checkpoint(full, {model.get(), {{"adversarial", aux.get()}}, &opt}, st);
 
   const nlohmann::json meta = trainers::export_model_weights(full, slim);
   EXPECT_EQ(meta["exported_from"], full);

@@ -21,7 +21,7 @@ trainers::TrainerOptions quiet(const std::string& out, int64_t crash_after = -1)
   trainers::TrainerOptions t;
   t.output_dir = out;
   t.progress = false;
-  t.crash_after_steps = crash_after;
+  t.on_step = trainers::crash_after_steps(crash_after);
   return t;
 }
 

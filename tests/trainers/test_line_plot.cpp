@@ -148,7 +148,8 @@ TEST(LinePlot, PlotMetricsWritesOnePngPerCurveWithData) {
   {
     trainers::MetricsLog log(dir + "/metrics.jsonl");
     for (int64_t step = 1; step <= 40; ++step)
-      log.log_step(step, step / 10, 0.001, {{"loss/cls", 1.0 / step}, {"loss/loc", 2.0 / std::sqrt(step)}});
+      log.append({{"kind", "step"}, {"step", step}, {"epoch", step / 10}, {"lr", 0.001}, {"loss/cls", 1.0 / step},
+                  {"loss/loc", 2.0 / std::sqrt(step)}});
     for (int64_t round = 0; round < 3; ++round)
       log.append({{"kind", "round"}, {"round", round}, {"pseudo/positive", 100 + 10 * round},
                   {"pseudo/ignored", 30 - 5 * round}});

@@ -33,7 +33,7 @@ std::string slurp(const std::string& path) {
 TEST(MetricsLog, AppendsFlushedLinesAndReadsThemBack) {
   const std::string path = fresh_path("append");
   MetricsLog log(path);  // creates the folder
-  log.log_step(1, 0, 0.001, {{"loss/cls", 0.5}, {"loss/loc", 1.25}});
+  log.append({{"kind", "step"}, {"step", 1}, {"epoch", 0}, {"lr", 0.001}, {"loss/cls", 0.5}, {"loss/loc", 1.25}});
   // Flushed per line: another reader sees it before the log is closed.
   EXPECT_EQ(slurp(path), "{\"epoch\":0,\"kind\":\"step\",\"loss/cls\":0.5,\"loss/loc\":1.25,\"lr\":0.001,\"step\":1}\n");
   log.append({{"kind", "round"}, {"round", 0}, {"pseudo/positive", 12}});
@@ -53,7 +53,7 @@ TEST(MetricsLog, TruncateAfterKeepsRecordsUpToTheCheckpoint) {
     MetricsLog log(path);
     log.append({{"kind", "config"}, {"name", "x"}});  // no step: always kept
     for (int64_t step = 1; step <= 6; ++step) {
-      log.log_step(step, step / 3, 0.01, {{"loss/cls", 1.0 / step}});
+      log.append({{"kind", "step"}, {"step", step}, {"epoch", step / 3}, {"loss/cls", 1.0 / step}});
       if (step == 3) log.append({{"kind", "round"}, {"round", 1}, {"step", 3}});
       if (step == 5) log.append({{"kind", "eval"}, {"round", 2}, {"step", 5}});
     }
@@ -72,7 +72,7 @@ TEST(MetricsLog, TruncateAfterKeepsRecordsUpToTheCheckpoint) {
   EXPECT_EQ(records[0]["kind"], "config");
   EXPECT_EQ(records[4]["kind"], "round");  // order kept
   // Appending continues after the kept lines.
-  log.log_step(5, 1, 0.01, {{"loss/cls", 0.2}});
+  log.append({{"kind", "step"}, {"step", 5}, {"epoch", 1}, {"loss/cls", 0.2}});
   records = read_metrics(path);
   ASSERT_EQ(records.size(), 7u);
   EXPECT_EQ(records.back()["step"].get<int64_t>(), 5);
@@ -84,12 +84,12 @@ TEST(MetricsLog, OpeningDropsATornTailAndBadLinesAreErrors) {
   const std::string path = fresh_path("torn");
   {
     MetricsLog log(path);
-    log.log_step(1, 0, 0.1, {});
+    log.append({{"kind", "step"}, {"step", 1}});
   }
   std::ofstream(path, std::ios::app) << "{\"kind\":";
   {
     MetricsLog log(path);  // the torn tail would glue onto this record
-    log.log_step(2, 0, 0.1, {});
+    log.append({{"kind", "step"}, {"step", 2}});
   }
   ASSERT_EQ(read_metrics(path).size(), 2u);
   std::ofstream(path, std::ios::app) << "not json\n{\"kind\":\"step\"}\n";

@@ -52,7 +52,7 @@ trainers::TrainerOptions options(const std::string& out, bool resume = false, in
   t.output_dir = out;
   t.resume = resume;
   t.progress = false;
-  t.crash_after_steps = crash_after;
+  t.on_step = trainers::crash_after_steps(crash_after);
   return t;
 }
 
@@ -261,6 +261,34 @@ TEST(TrainerRun, EmptyPseudoLabelsStillTrain) {
   for (const nlohmann::json& r : trainers::read_metrics(out + "/metrics.jsonl"))
     adapt_steps += r["kind"] == "step" && r["stage"] == "adapt";
   EXPECT_EQ(adapt_steps, 2);
+}
+
+// The callbacks a caller passes: on_pass_timed gets every domain pass (Stage I's unprefixed, then
+// Stage II's source and target passes) with its stage times, on_step every step count, and what
+// on_step throws ends the run at that step.
+TEST(TrainerRun, CallbacksSeeEveryPassAndStepAndCanStopTheRun) {
+  const std::string out = fresh_dir("callbacks");
+  const config::ExperimentConfig cfg = experiment("stal3d", short_stal3d());
+  trainers::TrainerOptions o = options(out);
+  std::vector<std::string> passes;
+  std::vector<int64_t> steps;
+  o.on_pass_timed = [&](const std::string& pass, const nn::StageTimes& t, int64_t voxels) {
+    passes.push_back(pass);
+    EXPECT_FALSE(t.forward.empty()) << pass;
+    EXPECT_FALSE(t.backward.empty()) << pass;
+    EXPECT_GT(voxels, 0) << pass;
+  };
+  o.on_step = [&](int64_t taken) {
+    steps.push_back(taken);
+    if (taken == 3) throw trainers::SimulatedCrash("stop");
+  };
+  EXPECT_THROW(trainers::Trainer(cfg, o).run(), trainers::SimulatedCrash);
+  // 4 source frames in batches of 2: two Stage-I steps, then one Stage-II step of both domains.
+  EXPECT_EQ(passes, (std::vector<std::string>{"", "", "src/", "tgt/"}));
+  EXPECT_EQ(steps, (std::vector<int64_t>{1, 2, 3}));
+  int64_t logged = 0;
+  for (const nlohmann::json& r : trainers::read_metrics(out + "/metrics.jsonl")) logged += r["kind"] == "step";
+  EXPECT_EQ(logged, 3) << "the step the callback stopped was recorded before it threw";
 }
 
 TEST(TrainerRun, NonFiniteLossStopsNamingTheStepAndKeepsTheLastCheckpoint) {

@@ -18,25 +18,35 @@
 namespace stal3d::trainers {
 namespace {
 
-constexpr int64_t kFormatVersion = 1;
+// 2: modules by name ("module/<name>"); 1 had one unnamed extra module ("aux").
+constexpr int64_t kFormatVersion = 2;
+constexpr int64_t kOldestReadable = 1;
+
+struct StoredState {
+  CheckpointState state;
+  int64_t format = kFormatVersion;
+};
 
 nlohmann::json state_to_json(const CheckpointState& s) {
   return {{"format", kFormatVersion}, {"stage", s.stage},  {"epoch", s.epoch},
           {"global_step", s.global_step}, {"round", s.round}, {"meta", s.meta}};
 }
 
-CheckpointState state_from_json(const std::string& text, const std::string& path) {
+StoredState state_from_json(const std::string& text, const std::string& path) {
   const nlohmann::json j = nlohmann::json::parse(text, nullptr, false);
   TORCH_CHECK(!j.is_discarded() && j.is_object(), path, ": checkpoint state is not valid JSON");
-  TORCH_CHECK(j.value("format", int64_t{0}) == kFormatVersion, path, ": checkpoint format ", j.value("format", 0),
-              ", this build reads format ", kFormatVersion);
-  CheckpointState s;
+  const int64_t format = j.value("format", int64_t{0});
+  TORCH_CHECK(format >= kOldestReadable && format <= kFormatVersion, path, ": checkpoint format ", format,
+              ", this build reads formats ", kOldestReadable, " to ", kFormatVersion);
+  StoredState stored;
+  stored.format = format;
+  CheckpointState& s = stored.state;
   s.stage = j.at("stage").get<std::string>();
   s.epoch = j.at("epoch").get<int64_t>();
   s.global_step = j.at("global_step").get<int64_t>();
   s.round = j.at("round").get<int64_t>();
   s.meta = j.at("meta");
-  return s;
+  return stored;
 }
 
 // The file: this magic line, "<CRC-32C of the archive, 8 hex digits> <archive bytes>\n", then
@@ -93,7 +103,7 @@ void open_archive(torch::serialize::InputArchive& archive, const std::string& pa
   }
 }
 
-CheckpointState read_state(torch::serialize::InputArchive& archive, const std::string& path) {
+StoredState read_state(torch::serialize::InputArchive& archive, const std::string& path) {
   c10::IValue v;
   TORCH_CHECK(archive.try_read("state", v) && v.isString(), path, ": checkpoint has no state record");
   return state_from_json(v.toStringRef(), path);
@@ -120,10 +130,10 @@ void save_checkpoint(const std::string& path, const CheckpointParts& parts, cons
   torch::serialize::OutputArchive model;
   parts.model->save(model);
   archive.write("model", model);
-  if (parts.aux) {
-    torch::serialize::OutputArchive aux;
-    parts.aux->save(aux);
-    archive.write("aux", aux);
+  for (const auto& [name, module] : parts.modules) {
+    torch::serialize::OutputArchive sub;
+    module->save(sub);
+    archive.write("module/" + name, sub);
   }
   if (parts.optimizer) {
     torch::serialize::OutputArchive opt;
@@ -146,9 +156,15 @@ CheckpointState load_checkpoint(const std::string& path, const CheckpointParts& 
   TORCH_CHECK(parts.model != nullptr, "load_checkpoint: a model is required");
   torch::serialize::InputArchive archive;
   open_archive(archive, path);
-  const CheckpointState state = read_state(archive, path);
+  const StoredState stored = read_state(archive, path);
   read_module(archive, "model", *parts.model, path);
-  if (parts.aux) read_module(archive, "aux", *parts.aux, path);
+  if (stored.format == 1) {
+    TORCH_CHECK(parts.modules.size() <= 1, path, ": a format-1 checkpoint holds one extra module, ",
+                parts.modules.size(), " were asked for");
+    for (const auto& [name, module] : parts.modules) read_module(archive, "aux", *module, path);
+  } else {
+    for (const auto& [name, module] : parts.modules) read_module(archive, "module/" + name, *module, path);
+  }
   if (parts.optimizer) {
     torch::serialize::InputArchive opt;
     TORCH_CHECK(archive.try_read("optimizer", opt), path, ": checkpoint has no optimizer state");
@@ -172,19 +188,19 @@ CheckpointState load_checkpoint(const std::string& path, const CheckpointParts& 
     std::lock_guard<std::mutex> lock(generator.mutex());
     generator.set_state(rng);
   }
-  return state;
+  return stored.state;
 }
 
 CheckpointState read_checkpoint_state(const std::string& path) {
   torch::serialize::InputArchive archive;
   open_archive(archive, path);
-  return read_state(archive, path);
+  return read_state(archive, path).state;
 }
 
 CheckpointState load_model_weights(const std::string& path, torch::nn::Module& model) {
   torch::serialize::InputArchive archive;
   open_archive(archive, path);
-  const CheckpointState state = read_state(archive, path);
+  const CheckpointState state = read_state(archive, path).state;
   read_module(archive, "model", model, path);
   return state;
 }

@@ -1,6 +1,6 @@
 #pragma once
 // Training checkpoints: everything a killed run needs to continue exactly where it stopped
-// (model, optional auxiliary modules such as the domain classifier, optimizer moments, the
+// (model, any number of named modules such as the domain classifier, optimizer moments, the
 // position in the schedule, LibTorch's global RNG, extra named tensors such as DSNorm statistics)
 // in one file, written atomically (temp file + rename), so a crash mid-write leaves the previous
 // checkpoint intact.
@@ -25,7 +25,9 @@ struct CheckpointState {
 
 struct CheckpointParts {
   torch::nn::Module* model = nullptr;  // required
-  torch::nn::Module* aux = nullptr;    // optional second module (adversarial branch)
+  // Further modules by name (the adaptation methods'). Files of format 1 held at most one, the
+  // adversarial branch, unnamed: it loads into the single module asked for.
+  std::map<std::string, torch::nn::Module*> modules{};
   torch::optim::Optimizer* optimizer = nullptr;
   std::map<std::string, at::Tensor>* tensors = nullptr;  // optional named extras (read back in place)
 };

@@ -82,12 +82,6 @@ void MetricsLog::append(const nlohmann::json& record) {
   TORCH_CHECK(out_.good(), "writing to metrics log '", path_, "' failed");
 }
 
-void MetricsLog::log_step(int64_t step, int64_t epoch, double lr, const std::map<std::string, double>& terms) {
-  nlohmann::json r = {{"kind", "step"}, {"step", step}, {"epoch", epoch}, {"lr", lr}};
-  for (const auto& [name, value] : terms) r[name] = value;
-  append(r);
-}
-
 void MetricsLog::truncate_after(int64_t step) {
   out_.close();
   std::string kept;

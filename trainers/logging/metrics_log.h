@@ -13,7 +13,6 @@
 
 #include <cstdint>
 #include <fstream>
-#include <map>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
@@ -34,8 +33,6 @@ class MetricsLog {
 
   // `record` must be an object with a string "kind"; written as one line and flushed.
   void append(const nlohmann::json& record);
-  // {"kind": "step", "step", "epoch", "lr", then the terms under their own names ("loss/cls")}.
-  void log_step(int64_t step, int64_t epoch, double lr, const std::map<std::string, double>& terms);
 
   // For resume: drops every record whose "step" is beyond `step` (the step lines after the
   // checkpoint, and round / eval lines written after it), keeps the rest in order, and drops a torn

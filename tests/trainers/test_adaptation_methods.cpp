@@ -1,0 +1,132 @@
+// The adaptation methods as Trainer parts: which entries an adapt block makes, and what each
+// entry does at its hooks (DSNorm's checkpoint tensors and save-time swap, SFM's masks, the
+// adversarial module only from the start of Stage II).
+#include <ATen/ATen.h>
+#include <gtest/gtest.h>
+
+#include <string>
+#include <vector>
+
+#include "stal3d/config/experiment_config.h"
+#include "stal3d/trainers/adaptation/adaptation_methods.h"
+#include "stal3d/trainers/adaptation/dsnorm_method.h"
+#include "stal3d/trainers/adaptation/sfm_method.h"
+#include "trainer_test_data.h"
+
+namespace stal3d::test {
+namespace {
+
+config::ExperimentConfig experiment(const std::string& name, std::vector<std::string> extra = {}) {
+  std::vector<std::string> o = tiny_overrides();
+  o.insert(o.end(), extra.begin(), extra.end());
+  return config::load_experiment_config(source_path("configs/experiments/" + name + ".json"), o);
+}
+
+std::vector<std::string> names(const trainers::AdaptationMethods& methods) {
+  std::vector<std::string> n;
+  for (const auto& m : methods) n.push_back(m->name());
+  return n;
+}
+
+TEST(AdaptationMethods, TheAdaptBlockDecidesTheEntriesInAFixedOrder) {
+  const config::ExperimentConfig stal3d = experiment("stal3d");
+  nn::SecondIoU model(stal3d.model.model);
+  EXPECT_EQ(names(trainers::make_adaptation_methods(stal3d, model)), (std::vector<std::string>{"adversarial", "sfm"}));
+  EXPECT_EQ(names(trainers::make_adaptation_methods(experiment("st3d_pp"), model)), (std::vector<std::string>{"dsnorm"}));
+  EXPECT_TRUE(trainers::make_adaptation_methods(experiment("source_only"), model).empty());
+  EXPECT_TRUE(
+      trainers::make_adaptation_methods(experiment("stal3d", {"adapt.enabled=false", "pretrain.epochs=1"}), model).empty());
+  EXPECT_EQ(names(trainers::make_adaptation_methods(experiment("stal3d", {"adapt.dsnorm=true"}), model)),
+            (std::vector<std::string>{"adversarial", "dsnorm", "sfm"}));
+}
+
+TEST(AdaptationMethods, TheAdversarialEntryTrainsWithTheDetectorButAlignsOnlyInStageTwo) {
+  const config::ExperimentConfig cfg = experiment("stal3d");
+  nn::SecondIoU model(cfg.model.model);
+  trainers::AdaptationMethods methods = trainers::make_adaptation_methods(cfg, model);
+  trainers::AdaptationMethod& adv = *methods.at(0);
+  ASSERT_EQ(adv.name(), "adversarial");
+  EXPECT_FALSE(adv.parameters().empty());
+  ASSERT_NE(adv.module(), nullptr);
+  EXPECT_EQ(adv.module()->parameters().size(), adv.parameters().size());
+  // A BEV map and class map of the model's shapes, half of the batch from the target.
+  const int64_t c = model->backbone_2d->output_channels(), a = model->dense_head->num_anchors_per_location();
+  nn::Batch batch;
+  batch.is_target = at::tensor({0, 1}).to(at::kBool);
+  nn::DetectorOutput out;
+  out.spatial_features_2d = at::randn({2, c, 6, 6}, at::requires_grad());
+  out.cls_map = at::randn({2, a * model->dense_head->num_class(), 6, 6});
+  const trainers::DomainPass pass{batch, out, model, true, 0.5};
+  EXPECT_FALSE(adv.loss(pass).loss.defined()) << "Stage I: no alignment";
+  adv.start_adaptation(model);
+  const trainers::MethodLoss l = adv.loss(pass);
+  ASSERT_TRUE(l.loss.defined());
+  EXPECT_TRUE(l.loss.requires_grad());
+  EXPECT_DOUBLE_EQ(l.logged.at("adv"), l.loss.item<double>());
+  EXPECT_GE(l.logged.at("domain_acc"), 0.0);
+  EXPECT_LE(l.logged.at("domain_acc"), 1.0);
+}
+
+TEST(AdaptationMethods, DsNormKeepsBothDomainsInTheCheckpointAndSavesTheTargetStatistics) {
+  const config::ExperimentConfig cfg = experiment("st3d_pp");
+  nn::SecondIoU model(cfg.model.model);
+  trainers::DsNormMethod dsnorm;
+  EXPECT_TRUE(dsnorm.checkpoint_tensors().empty()) << "nothing before Stage II";
+  dsnorm.set_domain(true);  // a no-op before the start
+  dsnorm.start_adaptation(model);
+  at::Tensor live;
+  for (const auto& b : model->named_buffers()) {
+    if (b.key().find("running_mean") != std::string::npos) {
+      live = b.value();
+      break;
+    }
+  }
+  ASSERT_TRUE(live.defined());
+  const at::Tensor source_values = live.clone() + 1, target_values = live.clone() - 1;
+  dsnorm.set_domain(false);
+  live.copy_(source_values);
+  dsnorm.set_domain(true);
+  live.copy_(target_values);
+  dsnorm.set_domain(false);
+  EXPECT_TRUE(at::equal(live, source_values));
+  const std::map<std::string, at::Tensor> saved = dsnorm.checkpoint_tensors();
+  int64_t source_keys = 0, target_keys = 0;
+  for (const auto& [k, v] : saved) {
+    source_keys += k.rfind("dsnorm_source/", 0) == 0;
+    target_keys += k.rfind("dsnorm_target/", 0) == 0;
+  }
+  EXPECT_GT(source_keys, 0);
+  EXPECT_EQ(source_keys, target_keys);
+  EXPECT_EQ(source_keys + target_keys, static_cast<int64_t>(saved.size()));
+  // Around a save the model's buffers hold the target statistics, then the live domain's again.
+  dsnorm.before_save();
+  EXPECT_TRUE(at::equal(live, target_values));
+  dsnorm.after_save();
+  EXPECT_TRUE(at::equal(live, source_values));
+  // A resumed run gets both sets back.
+  trainers::DsNormMethod resumed;
+  nn::SecondIoU fresh(cfg.model.model);
+  resumed.start_adaptation(fresh);
+  resumed.restore_tensors(saved);
+  const std::map<std::string, at::Tensor> again = resumed.checkpoint_tensors();
+  ASSERT_EQ(again.size(), saved.size());
+  for (const auto& [k, v] : saved) EXPECT_TRUE(at::equal(again.at(k), v)) << k;
+}
+
+TEST(AdaptationMethods, SfmSetsTheMasksWhenStageTwoStarts) {
+  const config::ExperimentConfig cfg = experiment("stal3d");
+  nn::SecondIoU model(cfg.model.model);
+  trainers::AdaptationMethods methods = trainers::make_adaptation_methods(cfg, model);
+  trainers::AdaptationMethod& sfm = *methods.at(1);
+  ASSERT_EQ(sfm.name(), "sfm");
+  EXPECT_EQ(model->options.target_code_weights(), (nn::CodeWeights{1, 1, 1, 1, 1, 1, 1})) << "Stage I keeps every term";
+  EXPECT_TRUE(model->options.target_cls_loss());
+  sfm.start_adaptation(model);
+  EXPECT_EQ(model->options.source_code_weights(), nn::scale_filtered_code_weights());
+  EXPECT_EQ(model->options.target_code_weights(), nn::scale_filtered_code_weights());
+  EXPECT_TRUE(model->options.source_cls_loss());
+  EXPECT_FALSE(model->options.target_cls_loss()) << "the paper's STAL3D: no classification loss on the target";
+}
+
+}  // namespace
+}  // namespace stal3d::test
