@@ -1,4 +1,4 @@
-# Sanitizer and fuzzing builds (issue 21), each in its own build folder:
+# Sanitizer and fuzzing builds, each in its own build folder:
 #   STAL3D_SANITIZE=address,undefined (or thread) instruments every stal3d target and links the
 #   runtime (scripts/test.sh --sanitize); undefined behaviour stops the process instead of printing
 #   and going on, so a test or fuzz run cannot pass over it.

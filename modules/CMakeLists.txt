@@ -22,7 +22,7 @@ target_sources(stal3d PRIVATE
   roi_heads/second_head.cpp
   detectors/post_processing.cpp)
 target_sources(stal3d PRIVATE common/precision.cpp detectors/second_iou.cpp)
-# STAL3D's adversarial parts (issue 9) and ST3D++'s domain-specific BatchNorm statistics.
+# STAL3D's adversarial parts and ST3D++'s domain-specific BatchNorm statistics.
 target_sources(stal3d PRIVATE
   adversarial/gradient_reversal.cpp
   adversarial/domain_classifier.cpp

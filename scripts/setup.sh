@@ -12,7 +12,7 @@ packages=(
   # OpenMP OpenBLAS: the pthread build runs its own threads against LibTorch's OpenMP pool.
   libopenblas0-openmp
   libeigen3-dev nlohmann-json3-dev libgtest-dev libbenchmark-dev
-  libcli11-dev libspdlog-dev libfmt-dev libstb-dev robin-map-dev
+  libcli11-dev libfmt-dev libstb-dev robin-map-dev
   # Python sees the ops through torch.ops.load_library (tests/python).
   python3 python3-torch
 )

@@ -22,7 +22,6 @@ add_library(stal3d SHARED
   data/collate.cpp
   data/data_loader.cpp
   data/shard.cpp
-  data/joint_loader.cpp
   data/augment/random.cpp
   data/augment/box_points.cpp
   data/augment/world_flip.cpp

@@ -35,14 +35,14 @@ stal3d_add_test_suite(stal3d_tests
   config/test_model_config.cpp
   config/test_experiment_config.cpp)
 
-# The KITTI evaluation layer (issue 7).
+# The KITTI evaluation layer.
 stal3d_add_test_suite(stal3d_eval_tests
   eval/test_kitti_eval.cpp
   eval/test_kitti_eval_real.cpp
   eval/test_eval_io_export.cpp
   report/test_paper_tables.cpp)
 
-# The LiDAR domain simulator (issue 6).
+# The LiDAR domain simulator.
 stal3d_add_test_suite(stal3d_sim_tests
   sim/test_sim_config.cpp
   sim/test_sim_sensor.cpp
@@ -51,7 +51,7 @@ stal3d_add_test_suite(stal3d_sim_tests
   sim/test_sim_labels.cpp
   sim/test_sim_dataset.cpp)
 
-# STAL3D's adversarial parts, the Scale Filtering Module and DSNorm (issue 9).
+# STAL3D's adversarial parts, the Scale Filtering Module and DSNorm.
 stal3d_add_test_suite(stal3d_adversarial_tests
   adversarial/test_gradient_reversal.cpp
   adversarial/test_feature_richness.cpp
@@ -61,7 +61,7 @@ stal3d_add_test_suite(stal3d_adversarial_tests
   adversarial/test_scale_filtering.cpp
   adversarial/test_adversarial_config.cpp)
 
-# The Trainer's building blocks (issue 8): memory bank, pseudo-labels, progress bar, metrics log,
+# The Trainer's building blocks: memory bank, pseudo-labels, progress bar, metrics log,
 # plots. stb_image decodes the written PNGs.
 stal3d_add_test_suite(stal3d_trainer_tests
   trainers/test_memory_bank.cpp
@@ -80,7 +80,7 @@ stal3d_add_test_suite(stal3d_trainer_tests
 target_include_directories(stal3d_trainer_tests PRIVATE ${STAL3D_STB_INCLUDE_DIR})
 target_link_libraries(stal3d_trainer_tests PRIVATE ${STAL3D_STB_LIBRARY})
 
-# Data-parallel training with c10d / Gloo (issue 10): real processes on loopback. The worker is one
+# Data-parallel training with c10d / Gloo: real processes on loopback. The worker is one
 # rank of the collective tests; the trainer tests run `stal3d train --nproc 2`.
 add_executable(stal3d_dist_worker distributed/dist_worker_main.cpp)
 stal3d_configure_target(stal3d_dist_worker)
@@ -95,12 +95,12 @@ add_dependencies(stal3d_dist_tests stal3d_dist_worker stal3d_cli)
 target_compile_definitions(stal3d_dist_tests PRIVATE STAL3D_DIST_WORKER="$<TARGET_FILE:stal3d_dist_worker>"
                                                      STAL3D_CLI="$<TARGET_FILE:stal3d_cli>")
 
-# Faults (issue 21): `stal3d train` killed with SIGKILL at random moments and resumed; a full disk mid-run.
+# Faults: `stal3d train` killed with SIGKILL at random moments and resumed; a full disk mid-run.
 stal3d_add_test_suite(stal3d_fault_tests faults/test_kill_anywhere.cpp faults/test_full_disk.cpp)
 add_dependencies(stal3d_fault_tests stal3d_cli)
 target_compile_definitions(stal3d_fault_tests PRIVATE STAL3D_CLI="$<TARGET_FILE:stal3d_cli>")
 
-# The data pipeline (issue 5): datasets, augmentations, collate, loader.
+# The data pipeline: datasets, augmentations, collate, loader.
 stal3d_add_test_suite(stal3d_data_tests
   data/test_dataset_config.cpp
   data/test_kitti_dataset.cpp
@@ -186,7 +186,7 @@ add_test(NAME cli.infer COMMAND stal3d_cli --threads 1 infer --checkpoint "${_cl
          --points "${_cli_sim}/training/velodyne" --calib "${_cli_sim}/training/calib" --out "${_cli_run}/infer")
 set_tests_properties(cli.infer PROPERTIES FIXTURES_REQUIRED "cli_train_data;cli_train"
   PASS_REGULAR_EXPRESSION "wrote [0-9]+ boxes for 4 frames to .*infer \\(KITTI result files\\)")
-# The same checkpoint in bf16 (issue 20); where the CPU lacks AVX512-BF16 the error says so.
+# The same checkpoint in bf16; where the CPU lacks AVX512-BF16 the error says so.
 add_test(NAME cli.infer_bf16 COMMAND stal3d_cli --threads 1 infer --checkpoint "${_cli_run}/ckpt/pretrain_final.pt"
          --points "${_cli_sim}/training/velodyne" --out "${_cli_run}/infer_bf16" --precision bf16)
 set_tests_properties(cli.infer_bf16 PROPERTIES FIXTURES_REQUIRED "cli_train_data;cli_train"

@@ -8,6 +8,7 @@ target_sources(stal3d PRIVATE
   pseudo_label/quality.cpp
   pseudo_label/calibration.cpp
   logging/metrics_log.cpp
+  logging/metrics_plots.cpp
   logging/epoch_summary.cpp
   logging/tensorboard_writer.cpp
   logging/tensorboard_mirror.cpp

@@ -1,5 +1,5 @@
 #pragma once
-// The anchor head's training loss (spec 1.10) with the two switches STAL3D's Scale Filtering Module
+// The anchor head's focal / smooth-L1 / direction loss with the two switches STAL3D's Scale Filtering Module
 // needs as first-class options: a per-component mask over the regression code
 // (x, y, z, dx, dy, dz, heading) and a per-sample switch for the classification term.
 

@@ -1,5 +1,5 @@
 #pragma once
-// AxisAlignedTargetAssigner (OpenPCDet dense_heads/target_assigner, spec 1.8): per sample and per
+// AxisAlignedTargetAssigner (OpenPCDet dense_heads/target_assigner): per sample and per
 // anchor class, nearest-BEV IoU between the class's anchors and the ground truths of that class
 // (selected by |class id|, so ignored boxes with negative ids take part), force-match of every GT's
 // best anchors, per-class matched / unmatched thresholds, and residual targets for positives.

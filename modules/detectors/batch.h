@@ -20,6 +20,9 @@ struct Batch {
   at::Tensor gt_classes;  // [B, M] int64 signed class ids: > 0 class, < 0 ignored box, 0 padding
   at::Tensor is_target;   // [B] bool: sample from the target domain (per-domain loss switches)
   std::vector<std::string> frame_ids;
+  // Each frame's points [N_i, C] as voxelized (after augmentation), for detectors with a
+  // point-based stage; references to the frames' tensors, not copies.
+  std::vector<at::Tensor> points;
   // The training forward's random draws (the IoU stage's RoI sampling) come from this generator;
   // unset, from LibTorch's global one.
   c10::optional<at::Generator> generator;

@@ -1,5 +1,5 @@
 #pragma once
-// SECOND-IoU post-processing (spec 1.12): score the unrefined test ROIs by IoU, class or a blend,
+// SECOND-IoU post-processing: score the unrefined test ROIs by IoU, class or a blend,
 // drop low scores, class-agnostic rotated NMS, keep the top boxes.
 
 #include <ATen/core/Tensor.h>

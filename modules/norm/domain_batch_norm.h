@@ -1,5 +1,5 @@
 #pragma once
-// Domain-specific BatchNorm statistics (DSNorm, ST3D++ after TransNorm; spec 2.6): every
+// Domain-specific BatchNorm statistics (DSNorm, ST3D++ after TransNorm): every
 // BatchNorm-like layer of a model keeps its affine parameters (shared by both domains) but has a
 // running mean / var / batch count per domain; set_domain() selects which pair the layers use
 // (source before a source batch, target before a target batch and before pseudo-labelling).

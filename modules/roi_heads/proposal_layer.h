@@ -1,5 +1,5 @@
 #pragma once
-// The proposal layer of SECOND-IoU (spec 1.11.1): per sample, score = max over classes of the raw
+// The proposal layer of SECOND-IoU: per sample, score = max over classes of the raw
 // class logit, label = argmax + 1, top `pre_max_size` by score, rotated-BEV NMS, at most
 // `post_max_size` kept. Unfilled slots are zero boxes with `valid` false (the reference leaves
 // them as zero boxes with score 0; masking them keeps them out of every later step).

@@ -1,5 +1,5 @@
 #pragma once
-// ROI grid pooling of SECOND's IoU head (spec 1.11.3): a grid_size x grid_size bilinear sample of
+// ROI grid pooling of SECOND's IoU head: a grid_size x grid_size bilinear sample of
 // the BEV map per ROI through affine_grid / grid_sample with align_corners = true. The affine
 // matrix reproduces the reference exactly, including its quirk: the box scaling diag(sx, sy) is
 // applied after the rotation, so for headings other than 0 and pi the sampled region is a

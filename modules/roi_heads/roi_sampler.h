@@ -1,5 +1,5 @@
 #pragma once
-// Training ROI sampling of the IoU head (OpenPCDet ProposalTargetLayer, spec 1.11.2): 3-D IoU of each
+// Training ROI sampling of the IoU head (OpenPCDet ProposalTargetLayer): 3-D IoU of each
 // ROI with the GTs of its own class, then a fixed-size mix of foreground and background ROIs.
 // Ignored GTs (negative ids) never match a positive ROI label, so the IoU head never sees them.
 

@@ -1,5 +1,5 @@
 #pragma once
-// SECONDHead, the IoU second stage of SECOND-IoU (spec 1.11): ROI grid pooling on the detached BEV
+// SECONDHead, the IoU second stage of SECOND-IoU: ROI grid pooling on the detached BEV
 // map, a shared Conv1d stack and an IoU branch predicting one IoU logit per ROI; trained with BCE on
 // the raw 3-D IoU of sampled ROIs. It does not refine boxes.
 

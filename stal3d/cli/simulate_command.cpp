@@ -1,4 +1,4 @@
-// `stal3d simulate`: a labelled KITTI-layout dataset from a LiDAR domain preset (issue 6), and
+// `stal3d simulate`: a labelled KITTI-layout dataset from a LiDAR domain preset, and
 // `stal3d dataset-stats`: the statistics that compare such datasets with each other and with real
 // KITTI frames.
 

@@ -10,7 +10,7 @@
 namespace stal3d::config {
 namespace {
 
-trainers::OneCycleOptions optimizer(JsonObject o, trainers::OneCycleOptions d) {
+OptimizerConfig optimizer(JsonObject o, OptimizerConfig d) {
   d.lr_max = o.get<double>("lr", d.lr_max);
   d.div_factor = o.get<double>("div_factor", d.div_factor);
   d.pct_start = o.get<double>("pct_start", d.pct_start);
@@ -154,9 +154,9 @@ ExperimentConfig parse_experiment_config(const nlohmann::json& json, const std::
     o.finish();
   }
 
-  const trainers::OneCycleOptions pretrain_optim = [] {
-    trainers::OneCycleOptions o;
-    o.lr_max = 0.003;  // spec 1.13: pre-training peak LR
+  const OptimizerConfig pretrain_optim = [] {
+    OptimizerConfig o;
+    o.lr_max = 0.003;  // ST3D's pre-training peak LR
     return o;
   }();
   if (root.has("pretrain")) {
@@ -176,8 +176,8 @@ ExperimentConfig parse_experiment_config(const nlohmann::json& json, const std::
     c.pretrain.optim = pretrain_optim;
   }
 
-  trainers::OneCycleOptions adapt_optim;
-  adapt_optim.lr_max = 0.0015;  // spec 1.13 / the paper: self-training peak LR
+  OptimizerConfig adapt_optim;
+  adapt_optim.lr_max = 0.0015;  // ST3D's and the paper's self-training peak LR
   c.adapt.optim = adapt_optim;
   if (root.has("adapt")) {
     JsonObject a = root.object("adapt");

@@ -13,8 +13,8 @@
 #include <vector>
 
 #include "stal3d/config/model_config.h"
+#include "stal3d/config/optimizer_config.h"
 #include "stal3d/data/dataset_config.h"
-#include "stal3d/trainers/optim/one_cycle.h"
 
 namespace stal3d::config {
 
@@ -69,7 +69,7 @@ struct PretrainConfig {
   int64_t epochs = 0;  // 0 skips Stage I (e.g. adapting a given checkpoint)
   int64_t batch_size = 4;          // frames per micro-batch (per process when data-parallel)
   int64_t accumulate_steps = 1;    // micro-batches whose gradients one optimizer step averages
-  trainers::OneCycleOptions optim;
+  OptimizerConfig optim;
   int64_t eval_every = 0;  // evaluate on the target val split every N epochs; 0 = at the end only
 };
 
@@ -78,7 +78,7 @@ struct AdaptConfig {
   int64_t epochs = 30;
   int64_t batch_size = 4;          // frames per micro-batch (per process when data-parallel)
   int64_t accumulate_steps = 1;    // micro-batches whose gradients one optimizer step averages
-  trainers::OneCycleOptions optim;
+  OptimizerConfig optim;
   std::string init_checkpoint;  // Stage-I weights; empty = this run's own pretrain result
   PseudoLabelConfig pseudo_label;
   // Evaluate on the target val split every N epochs; 0 = at the epochs that start a pseudo-label

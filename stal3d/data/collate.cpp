@@ -27,7 +27,7 @@ nn::Batch collate(const std::vector<Frame>& frames, const VoxelGridOptions& voxe
   TORCH_CHECK(voxels.point_cloud_range.size() == 6, "collate: point_cloud_range needs 6 values, got ",
               voxels.point_cloud_range.size());
   const int64_t b = static_cast<int64_t>(frames.size());
-  std::vector<at::Tensor> vox, nums, coords;
+  std::vector<at::Tensor> vox, nums, coords, points;
   int64_t max_boxes = 1;  // at least one (padding) row, so [B, M, 7] is never empty in M
   for (int64_t i = 0; i < b; ++i) {
     const Frame& f = frames[i];
@@ -40,8 +40,10 @@ nn::Batch collate(const std::vector<Frame>& frames, const VoxelGridOptions& voxe
       auto perm = random_permutation(pts.size(0), *shuffle_rng);
       pts = pts.index_select(0, at::from_blob(perm.data(), {pts.size(0)}, at::kLong));
     }
-    auto [v, c, n] = ops::voxelize(pts.contiguous(), voxels.voxel_size, voxels.point_cloud_range,
-                                   voxels.max_points_per_voxel, voxels.max_voxels);
+    pts = pts.contiguous();
+    auto [v, c, n] = ops::voxelize(pts, voxels.voxel_size, voxels.point_cloud_range, voxels.max_points_per_voxel,
+                                   voxels.max_voxels);
+    points.push_back(pts);
     vox.push_back(v);
     nums.push_back(n);
     coords.push_back(at::cat({at::full({c.size(0), 1}, i, at::kInt), c}, 1));
@@ -52,6 +54,7 @@ nn::Batch collate(const std::vector<Frame>& frames, const VoxelGridOptions& voxe
   batch.num_points = at::cat(nums, 0);
   batch.coords = at::cat(coords, 0);
   batch.batch_size = b;
+  batch.points = std::move(points);
   batch.gt_boxes = at::zeros({b, max_boxes, 7}, at::kFloat);
   batch.gt_classes = at::zeros({b, max_boxes}, at::kLong);
   for (int64_t i = 0; i < b; ++i) {

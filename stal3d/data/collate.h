@@ -18,7 +18,7 @@ namespace stal3d::data {
 
 struct VoxelGridOptions { std::vector<double> voxel_size, point_cloud_range; int64_t max_points_per_voxel = 5, max_voxels = 16000; };
 
-// The model's grid with its train or test voxel limit (spec 1.1: 80 000 / 90 000 for the DA model).
+// The model's grid with its train or test voxel limit (80 000 / 90 000 for the DA model, as ST3D's DA configs).
 VoxelGridOptions voxel_grid(const config::ModelConfig& model, bool train);
 
 // gt_boxes [B, max(Mmax, 1), 7]; a frame's points are shuffled with shuffle_rng when given.

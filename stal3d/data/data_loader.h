@@ -28,7 +28,7 @@ struct LoaderOptions {
   int64_t batch_size = 1; bool shuffle = false; bool augment = false; bool drop_last = false;
   int64_t num_workers = 1; int64_t prefetch_batches = 2; uint64_t seed = 0; bool is_target = false;
   VoxelGridOptions voxels;
-  // Shuffle each frame's points before voxelization (training; spec 1.1 shuffle_points).
+  // Shuffle each frame's points before voxelization (training; OpenPCDet's shuffle_points).
   bool shuffle_points = false;
   // Data-parallel rank `shard_rank` of `shard_count`: each epoch's order is split by data::shard_order
   // (equal batch counts on every rank; the tail is padded unless drop_last).

@@ -68,11 +68,11 @@ class Dataset {
 
 std::shared_ptr<Dataset> make_dataset(const DatasetConfig& config, const std::string& split);
 
-// Point-cloud range filtering as OpenPCDet's mask_points_and_boxes_outside_range (spec 1.1): points
+// Point-cloud range filtering as OpenPCDet's mask_points_and_boxes_outside_range: points
 // with x and y inside the range (z is left to the voxelizer), boxes with at least one corner inside
 // the full 3-D range (only when remove_boxes).
 void filter_by_range(Frame& frame, const std::vector<double>& range, bool remove_boxes = true);
-// Drops boxes with fewer than `min_points` points inside (spec 1.1 MIN_POINTS_OF_GT).
+// Drops boxes with fewer than `min_points` points inside (OpenPCDet's MIN_POINTS_OF_GT).
 void filter_min_points(Frame& frame, int64_t min_points);
 // Wraps headings into [-pi, pi) (limit_period, offset 0.5, period 2 pi).
 void wrap_headings(Frame& frame);

@@ -1,6 +1,6 @@
 #pragma once
 // Per-dataset configuration (configs/datasets/*.json): layout, classes and their mapping, the
-// cross-dataset z shift (spec 3.7), point features, range and label filters, and the augmentation
+// cross-dataset z shift (ST3D's SHIFT_COOR), point features, range and label filters, and the augmentation
 // list (validated by augment::AugmentationPipeline).
 
 #include <nlohmann/json.hpp>

@@ -1,6 +1,6 @@
 #pragma once
 // One LiDAR frame as the data pipeline hands it around: points and labelled boxes in the dataset's
-// shifted LiDAR frame (spec 3.7), before or after augmentation.
+// shifted LiDAR frame (SHIFT_COOR added), before or after augmentation.
 
 #include <ATen/core/Tensor.h>
 
@@ -16,7 +16,7 @@ struct Frame {
   at::Tensor gt_scores;   // [M] float32, 1 for labels, the score for pseudo-labels
 };
 
-// Externally supplied boxes for one frame (ST3D pseudo-labels, spec 2.5).
+// Externally supplied boxes for one frame (ST3D pseudo-labels).
 struct PseudoLabels {
   at::Tensor boxes;       // [M, 7] float32, shifted LiDAR frame
   at::Tensor classes;     // [M] int64 signed (negative = ignored)

@@ -1,6 +1,6 @@
 #pragma once
 // KITTI object calibration (calib/*.txt): camera projection P2, rectification R0_rect and the
-// LiDAR-to-camera transform Tr_velo_to_cam, with the point and box conversions of spec section 0.
+// LiDAR-to-camera transform Tr_velo_to_cam, with OpenPCDet's point and box conversions (box_utils).
 
 #include <Eigen/Core>
 

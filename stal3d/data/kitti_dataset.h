@@ -1,7 +1,7 @@
 #pragma once
 // KITTI object layout (real KITTI and the simulator's output):
 //   ROOT/training/velodyne/<id>.bin   float32 x, y, z, intensity
-//   ROOT/training/label_2/<id>.txt    camera-frame labels (converted to LiDAR boxes, spec 0)
+//   ROOT/training/label_2/<id>.txt    camera-frame labels (converted to LiDAR boxes)
 //   ROOT/training/calib/<id>.txt
 //   ROOT/ImageSets/<split>.txt
 // Boxes: bottom centre -> centre, (l, h, w, ry) -> (dx, dy, dz, heading). DontCare and untrained

@@ -1,6 +1,6 @@
 #pragma once
 // KITTI difficulty levels and the per-object labels of the official protocol's clean_data
-// (spec section 3.1): which ground truths count, which are ignored and which are not considered.
+// in OpenPCDet's kitti_object_eval_python: which ground truths count, which are ignored and which are not considered.
 
 #include <cstdint>
 #include <string>

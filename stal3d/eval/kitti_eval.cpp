@@ -52,7 +52,7 @@ struct Scratch {
   std::vector<double> delta;
 };
 
-// compute_statistics of the protocol (spec 3.4) on one frame.
+// compute_statistics of the protocol (OpenPCDet's kitti_object_eval_python) on one frame.
 FrameStats frame_statistics(const PreparedFrame& f, const FrameLabels& lab, int metric,
                             double min_overlap, bool compute_fp, double threshold, bool compute_aos,
                             std::vector<double>* tp_scores, Scratch& s) {

@@ -1,5 +1,5 @@
 #pragma once
-// The KITTI object-detection evaluation (official devkit protocol, spec section 3): 2-D bbox, BEV,
+// The KITTI object-detection evaluation (official devkit protocol): 2-D bbox, BEV,
 // 3-D and AOS average precision, R11 and R40, per class, overlap set and difficulty.
 //
 //   std::vector<FrameAnnotations> gt = load_ground_truth(label_dir, frame_ids);
@@ -26,7 +26,7 @@ const char* metric_name(int metric);  // "bbox", "bev", "3d", "aos"
 enum OverlapSet : int { kStrict = 0, kLoose = 1 };
 constexpr int kNumOverlapSets = 2;
 
-// Minimum overlaps (bbox, bev, 3d) of a class for the strict and the loose set (spec 3.3).
+// Minimum overlaps (bbox, bev, 3d) of a class for the strict and the loose set of get_official_eval_result.
 struct ClassOverlaps {
   std::array<double, 3> strict{};
   std::array<double, 3> loose{};

@@ -1,5 +1,5 @@
 #pragma once
-// The three overlap criteria of the KITTI protocol (spec section 3.2) for one frame: image-box IoU,
+// The three overlap criteria of the KITTI protocol for one frame: image-box IoU,
 // rotated bird's-eye-view IoU and 3-D IoU, the latter two from stal3d::ops on the camera boxes.
 
 #include <array>

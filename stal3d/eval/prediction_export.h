@@ -1,5 +1,5 @@
 #pragma once
-// Detector output -> KITTI result files (spec section 3.6): LiDAR-frame boxes, after undoing the
+// Detector output -> KITTI result files (as ST3D's generate_prediction_dicts): LiDAR-frame boxes, after undoing the
 // dataset's SHIFT_COOR, become camera-frame KITTI lines with the 2-D box of the projected corners
 // (clipped to the image) and alpha; optionally only boxes whose centre lies in the camera view.
 

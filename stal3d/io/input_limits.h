@@ -1,5 +1,5 @@
 #pragma once
-// What the readers of outside data accept beyond "a finite number" (issue 21). One policy for every
+// What the readers of outside data accept beyond "a finite number". One policy for every
 // reader: a value outside these limits is refused with an error naming the file, the point or line
 // and the field, never passed on (a unit mix-up or a corrupted file, not a measurement).
 

@@ -51,10 +51,5 @@ void write_line_plot(const std::string& path, const std::vector<PlotSeries>& ser
 // Tick positions: multiples of 1, 2 or 5 x 10^k covering [lo, hi] with about `target` ticks.
 std::vector<double> nice_ticks(double lo, double hi, int target = 6);
 
-// The curves of a metrics.jsonl (stal3d/trainers/logging/metrics_log.h) into `out_dir`:
-// loss.png ("loss/" terms of step records vs step), ap.png ("ap/" values of eval records vs round,
-// or epoch), pseudo_labels.png ("pseudo/" values of round records vs round). A plot without data is
-// skipped. Returns the files written.
-std::vector<std::string> plot_metrics(const std::string& metrics_path, const std::string& out_dir);
 
 }  // namespace stal3d::viz

@@ -1,6 +1,6 @@
 // stal3d_bench: the performance figures of the ops, printed as BENCH lines (see scripts/bench.sh).
-// Inputs follow cpu_performance.md section 6.2 so the figures compare with the peers measured
-// there (spconv 1.2.1, OpenPCDet, mmcv).
+// Inputs are those the peers (spconv 1.2.1, OpenPCDet, mmcv) were measured on, so the figures
+// compare with theirs.
 
 #include <ATen/ATen.h>
 #include <CLI/CLI.hpp>

@@ -25,7 +25,7 @@ void bench_sim(Report& report) {
     bool timed;
     double typical_points;  // real dataset, full 360-degree frame
   };
-  // KITTI HDL-64E ~120k, Waymo top LiDAR ~150k, nuScenes HDL-32E ~34k per sweep (issue 6); no
+  // KITTI HDL-64E ~120k, Waymo top LiDAR ~150k, nuScenes HDL-32E ~34k per sweep; no
   // reference figure for Lyft: its target is the number of firings.
   const Preset presets[] = {{"kitti_like", true, 120000}, {"waymo_like", true, 150000},
                             {"nuscenes_like", false, 34000}, {"lyft_like", false, 0}};

@@ -1,6 +1,6 @@
 // Sparse-convolution figures: VoxelBackBone8x on the real KITTI frame (wedge x > 0, |y| < x,
 // OpenPCDet KITTI voxelization -> 22,490 voxels, mean-VFE features), the inputs on which spconv
-// 1.2.1's CPU build was measured (cpu_performance.md 6.1-6.2).
+// 1.2.1's CPU build was measured.
 
 #include <ATen/ATen.h>
 #include <ATen/Parallel.h>

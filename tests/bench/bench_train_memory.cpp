@@ -1,4 +1,4 @@
-// The `memory` benchmark group, training half (issue 21): resident memory over a 2,000-step lite
+// The `memory` benchmark group, training half: resident memory over a 2,000-step lite
 // Stage I on simulated frames (batches of 2, a checkpoint every epoch, as a real run writes them).
 // The trainer logs the resident set with every step (`mem/rss_mb`); the figure compares step 200
 // (allocator pools, LibTorch's caches and the loader's prefetch window filled) with the last step.

@@ -1,5 +1,5 @@
 #pragma once
-// The random box sets of the reference measurements (cpu_performance.md 6.2.3): the same
+// The random box sets on which OpenPCDet's and mmcv's IoU and NMS were measured: the same
 // distributions, drawn with std::mt19937_64 instead of numpy's PCG64 stream.
 
 #include <ATen/ATen.h>

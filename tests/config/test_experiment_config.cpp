@@ -135,7 +135,7 @@ TEST(ExperimentConfigs, PrecisionReachesTheModelOptions) {
   fs::current_path(cwd);
 }
 
-// The paper benchmark's rows share one setting (issue 18): the Stage-II schedule, optimizer and
+// The paper benchmark's rows share one setting: the Stage-II schedule, optimizer and
 // pseudo-label rule come from one base, ROS stays in Stage I, and every task overlay turns any row
 // into that task.
 TEST(ExperimentConfigs, PaperRowsShareOneSettingAndOverlaysSwapTheTask) {

@@ -15,7 +15,6 @@
 #include "stal3d/data/collate.h"
 #include "stal3d/data/data_loader.h"
 #include "stal3d/data/dataset.h"
-#include "stal3d/data/joint_loader.h"
 #include "stal3d/ops/voxelize.h"
 
 namespace stal3d::test {
@@ -89,7 +88,11 @@ TEST(Collate, MatchesPerFrameVoxelizationAndPadsBoxes) {
     EXPECT_TRUE(batch.gt_boxes[b].index({keep}).equal(frames[b].gt_boxes));
     EXPECT_TRUE(batch.gt_classes[b].index({keep}).equal(frames[b].gt_classes));
     EXPECT_TRUE(batch.gt_boxes[b].index({keep.logical_not()}).eq(0).all().item<bool>());
+    // The raw points travel with the batch, the frame's own tensor when nothing reorders them.
+    EXPECT_TRUE(batch.points[b].equal(frames[b].points));
+    EXPECT_EQ(batch.points[b].data_ptr(), frames[b].points.data_ptr()) << "a reference, not a copy";
   }
+  ASSERT_EQ(batch.points.size(), 3u);
   EXPECT_EQ(offset, batch.voxels.size(0));
   EXPECT_EQ(batch.gt_boxes.sizes(), (at::IntArrayRef{3, 4, 7}));
   // All-empty frames still give one padding row.
@@ -104,7 +107,7 @@ TEST(Collate, VoxelGridFromTheModelConfig) {
   EXPECT_EQ(train.voxel_size, (std::vector<double>{0.1, 0.1, 0.15}));
   EXPECT_EQ(train.point_cloud_range, (std::vector<double>{-75.2, -75.2, -2.0, 75.2, 75.2, 4.0}));
   EXPECT_EQ(train.max_points_per_voxel, 5);
-  EXPECT_EQ(train.max_voxels, 80000);  // spec 1.1
+  EXPECT_EQ(train.max_voxels, 80000);  // ST3D's DA configs
   EXPECT_EQ(test.max_voxels, 90000);
 }
 
@@ -121,6 +124,13 @@ TEST(Collate, PointShuffleKeepsTheVoxelSet) {
   };
   EXPECT_TRUE(key(a.coords).equal(key(b.coords)));
   EXPECT_EQ(a.num_points.sum().item<int64_t>(), b.num_points.sum().item<int64_t>());
+  // The batch's points are the shuffled ones the voxels were made of: the same rows, reordered.
+  ASSERT_EQ(b.points.size(), 1u);
+  EXPECT_FALSE(b.points[0].equal(frames[0].points));
+  auto rows = [](const at::Tensor& p) {
+    return std::get<0>(at::sort(p.select(1, 0) * 1e6 + p.select(1, 1) * 1e3 + p.select(1, 2)));
+  };
+  EXPECT_TRUE(rows(b.points[0]).equal(rows(frames[0].points)));
 }
 
 TEST(DataLoader, SameSeedSameBatchesForAnyWorkerCount) {
@@ -186,7 +196,7 @@ class CountingDataset : public Dataset {
   std::shared_ptr<Dataset> inner_;
 };
 
-// Issue 21: the loader's queue is bounded. A consumer that stops reading holds at most
+// The loader's queue is bounded. A consumer that stops reading holds at most
 // prefetch_batches batches built ahead of it, whatever the workers could do meanwhile.
 TEST(DataLoader, WorkersStayWithinThePrefetchWindowOfASlowConsumer) {
   auto ds = std::make_shared<CountingDataset>(synthetic_dataset("loader_bound", 12));
@@ -245,46 +255,6 @@ TEST(DataLoader, ErrorsReachTheCaller) {
   EXPECT_TRUE(loader.next().has_value());
   STAL3D_EXPECT_THROWS_WITH(loader.next(), "s1.bin' has 10 bytes");
   EXPECT_TRUE(loader.next().has_value());
-}
-
-TEST(JointLoader, TargetEpochWithCycledSource) {
-  auto src = synthetic_dataset("joint_source", 3), tgt = synthetic_dataset("joint_target", 5);
-  auto src_aug = make_augmentation_pipeline(*src);
-  LoaderOptions so;
-  so.batch_size = 2;
-  so.shuffle = true;
-  so.augment = true;
-  so.seed = 1;
-  so.num_workers = 1;
-  so.voxels = grid();
-  LoaderOptions to = so;
-  to.batch_size = 1;
-  to.augment = false;
-  to.is_target = true;
-  std::vector<std::vector<JointBatch>> runs;
-  for (int rep = 0; rep < 2; ++rep) {
-    DataLoader source(src, so, src_aug), target(tgt, to);
-    JointLoader joint(source, target);
-    joint.set_epoch(2);
-    EXPECT_EQ(joint.num_batches(), 5);
-    std::vector<JointBatch> steps;
-    while (auto s = joint.next()) steps.push_back(std::move(*s));
-    EXPECT_EQ(joint.source_passes(), 3);  // 2 + 2 + 1 source batches
-    runs.push_back(std::move(steps));
-  }
-  ASSERT_EQ(runs[0].size(), 5u);
-  std::set<std::string> targets;
-  for (size_t i = 0; i < 5; ++i) {
-    EXPECT_TRUE(runs[0][i].target.is_target.all().item<bool>());
-    EXPECT_FALSE(runs[0][i].source.is_target.any().item<bool>());
-    expect_equal(runs[0][i].source, runs[1][i].source);
-    expect_equal(runs[0][i].target, runs[1][i].target);
-    targets.insert(runs[0][i].target.frame_ids[0]);
-  }
-  EXPECT_EQ(targets.size(), 5u);
-  // The second source pass is a new draw: other augmentations of the same frames.
-  EXPECT_FALSE(runs[0][0].source.voxels.sizes() == runs[0][2].source.voxels.sizes() &&
-               runs[0][0].source.voxels.equal(runs[0][2].source.voxels));
 }
 
 }  // namespace

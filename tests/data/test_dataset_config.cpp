@@ -1,5 +1,5 @@
 // The shipped dataset configs parse, their augmentation lists validate, and the simulator domains
-// end up on one ground height after shift_coor (spec 3.7).
+// end up on one ground height after shift_coor.
 #include <gtest/gtest.h>
 
 #include <cmath>

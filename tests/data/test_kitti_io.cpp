@@ -33,7 +33,7 @@ TEST(KittiIo, CameraLidarRoundTripOnRealFrames) {
       for (int k = 0; k < 6; ++k) EXPECT_NEAR(back[k], cam[k], 1e-4) << frame << " field " << k;
       EXPECT_NEAR(std::remainder(back[6] - cam[6], 2 * M_PI), 0.0, 1e-9);
       // The centre is raised by h/2 along LiDAR z, which the calibration maps to camera -y up to
-      // the small tilt of Tr_velo_to_cam (spec section 0 adds h/2 in the LiDAR frame).
+      // the small tilt of Tr_velo_to_cam (OpenPCDet's conversion adds h/2 in the LiDAR frame).
       EXPECT_NEAR(calib.lidar_to_rect({lidar[0], lidar[1], lidar[2]}).y(), o.y - o.h / 2, 1e-3);
       EXPECT_EQ(lidar[3], o.l);
       EXPECT_EQ(lidar[4], o.w);

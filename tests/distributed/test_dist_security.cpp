@@ -1,4 +1,4 @@
-// Who may join a distributed job and what it may send (issue 25): SHA-256 / HMAC against the
+// Who may join a distributed job and what it may send: SHA-256 / HMAC against the
 // published test vectors, the sealed shares (a changed payload, another rank's seal, another key or
 // another secret is refused naming the rank), and the authenticated store: the ranks' operations,
 // refusals of processes without the secret (with the reason on their side) while the holders carry

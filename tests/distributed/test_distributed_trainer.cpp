@@ -199,7 +199,7 @@ TEST(DistributedTrainer, AKilledRankStopsTheJobWithAnErrorAndTheJobResumes) {
   EXPECT_TRUE(fs::exists(out + "/report.json"));
 }
 
-// Issue 25: the ranks of `--nproc` meet in a private file store and talk over loopback, so while
+// The ranks of `--nproc` meet in a private file store and talk over loopback, so while
 // the job runs none of its processes has a TCP socket (listening or connected) on an address another
 // machine could reach.
 TEST(DistributedTrainer, LocalRanksListenOnLoopbackOnly) {

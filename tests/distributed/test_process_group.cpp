@@ -120,7 +120,7 @@ TEST(ProcessGroup, ADeadRankMakesTheOtherStopWithAnError) {
   EXPECT_LT(seconds, 60.0);
 }
 
-// Issue 25: a process without the job's secret, or with a wrong one, is refused by the store while
+// A process without the job's secret, or with a wrong one, is refused by the store while
 // the job runs, and the job ends exactly as it does alone.
 TEST(ProcessGroup, StrangersAreRefusedAndTheJobGoesOn) {
   std::vector<float> ref;

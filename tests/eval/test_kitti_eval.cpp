@@ -1,4 +1,4 @@
-// Hand-built scenes whose KITTI AP follows from the protocol on paper (spec section 3): every
+// Hand-built scenes whose KITTI AP follows from the protocol on paper: every
 // expected number below is derived in the comment next to it, not taken from the implementation.
 #include <gtest/gtest.h>
 

@@ -1,4 +1,4 @@
-// Issue 21, full disk: `stal3d train` writing its run folder into a small tmpfs that fills up
+// Full disk: `stal3d train` writing its run folder into a small tmpfs that fills up
 // mid-run stops with an error naming the file it could not write and why, leaves no temporary
 // files and no torn checkpoint behind, and once space is back `--resume` finishes from the last
 // good checkpoint with the weights of an uninterrupted run. Needs root (it mounts the tmpfs);

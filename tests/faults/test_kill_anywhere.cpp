@@ -1,4 +1,4 @@
-// Issue 21, kill anywhere: `stal3d train` (Stage I, then Stage II with pseudo-label rounds, memory
+// Kill anywhere: `stal3d train` (Stage I, then Stage II with pseudo-label rounds, memory
 // bank, BS-AL, SFM and evaluations) is killed with SIGKILL at random moments and started again
 // with --resume until it finishes; every trial must end with the weights and round files of an
 // uninterrupted run. The moments are drawn at random over the run, so kills land in steps,

@@ -1,4 +1,4 @@
-// Target assignment and the anchor-head losses (spec 1.8, 1.10), including the Scale Filtering
+// Target assignment and the anchor-head losses, including the Scale Filtering
 // Module's switches: size terms masked out of the regression, no classification on chosen samples.
 #include <ATen/ATen.h>
 #include <gtest/gtest.h>

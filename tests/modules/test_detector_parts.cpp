@@ -1,5 +1,5 @@
 // Detector pieces of SECOND-IoU: HeightCompression, BaseBEVBackbone, anchors, the residual box
-// coder and direction bins, AnchorHeadSingle (spec sections 1.4-1.9).
+// coder and direction bins, AnchorHeadSingle.
 #include <ATen/ATen.h>
 #include <gtest/gtest.h>
 #include <torch/utils.h>

@@ -48,8 +48,8 @@ TEST_F(IouTest, SquareTurnedByQuarterTurnIsTheSameSquare) {
 TEST_F(IouTest, AnalyticPartialOverlaps) {
   // Shifted by half a side: overlap 2, union 6.
   EXPECT_NEAR(iou_bev({0, 0, 0, 2, 2, 1, 0}, {1, 0, 0, 2, 2, 1, 0}), 1.0 / 3.0, 1e-9);
-  // The reference values that OpenPCDet and mmcv both print for a 4 x 2 box
-  // (cpu_performance.md 6.2.3): offset by 1 m -> 0.6, turned by 90 deg -> 1/3, by 45 deg -> 0.5174.
+  // The reference values that OpenPCDet and mmcv both print for a 4 x 2 box:
+  // offset by 1 m -> 0.6, turned by 90 deg -> 1/3, by 45 deg -> 0.5174.
   EXPECT_NEAR(iou_bev({0, 0, 0, 4, 2, 1, 0}, {1, 0, 0, 4, 2, 1, 0}), 0.6, 1e-9);
   EXPECT_NEAR(iou_bev({0, 0, 0, 4, 2, 1, 0}, {0, 0, 0, 4, 2, 1, kPi / 2}), 1.0 / 3.0, 1e-9);
   EXPECT_NEAR(iou_bev({0, 0, 0, 4, 2, 1, 0}, {0, 0, 0, 4, 2, 1, kPi / 4}), 0.5174, 1e-4);

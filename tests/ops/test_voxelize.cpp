@@ -87,7 +87,7 @@ TEST_F(VoxelizeTest, VoxelIdsFollowFirstAppearanceAndCoordsAreZyx) {
   EXPECT_TRUE(at::equal(num, at::tensor({2, 1}, at::kInt)));
 }
 
-// Reference: a std::map from cell to voxel id, literally the rules of spec 1.1.
+// Reference: a std::map from cell to voxel id, literally the rules of spconv's point_to_voxel.
 std::tuple<std::vector<std::vector<int64_t>>, std::vector<std::array<int, 3>>> naive_voxelize(
     const at::Tensor& p, const std::vector<double>& vs, const std::vector<double>& r, int64_t maxp,
     int64_t maxv) {
@@ -177,7 +177,7 @@ TEST_F(VoxelizeTest, NonFiniteCoordinateInsideAVectorBlockIsReported) {
 
 TEST_F(VoxelizeTest, RealKittiFrameMatchesSpconvCounts) {
   STAL3D_REQUIRE_REAL_DATA("kitti_object");
-  // Counts measured with spconv's Point2Voxel on this frame (cpu_performance.md 6.2.1).
+  // Counts measured with spconv's Point2Voxel on this frame.
   const at::Tensor p =
       io::load_points_bin(real_data("kitti_object/training/velodyne/000000.bin"), 4);
   ASSERT_EQ(p.size(0), 115384);

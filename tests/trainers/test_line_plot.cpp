@@ -10,6 +10,7 @@
 #include <sstream>
 
 #include "stal3d/trainers/logging/metrics_log.h"
+#include "stal3d/trainers/logging/metrics_plots.h"
 #include "stal3d/viz/bitmap_font.h"
 #include "stal3d/viz/line_plot.h"
 #include "support.h"
@@ -155,7 +156,7 @@ TEST(LinePlot, PlotMetricsWritesOnePngPerCurveWithData) {
                   {"pseudo/ignored", 30 - 5 * round}});
     // No eval records: ap.png is skipped.
   }
-  const auto written = viz::plot_metrics(dir + "/metrics.jsonl", dir + "/plots");
+  const auto written = trainers::plot_metrics(dir + "/metrics.jsonl", dir + "/plots");
   ASSERT_EQ(written.size(), 2u);
   EXPECT_EQ(fs::path(written[0]).filename(), "loss.png");
   EXPECT_EQ(fs::path(written[1]).filename(), "pseudo_labels.png");

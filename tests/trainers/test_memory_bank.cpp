@@ -1,4 +1,4 @@
-// The memory ensemble + memory voting (spec 2.4) on hand-made box sets whose 3-D IoUs are known in
+// ST3D's memory ensemble + memory voting on hand-made box sets whose 3-D IoUs are known in
 // closed form (shifted cubes, see pseudo_label_test_utils.h).
 #include <gtest/gtest.h>
 

@@ -80,7 +80,7 @@ void count_twins(const nn::FramePredictions& a, const nn::FramePredictions& b, A
   agreement->twins += (std::get<0>(at::where(same, iou, at::zeros_like(iou)).max(1)) >= 0.9).sum().item<int64_t>();
 }
 
-// The same FP32 checkpoints evaluated in bf16 and in fp32 (issue 20 asks AP_3D Car moderate within
+// The same FP32 checkpoints evaluated in bf16 and in fp32 (bf16 is to keep AP_3D Car moderate within
 // 0.5). The boxes must agree one by one; the AP is a coarse figure on a small set (one box crossing
 // IoU 0.7 moves AP_3D by a point on 60 frames, and one zoo model moved 3 points here while it moved
 // 0.2 on the 200 frames of results/precision_bf16.md), so the median over the six zoo checkpoints

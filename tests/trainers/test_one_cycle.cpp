@@ -1,4 +1,4 @@
-// The one-cycle schedule and AdamOneCycle against the formulas of spec 1.13.
+// The one-cycle schedule and AdamOneCycle against the formulas of OpenPCDet's adam_onecycle.
 #include <ATen/ATen.h>
 #include <gtest/gtest.h>
 

@@ -1,4 +1,4 @@
-// Pseudo-label thresholds (spec 2.3), the round files and the pseudo-label quality measure.
+// Pseudo-label thresholds, the round files and the pseudo-label quality measure.
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 #include <unistd.h>

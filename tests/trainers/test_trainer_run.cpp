@@ -191,7 +191,7 @@ TEST(TrainerRun, KilledRunResumesToTheWeightsOfAnUninterruptedOne) {
   EXPECT_EQ(std::string(std::istreambuf_iterator<char>(r1), {}), std::string(std::istreambuf_iterator<char>(r2), {}));
 }
 
-// Issue 21: a torn or damaged newest checkpoint does not end the run: the resume starts from the
+// A torn or damaged newest checkpoint does not end the run: the resume starts from the
 // newest one that reads back, and says so.
 TEST(TrainerRun, ResumeFallsBackToTheNewestIntactCheckpoint) {
   const config::ExperimentConfig cfg = experiment("stal3d", short_stal3d());

@@ -7,7 +7,7 @@
 //                     "size/Car_dl": 0.31, ...}
 //   {"kind": "epoch", "epoch": 3, "step": 600, "diag/clip_fraction": 0.1, "diag/src/adv": 0.69, ...}
 // Round records also carry "pl_quality/" (precision / recall of the fresh labels and of the bank).
-// plot_metrics (stal3d/viz/line_plot.h) draws the "loss/" terms of step records against "step", the
+// plot_metrics (metrics_plots.h) draws the "loss/" terms of step records against "step", the
 // "ap/" and "size/" values of eval records, the "pseudo/" counts and "pl_quality/" values of round
 // records against "round", and the "diag/" values of epoch records against "epoch".
 

@@ -1,5 +1,5 @@
 #pragma once
-// OpenPCDet's adam_onecycle (fastai one-cycle, spec 1.13): over total_steps iterations, the LR is
+// OpenPCDet's adam_onecycle (fastai one-cycle): over total_steps iterations, the LR is
 // cosine-annealed from lr_max / div_factor up to lr_max during the first int(pct_start * T) steps,
 // then down to lr_max / div_factor / 1e4; Adam's beta1 moves the other way between moms[0] and
 // moms[1]. Weight decay is decoupled ("true" weight decay): every parameter is multiplied by
@@ -13,18 +13,11 @@
 #include <memory>
 #include <vector>
 
+#include "stal3d/config/optimizer_config.h"
+
 namespace stal3d::trainers {
 
-struct OneCycleOptions {
-  double lr_max = 0.003;
-  double div_factor = 10.0;
-  double pct_start = 0.4;
-  std::array<double, 2> moms{0.95, 0.85};
-  double beta2 = 0.99;
-  double weight_decay = 0.01;
-  double grad_norm_clip = 10.0;  // global L2 norm; <= 0 disables
-  int64_t total_steps = 1;
-};
+using OneCycleOptions = config::OptimizerConfig;
 
 // cos annealing from `start` to `end` at fraction `pct`: end + (start - end) / 2 (1 + cos(pi pct)).
 double annealing_cos(double start, double end, double pct);

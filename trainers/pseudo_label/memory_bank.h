@@ -1,5 +1,5 @@
 #pragma once
-// ST3D's memory ensemble + memory voting (`consistency_ensemble`, spec 2.4): each round's fresh
+// ST3D's memory ensemble + memory voting (`consistency_ensemble`): each round's fresh
 // pseudo-labels are merged into the stored ones per class, by 3-D IoU. A match keeps the higher
 // scoring box and resets its counter; a stored box that was not re-detected ages by one round and
 // becomes ignored after `ignore_after` rounds, removed after `remove_after`; fresh boxes matching

@@ -1,5 +1,5 @@
 #pragma once
-// One self-training round (spec 2.3-2.5): the current model labels the whole target training
+// One ST3D self-training round: the current model labels the whole target training
 // split (eval mode, no augmentation, test voxel limits), thresholds split the boxes into positive /
 // ignored / dropped, the memory bank merges them with what it holds, the round is written to
 // ps_label/round_<k>.json, and, where the target has labels (for evaluation only), the precision /

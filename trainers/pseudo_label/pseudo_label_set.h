@@ -1,5 +1,5 @@
 #pragma once
-// The pseudo-labels of one target frame (ST3D's stored rows, spec 2.3): boxes with a signed class
+// The pseudo-labels of one target frame (ST3D's stored rows): boxes with a signed class
 // (negative = ignored: the box blocks the losses around it but is no positive), the NMS score that
 // decides the memory-bank matches, the class and IoU scores kept for analysis, and the memory
 // counter (rounds since the box was last re-detected).

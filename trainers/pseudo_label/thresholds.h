@@ -1,5 +1,5 @@
 #pragma once
-// ST3D's triplet of pseudo-label states (spec 2.3): per predicted box of class c, score < neg[c] is
+// ST3D's triplet of pseudo-label states: per predicted box of class c, score < neg[c] is
 // dropped (background), neg[c] <= score < pos[c] is kept as ignored (class negated), score >= pos[c]
 // is a positive.
 

@@ -6,7 +6,7 @@
 #include <iostream>
 
 #include "stal3d/common/atomic_file.h"
-#include "stal3d/viz/line_plot.h"
+#include "stal3d/trainers/logging/metrics_plots.h"
 
 namespace stal3d::trainers {
 namespace fs = std::filesystem;
@@ -60,7 +60,7 @@ void RunFolder::write_report(const nlohmann::json& report) {
   if (!writer_) return;
   write_file_atomic(path("report.json"), report.dump(2) + "\n");
   try {
-    viz::plot_metrics(path("metrics.jsonl"), path("plots"));
+    plot_metrics(path("metrics.jsonl"), path("plots"));
   } catch (const std::exception& e) {
     say(std::string("plots skipped: ") + e.what());
   }

@@ -15,7 +15,7 @@ class Augmentation {
  public:
   virtual ~Augmentation() = default;
   virtual void apply(Frame& frame, std::mt19937_64& rng) const = 0;
-  // Curriculum update (spec 1.14): multiplies the half-width of the random range about its centre
+  // Curriculum update (ST3D's PROG_AUG): multiplies the half-width of the random range about its centre
   // by `factor` relative to the configured range; steps without such a range ignore it.
   virtual void set_intensity(double /*factor*/) {}
   virtual std::string name() const = 0;

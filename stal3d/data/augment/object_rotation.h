@@ -1,5 +1,5 @@
 #pragma once
-// random_object_rotation (spec 1.14, ST3D rotate_objects): each box with probability `prob` (all
+// random_object_rotation (ST3D rotate_objects): each box with probability `prob` (all
 // [M] draws first, then [M, tries] angles ~ U(range)); the first candidate heading whose box has
 // BEV IoU 0 with every other box is used; the box's points rotate about its centre and points
 // inside exactly one of {old box points, rotated box} are removed. Curriculum: half-width about 0.

@@ -1,5 +1,5 @@
 #pragma once
-// random_object_scaling = ROS (spec 1.14, ST3D scale_pre_object): per box `num_tries` isotropic
+// random_object_scaling = ROS (ST3D scale_pre_object): per box `num_tries` isotropic
 // candidate factors ~ U(range), drawn for all boxes first ([M, tries] row-major); with more than one
 // box the first candidate whose scaled box has BEV IoU 0 with every other box is used (none: the box
 // is left alone). The box's points are scaled in its frame, the centre z rises by (new_h - h) / 2 so

@@ -1,5 +1,5 @@
 #pragma once
-// normalize_object_size = SN (spec 1.14, ST3D normalize_object_size): new (l, w, h) = old +
+// normalize_object_size = SN (ST3D normalize_object_size): new (l, w, h) = old +
 // SIZE_RES of the box's class (|class id|; classes without a residual are left alone); the box's
 // points scale anisotropically by new / old in its frame, the centre z rises by res_h / 2; boxes
 // whose new size would not be positive are dropped; when any residual of the class is > 0, points

@@ -1,5 +1,5 @@
 #pragma once
-// The ordered augmentation list of a dataset config (spec 1.14), e.g.
+// The ordered augmentation list of a dataset config, e.g.
 //   [{"name": "random_world_flip", "axes": ["x", "y"]},
 //    {"name": "random_world_rotation", "angle": [-0.785398, 0.785398]},
 //    {"name": "random_world_scaling", "scale": [0.95, 1.05]},

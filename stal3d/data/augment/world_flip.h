@@ -1,5 +1,5 @@
 #pragma once
-// random_world_flip (spec 1.14): each listed axis independently with p = 0.5.
+// OpenPCDet's random_world_flip: each listed axis independently with p = 0.5.
 //   'x': y <- -y, heading <- -heading;  'y': x <- -x, heading <- -(heading + pi).
 
 #include <vector>

@@ -1,5 +1,5 @@
 #pragma once
-// random_world_rotation (spec 1.14): angle ~ U(range); points and box centres rotate about z,
+// OpenPCDet's random_world_rotation: angle ~ U(range); points and box centres rotate about z,
 // headings += angle. Curriculum: the half-width about 0 scales (symmetric ranges only).
 
 #include "stal3d/data/augment/augmentation.h"
@@ -18,7 +18,7 @@ class WorldRotation : public Augmentation {
   SymmetricRange base_, range_;
 };
 
-// Rotation of points (x, y columns) and boxes about z by `angle` (spec 0 convention).
+// Rotation of points (x, y columns) and boxes about z by `angle`, counter-clockwise (from +x towards +y).
 void rotate_world(Frame& frame, double angle);
 
 }  // namespace stal3d::data::augment

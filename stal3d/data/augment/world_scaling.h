@@ -1,5 +1,5 @@
 #pragma once
-// random_world_scaling (spec 1.14): s ~ U(range), skipped (no draw) when the range is narrower than
+// OpenPCDet's random_world_scaling: s ~ U(range), skipped (no draw) when the range is narrower than
 // 1e-3; xyz and box [:6] times s. Curriculum: the half-width about 1 scales.
 
 #include "stal3d/data/augment/augmentation.h"
