@@ -23,6 +23,8 @@ target_sources(stal3d PRIVATE
   distributed/dist_options.cpp
   distributed/hmac_sha256.cpp
   distributed/job_secret.cpp
+  distributed/auth_store_wire.cpp
+  distributed/auth_store_server.cpp
   distributed/auth_store.cpp
   distributed/process_group.cpp
   distributed/local_launcher.cpp

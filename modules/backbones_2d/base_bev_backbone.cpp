@@ -113,10 +113,13 @@ void BaseBEVBackboneImpl::reset() {
   }
 }
 
+int64_t bev_output_channels(const std::vector<int64_t>& num_filters, const std::vector<int64_t>& num_upsample_filters) {
+  if (num_upsample_filters.empty()) return num_filters.back();
+  return std::accumulate(num_upsample_filters.begin(), num_upsample_filters.end(), int64_t{0});
+}
+
 int64_t BaseBEVBackboneImpl::output_channels() const {
-  const auto& up = options.num_upsample_filters();
-  if (up.empty()) return options.num_filters().back();
-  return std::accumulate(up.begin(), up.end(), int64_t{0});
+  return bev_output_channels(options.num_filters(), options.num_upsample_filters());
 }
 
 at::Tensor BaseBEVBackboneImpl::forward(const at::Tensor& spatial_features) {

@@ -24,6 +24,10 @@ struct BaseBEVBackboneOptions {
   TORCH_ARG(std::vector<int64_t>, num_upsample_filters) = std::vector<int64_t>{256, 256};
 };
 
+// The channels of the concatenated BEV map: the sum of the upsampling filters, or the last level's
+// filters without upsampling.
+int64_t bev_output_channels(const std::vector<int64_t>& num_filters, const std::vector<int64_t>& num_upsample_filters);
+
 //   BaseBEVBackbone bev(BaseBEVBackboneOptions(256));   // [B, 256, 188, 188] -> [B, 512, 188, 188]
 class BaseBEVBackboneImpl : public torch::nn::Cloneable<BaseBEVBackboneImpl> {
  public:

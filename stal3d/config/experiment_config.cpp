@@ -194,13 +194,12 @@ ExperimentConfig parse_experiment_config(const nlohmann::json& json, const std::
     c.adapt.target_augment = a.get<bool>("target_augment", c.adapt.target_augment);
     c.adapt.dsnorm = a.get<bool>("dsnorm", c.adapt.dsnorm);
     if (a.has("adversarial")) {
-      (void)a.object("adversarial");  // validated by the adversarial parser when the run is built
-      c.adapt.adversarial = json["adapt"]["adversarial"];
+      const nn::SecondIoUOptions& m = c.model.model;
+      c.adapt.adversarial = parse_adversarial_config(
+          a.object("adversarial"), nn::bev_output_channels(m.bev_num_filters(), m.bev_num_upsample_filters()),
+          nn::anchors_per_location(m.classes()));
     }
-    if (a.has("sfm")) {
-      (void)a.object("sfm");
-      c.adapt.sfm = json["adapt"]["sfm"];
-    }
+    if (a.has("sfm")) c.adapt.sfm = parse_sfm_config(a.object("sfm"));
     a.finish();
     TORCH_CHECK(c.adapt.epochs >= 1, a.path(), ".epochs: must be >= 1");
     TORCH_CHECK(c.adapt.batch_size >= 1, a.path(), ".batch_size: must be >= 1");

@@ -9,9 +9,11 @@
 #include <nlohmann/json.hpp>
 
 #include <array>
+#include <optional>
 #include <string>
 #include <vector>
 
+#include "stal3d/config/adversarial_config.h"
 #include "stal3d/config/model_config.h"
 #include "stal3d/config/optimizer_config.h"
 #include "stal3d/data/dataset_config.h"
@@ -88,8 +90,10 @@ struct AdaptConfig {
   DomainLossConfig target{true, 1.0, 1.0, 1.0, 1.0};
   bool target_augment = true;     // the target dataset's augmentation list applies to target batches
   bool dsnorm = false;            // ST3D++ domain-specific BatchNorm statistics
-  nlohmann::json adversarial;     // null = no adversarial alignment; else the module's options
-  nlohmann::json sfm;             // null = no scale filtering; else per-domain switches
+  // The adversarial alignment's options (none: no alignment), checked at load time against the
+  // model's BEV channels and anchors.
+  std::optional<nn::AdversarialAlignmentOptions> adversarial;
+  std::optional<SfmConfig> sfm;   // none: no scale filtering
 };
 
 struct EvalConfig {

@@ -91,11 +91,29 @@ TEST(ExperimentConfigs, StalThreeDHasTheSfmAndAdversarialBlocksAndTheirDefaults)
   EXPECT_EQ(c.name, "stal3d");
   EXPECT_TRUE(c.adapt.enabled);
   EXPECT_DOUBLE_EQ(c.adapt.optim.lr_max, 0.0015);  // the paper's self-training LR
-  EXPECT_FALSE(c.adapt.adversarial.is_null());
-  EXPECT_EQ(c.adapt.sfm["target"]["cls"], false);
+  ASSERT_TRUE(c.adapt.adversarial.has_value());
+  // Typed when loaded, for the model's BEV map (the channels the built detector has).
+  EXPECT_EQ(c.adapt.adversarial->classifier().in_channels(),
+            nn::SecondIoU(c.model.model)->backbone_2d->output_channels());
+  ASSERT_TRUE(c.adapt.sfm.has_value());
+  EXPECT_FALSE(c.adapt.sfm->target.cls);
+  EXPECT_TRUE(c.adapt.sfm->target.size_filter);
   EXPECT_EQ(c.source.dataset.class_names, (std::vector<std::string>{"Car", "Pedestrian", "Cyclist"}));
   EXPECT_EQ(c.pretrain.epochs, 0);
   EXPECT_TRUE(c.adapt.pseudo_label.memory_voting);
+}
+
+// The adapt block's adversarial and SFM parts are checked when the config is loaded, before any
+// data is read or weights are built, naming the file and the key path.
+TEST(ExperimentConfigs, AdversarialAndSfmBlocksAreCheckedAtLoadTime) {
+  const fs::path cwd = fs::current_path();
+  fs::current_path(STAL3D_SOURCE_DIR);
+  const std::string path = "configs/experiments/stal3d.json";
+  STAL3D_EXPECT_THROWS_WITH(config::load_experiment_config(path, {"adapt.adversarial.topk=1.5"}),
+                            "adapt.adversarial");
+  STAL3D_EXPECT_THROWS_WITH(config::load_experiment_config(path, {"adapt.adversarial.bogus=1"}), "bogus");
+  STAL3D_EXPECT_THROWS_WITH(config::load_experiment_config(path, {"adapt.sfm.target.size=true"}), "adapt.sfm.target");
+  fs::current_path(cwd);
 }
 
 TEST(ExperimentConfigs, ErrorsNameTheFileAndTheKey) {
@@ -183,7 +201,7 @@ TEST(ExperimentConfigs, PaperRowsShareOneSettingAndOverlaysSwapTheTask) {
   EXPECT_EQ(n2k.source.dataset.root, "data/paper/sim_nuscenes");
   EXPECT_EQ(n2k.source.dataset.class_names, base.source.dataset.class_names) << "the row's class list survives";
   EXPECT_EQ(n2k.target.max_val_frames, 7);
-  EXPECT_FALSE(n2k.adapt.sfm.is_null());
+  EXPECT_TRUE(n2k.adapt.sfm.has_value());
   int64_t overlays = 0;
   for (const auto& e : fs::directory_iterator("configs/experiments/paper/tasks")) {
     SCOPED_TRACE(e.path().string());

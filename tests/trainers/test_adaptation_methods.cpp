@@ -31,19 +31,19 @@ std::vector<std::string> names(const trainers::AdaptationMethods& methods) {
 TEST(AdaptationMethods, TheAdaptBlockDecidesTheEntriesInAFixedOrder) {
   const config::ExperimentConfig stal3d = experiment("stal3d");
   nn::SecondIoU model(stal3d.model.model);
-  EXPECT_EQ(names(trainers::make_adaptation_methods(stal3d, model)), (std::vector<std::string>{"adversarial", "sfm"}));
-  EXPECT_EQ(names(trainers::make_adaptation_methods(experiment("st3d_pp"), model)), (std::vector<std::string>{"dsnorm"}));
-  EXPECT_TRUE(trainers::make_adaptation_methods(experiment("source_only"), model).empty());
+  EXPECT_EQ(names(trainers::make_adaptation_methods(stal3d.adapt)), (std::vector<std::string>{"adversarial", "sfm"}));
+  EXPECT_EQ(names(trainers::make_adaptation_methods(experiment("st3d_pp").adapt)), (std::vector<std::string>{"dsnorm"}));
+  EXPECT_TRUE(trainers::make_adaptation_methods(experiment("source_only").adapt).empty());
   EXPECT_TRUE(
-      trainers::make_adaptation_methods(experiment("stal3d", {"adapt.enabled=false", "pretrain.epochs=1"}), model).empty());
-  EXPECT_EQ(names(trainers::make_adaptation_methods(experiment("stal3d", {"adapt.dsnorm=true"}), model)),
+      trainers::make_adaptation_methods(experiment("stal3d", {"adapt.enabled=false", "pretrain.epochs=1"}).adapt).empty());
+  EXPECT_EQ(names(trainers::make_adaptation_methods(experiment("stal3d", {"adapt.dsnorm=true"}).adapt)),
             (std::vector<std::string>{"adversarial", "dsnorm", "sfm"}));
 }
 
 TEST(AdaptationMethods, TheAdversarialEntryTrainsWithTheDetectorButAlignsOnlyInStageTwo) {
   const config::ExperimentConfig cfg = experiment("stal3d");
   nn::SecondIoU model(cfg.model.model);
-  trainers::AdaptationMethods methods = trainers::make_adaptation_methods(cfg, model);
+  trainers::AdaptationMethods methods = trainers::make_adaptation_methods(cfg.adapt);
   trainers::AdaptationMethod& adv = *methods.at(0);
   ASSERT_EQ(adv.name(), "adversarial");
   EXPECT_FALSE(adv.parameters().empty());
@@ -116,7 +116,7 @@ TEST(AdaptationMethods, DsNormKeepsBothDomainsInTheCheckpointAndSavesTheTargetSt
 TEST(AdaptationMethods, SfmSetsTheMasksWhenStageTwoStarts) {
   const config::ExperimentConfig cfg = experiment("stal3d");
   nn::SecondIoU model(cfg.model.model);
-  trainers::AdaptationMethods methods = trainers::make_adaptation_methods(cfg, model);
+  trainers::AdaptationMethods methods = trainers::make_adaptation_methods(cfg.adapt);
   trainers::AdaptationMethod& sfm = *methods.at(1);
   ASSERT_EQ(sfm.name(), "sfm");
   EXPECT_EQ(model->options.target_code_weights(), (nn::CodeWeights{1, 1, 1, 1, 1, 1, 1})) << "Stage I keeps every term";

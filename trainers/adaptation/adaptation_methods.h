@@ -11,7 +11,7 @@ namespace stal3d::trainers {
 
 using AdaptationMethods = std::vector<std::unique_ptr<AdaptationMethod>>;
 
-// Empty when adaptation is off. Config errors name the experiment and the key path.
-AdaptationMethods make_adaptation_methods(const config::ExperimentConfig& cfg, const nn::SecondIoU& model);
+// Empty when adaptation is off. The blocks were checked when the config was loaded.
+AdaptationMethods make_adaptation_methods(const config::AdaptConfig& adapt);
 
 }  // namespace stal3d::trainers

@@ -44,6 +44,8 @@ class AuthStoreServer {
   void accept_loop();
   void serve(int fd, std::string peer);
   std::string handle(const std::string& request);
+  bool wait_for_keys(std::unique_lock<std::mutex>& lock, const std::vector<std::string>& keys, int64_t timeout_ms);
+  std::string compare_set(const std::string& key, const std::string& expected, const std::string& desired);
 
   std::string secret_;
   int listen_fd_ = -1;

@@ -94,28 +94,21 @@ std::string private_dir() {
   return templ;
 }
 
-int launch_local_ranks(const std::vector<std::string>& argv, const LaunchOptions& o) {
-  TORCH_CHECK(o.nproc >= 1, "--nproc must be >= 1, got ", o.nproc);
-  TORCH_CHECK(o.threads_per_rank >= 1, "launch_local_ranks: threads per rank must be >= 1");
-  const std::vector<std::string> args = rank_argv(argv, o.threads_per_rank);
+namespace {
+
+// Rank r runs the same command line with the rendezvous in its environment.
+std::vector<pid_t> fork_ranks(const std::vector<std::string>& args, int nproc, const std::string& store,
+                              const std::string& token) {
   std::vector<char*> cargs;
   for (const std::string& a : args) cargs.push_back(const_cast<char*>(a.c_str()));
   cargs.push_back(nullptr);
-  // The rendezvous is a file store in a private folder and Gloo runs on loopback: the job opens no
-  // port outside this machine. The ranks share a fresh secret that seals their exchanges.
-  const std::string dir = private_dir();
-  const std::string store = dir + "/store";
-  const std::string token = to_hex(sha256(random_bytes(32)));
-  std::cout << "stal3d: launching " << o.nproc << " ranks (rendezvous: a private file store in " << dir
-            << ", collectives on loopback), " << o.threads_per_rank << " threads each" << std::endl;
-
   std::vector<pid_t> pids;
-  for (int r = 0; r < o.nproc; ++r) {
+  for (int r = 0; r < nproc; ++r) {
     const pid_t pid = ::fork();
     TORCH_CHECK(pid >= 0, "launch_local_ranks: fork failed for rank ", r);
     if (pid == 0) {
       ::setenv("RANK", std::to_string(r).c_str(), 1);
-      ::setenv("WORLD_SIZE", std::to_string(o.nproc).c_str(), 1);
+      ::setenv("WORLD_SIZE", std::to_string(nproc).c_str(), 1);
       ::setenv("MASTER_ADDR", "127.0.0.1", 1);
       ::setenv("STAL3D_DIST_STORE_FILE", store.c_str(), 1);
       ::setenv("STAL3D_DIST_TOKEN", token.c_str(), 1);
@@ -125,7 +118,12 @@ int launch_local_ranks(const std::vector<std::string>& argv, const LaunchOptions
     }
     pids.push_back(pid);
   }
+  return pids;
+}
 
+// Waits for every rank; `grace_s` after the first failure the ranks still running are terminated.
+// Returns the first failure's exit code (0 when all succeeded).
+int wait_for_ranks(const std::vector<pid_t>& pids, double grace_s) {
   int first_failure = 0;
   std::vector<bool> done(pids.size(), false);
   size_t running = pids.size();
@@ -150,10 +148,10 @@ int launch_local_ranks(const std::vector<std::string>& argv, const LaunchOptions
       continue;
     }
     if (!terminated && first_failure != 0 &&
-        std::chrono::steady_clock::now() - failed_at > std::chrono::duration<double>(o.grace_s)) {
+        std::chrono::steady_clock::now() - failed_at > std::chrono::duration<double>(grace_s)) {
       for (size_t r = 0; r < pids.size(); ++r) {
         if (!done[r]) {
-          std::cerr << "stal3d: rank " << r << " still running " << o.grace_s << " s after a failure; terminating it"
+          std::cerr << "stal3d: rank " << r << " still running " << grace_s << " s after a failure; terminating it"
                     << std::endl;
           ::kill(pids[r], SIGTERM);
         }
@@ -162,6 +160,22 @@ int launch_local_ranks(const std::vector<std::string>& argv, const LaunchOptions
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(50));
   }
+  return first_failure;
+}
+
+}  // namespace
+
+int launch_local_ranks(const std::vector<std::string>& argv, const LaunchOptions& o) {
+  TORCH_CHECK(o.nproc >= 1, "--nproc must be >= 1, got ", o.nproc);
+  TORCH_CHECK(o.threads_per_rank >= 1, "launch_local_ranks: threads per rank must be >= 1");
+  const std::vector<std::string> args = rank_argv(argv, o.threads_per_rank);
+  // The rendezvous is a file store in a private folder and Gloo runs on loopback: the job opens no
+  // port outside this machine. The ranks share a fresh secret that seals their exchanges.
+  const std::string dir = private_dir();
+  const std::string token = to_hex(sha256(random_bytes(32)));
+  std::cout << "stal3d: launching " << o.nproc << " ranks (rendezvous: a private file store in " << dir
+            << ", collectives on loopback), " << o.threads_per_rank << " threads each" << std::endl;
+  const int first_failure = wait_for_ranks(fork_ranks(args, o.nproc, dir + "/store", token), o.grace_s);
   std::error_code ec;
   std::filesystem::remove_all(dir, ec);
   return first_failure;

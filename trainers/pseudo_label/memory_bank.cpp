@@ -17,21 +17,42 @@ PseudoBoxes clone(const PseudoBoxes& p) {
 }
 
 // consistency_ensemble for the boxes of one class.
-PseudoBoxes merge_class(const PseudoBoxes& a, const PseudoBoxes& b, const MemoryBankOptions& o, MergeStats& st) {
-  if (b.empty()) {
-    // The reference's early return: everything ages, nothing is ignored or removed here (unless
-    // vote_on_empty).
-    PseudoBoxes out = clone(a);
-    out.counters += 1;
-    st.missed += a.size();
-    if (!o.vote_on_empty || !o.voting || out.empty()) return out;
-    const at::Tensor aged = out.counters.ge(o.ignore_after).logical_and(out.classes.gt(0));
-    st.aged_ignored += aged.logical_and(out.counters.lt(o.remove_after)).sum().item<int64_t>();
-    out.classes = at::where(aged, -out.classes, out.classes);
-    const at::Tensor keep = out.counters.lt(o.remove_after);
-    st.removed += out.size() - keep.sum().item<int64_t>();
-    return out.index_select(keep.nonzero().view({-1}));
+// A round without fresh boxes of the class. The reference returns early: everything ages, nothing
+// is ignored or removed here (unless vote_on_empty).
+PseudoBoxes age_all(const PseudoBoxes& a, const MemoryBankOptions& o, MergeStats& st) {
+  PseudoBoxes out = clone(a);
+  out.counters += 1;
+  st.missed += a.size();
+  if (!o.vote_on_empty || !o.voting || out.empty()) return out;
+  const at::Tensor aged = out.counters.ge(o.ignore_after).logical_and(out.classes.gt(0));
+  st.aged_ignored += aged.logical_and(out.counters.lt(o.remove_after)).sum().item<int64_t>();
+  out.classes = at::where(aged, -out.classes, out.classes);
+  const at::Tensor keep = out.counters.lt(o.remove_after);
+  st.removed += out.size() - keep.sum().item<int64_t>();
+  return out.index_select(keep.nonzero().view({-1}));
+}
+
+// Memory voting over the bank's rows after matching: a box missed remove_after rounds in a row goes,
+// one missed ignore_after rounds becomes ignored (negative class). Returns the rows kept.
+std::vector<int64_t> vote(int64_t n, const int64_t* counter, int64_t* cls, const MemoryBankOptions& o,
+                          MergeStats& st) {
+  std::vector<int64_t> keep;
+  for (int64_t i = 0; i < n; ++i) {
+    if (o.voting && counter[i] >= o.remove_after) {
+      ++st.removed;
+      continue;
+    }
+    if (o.voting && counter[i] >= o.ignore_after && cls[i] > 0) {
+      cls[i] = -cls[i];
+      ++st.aged_ignored;
+    }
+    keep.push_back(i);
   }
+  return keep;
+}
+
+PseudoBoxes merge_class(const PseudoBoxes& a, const PseudoBoxes& b, const MemoryBankOptions& o, MergeStats& st) {
+  if (b.empty()) return age_all(a, o, st);
   if (a.empty()) {
     st.added += b.size();
     return clone(b);
@@ -55,8 +76,6 @@ PseudoBoxes merge_class(const PseudoBoxes& a, const PseudoBoxes& b, const Memory
   float* iou_score = out.iou_scores.data_ptr<float>();
   int64_t* counter = out.counters.data_ptr<int64_t>();
   const float* b_box = bc.boxes.data_ptr<float>();
-
-  std::vector<int64_t> keep;
   for (int64_t i = 0; i < n; ++i) {
     if (ia[i] >= o.iou_thresh) {
       const int64_t j = ja[i];
@@ -76,17 +95,7 @@ PseudoBoxes merge_class(const PseudoBoxes& a, const PseudoBoxes& b, const Memory
       ++st.missed;
     }
   }
-  for (int64_t i = 0; i < n; ++i) {
-    if (o.voting && counter[i] >= o.remove_after) {
-      ++st.removed;
-      continue;
-    }
-    if (o.voting && counter[i] >= o.ignore_after && cls[i] > 0) {
-      cls[i] = -cls[i];
-      ++st.aged_ignored;
-    }
-    keep.push_back(i);
-  }
+  const std::vector<int64_t> keep = vote(n, counter, cls, o, st);
   std::vector<int64_t> added;
   for (int64_t j = 0; j < m; ++j)
     if (ib[j] < o.iou_thresh) added.push_back(j);

@@ -60,7 +60,7 @@ void run_step(TrainingRun& r, StageRun& run, const EpochPlan& plan, int64_t epoc
   StepTerms terms;
   for (int64_t m = 0; m < plan.micro_batches; ++m)
     plan.micro_batch(epoch, r.replicas.micro_batch_generator(r.cfg.seed, r.run_step + 1, m), frac, terms);
-  r.replicas.average_gradients(r.trainable(), terms);
+  if (r.replicas.distributed()) r.replicas.average_gradients(r.trainable(), terms);
   const double lr = run.optimizer->schedule().lr(run.state.global_step);
   const double gnorm = run.optimizer->step(run.state.global_step);
   record_step(r, run, epoch, lr, gnorm, terms);

@@ -47,7 +47,7 @@ void TrainingRun::prepare() {
   at::manual_seed(static_cast<uint64_t>(cfg.seed));
   model = nn::SecondIoU(cfg.model.model);
   model_json = config::load_json_file(cfg.model_path);
-  methods = make_adaptation_methods(cfg, model);  // after the model: same initial weights for a seed
+  methods = make_adaptation_methods(cfg.adapt);  // after the model: same initial weights for a seed
 
   if (cfg.pretrain.epochs > 0 || (cfg.adapt.enabled && cfg.adapt.source.use))
     source_train = open_split(cfg.source, cfg.source.train_split, cfg.source.max_train_frames);
