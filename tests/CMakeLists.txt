@@ -76,6 +76,7 @@ stal3d_add_test_suite(stal3d_trainer_tests
   trainers/test_line_plot.cpp
   trainers/test_trainer_run.cpp
   trainers/test_adaptation_methods.cpp
+  trainers/test_run_folder.cpp
   trainers/test_experiment_smoke.cpp)
 target_include_directories(stal3d_trainer_tests PRIVATE ${STAL3D_STB_INCLUDE_DIR})
 target_link_libraries(stal3d_trainer_tests PRIVATE ${STAL3D_STB_LIBRARY})

@@ -130,24 +130,44 @@ void ProcessGroup::broadcast(const std::vector<at::Tensor>& tensors) {
   }
 }
 
-AllReduceStats ProcessGroup::average_gradients(const std::vector<at::Tensor>& parameters) {
-  const auto t0 = std::chrono::steady_clock::now();
-  AllReduceStats stats;
-  // Bucket k holds a run of consecutive parameters of one dtype, about bucket_bytes long.
-  struct Slot { size_t bucket; int64_t offset; };
-  std::vector<Slot> slots(parameters.size());
+namespace {
+
+// Bucket k holds a run of consecutive parameters of one dtype, about bucket_bytes long.
+struct BucketLayout {
+  struct Slot {
+    size_t bucket;
+    int64_t offset;
+  };
+  std::vector<Slot> slots;                                 // per parameter
   std::vector<std::pair<at::ScalarType, int64_t>> shapes;  // per bucket: dtype, elements
+};
+
+BucketLayout plan_buckets(const std::vector<at::Tensor>& parameters, int64_t bucket_bytes) {
+  BucketLayout l;
+  l.slots.resize(parameters.size());
+  auto& shapes = l.shapes;
   for (size_t i = 0; i < parameters.size(); ++i) {
     const at::Tensor& p = parameters[i];
     const int64_t bytes = p.numel() * static_cast<int64_t>(p.element_size());
     if (shapes.empty() || shapes.back().first != p.scalar_type() ||
         (shapes.back().second > 0 &&
-         (shapes.back().second * static_cast<int64_t>(p.element_size()) + bytes) > options_.bucket_bytes)) {
+         (shapes.back().second * static_cast<int64_t>(p.element_size()) + bytes) > bucket_bytes)) {
       shapes.emplace_back(p.scalar_type(), 0);
     }
-    slots[i] = {shapes.size() - 1, shapes.back().second};
+    l.slots[i] = {shapes.size() - 1, shapes.back().second};
     shapes.back().second += p.numel();
   }
+  return l;
+}
+
+}  // namespace
+
+AllReduceStats ProcessGroup::average_gradients(const std::vector<at::Tensor>& parameters) {
+  const auto t0 = std::chrono::steady_clock::now();
+  AllReduceStats stats;
+  const BucketLayout layout = plan_buckets(parameters, options_.bucket_bytes);
+  const auto& slots = layout.slots;
+  const auto& shapes = layout.shapes;
   std::vector<at::Tensor>& buffers = impl_->buckets;
   if (buffers.size() != shapes.size()) buffers.assign(shapes.size(), at::Tensor());
   for (size_t b = 0; b < shapes.size(); ++b) {

@@ -2,6 +2,8 @@
 
 #include <c10/util/Exception.h>
 
+#include <cerrno>
+#include <cstring>
 #include <filesystem>
 #include <iostream>
 
@@ -28,7 +30,14 @@ RunFolder::RunFolder(std::string dir, bool writer, bool resume, const nlohmann::
 void RunFolder::say(const std::string& line) {
   if (!writer_) return;
   std::cout << line << std::endl;
-  if (log_) log_ << line << std::endl;
+  if (!log_.is_open() || log_lost_) return;
+  log_ << line << std::endl;
+  if (log_) return;
+  // The log is a copy of what was printed: a failed write (a full disk) must not stop the run,
+  // which stops on its own when a checkpoint or metrics write fails, but it must not pass unseen.
+  log_lost_ = true;
+  std::cerr << "warning: writing to " << path("log.txt") << " failed (" << std::strerror(errno)
+            << "); from here on the log has only what is printed" << std::endl;
 }
 
 void RunFolder::append_metrics(const nlohmann::json& line) {

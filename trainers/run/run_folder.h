@@ -46,6 +46,7 @@ class RunFolder {
   bool writer_;
   std::unique_ptr<RunLock> lock_;
   std::ofstream log_;
+  bool log_lost_ = false;  // a write to log.txt failed (warned once)
   std::unique_ptr<MetricsLog> metrics_;
   std::unique_ptr<TensorBoardMirror> tensorboard_;
 };
