@@ -98,6 +98,7 @@ DetectorOutput SecondIoUImpl::forward(const Batch& batch) {
   out.cls_map = head.cls_map;
   out.cls_preds = head.cls_preds;
   out.box_preds = head.box_preds;
+  out.anchors = dense_head->anchors;
   mark("decode");
   const at::Tensor boxes = dense_head->decode(head);
   if (is_training()) {

@@ -77,6 +77,7 @@ struct DetectorOutput {
   at::Tensor cls_map;                          // [B, A * num_class, H, W] raw anchor class logits
   at::Tensor cls_preds;                        // [B, H * W * A, num_class] the same logits, per anchor
   at::Tensor box_preds;                        // [B, H * W * A, 7] box residuals (RG_AL reads them)
+  at::Tensor anchors;                          // [H * W * A, 7] the anchors box_preds are residuals of
 };
 
 //   SecondIoU model(SecondIoUOptions(3, {0.1, 0.1, 0.15}, {-75.2, -75.2, -2, 75.2, 75.2, 4}, {car}));

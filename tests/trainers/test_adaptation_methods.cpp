@@ -56,7 +56,8 @@ TEST(AdaptationMethods, TheAdversarialEntryTrainsWithTheDetectorButAlignsOnlyInS
   nn::DetectorOutput out;
   out.spatial_features_2d = at::randn({2, c, 6, 6}, at::requires_grad());
   out.cls_map = at::randn({2, a * model->dense_head->num_class(), 6, 6});
-  const trainers::DomainPass pass{batch, out, model, true, 0.5};
+  out.anchors = model->dense_head->anchors;
+  const trainers::DomainPass pass{batch, out, true, 0.5};
   EXPECT_FALSE(adv.loss(pass).loss.defined()) << "Stage I: no alignment";
   adv.start_adaptation(model);
   const trainers::MethodLoss l = adv.loss(pass);

@@ -22,8 +22,7 @@ namespace stal3d::trainers {
 // One domain's forward in Stage II, as a method sees it.
 struct DomainPass {
   const nn::Batch& batch;
-  const nn::DetectorOutput& output;
-  const nn::SecondIoU& model;
+  const nn::DetectorOutput& output;  // what the detector gives the methods: BEV map, logits, anchors
   bool target = false;   // the batch is from the target domain
   double progress = 0;   // share of the stage's steps done, in [0, 1]
 };

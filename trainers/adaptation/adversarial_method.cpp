@@ -10,7 +10,7 @@ MethodLoss AdversarialMethod::loss(const DomainPass& pass) {
   in.cls_map = pass.output.cls_map;
   in.cls_preds = pass.output.cls_preds;
   in.box_preds = pass.output.box_preds;
-  in.anchors = pass.model->dense_head->anchors;
+  in.anchors = pass.output.anchors;
   in.is_target = pass.batch.is_target;
   in.progress = pass.progress;
   const nn::AlignmentOutput adv = module_->forward(in);

@@ -109,7 +109,7 @@ void domain_pass(TrainingRun& r, const nn::Batch& batch, const PassPlan& plan, S
     }
   }
   if (plan.adapting) {
-    const DomainPass pass{batch, out, r.model, target, plan.progress};
+    const DomainPass pass{batch, out, target, plan.progress};
     for (const auto& m : r.methods) {
       const MethodLoss added = m->loss(pass);
       for (const auto& [name, value] : added.logged) terms[plan.prefix + name] += value * plan.scale;
