@@ -28,6 +28,13 @@ std::vector<std::string> names(const trainers::AdaptationMethods& methods) {
   return n;
 }
 
+// STAL3D's experiment, a detector of its model and the methods its adapt block makes.
+struct Stal3dRun {
+  config::ExperimentConfig cfg = experiment("stal3d");
+  nn::SecondIoU model{cfg.model.model};
+  trainers::AdaptationMethods methods = trainers::make_adaptation_methods(cfg.adapt);
+};
+
 TEST(AdaptationMethods, TheAdaptBlockDecidesTheEntriesInAFixedOrder) {
   const config::ExperimentConfig stal3d = experiment("stal3d");
   nn::SecondIoU model(stal3d.model.model);
@@ -41,10 +48,9 @@ TEST(AdaptationMethods, TheAdaptBlockDecidesTheEntriesInAFixedOrder) {
 }
 
 TEST(AdaptationMethods, TheAdversarialEntryTrainsWithTheDetectorButAlignsOnlyInStageTwo) {
-  const config::ExperimentConfig cfg = experiment("stal3d");
-  nn::SecondIoU model(cfg.model.model);
-  trainers::AdaptationMethods methods = trainers::make_adaptation_methods(cfg.adapt);
-  trainers::AdaptationMethod& adv = *methods.at(0);
+  Stal3dRun run;
+  nn::SecondIoU& model = run.model;
+  trainers::AdaptationMethod& adv = *run.methods.at(0);
   ASSERT_EQ(adv.name(), "adversarial");
   EXPECT_FALSE(adv.parameters().empty());
   ASSERT_NE(adv.module(), nullptr);
@@ -115,10 +121,9 @@ TEST(AdaptationMethods, DsNormKeepsBothDomainsInTheCheckpointAndSavesTheTargetSt
 }
 
 TEST(AdaptationMethods, SfmSetsTheMasksWhenStageTwoStarts) {
-  const config::ExperimentConfig cfg = experiment("stal3d");
-  nn::SecondIoU model(cfg.model.model);
-  trainers::AdaptationMethods methods = trainers::make_adaptation_methods(cfg.adapt);
-  trainers::AdaptationMethod& sfm = *methods.at(1);
+  Stal3dRun run;
+  nn::SecondIoU& model = run.model;
+  trainers::AdaptationMethod& sfm = *run.methods.at(1);
   ASSERT_EQ(sfm.name(), "sfm");
   EXPECT_EQ(model->options.target_code_weights(), (nn::CodeWeights{1, 1, 1, 1, 1, 1, 1})) << "Stage I keeps every term";
   EXPECT_TRUE(model->options.target_cls_loss());
