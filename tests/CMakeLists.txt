@@ -88,6 +88,7 @@ stal3d_configure_target(stal3d_dist_worker)
 stal3d_use_torch_pch(stal3d_dist_worker)
 target_include_directories(stal3d_dist_worker PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(stal3d_dist_worker PRIVATE stal3d)
+target_compile_definitions(stal3d_dist_worker PRIVATE STAL3D_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 stal3d_add_test_suite(stal3d_dist_tests
   distributed/test_process_group.cpp
   distributed/test_dist_security.cpp

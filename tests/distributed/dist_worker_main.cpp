@@ -7,6 +7,8 @@
 //                                        STAL3D_DIST_TOKEN it has (maybe none); must be refused
 //   stal3d_dist_worker sync_stranger ... sync, but rank 0 (the store's host) stays until the
 //                                        probe is done, so the probe cannot arrive after the job
+//   stal3d_dist_worker dsnorm <out_dir>  DSNorm's held (inactive-domain) statistics averaged over
+//                                        the ranks: rank r's are r + 1, its live ones 10 (r + 1)
 // Results go to <out_dir>/rank<r>.*; exit status 0 = the scenario ran as designed.
 
 #include <ATen/ATen.h>
@@ -24,6 +26,9 @@
 
 #include "distributed/toy_problem.h"
 #include "stal3d/common/runtime.h"
+#include "stal3d/config/model_config.h"
+#include "stal3d/trainers/adaptation/dsnorm_method.h"
+#include "stal3d/trainers/distributed/replicas.h"
 #include "stal3d/trainers/distributed/auth_store.h"
 #include "stal3d/trainers/distributed/job_secret.h"
 #include "stal3d/trainers/distributed/process_group.h"
@@ -49,6 +54,39 @@ void step(trainers::dist::ProcessGroup& pg, toy::Params& p, trainers::AdamOneCyc
       .backward();
   pg.average_gradients(p.all);
   opt.step(s);
+}
+
+bool is_running_stat(const std::string& key) {
+  return key.find("running_mean") != std::string::npos || key.find("running_var") != std::string::npos;
+}
+
+// The held source statistics (after the method's average) to <me>.held.bin, the live target ones
+// to <me>.live.bin.
+void dsnorm_scenario(trainers::dist::ProcessGroup& pg, const std::string& me) {
+  nn::SecondIoU model(
+      config::load_model_config(std::string(STAL3D_SOURCE_DIR) + "/configs/models/second_iou_lite.json").model);
+  trainers::DsNormMethod dsnorm;
+  dsnorm.start_adaptation(model);
+  const float r = static_cast<float>(pg.rank() + 1);
+  at::NoGradGuard no_grad;
+  for (const bool target : {false, true}) {
+    dsnorm.set_domain(target);
+    for (const auto& b : model->named_buffers())
+      if (is_running_stat(b.key())) b.value().fill_(target ? 10 * r : r);
+  }
+  const trainers::Replicas replicas(std::shared_ptr<trainers::dist::ProcessGroup>(&pg, [](auto*) {}));
+  dsnorm.average_statistics(replicas);
+  std::ofstream held(me + ".held.bin", std::ios::binary), live(me + ".live.bin", std::ios::binary);
+  for (const auto& [k, v] : dsnorm.checkpoint_tensors()) {
+    if (k.rfind("dsnorm_source/", 0) != 0 || !is_running_stat(k)) continue;
+    const at::Tensor c = v.to(at::kFloat).contiguous();
+    held.write(reinterpret_cast<const char*>(c.data_ptr<float>()), static_cast<std::streamsize>(c.numel() * 4));
+  }
+  for (const auto& b : model->named_buffers()) {
+    if (!is_running_stat(b.key())) continue;
+    const at::Tensor c = b.value().to(at::kFloat).contiguous();
+    live.write(reinterpret_cast<const char*>(c.data_ptr<float>()), static_cast<std::streamsize>(c.numel() * 4));
+  }
 }
 
 }  // namespace
@@ -99,6 +137,11 @@ int main(int argc, char** argv) {
         while (!std::ifstream(out + "/probe.done") && std::chrono::steady_clock::now() < give_up)
           std::this_thread::sleep_for(std::chrono::milliseconds(50));
       }
+      return 0;
+    }
+    if (scenario == "dsnorm") {
+      dsnorm_scenario(pg, me);
+      pg.barrier();
       return 0;
     }
     if (scenario == "tamper") {

@@ -108,6 +108,21 @@ TEST(ProcessGroup, AveragedGradientsReproduceOneProcessOnTheGlobalBatch) {
   }
 }
 
+// DSNorm keeps the inactive domain's statistics outside the model's buffers; before labelling,
+// evaluation and checkpoints they are averaged over the ranks like the live ones.
+TEST(ProcessGroup, DsnormsHeldStatisticsAreAveragedOverTheRanks) {
+  const std::string dir = fresh_dir("dsnorm");
+  ASSERT_EQ(run_pair("dsnorm", dir, 120), (std::vector<int>{0, 0}));
+  for (int r = 0; r < 2; ++r) {
+    const std::vector<float> held = read_floats(dir + "/rank" + std::to_string(r) + ".held.bin");
+    const std::vector<float> live = read_floats(dir + "/rank" + std::to_string(r) + ".live.bin");
+    ASSERT_FALSE(held.empty());
+    ASSERT_EQ(held.size(), live.size());
+    for (float v : held) ASSERT_EQ(v, 1.5f) << "rank " << r << ": the mean of 1 and 2";
+    for (float v : live) ASSERT_EQ(v, 10.0f * (r + 1)) << "the live set is the model's buffers, averaged with them";
+  }
+}
+
 TEST(ProcessGroup, ADeadRankMakesTheOtherStopWithAnError) {
   const std::string dir = fresh_dir("crash");
   const auto t0 = std::chrono::steady_clock::now();
