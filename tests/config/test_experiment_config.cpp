@@ -15,6 +15,14 @@ namespace stal3d::test {
 namespace {
 namespace fs = std::filesystem;
 
+// The shipped configs name their files relative to the repository: the test runs from there and
+// the working directory comes back however the test ends.
+struct InSourceDir {
+  fs::path saved = fs::current_path();
+  InSourceDir() { fs::current_path(STAL3D_SOURCE_DIR); }
+  ~InSourceDir() { fs::current_path(saved); }
+};
+
 class ConfigFiles : public ::testing::Test {
  protected:
   void SetUp() override {
@@ -65,8 +73,7 @@ TEST(ConfigOverrides, ValuesParseAsJsonOrStayStrings) {
 
 // Every experiment under configs/experiments parses (paths relative to the repository root).
 TEST(ExperimentConfigs, EveryShippedExperimentParses) {
-  const fs::path cwd = fs::current_path();
-  fs::current_path(STAL3D_SOURCE_DIR);
+  const InSourceDir in_source;
   int64_t n = 0;
   for (const auto& e : fs::recursive_directory_iterator("configs/experiments")) {
     if (e.path().extension() != ".json" || e.path().string().find("/base/") != std::string::npos ||
@@ -79,15 +86,12 @@ TEST(ExperimentConfigs, EveryShippedExperimentParses) {
     });
     ++n;
   }
-  fs::current_path(cwd);
   EXPECT_GE(n, 10);
 }
 
 TEST(ExperimentConfigs, StalThreeDHasTheSfmAndAdversarialBlocksAndTheirDefaults) {
-  const fs::path cwd = fs::current_path();
-  fs::current_path(STAL3D_SOURCE_DIR);
+  const InSourceDir in_source;
   const config::ExperimentConfig c = config::load_experiment_config("configs/experiments/stal3d.json");
-  fs::current_path(cwd);
   EXPECT_EQ(c.name, "stal3d");
   EXPECT_TRUE(c.adapt.enabled);
   EXPECT_DOUBLE_EQ(c.adapt.optim.lr_max, 0.0015);  // the paper's self-training LR
@@ -106,19 +110,16 @@ TEST(ExperimentConfigs, StalThreeDHasTheSfmAndAdversarialBlocksAndTheirDefaults)
 // The adapt block's adversarial and SFM parts are checked when the config is loaded, before any
 // data is read or weights are built, naming the file and the key path.
 TEST(ExperimentConfigs, AdversarialAndSfmBlocksAreCheckedAtLoadTime) {
-  const fs::path cwd = fs::current_path();
-  fs::current_path(STAL3D_SOURCE_DIR);
+  const InSourceDir in_source;
   const std::string path = "configs/experiments/stal3d.json";
   STAL3D_EXPECT_THROWS_WITH(config::load_experiment_config(path, {"adapt.adversarial.topk=1.5"}),
                             "adapt.adversarial");
   STAL3D_EXPECT_THROWS_WITH(config::load_experiment_config(path, {"adapt.adversarial.bogus=1"}), "bogus");
   STAL3D_EXPECT_THROWS_WITH(config::load_experiment_config(path, {"adapt.sfm.target.size=true"}), "adapt.sfm.target");
-  fs::current_path(cwd);
 }
 
 TEST(ExperimentConfigs, ErrorsNameTheFileAndTheKey) {
-  const fs::path cwd = fs::current_path();
-  fs::current_path(STAL3D_SOURCE_DIR);
+  const InSourceDir in_source;
   const std::string f = "configs/experiments/stal3d.json";
   STAL3D_EXPECT_THROWS_WITH(config::load_experiment_config(f, {"adapt.epoch=3"}), "adapt.epoch");
   STAL3D_EXPECT_THROWS_WITH(config::load_experiment_config(f, {"adapt.epochs=three"}), "adapt.epochs");
@@ -134,13 +135,11 @@ TEST(ExperimentConfigs, ErrorsNameTheFileAndTheKey) {
   EXPECT_EQ(config::load_experiment_config(f, {"pretrain.accumulate_steps=4"}).pretrain.accumulate_steps, 4);
   STAL3D_EXPECT_THROWS_WITH(config::load_experiment_config(f, {"precision=fp16"}),
                             "stal3d.json: precision: expected \"fp32\" or \"bf16\", got \"fp16\"");
-  fs::current_path(cwd);
 }
 
 // `precision` is the run's, not the model file's: it reaches the model options, fp32 by default.
 TEST(ExperimentConfigs, PrecisionReachesTheModelOptions) {
-  const fs::path cwd = fs::current_path();
-  fs::current_path(STAL3D_SOURCE_DIR);
+  const InSourceDir in_source;
   const std::string f = "configs/experiments/stal3d.json";
   EXPECT_EQ(config::load_experiment_config(f).model.model.precision(), nn::Precision::kFloat32);
   EXPECT_EQ(config::load_experiment_config(f, {"precision=fp32"}).model.model.precision(), nn::Precision::kFloat32);
@@ -150,15 +149,13 @@ TEST(ExperimentConfigs, PrecisionReachesTheModelOptions) {
     STAL3D_EXPECT_THROWS_WITH(config::load_experiment_config(f, {"precision=bf16"}),
                               "stal3d.json: precision: precision bf16 needs a CPU with AVX512-BF16");
   }
-  fs::current_path(cwd);
 }
 
 // The paper benchmark's rows share one setting: the Stage-II schedule, optimizer and
 // pseudo-label rule come from one base, ROS stays in Stage I, and every task overlay turns any row
 // into that task.
 TEST(ExperimentConfigs, PaperRowsShareOneSettingAndOverlaysSwapTheTask) {
-  const fs::path cwd = fs::current_path();
-  fs::current_path(STAL3D_SOURCE_DIR);
+  const InSourceDir in_source;
   auto has_ros = [](const config::ExperimentConfig& c) {
     for (const auto& a : c.source.dataset.augmentations)
       if (a.value("name", "") == "random_object_scaling") return true;
@@ -211,12 +208,10 @@ TEST(ExperimentConfigs, PaperRowsShareOneSettingAndOverlaysSwapTheTask) {
   EXPECT_EQ(overlays, 6);
   STAL3D_EXPECT_THROWS_WITH(config::load_experiment_config("configs/experiments/paper/st.json", {}, {"nope.json"}),
                             "nope.json");
-  fs::current_path(cwd);
 }
 
 TEST(ExperimentConfigs, ThresholdRuleAndEvalEvery) {
-  const fs::path cwd = fs::current_path();
-  fs::current_path(STAL3D_SOURCE_DIR);
+  const InSourceDir in_source;
   const std::string f = "configs/experiments/stal3d.json";
   EXPECT_EQ(config::PseudoLabelConfig{}.threshold_rule, config::ThresholdRule::kFixed) << "the default";
   const config::ExperimentConfig lite = config::load_experiment_config(f);
@@ -254,7 +249,6 @@ TEST(ExperimentConfigs, ThresholdRuleAndEvalEvery) {
                             "need 0 <= neg_quantile <= pos_quantile <= 1, got 0.5 and 0.2");
   STAL3D_EXPECT_THROWS_WITH(config::load_experiment_config(f, {"adapt.eval_every=-1"}),
                             "adapt.eval_every: must be >= 0, got -1");
-  fs::current_path(cwd);
 }
 
 }  // namespace

@@ -26,7 +26,7 @@ void record_step(TrainingRun& r, StageRun& run, int64_t epoch, double lr, double
               "; stopping. The last good checkpoint is ", r.checkpoints->last_good());
   ++run.state.global_step;
   ++r.run_step;
-  const double step_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - r.step_start).count();
+  const double step_s = seconds_since(r.step_start);
   const bool clipped = run.grad_norm_clip > 0 && grad_norm > run.grad_norm_clip;
   nlohmann::json line = {{"kind", "step"}, {"stage", run.stage}, {"epoch", epoch},  {"step", r.run_step},
                          {"lr", lr},       {"grad_norm", grad_norm}, {"clipped", clipped},

@@ -10,10 +10,6 @@
 namespace stal3d::trainers {
 namespace {
 
-double seconds_since(std::chrono::steady_clock::time_point start) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-}
-
 // Data-parallel ranks each label blocks of the target split (the blocks a single process would
 // batch), swap their shares through the store, and all merge the same labels into identical
 // memory banks; rank 0 writes the round file.

@@ -47,7 +47,7 @@ void TrainingRun::evaluate_here(const std::string& name, const std::string& stag
     for (const char* k : {"dl", "dw", "dh"})
       if (v.contains(k)) entry[std::string(kSizePrefix) + cls + "_" + k] = v[k];
   }
-  entry["time/eval_s"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  entry["time/eval_s"] = seconds_since(start);
   // The first val frame, the same at every evaluation: its picture shows how the model changes.
   const std::string picture = "eval/" + name + "/bev.png";
   viz::BevView view;

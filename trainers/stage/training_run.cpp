@@ -167,7 +167,6 @@ void TrainingRun::resume(StageRun& run) {
   run.state = load_checkpoint(resume_path, p);
   for (const auto& m : methods) m->restore_tensors(tensors);
   sync_replicas();
-  restore_metrics(run.state);
 }
 
 void TrainingRun::restore_metrics(const CheckpointState& state) {

@@ -76,7 +76,8 @@ struct TrainingRun {
   void sync_statistics();   // running statistics averaged over the ranks
   void set_domain(bool target);
 
-  // A stage's checkpoint: `resume` reads one back into the model, methods and optimizer.
+  // A stage's checkpoint: `resume` reads resume_path back into the model, methods and optimizer
+  // (the metrics were cut back to it by restore_metrics when the run found its resume point).
   void save(StageRun& run, const std::string& name);
   void save_epoch(StageRun& run);
   void resume(StageRun& run);
@@ -93,6 +94,10 @@ struct TrainingRun {
   void write_checkpoint(StageRun& run, const std::optional<std::string>& name);
   void evaluate_here(const std::string& name, const std::string& stage, int64_t epoch);
 };
+
+inline double seconds_since(std::chrono::steady_clock::time_point start) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
 
 std::shared_ptr<data::Dataset> open_split(const config::DomainSetup& d, const std::string& split, int64_t max_frames);
 
