@@ -2,10 +2,12 @@
 include(CMakePackageConfigHelpers)
 
 # An install runs from any prefix: the installed CLI finds the installed libraries next to it
-# ($ORIGIN/../lib), and libstal3d finds libstal3d_ops beside itself, without LD_LIBRARY_PATH.
+# ($ORIGIN/../lib), and each layer library finds the ones below it beside itself, without
+# LD_LIBRARY_PATH.
 # LibTorch and the other dependencies live in the system's library path.
 file(RELATIVE_PATH _stal3d_bin_to_lib "/${CMAKE_INSTALL_BINDIR}" "/${CMAKE_INSTALL_LIBDIR}")
-set_target_properties(stal3d stal3d_ops PROPERTIES INSTALL_RPATH "$ORIGIN")
+get_property(_stal3d_layers GLOBAL PROPERTY STAL3D_LAYER_TARGETS)
+set_target_properties(stal3d_ops ${_stal3d_layers} PROPERTIES INSTALL_RPATH "$ORIGIN")
 set_target_properties(stal3d_cli PROPERTIES INSTALL_RPATH "$ORIGIN/${_stal3d_bin_to_lib}")
 
 foreach(_dir ops modules trainers)

@@ -34,3 +34,35 @@ function(stal3d_use_torch_pch target)
     target_precompile_headers(${target} PRIVATE "${CMAKE_SOURCE_DIR}/cmake/torch_pch.h")
   endif()
 endfunction()
+
+# One layer of the framework as its own shared library. A layer links only the layers below it
+# (ops -> core -> nn -> data -> eval, sim -> config -> train -> report), and --no-undefined makes
+# a call into a layer it does not link a link error; tests/layers/check_layers.cmake does the same
+# for includes. `EXPORT_NAME` is the name consumers see (stal3d::<name>); the layers share the
+# precompiled header of stal3d_core, so they must keep its compile flags and definitions (a
+# dependency that adds a definition, as fmt's FMT_SHARED, makes GCC skip it with -Winvalid-pch).
+function(stal3d_add_layer target)
+  cmake_parse_arguments(L "" "EXPORT_NAME" "SOURCES;PUBLIC;PRIVATE" ${ARGN})
+  add_library(${target} SHARED ${L_SOURCES})
+  add_library(stal3d::${L_EXPORT_NAME} ALIAS ${target})
+  set_target_properties(${target} PROPERTIES EXPORT_NAME ${L_EXPORT_NAME} VERSION ${PROJECT_VERSION}
+                                             SOVERSION ${PROJECT_VERSION_MAJOR}
+                                             LIBRARY_OUTPUT_DIRECTORY "${CMAKE_BINARY_DIR}/lib"
+                                             DEFINE_SYMBOL "")  # no <target>_EXPORTS: one PCH for all
+  stal3d_configure_target(${target})
+  if(STAL3D_USE_PCH)
+    if(TARGET stal3d_core AND NOT target STREQUAL "stal3d_core")
+      target_precompile_headers(${target} REUSE_FROM stal3d_core)
+    else()
+      stal3d_use_torch_pch(${target})
+    endif()
+  endif()
+  target_link_libraries(${target} PUBLIC ${L_PUBLIC} PRIVATE OpenMP::OpenMP_CXX ${L_PRIVATE})
+  if(NOT STAL3D_SANITIZE AND NOT STAL3D_FUZZ)
+    target_link_options(${target} PRIVATE "LINKER:--no-undefined")
+  endif()
+  install(TARGETS ${target} EXPORT stal3dTargets
+          LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
+          ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
+  set_property(GLOBAL APPEND PROPERTY STAL3D_LAYER_TARGETS ${target})
+endfunction()

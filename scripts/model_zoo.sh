@@ -16,7 +16,7 @@ build="${STAL3D_BUILD_DIR:-build}"
 frozen=output/zoo/bin
 rm -rf "$frozen.tmp"
 mkdir -p "$frozen.tmp"
-cp "$build/stal3d/stal3d" "$build"/stal3d/libstal3d.so.* "$build"/ops/libstal3d_ops.so.* "$frozen.tmp/"
+cp "$build/stal3d/stal3d" "$build"/lib/libstal3d_*.so.* "$build"/ops/libstal3d_ops.so.* "$frozen.tmp/"
 rm -rf "$frozen"
 mv "$frozen.tmp" "$frozen"
 export LD_LIBRARY_PATH="$frozen${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"  # before the build tree's RUNPATH

@@ -23,7 +23,7 @@ frozen=output/precision/bin
 if [[ ! -x $frozen/stal3d ]]; then
   rm -rf "$frozen.tmp"
   mkdir -p "$frozen.tmp"
-  cp "$build/stal3d/stal3d" "$build"/stal3d/libstal3d.so.* "$build"/ops/libstal3d_ops.so.* "$frozen.tmp/"
+  cp "$build/stal3d/stal3d" "$build"/lib/libstal3d_*.so.* "$build"/ops/libstal3d_ops.so.* "$frozen.tmp/"
   mv "$frozen.tmp" "$frozen"
 fi
 export LD_LIBRARY_PATH="$frozen${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"  # before the build tree's RUNPATH

@@ -29,6 +29,7 @@ stal3d_add_test_suite(stal3d_tests
   modules/test_detector_parts.cpp
   modules/test_anchor_head_training.cpp
   modules/test_second_iou.cpp
+  modules/test_loss_composer.cpp
   modules/test_precision.cpp
   modules/test_roi_head.cpp
   trainers/test_one_cycle.cpp
@@ -310,3 +311,13 @@ if(STAL3D_BUILD_BENCH)
   stal3d_use_torch_pch(stal3d_bench)
   target_link_libraries(stal3d_bench PRIVATE stal3d CLI11::CLI11 ${STAL3D_DNNL_LIBRARY})
 endif()
+
+# Layers only point down: every include of the tree, and a fixture with an upward include that the
+# check must name.
+add_test(NAME layers.includes_point_down
+         COMMAND ${CMAKE_COMMAND} -DROOT=${CMAKE_SOURCE_DIR} -P ${CMAKE_CURRENT_SOURCE_DIR}/layers/check_layers.cmake)
+add_test(NAME layers.upward_include_is_named
+         COMMAND ${CMAKE_COMMAND} -DROOT=${CMAKE_CURRENT_SOURCE_DIR}/layers/upward_fixture
+                 -P ${CMAKE_CURRENT_SOURCE_DIR}/layers/check_layers.cmake)
+set_tests_properties(layers.upward_include_is_named PROPERTIES PASS_REGULAR_EXPRESSION
+  "stal3d/data/reads_the_trainer.h \\(data\\) includes stal3d/trainers/trainer.h \\(train\\)")

@@ -24,6 +24,7 @@
 
 #include "stal3d/config/experiment_config.h"
 #include "stal3d/modules/detectors/stage_times.h"
+#include "stal3d/trainers/adaptation/adaptation_method.h"
 #include "stal3d/trainers/distributed/process_group.h"
 
 namespace stal3d::trainers {
@@ -38,6 +39,9 @@ struct TrainerOptions {
   // When set, the detector times each domain pass and hands the times to it with the pass's
   // prefix ("src/", "tgt/" or "" in Stage I) and its voxel count.
   std::function<void(const std::string& pass, const nn::StageTimes& times, int64_t voxels)> on_pass_timed;
+  // Adaptation methods of the embedding code, run after the adapt block's ones (adaptation/
+  // adaptation_method.h says what a method is); made once the detector exists.
+  std::function<AdaptationMethods(const config::ExperimentConfig& config)> extra_methods;
   // Data-parallel training: this process is one rank of the group (null: a single process). Ranks
   // shard the source and target frames per epoch, average gradients before each optimizer step and
   // label the target split together; rank 0 alone writes the run folder. BatchNorm running

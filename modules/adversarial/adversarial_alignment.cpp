@@ -14,8 +14,6 @@ void validate(const AdversarialAlignmentOptions& o) {
               "AdversarialAlignmentOptions: topk must be in [0, 1], got ", o.topk());
   TORCH_CHECK(std::isfinite(o.beta()) && o.beta() >= 0, "AdversarialAlignmentOptions: beta must be >= 0, got ",
               o.beta());
-  TORCH_CHECK(std::isfinite(o.loss_weight()) && o.loss_weight() >= 0,
-              "AdversarialAlignmentOptions: loss_weight must be >= 0, got ", o.loss_weight());
   validate(o.classifier());
   validate(o.grl());
   if (o.space() == AlignmentSpace::kRegressor) validate(o.regressor());
@@ -82,8 +80,8 @@ AlignmentOutput AdversarialAlignmentImpl::forward(const AlignmentInputs& in) {
   const at::Tensor ds = mean_over(at::logical_not(target)), dt = mean_over(target);
   // -D = margin * d_s - d_t: h' agrees on source, disagrees on target; the GRL turns the sign for
   // the features below it.
-  out.source_loss = ds * (options.regressor().margin() * options.loss_weight());
-  out.target_loss = -dt * options.loss_weight();
+  out.source_loss = ds * options.regressor().margin();
+  out.target_loss = -dt;
   out.loss = out.source_loss + out.target_loss;
   out.source_disparity = ds.detach();
   out.target_disparity = dt.detach();
@@ -123,7 +121,7 @@ AlignmentOutput AdversarialAlignmentImpl::forward(const at::Tensor& features, co
         z = at::ones({}, sum.options());
         break;
     }
-    return sum / z * options.loss_weight();
+    return sum / z;
   };
   out.source_loss = part(at::logical_not(target));
   out.target_loss = part(target);

@@ -51,12 +51,10 @@ struct AdversarialAlignmentOptions {
   // (the BEV channels), so they are stated once.
   TORCH_ARG(RegressorAlignmentOptions, regressor) = RegressorAlignmentOptions{};
   TORCH_ARG(GrlScheduleOptions, grl) = GrlScheduleOptions{};
-  // The weight of L_rs in the total loss (1.0 in the paper).
-  TORCH_ARG(double, loss_weight) = 1.0;
 };
 
-// Throws naming the field for values out of range (topk in [0, 1], beta >= 0, loss_weight >= 0,
-// classifier and GRL options).
+// Throws naming the field for values out of range (topk in [0, 1], beta >= 0, classifier and GRL
+// options).
 void validate(const AdversarialAlignmentOptions& options);
 
 // What the detector gives the alignment. kFeatures reads the BEV map and (FRS) the class map;
@@ -72,7 +70,7 @@ struct AlignmentInputs {
 };
 
 struct AlignmentOutput {
-  at::Tensor loss;             // scalar = source_loss + target_loss (both already times loss_weight)
+  at::Tensor loss;             // scalar = source_loss + target_loss, unweighted (nn::LossComposer weighs it)
   at::Tensor source_loss;      // scalar; 0 when the batch holds no sample of that domain
   at::Tensor target_loss;
   // kFeatures: fraction of all B H W locations on the right side (logit > 0 <=> source), a scalar.

@@ -17,6 +17,12 @@ std::vector<int64_t> SecondIoUImpl::grid_size() const {
   return {g[0], g[1], g[2]};
 }
 
+std::vector<std::string> SecondIoUImpl::class_names() const {
+  std::vector<std::string> names;
+  for (const AnchorClassConfig& c : options.classes()) names.push_back(c.name);
+  return names;
+}
+
 void SecondIoUImpl::reset() {
   const std::vector<int64_t> g = grid_size();
   TORCH_CHECK(g[0] % 8 == 0 && g[1] % 8 == 0, "SecondIoU: the x/y grid (", g[0], " x ", g[1],
@@ -53,8 +59,7 @@ void SecondIoUImpl::reset() {
                                                         .iou_fc(options.roi_iou_fc())
                                                         .train_proposals(options.train_proposals())
                                                         .test_proposals(options.test_proposals())
-                                                        .sampler(options.roi_sampler())
-                                                        .iou_weight(options.iou_loss_weight())));
+                                                        .sampler(options.roi_sampler())));
   validate(options.post_processing());
   check_precision_supported(options.precision());
 }
@@ -104,30 +109,10 @@ DetectorOutput SecondIoUImpl::forward(const Batch& batch) {
   if (is_training()) {
     TORCH_CHECK(batch.gt_boxes.defined() && batch.gt_classes.defined(), "SecondIoU: training needs gt_boxes and gt_classes");
     mark("assign_targets");
-    const int64_t b = batch.batch_size;
-    const at::Tensor is_target =
-        batch.is_target.defined() ? batch.is_target.to(at::kBool) : at::zeros({b}, at::kBool);
     const AnchorTargets targets = assign_targets(dense_head->anchors, dense_head->anchor_class, options.classes(),
                                                  batch.gt_boxes, batch.gt_classes);
     mark("anchor_losses");
-    // The per-domain weights (SFM masks) act on top of the loss's own code weights.
-    const auto& cw = options.loss().code_weights;
-    const auto& sw = options.source_code_weights();
-    const auto& tw = options.target_code_weights();
-    std::vector<double> src(7), tgt(7);
-    for (size_t i = 0; i < 7; ++i) {
-      src[i] = cw[i] * sw[i];
-      tgt[i] = cw[i] * tw[i];
-    }
-    const at::Tensor src_w = at::tensor(src, at::kDouble);
-    const at::Tensor tgt_w = at::tensor(tgt, at::kDouble);
-    const at::Tensor code_weights = at::where(is_target.unsqueeze(1), tgt_w.unsqueeze(0), src_w.unsqueeze(0)).to(at::kFloat);
-    const at::Tensor cls_on = at::where(is_target, at::full({b}, options.target_cls_loss(), at::kBool),
-                                        at::full({b}, options.source_cls_loss(), at::kBool));
-    const AnchorHeadLosses l = anchor_head_loss(head, targets, dense_head->anchors, options.loss(), cls_on, code_weights);
-    out.losses.cls = l.cls;
-    out.losses.loc = l.loc;
-    out.losses.dir = l.dir;
+    SampleLosses samples = anchor_head_sample_losses(head, targets, dense_head->anchors, options.loss());
     mark("proposals_nms");
     Proposals proposals;
     {
@@ -137,7 +122,8 @@ DetectorOutput SecondIoUImpl::forward(const Batch& batch) {
     mark("roi_sampling");
     const SampledRois sampled = sample_rois(proposals, batch.gt_boxes, batch.gt_classes, options.roi_sampler(), batch.generator);
     mark("roi_head");
-    out.losses.iou = roi_head->loss(roi_head->forward(bev, sampled.rois, batch.generator), sampled);
+    samples.iou = roi_head->sample_loss(roi_head->forward(bev, sampled.rois, batch.generator), sampled);
+    out.losses = split_by_domain(samples, batch.is_target);
   } else {
     mark("proposals_nms");
     const Proposals proposals = propose(boxes, head.cls_preds, roi_head->options.test_proposals());

@@ -1,14 +1,10 @@
 #pragma once
 // SECOND-IoU: MeanVFE -> VoxelBackBone8x -> HeightCompression -> BaseBEVBackbone -> AnchorHeadSingle
-// -> SECONDHead (IoU rescoring of the NMS'd proposals) -> post-processing. forward(Batch) returns
-// the loss terms in training and per-frame predictions in eval, plus what STAL3D reads from inside
-// the network: the BEV map and the per-location anchor class logits.
+// -> SECONDHead (IoU rescoring of the NMS'd proposals) -> post-processing, as an nn::Detector.
 
 #include <torch/arg.h>
-#include <torch/nn/cloneable.h>
 #include <torch/nn/pimpl.h>
 
-#include <array>
 #include <vector>
 
 #include "stal3d/modules/backbones_2d/base_bev_backbone.h"
@@ -18,14 +14,10 @@
 #include "stal3d/modules/common/precision.h"
 #include "stal3d/modules/dense_heads/anchor_head_loss.h"
 #include "stal3d/modules/dense_heads/anchor_head_single.h"
-#include "stal3d/modules/detectors/batch.h"
-#include "stal3d/modules/detectors/post_processing.h"
-#include "stal3d/modules/detectors/stage_times.h"
+#include "stal3d/modules/detectors/detector.h"
 #include "stal3d/modules/roi_heads/second_head.h"
 
 namespace stal3d::nn {
-
-using CodeWeights = std::array<double, 7>;
 
 struct SecondIoUOptions {
   SecondIoUOptions(int64_t point_features, std::vector<double> voxel_size, std::vector<double> point_cloud_range,
@@ -52,40 +44,20 @@ struct SecondIoUOptions {
   TORCH_ARG(ProposalOptions, test_proposals) = nn::test_proposals();
   TORCH_ARG(RoiSamplerOptions, roi_sampler) = RoiSamplerOptions{};
   TORCH_ARG(AnchorHeadLossOptions, loss) = AnchorHeadLossOptions{};
-  TORCH_ARG(double, iou_loss_weight) = 1.0;
   TORCH_ARG(PostProcessingOptions, post_processing) = PostProcessingOptions{};
-  // Per-domain switches (STAL3D's Scale Filtering Module): regression components and whether the
-  // classification term applies, for source and for target samples.
-  TORCH_ARG(CodeWeights, source_code_weights) = CodeWeights{1, 1, 1, 1, 1, 1, 1};
-  TORCH_ARG(CodeWeights, target_code_weights) = CodeWeights{1, 1, 1, 1, 1, 1, 1};
-  TORCH_ARG(bool, source_cls_loss) = true;
-  TORCH_ARG(bool, target_cls_loss) = true;
   // Arithmetic of the BEV backbone (precision.h). A run setting, not part of the model's config
   // file, so the same checkpoint evaluates in either.
   TORCH_ARG(Precision, precision) = Precision::kFloat32;
 };
 
-struct DetectorLosses {
-  at::Tensor cls, loc, dir, iou;
-  at::Tensor total() const { return cls + loc + dir + iou; }
-};
-
-struct DetectorOutput {
-  DetectorLosses losses;                       // training mode
-  std::vector<FramePredictions> predictions;   // eval mode
-  at::Tensor spatial_features_2d;              // [B, C, H, W] BEV features
-  at::Tensor cls_map;                          // [B, A * num_class, H, W] raw anchor class logits
-  at::Tensor cls_preds;                        // [B, H * W * A, num_class] the same logits, per anchor
-  at::Tensor box_preds;                        // [B, H * W * A, 7] box residuals (RG_AL reads them)
-  at::Tensor anchors;                          // [H * W * A, 7] the anchors box_preds are residuals of
-};
-
 //   SecondIoU model(SecondIoUOptions(3, {0.1, 0.1, 0.15}, {-75.2, -75.2, -2, 75.2, 75.2, 4}, {car}));
-class SecondIoUImpl : public torch::nn::Cloneable<SecondIoUImpl> {
+class SecondIoUImpl : public DetectorImpl {
  public:
-  explicit SecondIoUImpl(SecondIoUOptions options) : options(std::move(options)) { reset(); }
-  void reset() override;
-  DetectorOutput forward(const Batch& batch);
+  explicit SecondIoUImpl(SecondIoUOptions options) : DetectorImpl("SecondIoU"), options(std::move(options)) {
+    reset();
+  }
+  DetectorOutput forward(const Batch& batch) override;
+  std::vector<std::string> class_names() const override;
 
   // (x, y, z) voxel grid size; sparse shape is (z + 1, y, x).
   std::vector<int64_t> grid_size() const;
@@ -98,8 +70,8 @@ class SecondIoUImpl : public torch::nn::Cloneable<SecondIoUImpl> {
   AnchorHeadSingle dense_head{nullptr};
   SECONDHead roi_head{nullptr};
 
-  // Set to record per-stage forward / backward times (benchmarks, STAL3D_TIMING); null = off.
-  std::shared_ptr<StageTimes> stage_times;
+ private:
+  void reset();
 };
 TORCH_MODULE(SecondIoU);
 

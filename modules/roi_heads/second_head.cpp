@@ -75,12 +75,12 @@ at::Tensor SECONDHeadImpl::forward(const at::Tensor& features, const at::Tensor&
   return run_layers(iou_layers, shared, generator).reshape({rois.size(0), rois.size(1)});
 }
 
-at::Tensor SECONDHeadImpl::loss(const at::Tensor& iou_logits, const SampledRois& sampled) const {
+at::Tensor SECONDHeadImpl::sample_loss(const at::Tensor& iou_logits, const SampledRois& sampled) const {
   const at::Tensor mask = sampled.valid & (sampled.iou_targets >= 0);
   const at::Tensor targets = sampled.iou_targets.to(iou_logits.scalar_type());
   const at::Tensor per_roi = at::binary_cross_entropy_with_logits(iou_logits, targets, {}, {}, at::Reduction::None);
   const at::Tensor m = mask.to(iou_logits.scalar_type());
-  return (per_roi * m).sum() / m.sum().clamp_min(1.0) * options.iou_weight();
+  return (per_roi * m).sum(1) / m.sum().clamp_min(1.0);
 }
 
 }  // namespace stal3d::nn

@@ -26,7 +26,6 @@ struct SECONDHeadOptions {
   TORCH_ARG(ProposalOptions, train_proposals) = nn::train_proposals();
   TORCH_ARG(ProposalOptions, test_proposals) = nn::test_proposals();
   TORCH_ARG(RoiSamplerOptions, sampler) = RoiSamplerOptions{};
-  TORCH_ARG(double, iou_weight) = 1.0;
 };
 
 //   SECONDHead head(SECONDHeadOptions(512, pool));
@@ -40,8 +39,9 @@ class SECONDHeadImpl : public torch::nn::Cloneable<SECONDHeadImpl> {
   at::Tensor forward(const at::Tensor& spatial_features_2d, const at::Tensor& rois,
                      const c10::optional<at::Generator>& generator = c10::nullopt);
 
-  // BCE-with-logits on the sampled ROIs' raw IoU targets, averaged over valid ROIs, x iou_weight.
-  at::Tensor loss(const at::Tensor& iou_logits, const SampledRois& sampled) const;
+  // BCE-with-logits on the sampled ROIs' raw IoU targets, averaged over the batch's valid ROIs;
+  // per sample [B], the share of that average its ROIs carry (the batch's loss is the sum).
+  at::Tensor sample_loss(const at::Tensor& iou_logits, const SampledRois& sampled) const;
 
   SECONDHeadOptions options;
   torch::nn::Sequential shared_fc_layer{nullptr}, iou_layers{nullptr};

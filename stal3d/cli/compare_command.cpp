@@ -16,7 +16,7 @@
 
 #include "stal3d/cli/commands.h"
 #include "stal3d/common/atomic_file.h"
-#include "stal3d/config/json_reader.h"
+#include "stal3d/io/json_reader.h"
 #include "stal3d/eval/closed_gap.h"
 
 namespace stal3d::cli {
@@ -49,14 +49,14 @@ void run_compare(const CompareOptions& o) {
     if (!std::filesystem::exists(path) && std::filesystem::exists(summary)) {
       // An evaluation folder of `stal3d eval --config --checkpoint --out` (a model-zoo checkpoint,
       // say): its one evaluation is both the final and the best.
-      run.ap = config::load_json_file(summary);
+      run.ap = io::load_json_file(summary);
       TORCH_CHECK(run.ap.is_object() && run.ap.contains("mean"), summary, ": expected the AP summary of stal3d eval");
       runs.push_back(run);
       continue;
     }
     TORCH_CHECK(std::filesystem::exists(path), "--run ", r, ": ", run.dir,
                 " holds neither a run's report.json nor an evaluation's summary.json");
-    const nlohmann::json report = config::load_json_file(path);
+    const nlohmann::json report = io::load_json_file(path);
     TORCH_CHECK(report.contains(o.which) && report[o.which].is_object() && report[o.which].contains("ap"), path,
                 ": no '", o.which, "' evaluation (did the run finish?)");
     run.ap = report[o.which]["ap"];

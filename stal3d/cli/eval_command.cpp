@@ -64,7 +64,7 @@ void run_eval(const EvalCommandOptions& o) {
   const auto start = std::chrono::steady_clock::now();
   const std::vector<std::string> ids = o.frames_file.empty()
                                            ? eval::split_frame_ids(o.gt_root, o.split)
-                                           : eval::read_frame_ids(o.frames_file);
+                                           : data::read_frame_ids(o.frames_file);
   const auto gt = eval::load_ground_truth(eval::resolve_label_dir(o.gt_root), ids);
   const auto pred = eval::load_predictions(o.pred_dir);
   eval::EvalOptions options;

@@ -80,7 +80,7 @@ void run_infer(const InferOptions& o) {
       const data::KittiCalib calib = data::load_kitti_calib(o.calib_dir + "/" + id + ".txt");
       eval::ExportOptions eo;
       eo.shift_coor = shift;
-      eval::write_kitti_result_file(out_path, eval::predictions_to_kitti(preds, calib, eval::ImageSize{}, eo));
+      eval::write_kitti_result_file(out_path, eval::predictions_to_kitti(preds, calib, data::ImageSize{}, eo));
     } else {
       std::string text;
       for (const auto& lp : preds) {

@@ -11,7 +11,7 @@
 
 #include "stal3d/cli/commands.h"
 #include "stal3d/common/atomic_file.h"
-#include "stal3d/config/json_reader.h"
+#include "stal3d/io/json_reader.h"
 #include "stal3d/report/paper_tables.h"
 
 namespace stal3d::cli {
@@ -26,7 +26,7 @@ struct PaperTablesOptions {
 };
 
 void run_paper_tables(const PaperTablesOptions& o) {
-  const nlohmann::json spec = config::load_json_file(o.spec);
+  const nlohmann::json spec = io::load_json_file(o.spec);
   const nlohmann::json tables = report::collect_paper_tables(spec, o.runs, o.which);
   std::string reading;
   if (!o.reading.empty()) {

@@ -52,6 +52,7 @@ void run_train(TrainCommandOptions o) {
     trainers::dist::LaunchOptions lo;
     lo.nproc = o.nproc;
     lo.threads_per_rank = std::max(1, at::get_num_threads() / o.nproc);
+    if (const char* tmp = std::getenv("TMPDIR"); tmp != nullptr && *tmp != '\0') lo.temp_dir = tmp;
     const int code = trainers::dist::launch_local_ranks(trainers::dist::own_command_line(), lo);
     TORCH_CHECK(code == 0, "train --nproc ", o.nproc, ": a rank failed (exit status ", code,
                 "); the run folder keeps the last checkpoint: rerun with --resume");

@@ -9,15 +9,10 @@
 namespace stal3d::config {
 namespace {
 
-// "<file>: key" at the root, "<path>.key" below (as JsonObject names keys).
-std::string key_path(const JsonObject& o, const std::string& key) {
-  const std::string& p = o.path();
-  return !p.empty() && p.back() == ':' ? p + " " + key : p + "." + key;
-}
-
+// "<file>: key" at the root, "<path>.key" below (as io::JsonObject names keys).
 // Reads a string key restricted to `choices`; the error lists them.
 template <typename E>
-E choice(JsonObject& o, const std::string& key, E fallback, const std::vector<std::pair<std::string, E>>& choices) {
+E choice(io::JsonObject& o, const std::string& key, E fallback, const std::vector<std::pair<std::string, E>>& choices) {
   if (!o.has(key)) return fallback;
   const std::string v = o.require<std::string>(key);
   std::string names;
@@ -25,18 +20,11 @@ E choice(JsonObject& o, const std::string& key, E fallback, const std::vector<st
     if (name == v) return value;
     names += (names.empty() ? "" : ", ") + name;
   }
-  TORCH_CHECK(false, key_path(o, key), ": expected one of ", names, ", got '", v, "'");
+  TORCH_CHECK(false, o.where(key), ": expected one of ", names, ", got '", v, "'");
   return fallback;
 }
 
-double number_in(JsonObject& o, const std::string& key, double fallback, double lo, double hi) {
-  const double v = o.get<double>(key, fallback);
-  TORCH_CHECK(std::isfinite(v) && v >= lo && v <= hi, key_path(o, key), ": expected a number in [", lo, ", ", hi,
-              "], got ", v);
-  return v;
-}
-
-SfmDomainSwitches switches(JsonObject o) {
+SfmDomainSwitches switches(io::JsonObject o) {
   SfmDomainSwitches s;
   s.cls = o.get<bool>("cls", s.cls);
   s.reg = o.get<bool>("reg", s.reg);
@@ -47,23 +35,23 @@ SfmDomainSwitches switches(JsonObject o) {
 
 }  // namespace
 
-nn::AdversarialAlignmentOptions parse_adversarial_config(JsonObject o, int64_t in_channels,
-                                                         int64_t anchors_per_location) {
-  nn::AdversarialAlignmentOptions a{nn::DomainClassifierOptions(in_channels)};
+AdversarialConfig parse_adversarial_config(io::JsonObject o, int64_t in_channels, int64_t anchors_per_location) {
+  AdversarialConfig c{nn::AdversarialAlignmentOptions{nn::DomainClassifierOptions(in_channels)}};
+  nn::AdversarialAlignmentOptions& a = c.alignment;
   const double inf = INFINITY;
-  a.loss_weight(number_in(o, "loss_weight", a.loss_weight(), 0, inf));
+  c.loss_weight = o.number_in("loss_weight", c.loss_weight, 0, inf);
   a.weighting(choice<nn::AlignmentWeighting>(o, "weighting", a.weighting(),
                                              {{"frs", nn::AlignmentWeighting::kFrs},
                                               {"uniform", nn::AlignmentWeighting::kUniform},
                                               {"channel_attention", nn::AlignmentWeighting::kChannelAttention}}));
-  a.topk(number_in(o, "topk", a.topk(), 0, 1));
-  a.beta(number_in(o, "beta", a.beta(), 0, inf));
+  a.topk(o.number_in("topk", a.topk(), 0, 1));
+  a.beta(o.number_in("beta", a.beta(), 0, inf));
   a.normaliser(choice<nn::AlignmentNormaliser>(o, "normaliser", a.normaliser(),
                                                {{"weight_sum", nn::AlignmentNormaliser::kWeightSum},
                                                 {"locations", nn::AlignmentNormaliser::kLocations},
                                                 {"none", nn::AlignmentNormaliser::kNone}}));
   if (o.has("classifier")) {
-    JsonObject c = o.object("classifier");
+    io::JsonObject c = o.object("classifier");
     nn::DomainClassifierOptions d(in_channels);
     d.hidden_channels(c.get<std::vector<int64_t>>("hidden_channels", d.hidden_channels()));
     // The default kernels (3 then 1x1s) follow the number of hidden layers unless given.
@@ -79,11 +67,11 @@ nn::AdversarialAlignmentOptions parse_adversarial_config(JsonObject o, int64_t i
     a.classifier(d);
   }
   if (o.has("grl")) {
-    JsonObject g = o.object("grl");
+    io::JsonObject g = o.object("grl");
     nn::GrlScheduleOptions s;
     s.schedule(choice<nn::GrlSchedule>(g, "schedule", s.schedule(),
                                        {{"fixed", nn::GrlSchedule::kFixed}, {"dann", nn::GrlSchedule::kDann}}));
-    s.lambda(number_in(g, "lambda", s.lambda(), 0, inf));
+    s.lambda(g.number_in("lambda", s.lambda(), 0, inf));
     g.finish();
     a.grl(s);
   }
@@ -92,12 +80,12 @@ nn::AdversarialAlignmentOptions parse_adversarial_config(JsonObject o, int64_t i
                                       {"regressor", nn::AlignmentSpace::kRegressor}}));
   nn::RegressorAlignmentOptions r(in_channels, anchors_per_location);
   if (o.has("regressor")) {
-    JsonObject g = o.object("regressor");
+    io::JsonObject g = o.object("regressor");
     TORCH_CHECK(a.space() == nn::AlignmentSpace::kRegressor, g.path(),
                 ": only read with \"space\": \"regressor\" (this block aligns the features)");
     r.hidden_channels(g.get<std::vector<int64_t>>("hidden_channels", r.hidden_channels()));
     r.anchors_per_sample(g.get<int64_t>("anchors_per_sample", r.anchors_per_sample()));
-    r.margin(number_in(g, "margin", r.margin(), 0, inf));
+    r.margin(g.number_in("margin", r.margin(), 0, inf));
     g.finish();
     try {
       nn::validate(r);
@@ -112,15 +100,15 @@ nn::AdversarialAlignmentOptions parse_adversarial_config(JsonObject o, int64_t i
   } catch (const c10::Error& e) {
     TORCH_CHECK(false, o.path(), ": ", e.what_without_backtrace());
   }
-  return a;
+  return c;
 }
 
-nn::AdversarialAlignmentOptions parse_adversarial_config(const nlohmann::json& block, const std::string& source,
-                                                         int64_t in_channels, int64_t anchors_per_location) {
-  return parse_adversarial_config(JsonObject(block, source + ":"), in_channels, anchors_per_location);
+AdversarialConfig parse_adversarial_config(const nlohmann::json& block, const std::string& source,
+                                           int64_t in_channels, int64_t anchors_per_location) {
+  return parse_adversarial_config(io::JsonObject(block, source + ":"), in_channels, anchors_per_location);
 }
 
-SfmConfig parse_sfm_config(JsonObject o) {
+SfmConfig parse_sfm_config(io::JsonObject o) {
   SfmConfig s;
   if (o.has("source")) s.source = switches(o.object("source"));
   if (o.has("target")) s.target = switches(o.object("target"));
@@ -129,7 +117,7 @@ SfmConfig parse_sfm_config(JsonObject o) {
 }
 
 SfmConfig parse_sfm_config(const nlohmann::json& block, const std::string& source) {
-  return parse_sfm_config(JsonObject(block, source + ":"));
+  return parse_sfm_config(io::JsonObject(block, source + ":"));
 }
 
 nn::CodeWeights sfm_code_mask(const SfmDomainSwitches& s) {
@@ -137,11 +125,9 @@ nn::CodeWeights sfm_code_mask(const SfmDomainSwitches& s) {
   return s.size_filter ? nn::scale_filtered_code_weights() : nn::CodeWeights{1, 1, 1, 1, 1, 1, 1};
 }
 
-void apply_sfm(const SfmConfig& sfm, nn::SecondIoUOptions& model) {
-  model.source_code_weights(sfm_code_mask(sfm.source));
-  model.target_code_weights(sfm_code_mask(sfm.target));
-  model.source_cls_loss(sfm.source.cls);
-  model.target_cls_loss(sfm.target.cls);
+void apply_sfm(const SfmDomainSwitches& sfm, nn::DomainLossWeights& weights) {
+  weights.code_mask = sfm_code_mask(sfm);
+  weights.cls_on = sfm.cls;
 }
 
 }  // namespace stal3d::config

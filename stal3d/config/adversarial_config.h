@@ -20,19 +20,24 @@
 
 #include <string>
 
-#include "stal3d/config/json_reader.h"
+#include "stal3d/io/json_reader.h"
 #include "stal3d/modules/adversarial/adversarial_alignment.h"
-#include "stal3d/modules/detectors/second_iou.h"
+#include "stal3d/modules/losses/loss_composer.h"
 
 namespace stal3d::config {
 
+// The alignment module's options and the weight of its loss (lambda_5, applied by nn::LossComposer).
+struct AdversarialConfig {
+  nn::AdversarialAlignmentOptions alignment;
+  double loss_weight = 1.0;
+};
+
 // `in_channels`: the channels of spatial_features_2d (the model's BEV output) and
 // `anchors_per_location`: the anchor head's A, both from the model, never restated in JSON.
-nn::AdversarialAlignmentOptions parse_adversarial_config(JsonObject block, int64_t in_channels,
-                                                         int64_t anchors_per_location);
+AdversarialConfig parse_adversarial_config(io::JsonObject block, int64_t in_channels, int64_t anchors_per_location);
 // `source` names the origin in error messages (a file name).
-nn::AdversarialAlignmentOptions parse_adversarial_config(const nlohmann::json& block, const std::string& source,
-                                                         int64_t in_channels, int64_t anchors_per_location);
+AdversarialConfig parse_adversarial_config(const nlohmann::json& block, const std::string& source,
+                                           int64_t in_channels, int64_t anchors_per_location);
 
 struct SfmDomainSwitches {
   bool cls = true;
@@ -43,12 +48,12 @@ struct SfmConfig {
   SfmDomainSwitches source, target;
 };
 
-SfmConfig parse_sfm_config(JsonObject block);
+SfmConfig parse_sfm_config(io::JsonObject block);
 SfmConfig parse_sfm_config(const nlohmann::json& block, const std::string& source);
 
 // The regression mask of one domain: 0 for the switched-off components, 1 otherwise.
 nn::CodeWeights sfm_code_mask(const SfmDomainSwitches& s);
-// Sets source/target_code_weights (the masks) and source/target_cls_loss of the detector.
-void apply_sfm(const SfmConfig& sfm, nn::SecondIoUOptions& model);
+// Sets the SFM switches of one domain's loss weights (classification on, regression mask).
+void apply_sfm(const SfmDomainSwitches& sfm, nn::DomainLossWeights& weights);
 
 }  // namespace stal3d::config

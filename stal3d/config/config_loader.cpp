@@ -5,7 +5,7 @@
 #include <filesystem>
 #include <set>
 
-#include "stal3d/config/json_reader.h"
+#include "stal3d/io/json_reader.h"
 
 namespace stal3d::config {
 namespace fs = std::filesystem;
@@ -14,7 +14,7 @@ namespace {
 nlohmann::json load_recursive(const fs::path& path, std::set<std::string>& active) {
   const std::string key = fs::weakly_canonical(path).string();
   TORCH_CHECK(active.insert(key).second, path.string(), ": _base_ inheritance cycle");
-  nlohmann::json own = load_json_file(path.string());
+  nlohmann::json own = io::load_json_file(path.string());
   TORCH_CHECK(own.is_object(), path.string(), ": expected a JSON object at the top level, got ", own.type_name());
   nlohmann::json result = nlohmann::json::object();
   if (own.contains("_base_")) {

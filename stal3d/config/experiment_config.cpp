@@ -5,12 +5,12 @@
 #include <filesystem>
 
 #include "stal3d/config/config_loader.h"
-#include "stal3d/config/json_reader.h"
+#include "stal3d/io/json_reader.h"
 
 namespace stal3d::config {
 namespace {
 
-OptimizerConfig optimizer(JsonObject o, OptimizerConfig d) {
+OptimizerConfig optimizer(io::JsonObject o, OptimizerConfig d) {
   d.lr_max = o.get<double>("lr", d.lr_max);
   d.div_factor = o.get<double>("div_factor", d.div_factor);
   d.pct_start = o.get<double>("pct_start", d.pct_start);
@@ -29,20 +29,21 @@ OptimizerConfig optimizer(JsonObject o, OptimizerConfig d) {
   return d;
 }
 
-DomainLossConfig domain_loss(JsonObject o, DomainLossConfig d) {
+DomainLossConfig domain_loss(io::JsonObject o, DomainLossConfig d) {
   d.use = o.get<bool>("use", d.use);
-  d.weight = o.get<double>("weight", d.weight);
+  nn::DomainLossWeights& w = d.weights;
+  w.weight = o.get<double>("weight", w.weight);
   if (o.has("sep_loss_weights")) {
-    const auto w = o.require<std::vector<double>>("sep_loss_weights");
-    TORCH_CHECK(w.size() == 3, o.path(), ".sep_loss_weights: expected [cls, box, iou], got ", w.size(), " values");
-    d.cls = w[0], d.box = w[1], d.iou = w[2];
+    const auto sep = o.require<std::vector<double>>("sep_loss_weights");
+    TORCH_CHECK(sep.size() == 3, o.path(), ".sep_loss_weights: expected [cls, box, iou], got ", sep.size(), " values");
+    w.cls = sep[0], w.box = sep[1], w.iou = sep[2];
   }
   o.finish();
-  TORCH_CHECK(d.weight >= 0 && d.cls >= 0 && d.box >= 0 && d.iou >= 0, o.path(), ": loss weights must be >= 0");
+  TORCH_CHECK(w.weight >= 0 && w.cls >= 0 && w.box >= 0 && w.iou >= 0, o.path(), ": loss weights must be >= 0");
   return d;
 }
 
-PseudoLabelConfig pseudo_label(JsonObject o) {
+PseudoLabelConfig pseudo_label(io::JsonObject o) {
   PseudoLabelConfig p;
   p.enabled = o.get<bool>("enabled", p.enabled);
   p.pos_thresh = o.get<std::vector<double>>("pos_thresh", p.pos_thresh);
@@ -69,7 +70,7 @@ PseudoLabelConfig pseudo_label(JsonObject o) {
   p.update_epochs = o.get<std::vector<int64_t>>("update_epochs", p.update_epochs);
   p.interval = o.get<int64_t>("interval", p.interval);
   if (o.has("memory")) {
-    JsonObject m = o.object("memory");
+    io::JsonObject m = o.object("memory");
     p.memory_ensemble = m.get<bool>("ensemble", p.memory_ensemble);
     p.memory_iou_thresh = m.get<double>("iou_thresh", p.memory_iou_thresh);
     p.memory_voting = m.get<bool>("voting", p.memory_voting);
@@ -106,7 +107,7 @@ PseudoLabelConfig pseudo_label(JsonObject o) {
 
 ExperimentConfig parse_experiment_config(const nlohmann::json& json, const std::string& source) {
   TORCH_CHECK(json.is_object(), source, ": expected a JSON object");
-  JsonObject root(json, source + ":");
+  io::JsonObject root(json, source + ":");
   const std::string model_path = root.require<std::string>("model");
   TORCH_CHECK(std::filesystem::exists(model_path), source, ": model: file ", model_path,
               " does not exist (paths are relative to the working directory ",
@@ -134,14 +135,14 @@ ExperimentConfig parse_experiment_config(const nlohmann::json& json, const std::
 
 
   for (auto [key, setup] : {std::pair<const char*, DomainSetup*>{"source", &c.source}, {"target", &c.target}}) {
-    JsonObject o = root.object(key);
+    io::JsonObject o = root.object(key);
     setup->dataset_path = o.require<std::string>("dataset");
     TORCH_CHECK(std::filesystem::exists(setup->dataset_path), o.path(), ".dataset: file ", setup->dataset_path,
                 " does not exist (paths are relative to the working directory ",
                 std::filesystem::current_path().string(), ")");
     nlohmann::json dataset_json = load_layered_json(setup->dataset_path);
     if (o.has("set")) {
-      const JsonObject set = o.object("set");  // type check: an object
+      const io::JsonObject set = o.object("set");  // type check: an object
       merge_json(dataset_json, json[key]["set"]);
     }
     setup->dataset = data::parse_dataset_config(dataset_json, setup->dataset_path);
@@ -160,7 +161,7 @@ ExperimentConfig parse_experiment_config(const nlohmann::json& json, const std::
     return o;
   }();
   if (root.has("pretrain")) {
-    JsonObject p = root.object("pretrain");
+    io::JsonObject p = root.object("pretrain");
     c.pretrain.epochs = p.get<int64_t>("epochs", c.pretrain.epochs);
     c.pretrain.batch_size = p.get<int64_t>("batch_size", c.pretrain.batch_size);
     c.pretrain.accumulate_steps = p.get<int64_t>("accumulate_steps", c.pretrain.accumulate_steps);
@@ -180,7 +181,7 @@ ExperimentConfig parse_experiment_config(const nlohmann::json& json, const std::
   adapt_optim.lr_max = 0.0015;  // ST3D's and the paper's self-training peak LR
   c.adapt.optim = adapt_optim;
   if (root.has("adapt")) {
-    JsonObject a = root.object("adapt");
+    io::JsonObject a = root.object("adapt");
     c.adapt.enabled = a.get<bool>("enabled", true);
     c.adapt.epochs = a.get<int64_t>("epochs", c.adapt.epochs);
     c.adapt.batch_size = a.get<int64_t>("batch_size", c.adapt.batch_size);
@@ -211,7 +212,7 @@ ExperimentConfig parse_experiment_config(const nlohmann::json& json, const std::
 
   for (const auto& cls : c.model.model.classes()) c.eval.classes.push_back(cls.name);
   if (root.has("eval")) {
-    JsonObject e = root.object("eval");
+    io::JsonObject e = root.object("eval");
     c.eval.classes = e.get<std::vector<std::string>>("classes", c.eval.classes);
     c.eval.fov_filter = e.get<bool>("fov_filter", c.eval.fov_filter);
     e.finish();

@@ -28,12 +28,12 @@ struct DomainSetup {
   int64_t max_val_frames = 0;
 };
 
-// How one domain's batch enters a joint step (ST3D++'s SRC/TAR blocks): whether it is used, the
-// overall weight and the separate weights of the class, box (loc + dir) and IoU terms.
+// How one domain's batch enters a joint step (ST3D++'s SRC/TAR blocks): whether it is used, and
+// its loss weights (the overall weight and the separate weights of the class, box (loc + dir) and
+// IoU terms; adapt.sfm sets the rest when Stage II starts).
 struct DomainLossConfig {
   bool use = true;
-  double weight = 1.0;
-  double cls = 1.0, box = 1.0, iou = 1.0;
+  nn::DomainLossWeights weights;
 };
 
 // How a round's score thresholds are set. kFixed: pos_thresh / neg_thresh (ST3D's values, chosen
@@ -86,13 +86,13 @@ struct AdaptConfig {
   // Evaluate on the target val split every N epochs; 0 = at the epochs that start a pseudo-label
   // round (the final model is always evaluated).
   int64_t eval_every = 0;
-  DomainLossConfig source{true, 1.0, 1.0, 1.0, 1.0};
-  DomainLossConfig target{true, 1.0, 1.0, 1.0, 1.0};
+  DomainLossConfig source;
+  DomainLossConfig target;
   bool target_augment = true;     // the target dataset's augmentation list applies to target batches
   bool dsnorm = false;            // ST3D++ domain-specific BatchNorm statistics
   // The adversarial alignment's options (none: no alignment), checked at load time against the
   // model's BEV channels and anchors.
-  std::optional<nn::AdversarialAlignmentOptions> adversarial;
+  std::optional<AdversarialConfig> adversarial;
   std::optional<SfmConfig> sfm;   // none: no scale filtering
 };
 

@@ -2,14 +2,16 @@
 
 #include <c10/util/Exception.h>
 
+#include <algorithm>
 #include <filesystem>
 
-#include "stal3d/config/json_reader.h"
+#include "stal3d/io/json_reader.h"
+#include "stal3d/modules/detectors/detector_factory.h"
 
 namespace stal3d::config {
 namespace {
 
-nn::ProposalOptions proposals(JsonObject o, const nn::ProposalOptions& d) {
+nn::ProposalOptions proposals(io::JsonObject o, const nn::ProposalOptions& d) {
   nn::ProposalOptions p;
   p.pre_max_size = o.get<int64_t>("pre_max_size", d.pre_max_size);
   p.post_max_size = o.get<int64_t>("post_max_size", d.post_max_size);
@@ -19,7 +21,7 @@ nn::ProposalOptions proposals(JsonObject o, const nn::ProposalOptions& d) {
   return p;
 }
 
-nn::CodeWeights code_weights(JsonObject& o, const std::string& key, const nn::CodeWeights& d) {
+nn::CodeWeights code_weights(io::JsonObject& o, const std::string& key, const nn::CodeWeights& d) {
   if (!o.has(key)) return d;
   const std::vector<double> v = o.require<std::vector<double>>(key);
   TORCH_CHECK(v.size() == 7, o.path(), ".", key, ": expected 7 weights (x, y, z, dx, dy, dz, heading), got ", v.size());
@@ -31,28 +33,28 @@ nn::CodeWeights code_weights(JsonObject& o, const std::string& key, const nn::Co
 }  // namespace
 
 ModelConfig parse_model_config(const nlohmann::json& json, const std::string& source) {
-  JsonObject root(json, source + ":");
-  ModelConfig c{root.get<std::string>("name", std::filesystem::path(source).stem().string()),
+  io::JsonObject root(json, source + ":");
+  ModelConfig c{root.get<std::string>("name", std::filesystem::path(source).stem().string()), "second_iou",
                 nn::SecondIoUOptions(root.require<int64_t>("point_features"), root.require<std::vector<double>>("voxel_size"),
                                      root.require<std::vector<double>>("point_cloud_range"), {}),
                 {}};
   TORCH_CHECK(c.model.voxel_size().size() == 3, source, ": voxel_size needs 3 values");
   TORCH_CHECK(c.model.point_cloud_range().size() == 6, source, ": point_cloud_range needs 6 values");
   if (root.has("voxelization")) {
-    JsonObject v = root.object("voxelization");
+    io::JsonObject v = root.object("voxelization");
     c.voxelization.max_points_per_voxel = v.get<int64_t>("max_points_per_voxel", 5);
     c.voxelization.max_voxels_train = v.get<int64_t>("max_voxels_train", 16000);
     c.voxelization.max_voxels_test = v.get<int64_t>("max_voxels_test", 40000);
     v.finish();
   }
   if (root.has("backbone_3d")) {
-    JsonObject b = root.object("backbone_3d");
+    io::JsonObject b = root.object("backbone_3d");
     c.model.backbone_channels(b.get<std::vector<int64_t>>("channels", c.model.backbone_channels()));
     c.model.backbone_out_channels(b.get<int64_t>("out_channels", c.model.backbone_out_channels()));
     b.finish();
   }
   if (root.has("backbone_2d")) {
-    JsonObject b = root.object("backbone_2d");
+    io::JsonObject b = root.object("backbone_2d");
     c.model.bev_layer_nums(b.get<std::vector<int64_t>>("layer_nums", c.model.bev_layer_nums()));
     c.model.bev_layer_strides(b.get<std::vector<int64_t>>("layer_strides", c.model.bev_layer_strides()));
     c.model.bev_num_filters(b.get<std::vector<int64_t>>("num_filters", c.model.bev_num_filters()));
@@ -62,9 +64,9 @@ ModelConfig parse_model_config(const nlohmann::json& json, const std::string& so
     b.finish();
   }
   {
-    JsonObject h = root.object("dense_head");
+    io::JsonObject h = root.object("dense_head");
     std::vector<nn::AnchorClassConfig> classes;
-    for (JsonObject k : h.objects("classes")) {
+    for (io::JsonObject k : h.objects("classes")) {
       nn::AnchorClassConfig a;
       a.name = k.require<std::string>("name");
       a.sizes = k.require<std::vector<std::vector<double>>>("sizes");
@@ -81,29 +83,30 @@ ModelConfig parse_model_config(const nlohmann::json& json, const std::string& so
     TORCH_CHECK(!classes.empty(), h.path(), ".classes: at least one class");
     c.model.classes(classes);
     if (h.has("loss")) {
-      JsonObject l = h.object("loss");
+      io::JsonObject l = h.object("loss");
       nn::AnchorHeadLossOptions lo;
-      lo.cls_weight = l.get<double>("cls_weight", lo.cls_weight);
-      lo.loc_weight = l.get<double>("loc_weight", lo.loc_weight);
-      lo.dir_weight = l.get<double>("dir_weight", lo.dir_weight);
+      nn::DetectionLossWeights& w = c.loss_weights;
+      w.cls = l.get<double>("cls_weight", w.cls);
+      w.loc = l.get<double>("loc_weight", w.loc);
+      w.dir = l.get<double>("dir_weight", w.dir);
       lo.focal_alpha = l.get<double>("focal_alpha", lo.focal_alpha);
       lo.focal_gamma = l.get<double>("focal_gamma", lo.focal_gamma);
-      lo.code_weights = code_weights(l, "code_weights", lo.code_weights);
+      w.code = code_weights(l, "code_weights", w.code);
       l.finish();
       c.model.loss(lo);
     }
     h.finish();
   }
   if (root.has("roi_head")) {
-    JsonObject r = root.object("roi_head");
+    io::JsonObject r = root.object("roi_head");
     c.model.roi_shared_fc(r.get<std::vector<int64_t>>("shared_fc", c.model.roi_shared_fc()));
     c.model.roi_iou_fc(r.get<std::vector<int64_t>>("iou_fc", c.model.roi_iou_fc()));
     c.model.roi_grid_size(r.get<int64_t>("grid_size", c.model.roi_grid_size()));
-    c.model.iou_loss_weight(r.get<double>("iou_loss_weight", c.model.iou_loss_weight()));
+    c.loss_weights.iou = r.get<double>("iou_loss_weight", c.loss_weights.iou);
     if (r.has("train_proposals")) c.model.train_proposals(proposals(r.object("train_proposals"), c.model.train_proposals()));
     if (r.has("test_proposals")) c.model.test_proposals(proposals(r.object("test_proposals"), c.model.test_proposals()));
     if (r.has("sampler")) {
-      JsonObject s = r.object("sampler");
+      io::JsonObject s = r.object("sampler");
       nn::RoiSamplerOptions so;
       so.roi_per_image = s.get<int64_t>("roi_per_image", so.roi_per_image);
       so.fg_ratio = s.get<double>("fg_ratio", so.fg_ratio);
@@ -117,7 +120,7 @@ ModelConfig parse_model_config(const nlohmann::json& json, const std::string& so
     r.finish();
   }
   if (root.has("post_processing")) {
-    JsonObject p = root.object("post_processing");
+    io::JsonObject p = root.object("post_processing");
     nn::PostProcessingOptions po;
     po.score_type = p.get<std::string>("score_type", po.score_type);
     po.iou_score_weight = p.get<double>("iou_score_weight", po.iou_score_weight);
@@ -134,10 +137,27 @@ ModelConfig parse_model_config(const nlohmann::json& json, const std::string& so
     }
     c.model.post_processing(po);
   }
+  try {
+    nn::validate(c.loss_weights);
+  } catch (const c10::Error& e) {
+    TORCH_CHECK(false, source, ": ", e.what_without_backtrace());
+  }
+  c.detector = root.get<std::string>("detector", c.detector);
+  const std::vector<std::string> known = nn::detector_names();
+  if (std::find(known.begin(), known.end(), c.detector) == known.end()) {
+    std::string list;
+    for (const std::string& n : known) list += (list.empty() ? "" : ", ") + n;
+    TORCH_CHECK(false, source, ": detector: unknown detector '", c.detector, "', expected one of: ", list);
+  }
   root.finish();
   return c;
 }
 
-ModelConfig load_model_config(const std::string& path) { return parse_model_config(load_json_file(path), path); }
+data::VoxelGridOptions voxel_grid(const ModelConfig& model, bool train) {
+  return {model.model.voxel_size(), model.model.point_cloud_range(), model.voxelization.max_points_per_voxel,
+          train ? model.voxelization.max_voxels_train : model.voxelization.max_voxels_test};
+}
+
+ModelConfig load_model_config(const std::string& path) { return parse_model_config(io::load_json_file(path), path); }
 
 }  // namespace stal3d::config

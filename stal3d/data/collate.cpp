@@ -3,7 +3,6 @@
 #include <ATen/ATen.h>
 #include <c10/util/Exception.h>
 
-#include "stal3d/config/model_config.h"
 #include "stal3d/ops/voxelize.h"
 
 namespace stal3d::data {
@@ -13,11 +12,6 @@ std::vector<int64_t> random_permutation(int64_t n, std::mt19937_64& rng) {
   for (int64_t i = 0; i < n; ++i) p[i] = i;
   for (int64_t i = n - 1; i > 0; --i) std::swap(p[i], p[rng() % static_cast<uint64_t>(i + 1)]);
   return p;
-}
-
-VoxelGridOptions voxel_grid(const config::ModelConfig& model, bool train) {
-  return {model.model.voxel_size(), model.model.point_cloud_range(), model.voxelization.max_points_per_voxel,
-          train ? model.voxelization.max_voxels_train : model.voxelization.max_voxels_test};
 }
 
 nn::Batch collate(const std::vector<Frame>& frames, const VoxelGridOptions& voxels, bool is_target,

@@ -10,16 +10,9 @@
 #include "stal3d/data/frame.h"
 #include "stal3d/modules/detectors/batch.h"
 
-namespace stal3d::config {
-struct ModelConfig;
-}
-
 namespace stal3d::data {
 
 struct VoxelGridOptions { std::vector<double> voxel_size, point_cloud_range; int64_t max_points_per_voxel = 5, max_voxels = 16000; };
-
-// The model's grid with its train or test voxel limit (80 000 / 90 000 for the DA model, as ST3D's DA configs).
-VoxelGridOptions voxel_grid(const config::ModelConfig& model, bool train);
 
 // gt_boxes [B, max(Mmax, 1), 7]; a frame's points are shuffled with shuffle_rng when given.
 nn::Batch collate(const std::vector<Frame>& frames, const VoxelGridOptions& voxels, bool is_target,

@@ -12,8 +12,8 @@
 #include <sstream>
 
 #include "stal3d/common/atomic_file.h"
-#include "stal3d/eval/eval_io.h"
-#include "stal3d/eval/prediction_export.h"
+#include "stal3d/data/camera_view.h"
+#include "stal3d/data/frame_ids.h"
 #include "stal3d/io/input_limits.h"
 #include "stal3d/io/point_cloud_io.h"
 
@@ -153,7 +153,7 @@ CustomDataset::CustomDataset(const DatasetConfig& config, const std::string& spl
   const fs::path split_file = root / "ImageSets" / (split + ".txt");
   std::vector<std::string> ids;
   if (fs::exists(split_file)) {
-    ids = eval::read_frame_ids(split_file.string());
+    ids = data::read_frame_ids(split_file.string());
     TORCH_CHECK(!ids.empty(), "dataset '", config_.name, "': split file '", split_file.string(),
                 "' is empty (expected one frame id per line)");
   } else {
@@ -228,12 +228,12 @@ Frame CustomDataset::load(int64_t i) const {
 
 KittiCalib CustomDataset::calib(int64_t) const { return virtual_front_camera(); }
 
-eval::FrameAnnotations CustomDataset::annotations(int64_t i) const {
+data::FrameAnnotations CustomDataset::annotations(int64_t i) const {
   const std::string& id = frame_id(i);
-  eval::FrameAnnotations a{id, {}};
+  data::FrameAnnotations a{id, {}};
   if (!has_labels_) return a;
   const KittiCalib cal = virtual_front_camera();
-  const eval::ImageSize image{static_cast<int>(config_.image_width), static_cast<int>(config_.image_height)};
+  const data::ImageSize image{static_cast<int>(config_.image_width), static_cast<int>(config_.image_height)};
   const std::string path = label_path(id);
   for (const auto& l : load_custom_labels(path)) {
     KittiObject o;
@@ -243,7 +243,7 @@ eval::FrameAnnotations CustomDataset::annotations(int64_t i) const {
     o.set_camera_box(cam);
     const Eigen::Vector3d centre = cal.lidar_to_rect({l.box[0], l.box[1], l.box[2]});
     if (centre.z() > 0) {
-      o.bbox = eval::project_camera_box(cam, cal, image);
+      o.bbox = data::project_camera_box(cam, cal, image);
     } else {
       o.bbox = {0, 0, 0, 0};  // behind the camera: no image box, outside every difficulty
     }

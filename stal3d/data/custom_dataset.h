@@ -23,7 +23,7 @@ class CustomDataset : public Dataset {
   CustomDataset(const DatasetConfig& config, const std::string& split);
   Frame load(int64_t i) const override;
   bool has_labels() const override { return has_labels_; }
-  eval::FrameAnnotations annotations(int64_t i) const override;
+  data::FrameAnnotations annotations(int64_t i) const override;
   KittiCalib calib(int64_t i) const override;
 
   std::string points_path(const std::string& id) const;

@@ -14,7 +14,7 @@
 #include "stal3d/data/dataset_config.h"
 #include "stal3d/data/frame.h"
 #include "stal3d/data/kitti_calib.h"
-#include "stal3d/eval/kitti_eval.h"
+#include "stal3d/data/kitti_label.h"
 
 namespace stal3d::data {
 
@@ -32,7 +32,7 @@ class Dataset {
   // For evaluation with stal3d::eval: the frame's ground truth as KITTI camera-frame objects (DontCare etc. kept) and
   // the calibration to export predictions with eval::predictions_to_kitti (custom datasets: a virtual front camera,
   // see custom_dataset.h).
-  virtual eval::FrameAnnotations annotations(int64_t i) const = 0;
+  virtual data::FrameAnnotations annotations(int64_t i) const = 0;
   virtual data::KittiCalib calib(int64_t i) const = 0;
   // Pseudo-label mode: once set, every frame's labels come from this map (a frame with no entry has zero boxes);
   // nullptr returns to the dataset's own labels. Frames with zero boxes are valid everywhere.

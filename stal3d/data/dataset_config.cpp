@@ -6,7 +6,7 @@
 #include <filesystem>
 #include <sstream>
 
-#include "stal3d/config/json_reader.h"
+#include "stal3d/io/json_reader.h"
 
 namespace stal3d::data {
 namespace {
@@ -58,7 +58,7 @@ std::vector<int64_t> DatasetConfig::feature_columns() const {
 }
 
 DatasetConfig parse_dataset_config(const nlohmann::json& json, const std::string& source) {
-  config::JsonObject root(json, source + ":");
+  io::JsonObject root(json, source + ":");
   DatasetConfig c;
   c.name = root.get<std::string>("name", std::filesystem::path(source).stem().string());
   c.format = root.require<std::string>("format");
@@ -71,7 +71,7 @@ DatasetConfig parse_dataset_config(const nlohmann::json& json, const std::string
     const nlohmann::json& m = json.at("class_map");
     TORCH_CHECK(m.is_object(), source, ": class_map: expected an object of raw name -> class name, got ",
                 m.type_name());
-    config::JsonObject mo = root.object("class_map");
+    io::JsonObject mo = root.object("class_map");
     for (const auto& item : m.items()) {
       if (item.key().rfind('_', 0) == 0) continue;
       const std::string target = mo.require<std::string>(item.key());
@@ -115,19 +115,15 @@ DatasetConfig parse_dataset_config(const nlohmann::json& json, const std::string
   c.image_height = root.get<int64_t>("image_height", c.image_height);
   TORCH_CHECK(c.image_width > 0 && c.image_height > 0, source, ": image_width/image_height: expected positive");
   if (root.has("augmentations")) {
-    (void)root.objects("augmentations");  // an array of objects; the pipeline validates each step
-    c.augmentations = json.at("augmentations");
-  } else {
-    c.augmentations = nlohmann::json::array();
+    (void)root.objects("augmentations");  // an array of objects, each read below
+    c.augmentations = parse_augmentations(json.at("augmentations"), source + ": augmentations", c.class_names);
   }
-  TORCH_CHECK(c.augmentations.is_array(), source, ": augmentations: expected an array of step objects, got ",
-              c.augmentations.type_name());
   root.finish();
   return c;
 }
 
 DatasetConfig load_dataset_config(const std::string& path) {
-  return parse_dataset_config(config::load_json_file(path), std::filesystem::path(path).filename().string());
+  return parse_dataset_config(io::load_json_file(path), std::filesystem::path(path).filename().string());
 }
 
 }  // namespace stal3d::data

@@ -1,7 +1,7 @@
 #pragma once
 // Per-dataset configuration (configs/datasets/*.json): layout, classes and their mapping, the
 // cross-dataset z shift (ST3D's SHIFT_COOR), point features, range and label filters, and the augmentation
-// list (validated by augment::AugmentationPipeline).
+// steps (augment/augmentation_config.h), all checked when the file is read.
 
 #include <nlohmann/json.hpp>
 
@@ -10,6 +10,8 @@
 #include <map>
 #include <string>
 #include <vector>
+
+#include "stal3d/data/augment/augmentation_config.h"
 
 namespace stal3d::data {
 
@@ -23,7 +25,7 @@ struct DatasetConfig {
   std::vector<double> point_cloud_range;        // 6 values
   int64_t min_points_in_gt = 1; bool fov_points_only = false; bool skip_bad_frames = false;
   std::string train_split = "train", val_split = "val";
-  nlohmann::json augmentations;                 // the ordered list, validated by the augmentation parser
+  AugmentationConfig augmentations;             // the ordered list
 
   // Columns of the point files, in file order (kitti: x, y, z, intensity). point_features picks
   // from these by name.

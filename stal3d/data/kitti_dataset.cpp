@@ -6,7 +6,7 @@
 #include <filesystem>
 #include <fstream>
 
-#include "stal3d/eval/eval_io.h"
+#include "stal3d/data/frame_ids.h"
 #include "stal3d/io/point_cloud_io.h"
 
 namespace stal3d::data {
@@ -43,7 +43,7 @@ KittiDataset::KittiDataset(const DatasetConfig& config, const std::string& split
   const fs::path split_file = root / "ImageSets" / (split + ".txt");
   TORCH_CHECK(fs::exists(split_file), "dataset '", config_.name, "': split file '", split_file.string(),
               "' is missing (expected one frame id per line)");
-  const std::vector<std::string> ids = eval::read_frame_ids(split_file.string());
+  const std::vector<std::string> ids = data::read_frame_ids(split_file.string());
   TORCH_CHECK(!ids.empty(), "dataset '", config_.name, "': split file '", split_file.string(),
               "' is empty (expected one frame id per line)");
   for (const auto& id : ids) {
@@ -72,9 +72,9 @@ std::string KittiDataset::calib_path(const std::string& id) const {
 
 KittiCalib KittiDataset::calib(int64_t i) const { return load_kitti_calib(calib_path(frame_id(i))); }
 
-eval::FrameAnnotations KittiDataset::annotations(int64_t i) const {
+data::FrameAnnotations KittiDataset::annotations(int64_t i) const {
   const std::string& id = frame_id(i);
-  eval::FrameAnnotations a{id, {}};
+  data::FrameAnnotations a{id, {}};
   if (has_labels_) a.objects = load_kitti_objects(label_path(id));
   return a;
 }

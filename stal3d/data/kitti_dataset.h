@@ -16,7 +16,7 @@ class KittiDataset : public Dataset {
   KittiDataset(const DatasetConfig& config, const std::string& split);
   Frame load(int64_t i) const override;
   bool has_labels() const override { return has_labels_; }
-  eval::FrameAnnotations annotations(int64_t i) const override;
+  data::FrameAnnotations annotations(int64_t i) const override;
   KittiCalib calib(int64_t i) const override;
 
   std::string velodyne_path(const std::string& id) const;

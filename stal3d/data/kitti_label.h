@@ -38,4 +38,10 @@ std::vector<KittiObject> load_kitti_labels(const std::string& path);
 // location and sizes within io/input_limits.h; errors name the file, the line and the field.
 void check_label_object(const KittiObject& object, const std::string& file, int line_no);
 
+// The ground truth of one frame (all label lines, DontCare included).
+struct FrameAnnotations {
+  std::string frame_id;
+  std::vector<KittiObject> objects;
+};
+
 }  // namespace stal3d::data

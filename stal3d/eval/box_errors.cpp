@@ -32,12 +32,12 @@ struct Sums {
 
 }  // namespace
 
-nlohmann::json matched_box_errors(const std::vector<FrameAnnotations>& gt, const Predictions& predictions,
+nlohmann::json matched_box_errors(const std::vector<data::FrameAnnotations>& gt, const Predictions& predictions,
                                   const std::vector<std::string>& classes, double min_bev_iou) {
   TORCH_CHECK(min_bev_iou > 0 && min_bev_iou <= 1, "matched_box_errors: min_bev_iou must be in (0, 1], got ",
               min_bev_iou);
   std::vector<Sums> sums(classes.size());
-  for (const FrameAnnotations& frame : gt) {
+  for (const data::FrameAnnotations& frame : gt) {
     const auto found = predictions.find(frame.frame_id);
     for (size_t c = 0; c < classes.size(); ++c) {
       std::vector<const data::KittiObject*> g, p;

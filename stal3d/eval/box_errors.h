@@ -17,7 +17,7 @@
 
 namespace stal3d::eval {
 
-nlohmann::json matched_box_errors(const std::vector<FrameAnnotations>& gt, const Predictions& predictions,
+nlohmann::json matched_box_errors(const std::vector<data::FrameAnnotations>& gt, const Predictions& predictions,
                                   const std::vector<std::string>& classes, double min_bev_iou = 0.5);
 
 }  // namespace stal3d::eval

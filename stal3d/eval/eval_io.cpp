@@ -8,23 +8,6 @@
 namespace stal3d::eval {
 namespace fs = std::filesystem;
 
-std::vector<std::string> read_frame_ids(const std::string& path) {
-  std::ifstream in(path);
-  TORCH_CHECK(in.good(), "cannot open frame-id list '", path, "'");
-  std::vector<std::string> ids;
-  std::string line;
-  for (int line_no = 1; std::getline(in, line); ++line_no) {
-    const auto b = line.find_first_not_of(" \t\r");
-    if (b == std::string::npos) continue;
-    const auto e = line.find_last_not_of(" \t\r");
-    const std::string id = line.substr(b, e - b + 1);
-    TORCH_CHECK(id.find_first_of(" \t/") == std::string::npos, path, ":", line_no,
-                ": expected one frame id per line, got '", id, "'");
-    ids.push_back(id);
-  }
-  return ids;
-}
-
 std::string resolve_label_dir(const std::string& data_root) {
   const fs::path root(data_root);
   for (const fs::path& p : {root / "training" / "label_2", root / "label_2"})
@@ -38,12 +21,12 @@ std::vector<std::string> split_frame_ids(const std::string& data_root, const std
   TORCH_CHECK(
       fs::is_regular_file(path), "split file '", path.string(),
       "' not found (expected <data root>/ImageSets/<split>.txt; use a frame-id list instead)");
-  return read_frame_ids(path.string());
+  return data::read_frame_ids(path.string());
 }
 
-std::vector<FrameAnnotations> load_ground_truth(const std::string& label_dir,
+std::vector<data::FrameAnnotations> load_ground_truth(const std::string& label_dir,
                                                 const std::vector<std::string>& frame_ids) {
-  std::vector<FrameAnnotations> frames;
+  std::vector<data::FrameAnnotations> frames;
   frames.reserve(frame_ids.size());
   for (const auto& id : frame_ids) {
     const fs::path p = fs::path(label_dir) / (id + ".txt");

@@ -5,12 +5,10 @@
 #include <string>
 #include <vector>
 
+#include "stal3d/data/frame_ids.h"
 #include "stal3d/eval/kitti_eval.h"
 
 namespace stal3d::eval {
-
-// One frame id per line (blank lines skipped), as ImageSets/<split>.txt.
-std::vector<std::string> read_frame_ids(const std::string& path);
 
 // The label folder of a KITTI data root: <root>/training/label_2, <root>/label_2, or <root>
 // itself when it holds the .txt files directly.
@@ -20,7 +18,7 @@ std::string resolve_label_dir(const std::string& data_root);
 std::vector<std::string> split_frame_ids(const std::string& data_root, const std::string& split);
 
 // <label_dir>/<id>.txt for every id; a missing file is an error.
-std::vector<FrameAnnotations> load_ground_truth(const std::string& label_dir,
+std::vector<data::FrameAnnotations> load_ground_truth(const std::string& label_dir,
                                                 const std::vector<std::string>& frame_ids);
 
 // Every <id>.txt in `result_dir`; each line needs the 16th field (score).

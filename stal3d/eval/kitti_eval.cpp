@@ -264,7 +264,7 @@ double ap_r11(const std::array<double, kNumSamplePts>& p) {
   return sum / 11.0 * 100.0;
 }
 
-EvalResult evaluate_kitti(const std::vector<FrameAnnotations>& gt, const Predictions& pred,
+EvalResult evaluate_kitti(const std::vector<data::FrameAnnotations>& gt, const Predictions& pred,
                           const EvalOptions& options) {
   TORCH_CHECK(!options.classes.empty(), "evaluate_kitti: no classes to evaluate");
   std::set<std::string> ids;

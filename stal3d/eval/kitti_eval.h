@@ -2,7 +2,7 @@
 // The KITTI object-detection evaluation (official devkit protocol): 2-D bbox, BEV,
 // 3-D and AOS average precision, R11 and R40, per class, overlap set and difficulty.
 //
-//   std::vector<FrameAnnotations> gt = load_ground_truth(label_dir, frame_ids);
+//   std::vector<data::FrameAnnotations> gt = load_ground_truth(label_dir, frame_ids);
 //   Predictions pred = load_predictions(result_dir);
 //   EvalResult r = evaluate_kitti(gt, pred);
 //   double ap = r.get("Car", kStrict).ap_r40[kMetric3d][1];   // Car 3-D moderate R40
@@ -34,11 +34,6 @@ struct ClassOverlaps {
 // Car, Pedestrian, Cyclist, Van, Person_sitting, Truck; throws for any other class.
 ClassOverlaps default_min_overlaps(const std::string& cls);
 
-// The ground truth of one frame (all label lines, DontCare included).
-struct FrameAnnotations {
-  std::string frame_id;
-  std::vector<data::KittiObject> objects;
-};
 // Detections by frame id; a frame without an entry has no detections.
 using Predictions = std::map<std::string, std::vector<data::KittiObject>>;
 
@@ -81,7 +76,7 @@ struct EvalResult {
 };
 
 // Frames are matched by id; a prediction frame id missing from `gt` is an error.
-EvalResult evaluate_kitti(const std::vector<FrameAnnotations>& gt, const Predictions& pred,
+EvalResult evaluate_kitti(const std::vector<data::FrameAnnotations>& gt, const Predictions& pred,
                           const EvalOptions& options = {});
 
 // The protocol's pieces, exposed for tests.

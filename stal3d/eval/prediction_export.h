@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "stal3d/data/camera_view.h"
 #include "stal3d/data/kitti_calib.h"
 #include "stal3d/data/kitti_label.h"
 
@@ -18,29 +19,15 @@ struct LidarPrediction {
   std::string name;  // evaluated class name, e.g. "Car"
 };
 
-struct ImageSize {
-  int width = 1242;
-  int height = 375;
-};
-
 struct ExportOptions {
   std::array<double, 3> shift_coor{0, 0, 0};  // what the dataset added to points and boxes
   bool fov_filter = false;                    // TEST.BOX_FILTER.FOV_FILTER
   double fov_margin_px = 5.0;
 };
 
-// Whether a LiDAR point projects into the image widened by `margin` pixels with depth >= 0.
-bool in_camera_view(const std::array<double, 3>& lidar_point, const data::KittiCalib& calib,
-                    const ImageSize& image, double margin);
-
-// min/max of the projected 8 corners of a camera box (x, y, z bottom centre, l, h, w, ry),
-// clipped to [0, width - 1] x [0, height - 1].
-std::array<double, 4> project_camera_box(const std::array<double, 7>& camera_box,
-                                         const data::KittiCalib& calib, const ImageSize& image);
-
 std::vector<data::KittiObject> predictions_to_kitti(const std::vector<LidarPrediction>& predictions,
                                                     const data::KittiCalib& calib,
-                                                    const ImageSize& image,
+                                                    const data::ImageSize& image,
                                                     const ExportOptions& options = {});
 
 // One 16-field result line (no newline), 4 decimals as OpenPCDet writes them.

@@ -8,7 +8,7 @@
 #include <filesystem>
 #include <set>
 
-#include "stal3d/config/json_reader.h"
+#include "stal3d/io/json_reader.h"
 #include "stal3d/trainers/logging/metrics_log.h"
 
 namespace stal3d::report {
@@ -133,7 +133,7 @@ std::vector<SeedRun> load_seeds(const std::string& dir, const std::vector<uint64
       missing.push_back(run);
       continue;
     }
-    const nlohmann::json r = config::load_json_file(path);
+    const nlohmann::json r = io::load_json_file(path);
     TORCH_CHECK(r.contains(which) && r[which].is_object() && r[which].contains("ap") && r[which]["ap"].contains(cls),
                 path, ": no '", which, "' evaluation with class ", cls);
     SeedRun s;
@@ -151,7 +151,7 @@ std::vector<SeedRun> load_seeds(const std::string& dir, const std::vector<uint64
 
 nlohmann::json collect_paper_tables(const nlohmann::json& spec, const std::string& runs_root, const std::string& which) {
   TORCH_CHECK(which == "final" || which == "best", "paper tables: which must be final or best, got ", which);
-  config::JsonObject root(spec, "paper tables spec:");
+  io::JsonObject root(spec, "paper tables spec:");
   nlohmann::json out = {{"title", root.require<std::string>("title")},
                         {"class", root.require<std::string>("class")},
                         {"which", which},
@@ -164,9 +164,9 @@ nlohmann::json collect_paper_tables(const nlohmann::json& spec, const std::strin
   const std::string cls = out["class"];
   std::map<std::string, std::vector<uint64_t>> task_seeds;
   std::map<std::string, std::string> task_titles;
-  for (config::JsonObject t : std::vector<config::JsonObject>{root.object("tasks")}) {
+  for (io::JsonObject t : std::vector<io::JsonObject>{root.object("tasks")}) {
     for (const auto& item : spec.at("tasks").items()) {
-      config::JsonObject task(item.value(), t.path() + ".tasks." + item.key());
+      io::JsonObject task(item.value(), t.path() + ".tasks." + item.key());
       task_titles[item.key()] = task.require<std::string>("title");
       const std::vector<int64_t> s = task.require<std::vector<int64_t>>("seeds");
       TORCH_CHECK(!s.empty(), task.path(), ".seeds: expected at least one seed");
@@ -179,7 +179,7 @@ nlohmann::json collect_paper_tables(const nlohmann::json& spec, const std::strin
   }
   std::set<std::string> missing;
   std::map<std::string, nlohmann::json> diagnostics;  // "<task>/<run>" -> per seed
-  for (config::JsonObject& t : root.objects("tables")) {
+  for (io::JsonObject& t : root.objects("tables")) {
     nlohmann::json table = {{"id", t.require<std::string>("id")},
                             {"title", t.require<std::string>("title")},
                             {"task", t.require<std::string>("task")},
@@ -193,7 +193,7 @@ nlohmann::json collect_paper_tables(const nlohmann::json& spec, const std::strin
       std::vector<SeedRun> seeds;
     };
     std::vector<Row> rows;
-    for (config::JsonObject& r : t.objects("rows")) {
+    for (io::JsonObject& r : t.objects("rows")) {
       Row row;
       row.label = r.require<std::string>("label");
       row.run = r.require<std::string>("run");
@@ -209,7 +209,7 @@ nlohmann::json collect_paper_tables(const nlohmann::json& spec, const std::strin
     }
     nlohmann::json gap_spec = nlohmann::json();
     if (t.has("closed_gap")) {
-      config::JsonObject g = t.object("closed_gap");
+      io::JsonObject g = t.object("closed_gap");
       gap_spec = {{"source_only", g.require<std::string>("source_only")}, {"oracle", g.require<std::string>("oracle")}};
       g.finish();
     }

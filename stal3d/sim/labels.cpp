@@ -5,7 +5,7 @@
 #include <algorithm>
 #include <cmath>
 
-#include "stal3d/eval/prediction_export.h"
+#include "stal3d/data/camera_view.h"
 
 namespace stal3d::sim {
 namespace {
@@ -56,12 +56,12 @@ double truncation(const std::array<double, 7>& b, const data::KittiCalib& calib,
 FrameLabels make_labels(const DomainConfig& config, const Scene& scene, const CastResult& cast,
                         const data::KittiCalib& calib) {
   FrameLabels out;
-  const eval::ImageSize image{config.image_width, config.image_height};
+  const data::ImageSize image{config.image_width, config.image_height};
   for (size_t i = 0; i < scene.objects.size(); ++i) {
     const SceneObject& obj = scene.objects[i];
     const auto& b = obj.box;
     if (std::hypot(b[0], b[1]) > config.label_range) continue;
-    const bool in_view = eval::in_camera_view({b[0], b[1], b[2]}, calib, image, 0.0);
+    const bool in_view = data::in_camera_view({b[0], b[1], b[2]}, calib, image, 0.0);
     if (config.label_fov == LabelFov::FrontCamera && !in_view) continue;
     data::KittiObject o;
     o.type = obj.cls;
@@ -73,7 +73,7 @@ FrameLabels make_labels(const DomainConfig& config, const Scene& scene, const Ca
     o.alpha = wrap_angle(-std::atan2(-b[1], b[0]) + o.ry);
     if (in_view) {
       o.truncated = truncation(b, calib, config.image_width, config.image_height);
-      o.bbox = eval::project_camera_box(cam, calib, image);
+      o.bbox = data::project_camera_box(cam, calib, image);
     } else {
       // Behind or beside the camera (360-degree domains): no image box.
       o.truncated = 1.0;

@@ -57,15 +57,15 @@ TEST_F(AdversarialAlignment, LossIsNormalisedWeightedBcePerDomain) {
                                nn::AlignmentWeighting::kChannelAttention}) {
     for (const auto norm : {nn::AlignmentNormaliser::kWeightSum, nn::AlignmentNormaliser::kLocations,
                             nn::AlignmentNormaliser::kNone}) {
-      nn::AdversarialAlignment align(small_options(5).weighting(weighting).normaliser(norm).topk(0.25).beta(4.0).loss_weight(0.5));
+      nn::AdversarialAlignment align(small_options(5).weighting(weighting).normaliser(norm).topk(0.25).beta(4.0));
       const nn::AlignmentOutput out = align->forward(features, cls_map, is_target, 0.5);
       ASSERT_EQ(out.logits.sizes(), (at::IntArrayRef{3, 6, 7}));
       ASSERT_EQ(out.weights.sizes(), (at::IntArrayRef{3, 6, 7}));
       double src = 0, tgt = 0;
       const double expected = expected_loss(out.logits.detach(), out.weights, target, norm, &src, &tgt);
-      EXPECT_NEAR(out.loss.item<double>(), 0.5 * expected, 1e-5 * (1 + expected));
-      EXPECT_NEAR(out.source_loss.item<double>(), 0.5 * src, 1e-5 * (1 + src));
-      EXPECT_NEAR(out.target_loss.item<double>(), 0.5 * tgt, 1e-5 * (1 + tgt));
+      EXPECT_NEAR(out.loss.item<double>(), expected, 1e-5 * (1 + expected)) << "unweighted: the composer weighs it";
+      EXPECT_NEAR(out.source_loss.item<double>(), src, 1e-5 * (1 + src));
+      EXPECT_NEAR(out.target_loss.item<double>(), tgt, 1e-5 * (1 + tgt));
     }
   }
 }

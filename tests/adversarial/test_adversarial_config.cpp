@@ -17,8 +17,9 @@ TEST(AdversarialConfig, ParsesEveryField) {
     "normaliser": "none",
     "classifier": {"hidden_channels": [64], "kernel_sizes": [3, 1]},
     "grl": {"schedule": "dann", "lambda": 0.8}})");
-  const nn::AdversarialAlignmentOptions o = config::parse_adversarial_config(j, "exp.json", 512, 2);
-  EXPECT_EQ(o.loss_weight(), 0.5);
+  const config::AdversarialConfig c = config::parse_adversarial_config(j, "exp.json", 512, 2);
+  EXPECT_EQ(c.loss_weight, 0.5);
+  const nn::AdversarialAlignmentOptions& o = c.alignment;
   EXPECT_EQ(o.weighting(), nn::AlignmentWeighting::kChannelAttention);
   EXPECT_EQ(o.topk(), 0.1);
   EXPECT_EQ(o.beta(), 4.0);
@@ -31,14 +32,15 @@ TEST(AdversarialConfig, ParsesEveryField) {
 }
 
 TEST(AdversarialConfig, DefaultsAreThePapersBsAl) {
-  const nn::AdversarialAlignmentOptions o = config::parse_adversarial_config(json::object(), "exp.json", 128, 2);
+  const config::AdversarialConfig d = config::parse_adversarial_config(json::object(), "exp.json", 128, 2);
+  const nn::AdversarialAlignmentOptions& o = d.alignment;
   EXPECT_EQ(o.weighting(), nn::AlignmentWeighting::kFrs);
   EXPECT_EQ(o.topk(), 0.2);
   EXPECT_EQ(o.normaliser(), nn::AlignmentNormaliser::kWeightSum);
-  EXPECT_EQ(o.loss_weight(), 1.0);
+  EXPECT_EQ(d.loss_weight, 1.0);
   // Hidden layers without kernel sizes: a 3x3 first, 1x1 after.
   const auto c = config::parse_adversarial_config(json::parse(R"({"classifier": {"hidden_channels": [8, 8, 8]}})"),
-                                                  "exp.json", 16, 2);
+                                                  "exp.json", 16, 2).alignment;
   EXPECT_EQ(c.classifier().kernel_sizes(), (std::vector<int64_t>{3, 1, 1, 1}));
 }
 
@@ -57,7 +59,7 @@ TEST(AdversarialConfig, ErrorsNameTheKey) {
                             "exp.json: classifier: DomainClassifierOptions: kernel_sizes[0] must be odd");
   // Inside a bigger file the path carries the block's name.
   const json exp = json::parse(R"({"adversarial": {"beta": -2}})");
-  config::JsonObject root(exp, "stal3d.json:");
+  io::JsonObject root(exp, "stal3d.json:");
   STAL3D_EXPECT_THROWS_WITH(config::parse_adversarial_config(root.object("adversarial"), 64, 2),
                             "stal3d.json: adversarial.beta: expected a number in [0,");
 }
@@ -65,7 +67,7 @@ TEST(AdversarialConfig, ErrorsNameTheKey) {
 TEST(AdversarialConfig, RegressorAlignmentTakesTheModelsShape) {
   const json j = json::parse(R"({"space": "regressor", "loss_weight": 0.5,
                                  "regressor": {"hidden_channels": [32, 16], "anchors_per_sample": 20, "margin": 2}})");
-  const nn::AdversarialAlignmentOptions o = config::parse_adversarial_config(j, "exp.json", 128, 6);
+  const nn::AdversarialAlignmentOptions o = config::parse_adversarial_config(j, "exp.json", 128, 6).alignment;
   EXPECT_EQ(o.space(), nn::AlignmentSpace::kRegressor);
   EXPECT_EQ(o.regressor().in_channels(), 128);
   EXPECT_EQ(o.regressor().anchors_per_location(), 6);
@@ -75,7 +77,8 @@ TEST(AdversarialConfig, RegressorAlignmentTakesTheModelsShape) {
   nn::AdversarialAlignment m(o);
   EXPECT_FALSE(m->classifier) << "RG_AL has no domain classifier";
   EXPECT_EQ(m->regressor->forward(at::zeros({1, 128, 2, 3})).sizes(), (at::IntArrayRef{1, 2 * 3 * 6, 6}));
-  EXPECT_EQ(config::parse_adversarial_config(json::object(), "exp.json", 8, 2).space(), nn::AlignmentSpace::kFeatures);
+  EXPECT_EQ(config::parse_adversarial_config(json::object(), "exp.json", 8, 2).alignment.space(),
+            nn::AlignmentSpace::kFeatures);
 
   auto parse = [](const char* text) { return config::parse_adversarial_config(json::parse(text), "exp.json", 64, 2); };
   STAL3D_EXPECT_THROWS_WITH(parse(R"({"space": "boxes"})"),
@@ -90,21 +93,25 @@ TEST(AdversarialConfig, RegressorAlignmentTakesTheModelsShape) {
                             "exp.json: regressor.margn: unknown key");
 }
 
-TEST(SfmConfig, SwitchesReachTheDetectorOptions) {
+TEST(SfmConfig, SwitchesReachTheDomainLossWeights) {
   const json j = json::parse(R"({"source": {"cls": true, "reg": true, "size_filter": true},
                                  "target": {"cls": false, "reg": true, "size_filter": true}})");
   const config::SfmConfig s = config::parse_sfm_config(j, "exp.json");
-  nn::AnchorClassConfig car{"Car", {{3.9, 1.6, 1.56}}, {0, 1.5708}, {-1.6}, 0.6, 0.45};
-  nn::SecondIoUOptions o(4, {0.2, 0.2, 0.2}, {0, -12.8, -2, 25.6, 12.8, 2.8}, {car});
-  config::apply_sfm(s, o);
-  EXPECT_EQ(o.source_code_weights(), (nn::CodeWeights{1, 1, 1, 0, 0, 0, 1}));
-  EXPECT_EQ(o.target_code_weights(), (nn::CodeWeights{1, 1, 1, 0, 0, 0, 1}));
-  EXPECT_TRUE(o.source_cls_loss());
-  EXPECT_FALSE(o.target_cls_loss());
-  config::apply_sfm(config::parse_sfm_config(json::parse(R"({"target": {"reg": false}})"), "exp.json"), o);
-  EXPECT_EQ(o.source_code_weights(), (nn::CodeWeights{1, 1, 1, 1, 1, 1, 1}));
-  EXPECT_EQ(o.target_code_weights(), (nn::CodeWeights{0, 0, 0, 0, 0, 0, 0}));
-  EXPECT_TRUE(o.target_cls_loss());
+  nn::DomainLossWeights src, tgt;
+  src.weight = 0.5;  // the SRC/TAR weights are not the SFM's to change
+  config::apply_sfm(s.source, src);
+  config::apply_sfm(s.target, tgt);
+  EXPECT_EQ(src.code_mask, (nn::CodeWeights{1, 1, 1, 0, 0, 0, 1}));
+  EXPECT_EQ(tgt.code_mask, (nn::CodeWeights{1, 1, 1, 0, 0, 0, 1}));
+  EXPECT_TRUE(src.cls_on);
+  EXPECT_FALSE(tgt.cls_on);
+  EXPECT_EQ(src.weight, 0.5);
+  const config::SfmConfig off = config::parse_sfm_config(json::parse(R"({"target": {"reg": false}})"), "exp.json");
+  config::apply_sfm(off.source, src);
+  config::apply_sfm(off.target, tgt);
+  EXPECT_EQ(src.code_mask, (nn::CodeWeights{1, 1, 1, 1, 1, 1, 1}));
+  EXPECT_EQ(tgt.code_mask, (nn::CodeWeights{0, 0, 0, 0, 0, 0, 0}));
+  EXPECT_TRUE(tgt.cls_on);
 }
 
 TEST(SfmConfig, ErrorsNameTheKey) {

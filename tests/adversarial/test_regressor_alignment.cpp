@@ -92,18 +92,17 @@ Scene scene(int64_t b) {
   return s;
 }
 
-nn::AdversarialAlignmentOptions rg_options(int64_t channels, double margin, double weight, double lambda) {
+nn::AdversarialAlignmentOptions rg_options(int64_t channels, double margin, double lambda) {
   nn::AdversarialAlignmentOptions o{nn::DomainClassifierOptions(channels)};
   o.space(nn::AlignmentSpace::kRegressor);
   o.regressor(nn::RegressorAlignmentOptions(channels, 2).hidden_channels({6}).anchors_per_sample(5).margin(margin));
-  o.loss_weight(weight);
   o.grl(nn::GrlScheduleOptions().lambda(lambda));
   return o;
 }
 
 // Independent expectation: decode both regressors on the chosen anchors, 1 - GIoU, means per domain.
 double expected_loss(nn::AdversarialRegressor r, const at::Tensor& features, const Scene& s,
-                     const std::vector<bool>& target, double margin, double weight) {
+                     const std::vector<bool>& target, double margin) {
   torch::NoGradGuard no_grad;
   const at::Tensor adv = r->forward(features);
   const at::Tensor idx = nn::most_confident_anchors(s.cls_preds, 5);
@@ -122,14 +121,14 @@ double expected_loss(nn::AdversarialRegressor r, const at::Tensor& features, con
     ++n[target[b] ? 1 : 0];
   }
   const double ds = n[0] ? d[0] / n[0] : 0, dt = n[1] ? d[1] / n[1] : 0;
-  return weight * (margin * ds - dt);
+  return margin * ds - dt;
 }
 
 TEST_F(RegressorAlignment, LossIsTheDisparityDiscrepancyWrittenOut) {
   const Scene s = scene(3);
   const at::Tensor features = at::randn({3, 5, 3, 4});
   const std::vector<bool> target{false, true, true};
-  nn::AdversarialAlignment align(rg_options(5, 2.0, 0.5, 1.0));
+  nn::AdversarialAlignment align(rg_options(5, 2.0, 1.0));
   {
     // A regressor that moves the boxes, so the disparities are not all zero.
     torch::NoGradGuard no_grad;
@@ -138,12 +137,13 @@ TEST_F(RegressorAlignment, LossIsTheDisparityDiscrepancyWrittenOut) {
   nn::AlignmentInputs in{features, at::Tensor(), s.box_preds, s.cls_preds, s.anchors,
                          at::tensor({0, 1, 1}).to(at::kBool), 0.0};
   const nn::AlignmentOutput out = align->forward(in);
-  const double expected = expected_loss(align->regressor, features, s, target, 2.0, 0.5);
+  const double expected = expected_loss(align->regressor, features, s, target, 2.0);
   EXPECT_NEAR(out.loss.item<double>(), expected, 1e-5 * (1 + std::abs(expected)));
   EXPECT_GT(out.source_disparity.item<double>(), 0.01);
   EXPECT_GT(out.target_disparity.item<double>(), 0.01);
-  EXPECT_NEAR(out.source_loss.item<double>(), 0.5 * 2.0 * out.source_disparity.item<double>(), 1e-6);
-  EXPECT_NEAR(out.target_loss.item<double>(), -0.5 * out.target_disparity.item<double>(), 1e-6);
+  // Unweighted: margin * d_s and -d_t (the loss composer applies lambda_5).
+  EXPECT_NEAR(out.source_loss.item<double>(), 2.0 * out.source_disparity.item<double>(), 1e-6);
+  EXPECT_NEAR(out.target_loss.item<double>(), -out.target_disparity.item<double>(), 1e-6);
   EXPECT_FALSE(out.domain_accuracy.defined());
 }
 
@@ -151,7 +151,7 @@ TEST_F(RegressorAlignment, FeaturesGetTheReversedGradientRegressorItsOwnMainNone
   for (const double lambda : {1.0, 0.25}) {
     const Scene s = scene(2);
     torch::nn::Conv2d backbone(torch::nn::Conv2dOptions(3, 5, 3).padding(1));
-    nn::AdversarialAlignment align(rg_options(5, 1.5, 1.0, lambda));
+    nn::AdversarialAlignment align(rg_options(5, 1.5, lambda));
     {
       torch::NoGradGuard no_grad;
       for (auto& p : align->regressor->parameters()) p.normal_(0, 0.3);
@@ -173,7 +173,7 @@ TEST_F(RegressorAlignment, FeaturesGetTheReversedGradientRegressorItsOwnMainNone
         << "the main regressor's residuals are the reference: no gradient";
 
     // The same network without the GRL: the loss written out by hand, then its differentiable twin.
-    EXPECT_NEAR(expected_loss(align->regressor, backbone->forward(x), s, {false, true}, 1.5, 1.0),
+    EXPECT_NEAR(expected_loss(align->regressor, backbone->forward(x), s, {false, true}, 1.5),
                 out.loss.item<double>(), 1e-5);
     const at::Tensor adv = align->regressor->forward(backbone->forward(x));
     const nn::RegressorDisparity d = align->regressor->disparity(adv, s.box_preds, s.cls_preds, s.anchors);
@@ -195,7 +195,7 @@ TEST_F(RegressorAlignment, FeaturesGetTheReversedGradientRegressorItsOwnMainNone
 
 TEST_F(RegressorAlignment, BadInputsThrow) {
   const Scene s = scene(2);
-  nn::AdversarialAlignment align(rg_options(5, 1.0, 1.0, 1.0));
+  nn::AdversarialAlignment align(rg_options(5, 1.0, 1.0));
   const at::Tensor f = at::randn({2, 5, 3, 4});
   const at::Tensor flags = at::tensor({0, 1}).to(at::kBool);
   STAL3D_EXPECT_THROWS_WITH(align->forward(f, at::Tensor(), flags, 0.0), "needs the anchor head's outputs");

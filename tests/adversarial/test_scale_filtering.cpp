@@ -1,6 +1,7 @@
-// The Scale Filtering Module on a tiny SECOND-IoU: with size filtering the box-size channels of the
-// regression output get exactly no gradient, per domain as configured, and target samples
-// without the classification term send no gradient into their class logits.
+// The Scale Filtering Module on a tiny SECOND-IoU, through the loss weights it sets: with size
+// filtering the box-size channels of the regression output get exactly no gradient, per domain as
+// configured, and target samples without the classification term send no gradient into their
+// class logits.
 #include <ATen/ATen.h>
 #include <gtest/gtest.h>
 #include <torch/csrc/autograd/autograd.h>
@@ -10,6 +11,7 @@
 
 #include "stal3d/config/adversarial_config.h"
 #include "stal3d/modules/detectors/second_iou.h"
+#include "stal3d/modules/losses/loss_composer.h"
 #include "stal3d/ops/voxelize.h"
 #include "support.h"
 
@@ -82,20 +84,32 @@ nn::Batch two_frames(std::vector<bool> is_target) {
   return batch;
 }
 
-nn::SecondIoU model_with(const std::string& sfm_json) {
-  nn::SecondIoUOptions o = tiny_options();
-  config::apply_sfm(config::parse_sfm_config(nlohmann::json::parse(sfm_json), "sfm.json"), o);
+// The tiny detector and the loss weights an SFM block sets.
+struct Filtered {
+  nn::SecondIoU model{nullptr};
+  nn::LossComposer losses;
+  at::Tensor total(const nn::Batch& batch) { return losses.total(model->forward(batch).losses); }
+};
+
+Filtered model_with(const std::string& sfm_json, nn::DetectionLossWeights weights = {},
+                    const nn::SecondIoUOptions& o = tiny_options()) {
+  const config::SfmConfig sfm = config::parse_sfm_config(nlohmann::json::parse(sfm_json), "sfm.json");
+  Filtered f;
+  f.losses = nn::LossComposer(weights);
+  config::apply_sfm(sfm.source, f.losses.domain(false));
+  config::apply_sfm(sfm.target, f.losses.domain(true));
   at::manual_seed(0);
-  nn::SecondIoU model(o);
-  model->train();
-  return model;
+  f.model = nn::SecondIoU(o);
+  f.model->train();
+  return f;
 }
 
 // max |grad| of the regression conv's output channels per code component (x, ..., heading),
 // over every anchor and input channel, weight and bias together.
-std::array<double, 7> box_grad_per_component(nn::SecondIoU& model, const nn::Batch& batch) {
+std::array<double, 7> box_grad_per_component(Filtered& f, const nn::Batch& batch) {
+  nn::SecondIoU& model = f.model;
   model->zero_grad();
-  model->forward(batch).losses.total().backward();
+  f.total(batch).backward();
   const at::Tensor wg = model->dense_head->conv_box->weight.grad().abs().flatten(1).amax(1);  // [A * 7]
   const at::Tensor bg = model->dense_head->conv_box->bias.grad().abs();
   const at::Tensor per = at::maximum(wg, bg).view({-1, 7}).amax(0);
@@ -107,7 +121,7 @@ std::array<double, 7> box_grad_per_component(nn::SecondIoU& model, const nn::Bat
 const char* kStal3dSfm = R"({"source": {"size_filter": true}, "target": {"cls": false, "size_filter": true}})";
 
 TEST(ScaleFiltering, SizeChannelsGetNoGradientInEitherDomain) {
-  nn::SecondIoU model = model_with(kStal3dSfm);
+  Filtered model = model_with(kStal3dSfm);
   for (const auto& domains : {std::vector<bool>{false, false}, std::vector<bool>{true, true}, std::vector<bool>{false, true}}) {
     const auto g = box_grad_per_component(model, two_frames(domains));
     for (int c : {3, 4, 5}) EXPECT_EQ(g[c], 0.0) << "size component " << c << " target " << domains[0] << domains[1];
@@ -117,7 +131,7 @@ TEST(ScaleFiltering, SizeChannelsGetNoGradientInEitherDomain) {
 
 TEST(ScaleFiltering, FilteringFollowsTheDomainSwitch) {
   // Source filtered, target not: only target samples train the sizes.
-  nn::SecondIoU model = model_with(R"({"source": {"size_filter": true}})");
+  Filtered model = model_with(R"({"source": {"size_filter": true}})");
   const auto src = box_grad_per_component(model, two_frames({false, false}));
   const auto tgt = box_grad_per_component(model, two_frames({true, true}));
   for (int c : {3, 4, 5}) {
@@ -125,40 +139,37 @@ TEST(ScaleFiltering, FilteringFollowsTheDomainSwitch) {
     EXPECT_GT(tgt[c], 0.0) << c;
   }
   // reg false: no regression gradient at all for that domain.
-  nn::SecondIoU no_reg = model_with(R"({"target": {"reg": false}})");
+  Filtered no_reg = model_with(R"({"target": {"reg": false}})");
   const auto none = box_grad_per_component(no_reg, two_frames({true, true}));
   for (int c = 0; c < 7; ++c) EXPECT_EQ(none[c], 0.0) << c;
 }
 
 TEST(ScaleFiltering, LossCodeWeightsCombineWithDomainMasks) {
-  nn::SecondIoUOptions o = tiny_options();
-  nn::AnchorHeadLossOptions loss;
-  loss.code_weights = {0, 1, 1, 1, 1, 1, 1};  // x off in the loss itself
-  o.loss(loss);
-  o.target_code_weights(nn::scale_filtered_code_weights());
-  at::manual_seed(0);
-  nn::SecondIoU model(o);
-  model->train();
+  nn::DetectionLossWeights weights;
+  weights.code = {0, 1, 1, 1, 1, 1, 1};  // x off in the loss itself
+  Filtered model = model_with(R"({"target": {"size_filter": true}})", weights);
   const auto g = box_grad_per_component(model, two_frames({true, true}));
   for (int c : {0, 3, 4, 5}) EXPECT_EQ(g[c], 0.0) << c;
   for (int c : {1, 2, 6}) EXPECT_GT(g[c], 0.0) << c;
 }
 
 TEST(ScaleFiltering, TargetSamplesProduceNoClassificationGradient) {
-  nn::SecondIoU model = model_with(kStal3dSfm);
+  Filtered model = model_with(kStal3dSfm);
   const nn::Batch batch = two_frames({false, true});
-  const nn::DetectorOutput out = model->forward(batch);
-  const at::Tensor g = torch::autograd::grad({out.losses.total()}, {out.cls_map})[0];  // [2, A * C, H, W]
+  const nn::DetectorOutput out = model.model->forward(batch);
+  const at::Tensor g = torch::autograd::grad({model.losses.total(out.losses)}, {out.cls_map})[0];  // [2, A * C, H, W]
   EXPECT_EQ(g[1].abs().max().item<double>(), 0.0) << "target sample";
   EXPECT_GT(g[0].abs().max().item<double>(), 0.0) << "source sample";
   // A target-only batch has no classification term at all, and the class conv gets no gradient.
-  model->zero_grad();
-  const nn::DetectorOutput t = model->forward(two_frames({true, true}));
-  EXPECT_EQ(t.losses.cls.item<double>(), 0.0);
-  t.losses.total().backward();
-  const at::Tensor wg = model->dense_head->conv_cls->weight.grad();
+  model.model->zero_grad();
+  const nn::DetectorOutput t = model.model->forward(two_frames({true, true}));
+  const nn::WeightedLosses w = model.losses.weigh(t.losses.target, true);
+  EXPECT_EQ(w.cls.item<double>(), 0.0);
+  EXPECT_GT(t.losses.target.cls.item<double>(), 0.0) << "the detector still reports the unweighted term";
+  model.losses.total(t.losses).backward();
+  const at::Tensor wg = model.model->dense_head->conv_cls->weight.grad();
   EXPECT_TRUE(!wg.defined() || wg.abs().max().item<double>() == 0.0);
-  EXPECT_GT(t.losses.loc.item<double>(), 0.0);
+  EXPECT_GT(w.loc.item<double>(), 0.0);
 }
 
 }  // namespace

@@ -41,12 +41,12 @@ void bench_data(Report& report, const std::string& frame) {
   cfg.point_features = {"x", "y", "z"};
   cfg.point_cloud_range = {-75.2, -75.2, -2, 75.2, 75.2, 4};
   cfg.shift_coor = {0, 0, 1.6};
-  cfg.augmentations = nlohmann::json::parse(R"([
+  cfg.augmentations = data::parse_augmentations(nlohmann::json::parse(R"([
     {"name": "random_object_scaling", "scale": [0.95, 1.05]},
     {"name": "random_object_rotation", "prob": 0.8, "angle": [-0.38539816, 0.38539816]},
     {"name": "random_world_flip", "axes": ["x", "y"]},
     {"name": "random_world_rotation", "angle": [-0.78539816, 0.78539816]},
-    {"name": "random_world_scaling", "scale": [0.97, 1.03]}])");
+    {"name": "random_world_scaling", "scale": [0.97, 1.03]}])"), "test", cfg.class_names);
   auto dataset = data::make_dataset(cfg, "train");
   auto pipeline = data::make_augmentation_pipeline(*dataset);
   int64_t voxels = 0;

@@ -23,6 +23,7 @@
 #include "stal3d/io/point_cloud_io.h"
 #include "stal3d/modules/common/precision.h"
 #include "stal3d/modules/detectors/second_iou.h"
+#include "stal3d/modules/losses/loss_composer.h"
 #include "stal3d/ops/cpu_features.h"
 #include "stal3d/ops/ops.h"
 #include "stal3d/trainers/optim/one_cycle.h"
@@ -95,7 +96,7 @@ void bench_training_throughput(Report& report, const std::string& name, const at
   auto train = [&](nn::Precision precision) {
     model->options.precision(precision);
     opt.zero_grad();
-    model->forward(batch).losses.total().backward();
+    nn::LossComposer().total(model->forward(batch).losses).backward();
     opt.step(step++);
   };
   double ms[2] = {0, 0};
@@ -172,7 +173,7 @@ void bench_detector(Report& report, const std::string& frame) {
     model->options.precision(precision);
     model->train();
     opt.zero_grad();
-    model->forward(batch).losses.total().backward();
+    nn::LossComposer().total(model->forward(batch).losses).backward();
     opt.step(step++);
   };
   auto bev = [&](nn::Precision precision) {
@@ -211,7 +212,7 @@ void bench_detector(Report& report, const std::string& frame) {
     double optimizer_s = 0;
     for (int r = 0; r < runs; ++r) {
       opt.zero_grad();
-      const at::Tensor loss = model->forward(batch).losses.total();
+      const at::Tensor loss = nn::LossComposer().total(model->forward(batch).losses);
       times->begin_backward();
       loss.backward();
       times->end_backward("backbone_3d_and_compression");

@@ -34,7 +34,7 @@ void bench_eval(Report& report) {
   data::KittiCalib calib;
   calib.P2 << 721.5377, 0, 609.5593, 44.85728, 0, 721.5377, 172.854, 0.2163791, 0, 0, 1,
       0.002745884;
-  const eval::ImageSize image{1242, 375};
+  const data::ImageSize image{1242, 375};
   std::mt19937 rng(7);
   std::uniform_real_distribution<double> uni(0.0, 1.0);
   std::normal_distribution<double> noise(0.0, 1.0);
@@ -61,7 +61,7 @@ void bench_eval(Report& report) {
     o.w = s.w;
     o.ry = ry;
     o.alpha = ry - std::atan2(x, z);
-    o.bbox = eval::project_camera_box(o.camera_box(), calib, image);
+    o.bbox = data::project_camera_box(o.camera_box(), calib, image);
     return o;
   };
   const int num_frames = 3769;

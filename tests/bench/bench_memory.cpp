@@ -18,6 +18,7 @@
 #include "stal3d/common/resident_memory.h"
 #include "stal3d/config/model_config.h"
 #include "stal3d/io/point_cloud_io.h"
+#include "stal3d/modules/detectors/detector_factory.h"
 #include "stal3d/trainers/evaluation/predict_frame.h"
 
 namespace stal3d::bench {
@@ -28,7 +29,7 @@ void bench_memory(Report& report, const std::string& frame) {
   for (const auto& e : fs::directory_iterator(velodyne))
     if (e.path().extension() == ".bin") clouds.push_back(io::load_points_bin(e.path().string(), 4));
   const auto cfg = config::load_model_config(std::string(STAL3D_SOURCE_DIR) + "/configs/models/second_iou_lite.json");
-  nn::SecondIoU model(cfg.model);
+  nn::Detector model = nn::make_detector(cfg.detector, cfg.model);
   model->eval();
   torch::NoGradGuard no_grad;
   const int warmup = 50, frames = 500;

@@ -97,7 +97,7 @@ TEST(ExperimentConfigs, StalThreeDHasTheSfmAndAdversarialBlocksAndTheirDefaults)
   EXPECT_DOUBLE_EQ(c.adapt.optim.lr_max, 0.0015);  // the paper's self-training LR
   ASSERT_TRUE(c.adapt.adversarial.has_value());
   // Typed when loaded, for the model's BEV map (the channels the built detector has).
-  EXPECT_EQ(c.adapt.adversarial->classifier().in_channels(),
+  EXPECT_EQ(c.adapt.adversarial->alignment.classifier().in_channels(),
             nn::SecondIoU(c.model.model)->backbone_2d->output_channels());
   ASSERT_TRUE(c.adapt.sfm.has_value());
   EXPECT_FALSE(c.adapt.sfm->target.cls);
@@ -157,8 +157,8 @@ TEST(ExperimentConfigs, PrecisionReachesTheModelOptions) {
 TEST(ExperimentConfigs, PaperRowsShareOneSettingAndOverlaysSwapTheTask) {
   const InSourceDir in_source;
   auto has_ros = [](const config::ExperimentConfig& c) {
-    for (const auto& a : c.source.dataset.augmentations)
-      if (a.value("name", "") == "random_object_scaling") return true;
+    for (const auto& a : c.source.dataset.augmentations.steps)
+      if (std::holds_alternative<data::augment::ObjectScalingConfig>(a)) return true;
     return false;
   };
   const config::ExperimentConfig base = config::load_experiment_config("configs/experiments/paper/stal3d.json");
@@ -186,7 +186,9 @@ TEST(ExperimentConfigs, PaperRowsShareOneSettingAndOverlaysSwapTheTask) {
   }
   EXPECT_EQ(stage2, 8 + 7 + 4);
   const config::ExperimentConfig ros = config::load_experiment_config("configs/experiments/paper/source_ros.json");
-  EXPECT_EQ(ros.source.dataset.augmentations[0]["scale"], nlohmann::json({0.70, 0.95})) << "ST3D's W->K ROS range";
+  const auto& ros_step = std::get<data::augment::ObjectScalingConfig>(ros.source.dataset.augmentations.steps.at(0));
+  EXPECT_EQ(ros_step.scale.lo, 0.70) << "ST3D's W->K ROS range";
+  EXPECT_EQ(ros_step.scale.hi, 0.95);
   const config::ExperimentConfig st = config::load_experiment_config("configs/experiments/paper/st.json");
   EXPECT_FALSE(st.adapt.source.use) << "ST trains on the target only";
 

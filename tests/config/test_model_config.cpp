@@ -4,7 +4,7 @@
 #include <gtest/gtest.h>
 #include <torch/utils.h>
 
-#include "stal3d/config/json_reader.h"
+#include "stal3d/io/json_reader.h"
 #include "stal3d/config/model_config.h"
 #include "support.h"
 
@@ -75,6 +75,27 @@ TEST(ModelConfig, ErrorsNameTheKeyAndWhatWasExpected) {
   j["_comment"] = "comments are allowed";
   EXPECT_NO_THROW(config::parse_model_config(j, "m.json"));
   STAL3D_EXPECT_THROWS_WITH(config::load_model_config("/nonexistent/model.json"), "cannot open config file");
+}
+
+TEST(ModelConfig, TheDetectorNameAndTheLossWeightsAreRead) {
+  auto j = minimal();
+  const config::ModelConfig d = config::parse_model_config(j, "m.json");
+  EXPECT_EQ(d.detector, "second_iou") << "the default detector";
+  EXPECT_EQ(d.loss_weights.loc, 2.0);
+  j["detector"] = "second_iou";
+  j["dense_head"]["loss"] = nlohmann::json::parse(R"({"cls_weight": 0.5, "dir_weight": 0.1, "code_weights": [1, 1, 1, 2, 2, 2, 1]})");
+  j["roi_head"] = nlohmann::json::parse(R"({"iou_loss_weight": 3.0})");
+  const config::ModelConfig c = config::parse_model_config(j, "m.json");
+  EXPECT_EQ(c.loss_weights.cls, 0.5);
+  EXPECT_EQ(c.loss_weights.dir, 0.1);
+  EXPECT_EQ(c.loss_weights.iou, 3.0);
+  EXPECT_EQ(c.loss_weights.code, (nn::CodeWeights{1, 1, 1, 2, 2, 2, 1}));
+  j["detector"] = "pv_rcnn_typo";
+  STAL3D_EXPECT_THROWS_WITH(config::parse_model_config(j, "m.json"),
+                            "m.json: detector: unknown detector 'pv_rcnn_typo', expected one of: second_iou");
+  j["detector"] = "second_iou";
+  j["dense_head"]["loss"]["loc_weight"] = -1.0;
+  STAL3D_EXPECT_THROWS_WITH(config::parse_model_config(j, "m.json"), "m.json: loss weights: loc_weight must be");
 }
 
 }  // namespace

@@ -258,7 +258,7 @@ TEST(Augment, PipelineIsDeterministicAndCurriculumCompounds) {
     {"name": "random_world_scaling", "scale": [0.97, 1.03]},
     {"name": "normalize_object_size", "size_res": [-0.1, 0, 0], "enabled": false},
     {"name": "curriculum", "update_epochs": [5, 10, 20, 25], "scale": 1.1}])");
-  AugmentationPipeline p(list, "test", std::vector<std::string>{"Car"});
+  AugmentationPipeline p(parse_augmentations(list, "test", {"Car"}), std::vector<std::string>{"Car"});
   EXPECT_EQ(p.step_names().size(), 5u);
   const Frame base = synthetic_frame(8);
   Frame a = clone(base), b = clone(base), c = clone(base);
@@ -291,17 +291,17 @@ TEST(Augment, ZeroBoxFramesPassEveryStep) {
     {"name": "random_world_flip"},
     {"name": "random_world_rotation", "angle": [-0.7, 0.7]},
     {"name": "random_world_scaling", "scale": [0.95, 1.05]}])");
-  AugmentationPipeline p(list, "test", std::vector<std::string>{"Car"});
+  AugmentationPipeline p(parse_augmentations(list, "test", {"Car"}), std::vector<std::string>{"Car"});
   Frame f = synthetic_frame(9, 0, 0, 100);
   std::mt19937_64 rng(0);
   p.apply(f, rng);
   EXPECT_EQ(f.gt_boxes.size(0), 0);
   EXPECT_EQ(f.points.size(0), 100);
-  STAL3D_EXPECT_THROWS_WITH(AugmentationPipeline(nlohmann::json::parse(R"([{"name": "mixup"}])"), "cfg"),
+  STAL3D_EXPECT_THROWS_WITH(parse_augmentations(nlohmann::json::parse(R"([{"name": "mixup"}])"), "cfg", {"Car"}),
                             "cfg[0].name: unknown augmentation 'mixup'");
   STAL3D_EXPECT_THROWS_WITH(
-      AugmentationPipeline(nlohmann::json::parse(R"([{"name": "normalize_object_size", "size_res": {"Bus": [0, 0, 0]}}])"),
-                           "cfg", std::vector<std::string>{"Car"}),
+      parse_augmentations(nlohmann::json::parse(R"([{"name": "normalize_object_size", "size_res": {"Bus": [0, 0, 0]}}])"),
+                          "cfg", {"Car"}),
       "cfg[0].size_res.Bus: unknown class 'Bus'");
 }
 

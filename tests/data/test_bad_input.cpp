@@ -160,9 +160,13 @@ TEST(DataBadInput, ConfigErrorsNameTheKey) {
   STAL3D_EXPECT_THROWS_WITH(data::parse_dataset_config(bad, "feat.json"), "'elongation' is not in raw_point_features");
   bad = good;
   bad["augmentations"] = {{{"name", "random_world_flip"}, {"axis", {"x"}}}};
-  const auto cfg = data::parse_dataset_config(bad, "aug.json");
-  STAL3D_EXPECT_THROWS_WITH(data::AugmentationPipeline(cfg.augmentations, "aug.json: augmentations"),
-                            "aug.json: augmentations[0].axis: unknown key");
+  STAL3D_EXPECT_THROWS_WITH(data::parse_dataset_config(bad, "aug.json"), "aug.json: augmentations[0].axis: unknown key");
+  bad["augmentations"] = {{{"name", "gt_sampling"}, {"sample_groups", {{"Truck", 3}}}}};
+  STAL3D_EXPECT_THROWS_WITH(data::parse_dataset_config(bad, "aug.json"),
+                            "aug.json: augmentations[0].sample_groups.Truck: unknown class 'Truck'");
+  bad["augmentations"] = {{{"name", "random_object_rotation"}, {"angle", {-1, 1}}, {"prob", 1.5}}};
+  STAL3D_EXPECT_THROWS_WITH(data::parse_dataset_config(bad, "aug.json"),
+                            "aug.json: augmentations[0].prob: expected a number in [0, 1], got 1.5");
 }
 
 }  // namespace

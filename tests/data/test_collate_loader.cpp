@@ -48,10 +48,10 @@ std::shared_ptr<Dataset> synthetic_dataset(const std::string& name, int n) {
   c.class_names = {"Car"};
   c.point_features = {"x", "y", "z", "intensity"};
   c.point_cloud_range = {-40, -20, -2, 40, 20, 4};
-  c.augmentations = nlohmann::json::parse(R"([
+  c.augmentations = data::parse_augmentations(nlohmann::json::parse(R"([
     {"name": "random_object_scaling", "scale": [0.9, 1.1]},
     {"name": "random_world_flip"}, {"name": "random_world_rotation", "angle": [-0.78, 0.78]},
-    {"name": "random_world_scaling", "scale": [0.95, 1.05]}])");
+    {"name": "random_world_scaling", "scale": [0.95, 1.05]}])"), "test", c.class_names);
   return make_dataset(c, "train");
 }
 
@@ -103,7 +103,7 @@ TEST(Collate, MatchesPerFrameVoxelizationAndPadsBoxes) {
 
 TEST(Collate, VoxelGridFromTheModelConfig) {
   const auto model = config::load_model_config(std::string(STAL3D_SOURCE_DIR) + "/configs/models/second_iou_da.json");
-  const auto train = voxel_grid(model, true), test = voxel_grid(model, false);
+  const auto train = config::voxel_grid(model, true), test = config::voxel_grid(model, false);
   EXPECT_EQ(train.voxel_size, (std::vector<double>{0.1, 0.1, 0.15}));
   EXPECT_EQ(train.point_cloud_range, (std::vector<double>{-75.2, -75.2, -2.0, 75.2, 75.2, 4.0}));
   EXPECT_EQ(train.max_points_per_voxel, 5);
@@ -188,7 +188,7 @@ class CountingDataset : public Dataset {
     return inner_->load(i);
   }
   bool has_labels() const override { return inner_->has_labels(); }
-  eval::FrameAnnotations annotations(int64_t i) const override { return inner_->annotations(i); }
+  data::FrameAnnotations annotations(int64_t i) const override { return inner_->annotations(i); }
   KittiCalib calib(int64_t i) const override { return inner_->calib(i); }
   mutable std::atomic<int64_t> loads{0};
 

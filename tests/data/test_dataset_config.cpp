@@ -7,7 +7,7 @@
 
 #include <unistd.h>
 
-#include "stal3d/config/json_reader.h"
+#include "stal3d/io/json_reader.h"
 #include "stal3d/data/augment/pipeline.h"
 #include "stal3d/data/dataset.h"
 #include "stal3d/data/dataset_config.h"
@@ -27,7 +27,7 @@ TEST(DatasetConfig, ShippedConfigsParseAndValidate) {
     const auto cfg = data::load_dataset_config(e.path().string());
     EXPECT_EQ(cfg.format, "kitti") << e.path();
     EXPECT_EQ(cfg.point_cloud_range.size(), 6u);
-    data::AugmentationPipeline p(cfg.augmentations, cfg.name, cfg.class_names);
+    data::AugmentationPipeline p(cfg.augmentations, cfg.class_names);
     EXPECT_FALSE(p.empty()) << e.path();
     ++n;
   }
@@ -38,7 +38,7 @@ TEST(DatasetConfig, SimulatedDomainsShareKittisGroundHeight) {
   double reference = NAN;
   for (const char* domain : {"kitti_like", "waymo_like", "nuscenes_like", "lyft_like"}) {
     const auto ds = data::load_dataset_config(config_path(std::string("datasets/") + domain + ".json"));
-    const auto sim = config::load_json_file(config_path(std::string("domains/") + domain + ".json"));
+    const auto sim = io::load_json_file(config_path(std::string("domains/") + domain + ".json"));
     const double ground = sim.at("sensor").at("ground_z").get<double>() + ds.shift_coor[2];
     if (std::isnan(reference)) reference = ground;
     EXPECT_NEAR(ground, reference, 1e-9) << domain;

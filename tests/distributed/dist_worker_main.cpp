@@ -66,7 +66,9 @@ void dsnorm_scenario(trainers::dist::ProcessGroup& pg, const std::string& me) {
   nn::SecondIoU model(
       config::load_model_config(std::string(STAL3D_SOURCE_DIR) + "/configs/models/second_iou_lite.json").model);
   trainers::DsNormMethod dsnorm;
-  dsnorm.start_adaptation(model);
+  nn::Detector detector = nn::as_detector(model);
+  nn::LossComposer losses;
+  dsnorm.start_adaptation(detector, losses);
   const float r = static_cast<float>(pg.rank() + 1);
   at::NoGradGuard no_grad;
   for (const bool target : {false, true}) {

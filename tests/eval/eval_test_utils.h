@@ -61,8 +61,8 @@ inline std::string frame_name(int i) {
 
 // n frames holding one Car (left), one Pedestrian (centre) and one Cyclist (right), all valid
 // for Easy, far apart in the image and in 3-D.
-inline std::vector<eval::FrameAnnotations> three_class_frames(int n) {
-  std::vector<eval::FrameAnnotations> frames;
+inline std::vector<data::FrameAnnotations> three_class_frames(int n) {
+  std::vector<data::FrameAnnotations> frames;
   for (int i = 0; i < n; ++i) {
     frames.push_back({frame_name(i),
                       {gt_object("Car", -10, 20, {100, 100, 200, 150}),
@@ -73,7 +73,7 @@ inline std::vector<eval::FrameAnnotations> three_class_frames(int n) {
 }
 
 // Detections equal to the ground truth (DontCare excluded), frame i scored 0.5 + i / 1000.
-inline eval::Predictions perfect_predictions(const std::vector<eval::FrameAnnotations>& gt) {
+inline eval::Predictions perfect_predictions(const std::vector<data::FrameAnnotations>& gt) {
   eval::Predictions pred;
   for (size_t i = 0; i < gt.size(); ++i) {
     auto& dets = pred[gt[i].frame_id];

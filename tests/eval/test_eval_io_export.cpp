@@ -109,7 +109,7 @@ TEST(PredictionExport, LidarBoxesBecomeTheKittiLinesTheyCameFrom) {
   // Real labels -> LiDAR boxes with KITTI's SHIFT_COOR (+1.6 m z) -> export: the camera box comes
   // back, the 2-D box encloses the projected centre and lies inside the image.
   const std::string root = real_data("kitti_object/training/");
-  const eval::ImageSize image{1242, 375};
+  const data::ImageSize image{1242, 375};
   for (const char* frame : {"000000", "000001", "000002"}) {
     const auto calib = data::load_kitti_calib(root + "calib/" + frame + ".txt");
     std::vector<data::KittiObject> labels;
@@ -175,7 +175,7 @@ TEST(PredictionExport, LidarBoxesBecomeTheKittiLinesTheyCameFrom) {
 TEST(PredictionExport, FovFilterKeepsCentresInsideTheImagePlusMargin) {
   STAL3D_REQUIRE_REAL_DATA("kitti_object");
   const auto calib = data::load_kitti_calib(real_data("kitti_object/training/calib/000001.txt"));
-  const eval::ImageSize image{1242, 375};
+  const data::ImageSize image{1242, 375};
   // Find LiDAR points whose projection lies 4 px and 6 px right of the image at 20 m depth.
   auto lidar_at_pixel = [&](double u, double v, double depth) {
     const Eigen::Matrix3d K = calib.P2.leftCols<3>();
@@ -191,7 +191,7 @@ TEST(PredictionExport, FovFilterKeepsCentresInsideTheImagePlusMargin) {
   // Behind the camera.
   preds.push_back({{-20, 0, -1, 4, 1.6, 1.5, 0}, 0.5, "Car"});
   EXPECT_TRUE(
-      eval::in_camera_view({preds[0].box[0], preds[0].box[1], preds[0].box[2]}, calib, image, 5));
+      data::in_camera_view({preds[0].box[0], preds[0].box[1], preds[0].box[2]}, calib, image, 5));
   eval::ExportOptions opt;
   EXPECT_EQ(eval::predictions_to_kitti(preds, calib, image, opt).size(), 6u);
   opt.fov_filter = true;
@@ -224,7 +224,7 @@ data::KittiObject camera_object(const std::string& type, double x, double z, dou
 }
 
 TEST(MatchedBoxErrors, GreedyByScoreOnBevIouWithHandComputedErrors) {
-  eval::FrameAnnotations f;
+  data::FrameAnnotations f;
   f.frame_id = "000001";
   f.objects = {camera_object("Car", 0, 10, 4.0, 1.6, 1.5, 0, 1), camera_object("Car", 8, 30, 3.8, 1.6, 1.5, 0.5, 1),
                camera_object("Pedestrian", 2, 6, 0.8, 0.6, 1.7, 0, 1)};

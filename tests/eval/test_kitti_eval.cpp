@@ -21,14 +21,14 @@ using eval::kStrict;
 constexpr double kTol = 1e-9;
 
 // 80 frames with one easy Car each, detected exactly with scores 1 - i/200 (descending by frame).
-std::vector<eval::FrameAnnotations> car_frames(int n = 80) {
-  std::vector<eval::FrameAnnotations> frames;
+std::vector<data::FrameAnnotations> car_frames(int n = 80) {
+  std::vector<data::FrameAnnotations> frames;
   for (int i = 0; i < n; ++i)
     frames.push_back({frame_name(i), {gt_object("Car", -10, 20, {100, 100, 200, 150})}});
   return frames;
 }
 
-eval::Predictions car_detections(const std::vector<eval::FrameAnnotations>& gt) {
+eval::Predictions car_detections(const std::vector<data::FrameAnnotations>& gt) {
   eval::Predictions pred;
   for (size_t i = 0; i < gt.size(); ++i)
     pred[gt[i].frame_id].push_back(detection(gt[i].objects[0], 1.0 - i / 200.0));
@@ -82,7 +82,7 @@ TEST(KittiEval, NoPredictionsGiveZero) {
 TEST(KittiEval, OneTpOneFpSingleGt) {
   // One GT, a TP and a far-away FP. A single TP score gives a single threshold: precision slot 0
   // only (recall 1 sits in slot 0), so R40 (slots 1..40) is 0 and R11 = p0 / 11.
-  const std::vector<eval::FrameAnnotations> gt{
+  const std::vector<data::FrameAnnotations> gt{
       {"a", {gt_object("Car", -10, 20, {100, 100, 200, 150})}}};
   const auto far_fp = gt_object("Car", 15, 40, {900, 100, 960, 160});
   for (const bool tp_first : {true, false}) {
@@ -131,7 +131,7 @@ TEST(KittiEval, OverlapExactlyAtTheThresholdIsNotATp) {
   // BEV / 3-D: a 2 x 2 x 2 box centred in a 4 x 2 x 2 one: IoU = 4 / 8 = 8 / 16 = 0.5 exactly,
   // the loose Car threshold.
   for (const double extra : {0.0, 0.02}) {
-    std::vector<eval::FrameAnnotations> gt;
+    std::vector<data::FrameAnnotations> gt;
     eval::Predictions pred;
     for (int i = 0; i < 80; ++i) {
       const auto g = gt_object("Car", -10, 20, {100, 100, 200, 200}, 4.0, 2.0, 2.0);
@@ -297,7 +297,7 @@ TEST(KittiEval, ClassesAreMatchedCaseInsensitivelyAndMeanIsOverClasses) {
 }
 
 TEST(KittiEval, ConfiguredClassUsesItsOverlaps) {
-  std::vector<eval::FrameAnnotations> gt;
+  std::vector<data::FrameAnnotations> gt;
   for (int i = 0; i < 80; ++i)
     gt.push_back({frame_name(i), {gt_object("Tram", 0, 30, {300, 100, 500, 200}, 15, 3.5, 2.6)}});
   auto pred = perfect_predictions(gt);

@@ -59,7 +59,7 @@ std::vector<std::vector<double>> number_rows(const std::string& file) {
 }
 
 eval::EvalResult evaluate_sample(bool official_height = true) {
-  const auto ids = eval::read_frame_ids(sample("frame_ids.txt"));
+  const auto ids = data::read_frame_ids(sample("frame_ids.txt"));
   EXPECT_EQ(ids.size(), 100u);
   const auto gt = eval::load_ground_truth(eval::resolve_label_dir(sample("gt")), ids);
   const auto pred = eval::load_predictions(sample("det/data"));
@@ -142,14 +142,14 @@ TEST(KittiEvalSample, PrecisionCurvesMatchTheOraclesFiles) {
 
 TEST(KittiEvalSample, InvariantToFrameNamesFrameOrderAndDetectionOrder) {
   STAL3D_REQUIRE_REAL_DATA("kitti_eval_sample");
-  const auto ids = eval::read_frame_ids(sample("frame_ids.txt"));
+  const auto ids = data::read_frame_ids(sample("frame_ids.txt"));
   const auto gt = eval::load_ground_truth(sample("gt/label_2"), ids);
   const auto pred = eval::load_predictions(sample("det/data"));
   eval::EvalOptions o;
   o.classes = {"Car", "Pedestrian"};
   const auto ref = eval::evaluate_kitti(gt, pred, o);
 
-  std::vector<eval::FrameAnnotations> gt2;
+  std::vector<data::FrameAnnotations> gt2;
   eval::Predictions pred2;
   for (int i = static_cast<int>(gt.size()) - 1; i >= 0; --i) {
     const std::string name = "renamed_" + std::to_string(1000 - i);
@@ -200,7 +200,7 @@ TEST(KittiEvalSample, BevApIsAtLeast3dAp) {
 // BEV IoU = (l - d) w / (2 l w - (l - d) w) = (l - d) / (l + d); the heights coincide, so the
 // 3-D IoU is the same.
 struct Perturbed {
-  std::vector<eval::FrameAnnotations> gt;
+  std::vector<data::FrameAnnotations> gt;
   eval::Predictions pred;
 };
 

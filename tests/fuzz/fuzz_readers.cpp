@@ -17,7 +17,7 @@
 
 #include "fuzz_input.h"
 #include "stal3d/config/experiment_config.h"
-#include "stal3d/config/json_reader.h"
+#include "stal3d/io/json_reader.h"
 #include "stal3d/config/model_config.h"
 #include "stal3d/data/custom_dataset.h"
 #include "stal3d/data/dataset_config.h"
@@ -52,7 +52,7 @@ const std::map<std::string, Target>& targets() {
       {"points_bin", from_file("points.bin", [](const std::string& p) { return io::load_points_bin(p, 4); })},
       {"points_npy", from_file("points.npy", [](const std::string& p) { return data::load_points_npy(p, 4); })},
       {"custom_labels", from_file("labels.txt", data::load_custom_labels)},
-      {"frame_ids", from_file("split.txt", eval::read_frame_ids)},
+      {"frame_ids", from_file("split.txt", data::read_frame_ids)},
       // What `stal3d eval --pred` reads: a folder of result files.
       {"kitti_results", from_file("results/000000.txt",
                                   [](const std::string& p) {
@@ -67,7 +67,7 @@ const std::map<std::string, Target>& targets() {
        [](const uint8_t* d, size_t n) {
          const std::string text(reinterpret_cast<const char*>(d), n);
          const std::string p = input_file("config.json", d, n);
-         refuse_cleanly([&] { (void)config::load_json_file(p); });
+         refuse_cleanly([&] { (void)io::load_json_file(p); });
          nlohmann::json j = nlohmann::json::parse(text, nullptr, /*allow_exceptions=*/false);
          if (j.is_discarded()) return;
          refuse_cleanly([&] { (void)config::parse_model_config(j, "fuzz model config"); });

@@ -9,6 +9,7 @@
 #include "stal3d/modules/dense_heads/anchor_head_loss.h"
 #include "stal3d/modules/dense_heads/box_coder.h"
 #include "stal3d/modules/dense_heads/target_assigner.h"
+#include "stal3d/modules/losses/loss_composer.h"
 #include "stal3d/modules/losses/losses.h"
 #include "support.h"
 
@@ -164,13 +165,19 @@ Batch2 two_sample_batch() {
   return b;
 }
 
+// The anchor head's unweighted terms of a batch whose samples are source (false) or target (true).
+nn::DetectorLosses domain_terms(const Batch2& b, std::vector<int64_t> is_target) {
+  return nn::split_by_domain(nn::anchor_head_sample_losses(b.out, b.t, b.g.anchors, {}),
+                             at::tensor(is_target).to(at::kBool));
+}
+
 TEST(AnchorHeadLoss, ScaleFilterMasksExactlyTheSizeTerms) {
   at::manual_seed(1);
   Batch2 b = two_sample_batch();
-  nn::AnchorHeadLossOptions o;
-  o.code_weights = nn::scale_filtered_code_weights();
-  const auto l = nn::anchor_head_loss(b.out, b.t, b.g.anchors, o);
-  l.loc.backward();
+  nn::DomainLossWeights source;
+  source.code_mask = nn::scale_filtered_code_weights();
+  const nn::LossComposer losses({}, source);
+  losses.weigh(domain_terms(b, {0, 0}).source, false).loc.backward();
   const at::Tensor grad = b.out.box_preds.grad();
   EXPECT_TRUE(at::equal(grad.narrow(2, 3, 3), at::zeros_like(grad.narrow(2, 3, 3))))
       << "size channels must get exactly zero gradient";
@@ -183,20 +190,35 @@ TEST(AnchorHeadLoss, ScaleFilterMasksExactlyTheSizeTerms) {
       << "only positives regress";
 }
 
-TEST(AnchorHeadLoss, PerSampleClassificationSwitch) {
+TEST(AnchorHeadLoss, PerDomainClassificationSwitch) {
   at::manual_seed(2);
   Batch2 b = two_sample_batch();
-  const auto l = nn::anchor_head_loss(b.out, b.t, b.g.anchors, {}, at::tensor({1, 0}).to(at::kBool));
-  l.cls.backward();
+  nn::DomainLossWeights target;
+  target.cls_on = false;
+  const nn::LossComposer losses({}, {}, target);
+  const nn::DetectorLosses terms = domain_terms(b, {0, 1});
+  (losses.weigh(terms.source, false).cls + losses.weigh(terms.target, true).cls).backward();
   const at::Tensor grad = b.out.cls_preds.grad();
   EXPECT_GT(grad[0].abs().sum().item<double>(), 0.0);
   EXPECT_TRUE(at::equal(grad[1], at::zeros_like(grad[1]))) << "no classification gradient on the target sample";
 }
 
+TEST(AnchorHeadLoss, DomainsSplitTheBatchTermsExactly) {
+  at::manual_seed(4);
+  Batch2 b = two_sample_batch();
+  const nn::DetectorLosses all = domain_terms(b, {0, 0});
+  const nn::DetectorLosses split = domain_terms(b, {0, 1});
+  EXPECT_EQ(all.target.cls.item<double>(), 0.0);
+  EXPECT_NEAR((split.source.cls + split.target.cls).item<double>(), all.source.cls.item<double>(), 1e-6);
+  EXPECT_TRUE(at::allclose(split.source.loc + split.target.loc, all.source.loc, 1e-5, 1e-7));
+  EXPECT_NEAR((split.source.dir + split.target.dir).item<double>(), all.source.dir.item<double>(), 1e-6);
+  EXPECT_GT(split.target.loc.sum().item<double>(), 0.0);
+}
+
 TEST(AnchorHeadLoss, NormalisedByPositivesPerSampleAndWeighted) {
   at::manual_seed(3);
   Batch2 b = two_sample_batch();
-  const auto l = nn::anchor_head_loss(b.out, b.t, b.g.anchors, {});
+  const nn::WeightedLosses l = nn::LossComposer().weigh(domain_terms(b, {0, 0}).source, false);
   // Recompute the regression term directly: per sample sum over positives / #pos, mean over batch, x 2.
   double expected = 0;
   for (int64_t s = 0; s < 2; ++s) {
@@ -208,7 +230,7 @@ TEST(AnchorHeadLoss, NormalisedByPositivesPerSampleAndWeighted) {
     expected += at::where(d < beta, 0.5 * d * d / beta, d - 0.5 * beta).sum().item<double>() / pos.numel();
   }
   EXPECT_NEAR(l.loc.item<double>(), expected / 2 * 2.0, 1e-5);
-  EXPECT_NEAR(l.total().item<double>(), (l.cls + l.loc + l.dir).item<double>(), 1e-9);
+  EXPECT_NEAR(l.total().item<double>(), (l.cls + l.loc + l.dir + l.iou).item<double>(), 1e-9);
   EXPECT_GT(l.dir.item<double>(), 0.0);
 }
 

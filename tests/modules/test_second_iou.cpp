@@ -11,6 +11,7 @@
 #include <random>
 
 #include "stal3d/modules/detectors/second_iou.h"
+#include "stal3d/modules/losses/loss_composer.h"
 #include "stal3d/ops/cpu_features.h"
 #include "stal3d/ops/iou3d.h"
 #include "stal3d/ops/voxelize.h"
@@ -90,16 +91,16 @@ TEST(SecondIoU, LiteModelOverfitsOneFrame) {
   model->train();
   double first = 0, last = 0, first_iou = 0, last_iou = 0;
   for (int step = 0; step < 200; ++step) {
-    const nn::DetectorOutput out = model->forward(batch);
-    const at::Tensor rpn = out.losses.cls + out.losses.loc + out.losses.dir;
+    const nn::WeightedLosses l = nn::LossComposer().weigh(model->forward(batch).losses.source, false);
+    const at::Tensor rpn = l.cls + l.loc + l.dir;
     if (step == 0) {
       first = rpn.item<double>();
-      first_iou = out.losses.iou.item<double>();
+      first_iou = l.iou.item<double>();
     }
     last = rpn.item<double>();
-    last_iou = out.losses.iou.item<double>();
+    last_iou = l.iou.item<double>();
     opt.zero_grad();
-    out.losses.total().backward();
+    l.total().backward();
     opt.step();
   }
   EXPECT_LT(last, first / 10) << "dense-head loss " << first << " -> " << last;
@@ -157,7 +158,7 @@ TEST(SecondIoU, StageTimesCoverForwardAndBackward) {
   model->stage_times = times;
   model->train();
   const auto t0 = std::chrono::steady_clock::now();
-  const at::Tensor loss = model->forward(batch).losses.total();
+  const at::Tensor loss = nn::LossComposer().total(model->forward(batch).losses);
   const auto t1 = std::chrono::steady_clock::now();
   times->begin_backward();
   loss.backward();
@@ -247,20 +248,23 @@ TEST(SecondIoU, Bf16TrainsFp32WeightsAndHandsOnFp32Outputs) {
   bf16->train();
   // The RoI sampler draws from the global generator: the same seed gives both the same RoIs.
   at::manual_seed(4);
-  const nn::DetectorOutput a = fp32->forward(batch);
+  const nn::DetectorOutput a_out = fp32->forward(batch);
   at::manual_seed(4);
-  const nn::DetectorOutput b = bf16->forward(batch);
-  for (const at::Tensor& t : {b.spatial_features_2d, b.cls_map, b.cls_preds, b.box_preds, b.losses.cls, b.losses.loc,
-                              b.losses.dir, b.losses.iou})
+  const nn::DetectorOutput b_out = bf16->forward(batch);
+  const nn::WeightedLosses a = nn::LossComposer().weigh(a_out.losses.source, false);
+  const nn::WeightedLosses b = nn::LossComposer().weigh(b_out.losses.source, false);
+  for (const at::Tensor& t : {b_out.spatial_features_2d, b_out.cls_map, b_out.cls_preds, b_out.box_preds,
+                              b_out.losses.source.cls, b_out.losses.source.loc, b_out.losses.source.dir,
+                              b_out.losses.source.iou})
     EXPECT_EQ(t.scalar_type(), at::kFloat);
-  EXPECT_LT(relative_error(b.spatial_features_2d, a.spatial_features_2d), 0.03);
-  for (auto [name, la, lb] : {std::tuple{"cls", a.losses.cls, b.losses.cls}, {"loc", a.losses.loc, b.losses.loc},
-                              {"dir", a.losses.dir, b.losses.dir}, {"iou", a.losses.iou, b.losses.iou}})
+  EXPECT_LT(relative_error(b_out.spatial_features_2d, a_out.spatial_features_2d), 0.03);
+  for (auto [name, la, lb] : {std::tuple{"cls", a.cls, b.cls}, {"loc", a.loc, b.loc},
+                              {"dir", a.dir, b.dir}, {"iou", a.iou, b.iou}})
     EXPECT_NEAR(lb.item<double>(), la.item<double>(), 0.02 * std::abs(la.item<double>()) + 1e-4) << name;
   // The dense-head losses only: the IoU loss depends on which proposals survive NMS, a discrete
   // choice that rounding may change, and its gradients would differ for that reason alone.
-  (a.losses.cls + a.losses.loc + a.losses.dir).backward();
-  (b.losses.cls + b.losses.loc + b.losses.dir).backward();
+  (a.cls + a.loc + a.dir).backward();
+  (b.cls + b.loc + b.dir).backward();
   const auto pa = fp32->named_parameters(), pb = bf16->named_parameters();
   for (const auto& p : pa) {
     const at::Tensor& ga = p.value().grad();

@@ -38,7 +38,11 @@ foreach(dep IN LISTS deps)
 endforeach()
 
 execute_process(COMMAND dpkg-deb -c "${deb}" OUTPUT_VARIABLE contents)
-foreach(f ./usr/bin/stal3d ./usr/lib/libstal3d.so.0 ./usr/lib/libstal3d_ops.so.0 ./usr/include/stal3d/version.h
+set(libs)
+foreach(layer ops core nn data eval sim config train report)
+  list(APPEND libs ./usr/lib/libstal3d_${layer}.so.0)
+endforeach()
+foreach(f ./usr/bin/stal3d ${libs} ./usr/include/stal3d/version.h
           ./usr/include/stal3d/ops/ops.h ./usr/lib/cmake/stal3d/stal3dConfig.cmake
           ./usr/share/stal3d/configs/experiments/stal3d.json)
   string(FIND "${contents}" " ${f}" at)

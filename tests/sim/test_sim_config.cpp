@@ -42,7 +42,7 @@ TEST(SimConfig, Errors) {
   STAL3D_EXPECT_THROWS_WITH(sim::parse_domain_config(with(", \"label_range\": \"far\""), "t.json"),
                             "label_range: expected a number");
   STAL3D_EXPECT_THROWS_WITH(sim::parse_domain_config(with(", \"rain\": {\"noise_k\": -1}"), "t.json"),
-                            "rain.noise_k: expected a value in");
+                            "t.json: rain.noise_k: expected a number in [0, 1], got -1");
   STAL3D_EXPECT_THROWS_WITH(sim::parse_domain_config("{\"name\": \"t\"", "t.json"), "t.json: invalid JSON");
   STAL3D_EXPECT_THROWS_WITH(sim::load_domain_config("/nonexistent/d.json"), "cannot open domain preset");
 }

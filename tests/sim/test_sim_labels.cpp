@@ -28,9 +28,9 @@ TEST(SimLabels, TruncationAndCamera) {
   EXPECT_GT(t, 0.05);
   EXPECT_LT(t, 0.95);
   // The camera looks along +x: a point ahead projects near the principal point.
-  const eval::ImageSize image{c.image_width, c.image_height};
-  EXPECT_TRUE(eval::in_camera_view({30, 0, 0}, calib, image, 0));
-  EXPECT_FALSE(eval::in_camera_view({-30, 0, 0}, calib, image, 0));
+  const data::ImageSize image{c.image_width, c.image_height};
+  EXPECT_TRUE(data::in_camera_view({30, 0, 0}, calib, image, 0));
+  EXPECT_FALSE(data::in_camera_view({-30, 0, 0}, calib, image, 0));
   const auto uv = calib.rect_to_image(calib.lidar_to_rect({30, 0, c.sensor.ground_z + c.sensor.mount_height - 0.08}));
   EXPECT_NEAR(uv.x(), c.image_width / 2.0, 1e-6);
   EXPECT_NEAR(uv.y(), c.image_height / 2.0, 1e-6);

@@ -32,12 +32,13 @@ std::vector<std::string> names(const trainers::AdaptationMethods& methods) {
 struct Stal3dRun {
   config::ExperimentConfig cfg = experiment("stal3d");
   nn::SecondIoU model{cfg.model.model};
+  nn::Detector detector = nn::as_detector(model);
+  nn::LossComposer losses{cfg.model.loss_weights};
   trainers::AdaptationMethods methods = trainers::make_adaptation_methods(cfg.adapt);
 };
 
 TEST(AdaptationMethods, TheAdaptBlockDecidesTheEntriesInAFixedOrder) {
   const config::ExperimentConfig stal3d = experiment("stal3d");
-  nn::SecondIoU model(stal3d.model.model);
   EXPECT_EQ(names(trainers::make_adaptation_methods(stal3d.adapt)), (std::vector<std::string>{"adversarial", "sfm"}));
   EXPECT_EQ(names(trainers::make_adaptation_methods(experiment("st3d_pp").adapt)), (std::vector<std::string>{"dsnorm"}));
   EXPECT_TRUE(trainers::make_adaptation_methods(experiment("source_only").adapt).empty());
@@ -65,7 +66,10 @@ TEST(AdaptationMethods, TheAdversarialEntryTrainsWithTheDetectorButAlignsOnlyInS
   out.anchors = model->dense_head->anchors;
   const trainers::DomainPass pass{batch, out, true, 0.5};
   EXPECT_FALSE(adv.loss(pass).loss.defined()) << "Stage I: no alignment";
-  adv.start_adaptation(model);
+  adv.start_adaptation(run.detector, run.losses);
+  const at::Tensor one = at::ones({});
+  EXPECT_DOUBLE_EQ(run.losses.weigh_method("adversarial", one).item<double>(), run.cfg.adapt.adversarial->loss_weight)
+      << "lambda_5 goes to the loss composer";
   const trainers::MethodLoss l = adv.loss(pass);
   ASSERT_TRUE(l.loss.defined());
   EXPECT_TRUE(l.loss.requires_grad());
@@ -77,10 +81,12 @@ TEST(AdaptationMethods, TheAdversarialEntryTrainsWithTheDetectorButAlignsOnlyInS
 TEST(AdaptationMethods, DsNormKeepsBothDomainsInTheCheckpointAndSavesTheTargetStatistics) {
   const config::ExperimentConfig cfg = experiment("st3d_pp");
   nn::SecondIoU model(cfg.model.model);
+  nn::Detector detector = nn::as_detector(model);
+  nn::LossComposer losses(cfg.model.loss_weights);
   trainers::DsNormMethod dsnorm;
   EXPECT_TRUE(dsnorm.checkpoint_tensors().empty()) << "nothing before Stage II";
   dsnorm.set_domain(true);  // a no-op before the start
-  dsnorm.start_adaptation(model);
+  dsnorm.start_adaptation(detector, losses);
   at::Tensor live;
   for (const auto& b : model->named_buffers()) {
     if (b.key().find("running_mean") != std::string::npos) {
@@ -112,26 +118,28 @@ TEST(AdaptationMethods, DsNormKeepsBothDomainsInTheCheckpointAndSavesTheTargetSt
   EXPECT_TRUE(at::equal(live, source_values));
   // A resumed run gets both sets back.
   trainers::DsNormMethod resumed;
-  nn::SecondIoU fresh(cfg.model.model);
-  resumed.start_adaptation(fresh);
+  nn::Detector fresh = nn::as_detector(nn::SecondIoU(cfg.model.model));
+  resumed.start_adaptation(fresh, losses);
   resumed.restore_tensors(saved);
   const std::map<std::string, at::Tensor> again = resumed.checkpoint_tensors();
   ASSERT_EQ(again.size(), saved.size());
   for (const auto& [k, v] : saved) EXPECT_TRUE(at::equal(again.at(k), v)) << k;
 }
 
-TEST(AdaptationMethods, SfmSetsTheMasksWhenStageTwoStarts) {
+TEST(AdaptationMethods, SfmSetsTheLossMasksWhenStageTwoStarts) {
   Stal3dRun run;
-  nn::SecondIoU& model = run.model;
   trainers::AdaptationMethod& sfm = *run.methods.at(1);
   ASSERT_EQ(sfm.name(), "sfm");
-  EXPECT_EQ(model->options.target_code_weights(), (nn::CodeWeights{1, 1, 1, 1, 1, 1, 1})) << "Stage I keeps every term";
-  EXPECT_TRUE(model->options.target_cls_loss());
-  sfm.start_adaptation(model);
-  EXPECT_EQ(model->options.source_code_weights(), nn::scale_filtered_code_weights());
-  EXPECT_EQ(model->options.target_code_weights(), nn::scale_filtered_code_weights());
-  EXPECT_TRUE(model->options.source_cls_loss());
-  EXPECT_FALSE(model->options.target_cls_loss()) << "the paper's STAL3D: no classification loss on the target";
+  nn::LossComposer& losses = run.losses;
+  EXPECT_EQ(losses.domain(true).code_mask, (nn::CodeWeights{1, 1, 1, 1, 1, 1, 1})) << "Stage I keeps every term";
+  EXPECT_TRUE(losses.domain(true).cls_on);
+  const nn::SecondIoUOptions before = run.model->options;
+  sfm.start_adaptation(run.detector, losses);
+  EXPECT_EQ(losses.domain(false).code_mask, nn::scale_filtered_code_weights());
+  EXPECT_EQ(losses.domain(true).code_mask, nn::scale_filtered_code_weights());
+  EXPECT_TRUE(losses.domain(false).cls_on);
+  EXPECT_FALSE(losses.domain(true).cls_on) << "the paper's STAL3D: no classification loss on the target";
+  EXPECT_EQ(run.model->options.loss().focal_alpha, before.loss().focal_alpha) << "the detector is not touched";
 }
 
 }  // namespace

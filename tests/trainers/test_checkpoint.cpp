@@ -14,7 +14,7 @@
 #include <fstream>
 #include <sstream>
 
-#include "stal3d/config/json_reader.h"
+#include "stal3d/io/json_reader.h"
 #include "stal3d/config/model_config.h"
 #include "stal3d/modules/detectors/second_iou.h"
 #include "stal3d/trainers/checkpoint/checkpoint.h"
@@ -174,7 +174,7 @@ TEST(Checkpoint, FilesFromBeforeChecksumsStillLoad) {
 // drops the optimizer moments and the adversarial branch; the result rebuilds the same detector.
 TEST(Checkpoint, ExportKeepsTheDetectorAndDropsWhatOnlyTrainingNeeds) {
   const std::string model_path = std::string(STAL3D_SOURCE_DIR) + "/configs/models/second_iou_lite.json";
-  const nlohmann::json model_json = config::load_json_file(model_path);
+  const nlohmann::json model_json = io::load_json_file(model_path);
   at::manual_seed(4);
   nn::SecondIoU model(config::load_model_config(model_path).model);
   torch::nn::Linear aux(8, 2);

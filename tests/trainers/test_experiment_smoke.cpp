@@ -7,7 +7,7 @@
 #include <filesystem>
 
 #include "stal3d/config/experiment_config.h"
-#include "stal3d/config/json_reader.h"
+#include "stal3d/io/json_reader.h"
 #include "stal3d/trainers/logging/metrics_log.h"
 #include "stal3d/trainers/trainer.h"
 #include "support.h"
@@ -110,7 +110,7 @@ TEST(ExperimentSmoke, EveryShippedExperimentRunsTwoSteps) {
     const std::string out = tmp + "/task_" + e.path().stem().string();
     two_steps("configs/experiments/paper/stal3d.json", overrides("configs/experiments/paper/stal3d.json"),
               {e.path().string()}, out);
-    const nlohmann::json resolved = config::load_json_file(out + "/config.json");
+    const nlohmann::json resolved = io::load_json_file(out + "/config.json");
     EXPECT_EQ(resolved["source"]["set"]["root"], d.source) << "--set applies after the overlay";
     EXPECT_NE(resolved["source"]["dataset"].get<std::string>().find(".json"), std::string::npos);
     ++overlays;

@@ -10,9 +10,10 @@
 #include <iostream>
 
 #include "stal3d/config/experiment_config.h"
-#include "stal3d/config/json_reader.h"
+#include "stal3d/io/json_reader.h"
 #include "stal3d/data/collate.h"
 #include "stal3d/data/dataset.h"
+#include "stal3d/modules/detectors/second_iou.h"
 #include "stal3d/ops/cpu_features.h"
 #include "stal3d/ops/iou3d.h"
 #include "stal3d/trainers/checkpoint/checkpoint_model.h"
@@ -29,7 +30,7 @@ const char* const kZoo[] = {"source_only", "source_ros", "oracle", "st", "st_bsa
 double car_recall(trainers::CheckpointModel& m, const std::shared_ptr<data::Dataset>& frames,
                   const config::ModelConfig& model_config) {
   int64_t cars = 0, found = 0;
-  trainers::predict_dataset(m.model, frames, 2, data::voxel_grid(model_config, false),
+  trainers::predict_dataset(m.model, frames, 2, config::voxel_grid(model_config, false),
                             [&](int64_t index, const nn::FramePredictions& p) {
                               const data::Frame f = frames->load(index);
                               const at::Tensor gt = f.gt_boxes.index({f.gt_classes == 1});
@@ -46,7 +47,7 @@ double car_recall(trainers::CheckpointModel& m, const std::shared_ptr<data::Data
 TEST(ModelZoo, EveryCheckpointRebuildsTheLiteDetectorAndFindsCars) {
   const std::string zoo = source_path("models/lite");
   ASSERT_TRUE(std::filesystem::is_directory(zoo)) << zoo << " is missing: scripts/model_zoo.sh makes it";
-  const nlohmann::json lite = config::load_json_file(source_path("configs/models/second_iou_lite.json"));
+  const nlohmann::json lite = io::load_json_file(source_path("configs/models/second_iou_lite.json"));
   const config::ExperimentConfig cfg = config::load_experiment_config(
       source_path("configs/experiments/stal3d.json"), tiny_overrides());
   std::shared_ptr<data::Dataset> frames = data::make_dataset(cfg.target.dataset, cfg.target.val_split);
@@ -105,7 +106,7 @@ TEST(ModelZoo, Bf16EvaluationKeepsTheFp32BoxesAndAp) {
   std::shared_ptr<data::Dataset> frames = data::make_dataset(cfg.target.dataset, cfg.target.val_split);
   trainers::EvaluateOptions eo;
   eo.classes = {"Car"};
-  eo.voxels = data::voxel_grid(cfg.model, false);
+  eo.voxels = config::voxel_grid(cfg.model, false);
   eo.show_progress = false;
   std::vector<double> deltas;
   for (const char* name : kZoo) {
@@ -115,7 +116,9 @@ TEST(ModelZoo, Bf16EvaluationKeepsTheFp32BoxesAndAp) {
     for (nn::Precision p : {nn::Precision::kFloat32, nn::Precision::kBFloat16}) {
       const int i = p == nn::Precision::kBFloat16;
       trainers::CheckpointModel m = trainers::load_checkpoint_model(source_path("models/lite/") + name + ".pt", p);
-      EXPECT_EQ(m.model->options.precision(), p);
+      const auto* second_iou = dynamic_cast<const nn::SecondIoUImpl*>(m.model.get());
+      ASSERT_NE(second_iou, nullptr);
+      EXPECT_EQ(second_iou->options.precision(), p);
       ap[i] = trainers::evaluate_model(m.model, frames, eo).summary["Car"]["3d"].get<double>();
       trainers::predict_dataset(m.model, frames, 4, eo.voxels,
                                 [&](int64_t, const nn::FramePredictions& f) { predictions[i].push_back(f); });

@@ -291,6 +291,57 @@ TEST(TrainerRun, CallbacksSeeEveryPassAndStepAndCanStopTheRun) {
   EXPECT_EQ(logged, 3) << "the step the callback stopped was recorded before it threw";
 }
 
+// A method the embedding code brings: it trains one scalar towards 0 with its own loss, and counts
+// what the Trainer calls.
+class ProbeMethod : public trainers::AdaptationMethod {
+ public:
+  std::string name() const override { return "probe"; }
+  std::vector<at::Tensor> parameters() const override { return {p}; }
+  void start_adaptation(nn::Detector&, nn::LossComposer& losses) override {
+    ++starts;
+    losses.set_method_weight(name(), 0.5);
+  }
+  void on_round(int64_t round) override { rounds.push_back(round); }
+  trainers::MethodLoss loss(const trainers::DomainPass& pass) override {
+    ++(pass.target ? target_passes : source_passes);
+    return {p * p, {{"probe", p.item<double>()}}};
+  }
+  at::Tensor p = at::full({}, 3.0).requires_grad_(true);
+  int starts = 0, source_passes = 0, target_passes = 0;
+  std::vector<int64_t> rounds;
+};
+
+TEST(TrainerRun, AMethodOfTheEmbeddingCodeJoinsStageTwo) {
+  const std::string out = fresh_dir("extra_method");
+  const config::ExperimentConfig cfg = experiment("stal3d", short_stal3d());
+  trainers::TrainerOptions o = options(out);
+  ProbeMethod* probe = nullptr;
+  o.extra_methods = [&](const config::ExperimentConfig&) {
+    trainers::AdaptationMethods m;
+    m.push_back(std::make_unique<ProbeMethod>());
+    probe = static_cast<ProbeMethod*>(m.back().get());
+    return m;
+  };
+  trainers::Trainer trainer(cfg, o);
+  trainer.run();
+  ASSERT_NE(probe, nullptr);
+  EXPECT_EQ(probe->starts, 1);
+  int64_t steps = 0, logged = 0;
+  std::vector<int64_t> rounds;
+  for (const nlohmann::json& r : trainers::read_metrics(out + "/metrics.jsonl")) {
+    if (r["kind"] == "round") rounds.push_back(r["round"].get<int64_t>());
+    if (r["kind"] != "step" || r["stage"] != "adapt") continue;
+    ++steps;
+    logged += r.contains("loss/src/probe") && r.contains("loss/tgt/probe");
+  }
+  EXPECT_EQ(probe->rounds, rounds) << "every pseudo-label round, in order";
+  EXPECT_FALSE(rounds.empty());
+  EXPECT_EQ(probe->source_passes, steps);
+  EXPECT_EQ(probe->target_passes, steps);
+  EXPECT_EQ(logged, steps);
+  EXPECT_LT(std::abs(probe->p.item<double>()), 3.0) << "its parameter is in the optimizer";
+}
+
 TEST(TrainerRun, NonFiniteLossStopsNamingTheStepAndKeepsTheLastCheckpoint) {
   const std::string out = fresh_dir("nan");
   // A source weight beyond float range turns the (float32) source terms into inf at the first step of Stage II.

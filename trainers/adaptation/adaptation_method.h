@@ -11,10 +11,12 @@
 #include <torch/nn/module.h>
 
 #include <map>
+#include <memory>
 #include <string>
 #include <vector>
 
-#include "stal3d/modules/detectors/second_iou.h"
+#include "stal3d/modules/detectors/detector.h"
+#include "stal3d/modules/losses/loss_composer.h"
 #include "stal3d/trainers/distributed/replicas.h"
 
 namespace stal3d::trainers {
@@ -27,8 +29,9 @@ struct DomainPass {
   double progress = 0;   // share of the stage's steps done, in [0, 1]
 };
 
-// A method's contribution to a pass: a loss added to the detector's (undefined: none) and values
-// logged under the pass's prefix ("src/", "tgt/"), as micro-batch means.
+// A method's contribution to a pass: an unweighted loss, which joins the detector's weighed by the
+// stage's loss composer (undefined: none), and values logged under the pass's prefix ("src/",
+// "tgt/"), as micro-batch means.
 struct MethodLoss {
   at::Tensor loss;
   std::map<std::string, double> logged;
@@ -54,8 +57,11 @@ class AdaptationMethod {
   virtual void average_statistics(const Replicas& /*replicas*/) {}
 
   // Stage II begins from the model's current weights (the Stage-I weights, or before a resume
-  // reads its checkpoint).
-  virtual void start_adaptation(nn::SecondIoU& /*model*/) {}
+  // reads its checkpoint), with the stage's loss weights, which a method may adjust.
+  virtual void start_adaptation(nn::Detector& /*model*/, nn::LossComposer& /*losses*/) {}
+  // A pseudo-label round was merged: the target labels the next epochs train on changed. (A
+  // resume restores the round without this call: the method's checkpoint tensors carry its state.)
+  virtual void on_round(int64_t /*round*/) {}
   // The data that comes next is from the target (true) or the source domain.
   virtual void set_domain(bool /*target*/) {}
   virtual void train() {}
@@ -64,5 +70,7 @@ class AdaptationMethod {
   virtual void before_save() {}
   virtual void after_save() {}
 };
+
+using AdaptationMethods = std::vector<std::unique_ptr<AdaptationMethod>>;
 
 }  // namespace stal3d::trainers

@@ -9,7 +9,6 @@
 
 namespace stal3d::trainers {
 
-using AdaptationMethods = std::vector<std::unique_ptr<AdaptationMethod>>;
 
 // Empty when adaptation is off. The blocks were checked when the config was loaded.
 AdaptationMethods make_adaptation_methods(const config::AdaptConfig& adapt);

@@ -18,7 +18,7 @@ class DsNormMethod : public AdaptationMethod {
   void restore_tensors(const std::map<std::string, at::Tensor>& tensors) override;
   void average_statistics(const Replicas& replicas) override;
   // Both domains start from the model's statistics (the pre-trained ones).
-  void start_adaptation(nn::SecondIoU& model) override { dsnorm_ = std::make_unique<nn::DomainBatchNorm>(*model); }
+  void start_adaptation(nn::Detector& model, nn::LossComposer& /*losses*/) override { dsnorm_ = std::make_unique<nn::DomainBatchNorm>(*model); }
   void set_domain(bool target) override;
   // The model part of a checkpoint carries the target statistics (what eval / infer / export read
   // and the run evaluates with), whichever domain's pass came last; the swap is bit-exact.

@@ -8,13 +8,13 @@
 #include <string>
 
 #include "stal3d/config/model_config.h"
-#include "stal3d/modules/detectors/second_iou.h"
+#include "stal3d/modules/detectors/detector.h"
 
 namespace stal3d::trainers {
 
 struct CheckpointModel {
   config::ModelConfig config;
-  nn::SecondIoU model{nullptr};
+  nn::Detector model{nullptr};
   std::array<double, 3> target_shift_coor{0, 0, 0};  // the shift of the data the run evaluated on
   nlohmann::json meta;
 };

@@ -85,9 +85,8 @@ int free_local_port() {
   return ntohs(addr.sin_port);
 }
 
-std::string private_dir() {
-  const char* tmp = std::getenv("TMPDIR");
-  std::string templ = std::string(tmp != nullptr && *tmp != '\0' ? tmp : "/tmp") + "/stal3d-dist-XXXXXX";
+std::string private_dir(const std::string& temp_dir) {
+  std::string templ = temp_dir + "/stal3d-dist-XXXXXX";
   // mkdtemp makes the folder with mode 0700: no other user can open the store file in it.
   TORCH_CHECK(::mkdtemp(templ.data()) != nullptr, "launch_local_ranks: cannot create a private folder under ",
               templ.substr(0, templ.size() - 18), ": ", std::strerror(errno));
@@ -171,7 +170,7 @@ int launch_local_ranks(const std::vector<std::string>& argv, const LaunchOptions
   const std::vector<std::string> args = rank_argv(argv, o.threads_per_rank);
   // The rendezvous is a file store in a private folder and Gloo runs on loopback: the job opens no
   // port outside this machine. The ranks share a fresh secret that seals their exchanges.
-  const std::string dir = private_dir();
+  const std::string dir = private_dir(o.temp_dir);
   const std::string token = to_hex(sha256(random_bytes(32)));
   std::cout << "stal3d: launching " << o.nproc << " ranks (rendezvous: a private file store in " << dir
             << ", collectives on loopback), " << o.threads_per_rank << " threads each" << std::endl;

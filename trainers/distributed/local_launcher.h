@@ -16,6 +16,7 @@ struct LaunchOptions {
   int nproc = 2;
   int threads_per_rank = 1;
   double grace_s = 60.0;
+  std::string temp_dir = "/tmp";  // where the private rendezvous folder is made (the CLI passes $TMPDIR)
 };
 
 // `argv` is the command line of this process (argv[0] included); "--nproc N" and any global

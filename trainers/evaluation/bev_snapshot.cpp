@@ -8,7 +8,7 @@
 
 namespace stal3d::trainers {
 
-int64_t write_bev_snapshot(nn::SecondIoU& model, const std::shared_ptr<const data::Dataset>& dataset, int64_t index,
+int64_t write_bev_snapshot(nn::Detector& model, const std::shared_ptr<const data::Dataset>& dataset, int64_t index,
                            const data::VoxelGridOptions& voxels, const viz::BevView& view, const std::string& path) {
   TORCH_CHECK(index >= 0 && index < dataset->size(), "write_bev_snapshot: frame ", index, " of a split of ",
               dataset->size());

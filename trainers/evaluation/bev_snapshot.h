@@ -8,13 +8,13 @@
 
 #include "stal3d/data/collate.h"
 #include "stal3d/data/dataset.h"
-#include "stal3d/modules/detectors/second_iou.h"
+#include "stal3d/modules/detectors/detector.h"
 #include "stal3d/viz/bev_image.h"
 
 namespace stal3d::trainers {
 
 // Written atomically as a PNG at `path`; returns the number of predicted boxes drawn.
-int64_t write_bev_snapshot(nn::SecondIoU& model, const std::shared_ptr<const data::Dataset>& dataset, int64_t index,
+int64_t write_bev_snapshot(nn::Detector& model, const std::shared_ptr<const data::Dataset>& dataset, int64_t index,
                            const data::VoxelGridOptions& voxels, const viz::BevView& view, const std::string& path);
 
 }  // namespace stal3d::trainers

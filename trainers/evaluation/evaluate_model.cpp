@@ -18,7 +18,7 @@
 
 namespace stal3d::trainers {
 
-void predict_dataset(nn::SecondIoU& model, const std::shared_ptr<const data::Dataset>& dataset, int64_t batch_size,
+void predict_dataset(nn::Detector& model, const std::shared_ptr<const data::Dataset>& dataset, int64_t batch_size,
                      const data::VoxelGridOptions& voxels, const FramePredictionFn& on_frame,
                      const std::string& progress_label) {
   std::vector<int64_t> all(static_cast<size_t>(dataset->size()));
@@ -26,7 +26,7 @@ void predict_dataset(nn::SecondIoU& model, const std::shared_ptr<const data::Dat
   predict_dataset(model, dataset, all, batch_size, voxels, on_frame, progress_label);
 }
 
-void predict_dataset(nn::SecondIoU& model, const std::shared_ptr<const data::Dataset>& dataset,
+void predict_dataset(nn::Detector& model, const std::shared_ptr<const data::Dataset>& dataset,
                      const std::vector<int64_t>& indices, int64_t batch_size, const data::VoxelGridOptions& voxels,
                      const FramePredictionFn& on_frame, const std::string& progress_label) {
   data::LoaderOptions lo;
@@ -75,22 +75,22 @@ nlohmann::json summarize(const eval::EvalResult& result) {
   return s;
 }
 
-EvaluateResult evaluate_model(nn::SecondIoU& model, const std::shared_ptr<const data::Dataset>& dataset,
+EvaluateResult evaluate_model(nn::Detector& model, const std::shared_ptr<const data::Dataset>& dataset,
                               const EvaluateOptions& options) {
   TORCH_CHECK(dataset->has_labels(), "evaluate_model: split '", dataset->split(), "' of ", dataset->config().name,
               " has no labels to evaluate against");
   std::vector<std::string> names;
-  for (const auto& c : model->options.classes()) names.push_back(c.name);
+  for (const std::string& c : model->class_names()) names.push_back(c);
   const std::string data_dir = options.out_dir.empty() ? "" : options.out_dir + "/data";
   if (!data_dir.empty()) std::filesystem::create_directories(data_dir);
 
   eval::ExportOptions export_options;
   export_options.shift_coor = dataset->config().shift_coor;
   export_options.fov_filter = options.fov_filter;
-  const eval::ImageSize image{static_cast<int>(dataset->config().image_width),
+  const data::ImageSize image{static_cast<int>(dataset->config().image_width),
                               static_cast<int>(dataset->config().image_height)};
   eval::Predictions predictions;
-  std::vector<eval::FrameAnnotations> gt;
+  std::vector<data::FrameAnnotations> gt;
   gt.reserve(dataset->size());
   predict_dataset(
       model, dataset, options.batch_size, options.voxels,

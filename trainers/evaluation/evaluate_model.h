@@ -13,7 +13,7 @@
 #include "stal3d/data/collate.h"
 #include "stal3d/data/dataset.h"
 #include "stal3d/eval/kitti_eval.h"
-#include "stal3d/modules/detectors/second_iou.h"
+#include "stal3d/modules/detectors/detector.h"
 
 namespace stal3d::trainers {
 
@@ -34,16 +34,16 @@ struct EvaluateResult {
 
 // The detector's own predictions for every frame of `dataset`, in the dataset's (shifted) frame.
 using FramePredictionFn = std::function<void(int64_t index, const nn::FramePredictions&)>;
-void predict_dataset(nn::SecondIoU& model, const std::shared_ptr<const data::Dataset>& dataset, int64_t batch_size,
+void predict_dataset(nn::Detector& model, const std::shared_ptr<const data::Dataset>& dataset, int64_t batch_size,
                      const data::VoxelGridOptions& voxels, const FramePredictionFn& on_frame,
                      const std::string& progress_label = "");
 // The same for the frames `indices` of `dataset` only (a data-parallel rank's share), in that order;
 // `on_frame` receives the dataset index.
-void predict_dataset(nn::SecondIoU& model, const std::shared_ptr<const data::Dataset>& dataset,
+void predict_dataset(nn::Detector& model, const std::shared_ptr<const data::Dataset>& dataset,
                      const std::vector<int64_t>& indices, int64_t batch_size, const data::VoxelGridOptions& voxels,
                      const FramePredictionFn& on_frame, const std::string& progress_label = "");
 
-EvaluateResult evaluate_model(nn::SecondIoU& model, const std::shared_ptr<const data::Dataset>& dataset,
+EvaluateResult evaluate_model(nn::Detector& model, const std::shared_ptr<const data::Dataset>& dataset,
                               const EvaluateOptions& options);
 
 // The summary figures the trainer logs: AP_BEV and AP_3D, moderate, R40, per class and mean.

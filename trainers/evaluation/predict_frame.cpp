@@ -9,7 +9,7 @@
 
 namespace stal3d::trainers {
 
-nn::DetectorOutput predict_points(nn::SecondIoU& model, const config::ModelConfig& config, const at::Tensor& points) {
+nn::DetectorOutput predict_points(nn::Detector& model, const config::ModelConfig& config, const at::Tensor& points) {
   const int64_t c = config.model.point_features();
   TORCH_CHECK(points.dim() == 2 && points.size(1) >= c, "predict_points: the model reads ", c,
               " point features, got points of shape ", points.sizes());
@@ -19,7 +19,7 @@ nn::DetectorOutput predict_points(nn::SecondIoU& model, const config::ModelConfi
   frame.gt_boxes = at::zeros({0, 7}, at::kFloat);
   frame.gt_classes = at::zeros({0}, at::kLong);
   frame.gt_scores = at::zeros({0}, at::kFloat);
-  const nn::Batch batch = data::collate({frame}, data::voxel_grid(config, false), /*is_target=*/false, nullptr);
+  const nn::Batch batch = data::collate({frame}, config::voxel_grid(config, false), /*is_target=*/false, nullptr);
   model->eval();
   torch::NoGradGuard no_grad;
   return model->forward(batch);

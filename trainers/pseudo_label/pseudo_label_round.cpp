@@ -65,7 +65,7 @@ nlohmann::json quality_json(const PseudoLabelQuality& q, const data::DatasetConf
 }
 
 // Every post-processed detection of the frames `indices`, classes positive.
-PseudoLabelMap candidate_boxes(nn::SecondIoU& model, const std::shared_ptr<const data::Dataset>& dataset,
+PseudoLabelMap candidate_boxes(nn::Detector& model, const std::shared_ptr<const data::Dataset>& dataset,
                                const std::vector<int64_t>& indices, const data::VoxelGridOptions& voxels,
                                const std::string& progress_label) {
   PseudoLabelThresholds everything;
@@ -114,21 +114,21 @@ void PseudoLabelRounds::set_thresholds(const PseudoLabelThresholds& thresholds) 
   first_thresholds_ = thresholds;
 }
 
-nlohmann::json PseudoLabelRounds::generate(nn::SecondIoU& model, const std::shared_ptr<const data::Dataset>& target,
+nlohmann::json PseudoLabelRounds::generate(nn::Detector& model, const std::shared_ptr<const data::Dataset>& target,
                                            const data::VoxelGridOptions& voxels, int64_t epoch, bool show_progress) {
   std::vector<int64_t> all(static_cast<size_t>(target->size()));
   std::iota(all.begin(), all.end(), int64_t{0});
   return merge(predict(model, target, all, voxels, epoch, show_progress), target, true);
 }
 
-PseudoLabelMap PseudoLabelRounds::predict(nn::SecondIoU& model, const std::shared_ptr<const data::Dataset>& target,
+PseudoLabelMap PseudoLabelRounds::predict(nn::Detector& model, const std::shared_ptr<const data::Dataset>& target,
                                           const std::vector<int64_t>& indices, const data::VoxelGridOptions& voxels,
                                           int64_t epoch, bool show_progress) const {
   return candidate_boxes(model, target, indices, voxels,
                          show_progress ? "pseudo-labels epoch " + std::to_string(epoch) : "");
 }
 
-nlohmann::json PseudoLabelRounds::calibrate(nn::SecondIoU& model, const std::shared_ptr<const data::Dataset>& source_val,
+nlohmann::json PseudoLabelRounds::calibrate(nn::Detector& model, const std::shared_ptr<const data::Dataset>& source_val,
                                             const data::VoxelGridOptions& voxels, bool show_progress) {
   TORCH_CHECK(source_val->has_labels(), "pseudo-labels: the source_precision rule calibrates on the labelled source ",
               "val split, but ", source_val->config().root, " has no labels");

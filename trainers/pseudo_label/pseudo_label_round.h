@@ -19,7 +19,7 @@
 #include "stal3d/config/experiment_config.h"
 #include "stal3d/data/collate.h"
 #include "stal3d/data/dataset.h"
-#include "stal3d/modules/detectors/second_iou.h"
+#include "stal3d/modules/detectors/detector.h"
 #include "stal3d/trainers/pseudo_label/memory_bank.h"
 #include "stal3d/trainers/pseudo_label/thresholds.h"
 
@@ -30,13 +30,13 @@ class PseudoLabelRounds {
   PseudoLabelRounds(const config::PseudoLabelConfig& config, std::string dir);
 
   // Generates round current_round() + 1 at `epoch`; returns its statistics (counts, quality).
-  nlohmann::json generate(nn::SecondIoU& model, const std::shared_ptr<const data::Dataset>& target,
+  nlohmann::json generate(nn::Detector& model, const std::shared_ptr<const data::Dataset>& target,
                           const data::VoxelGridOptions& voxels, int64_t epoch, bool show_progress);
 
   // The two halves of generate, for data-parallel ranks that each label a share of the frames:
   // the candidate boxes (every post-processed detection, classes positive) of the frames `indices`
   // of `target` ...
-  PseudoLabelMap predict(nn::SecondIoU& model, const std::shared_ptr<const data::Dataset>& target,
+  PseudoLabelMap predict(nn::Detector& model, const std::shared_ptr<const data::Dataset>& target,
                          const std::vector<int64_t>& indices, const data::VoxelGridOptions& voxels, int64_t epoch,
                          bool show_progress) const;
   // ... and, once every share is in `candidates`, the thresholds, the thresholded fresh labels and
@@ -54,7 +54,7 @@ class PseudoLabelRounds {
   // The source_precision rule: the model (the Stage-I weights) labels `source_val`, and the
   // calibrated thresholds (calibration.h) become every round's; returns the calibration (per class:
   // the scores, the precision and recall they reach, or "fallback").
-  nlohmann::json calibrate(nn::SecondIoU& model, const std::shared_ptr<const data::Dataset>& source_val,
+  nlohmann::json calibrate(nn::Detector& model, const std::shared_ptr<const data::Dataset>& source_val,
                            const data::VoxelGridOptions& voxels, bool show_progress);
   // The source_precision rule's calibrated thresholds, before the first round (and not on a resume
   // after it: restore reads them back from round 0's file).

@@ -11,7 +11,7 @@
 #include <regex>
 
 #include "stal3d/common/atomic_file.h"
-#include "stal3d/config/json_reader.h"
+#include "stal3d/io/json_reader.h"
 
 namespace stal3d::trainers {
 namespace {
@@ -44,8 +44,8 @@ nlohmann::json frame_to_json(const std::string& id, const PseudoBoxes& p) {
   return {{"num_positive", p.num_positive()}, {"num_ignored", p.num_ignored()}, {"boxes", std::move(boxes)}};
 }
 
-PseudoBoxes frame_from_json(config::JsonObject& frame, const std::string& where) {
-  std::vector<config::JsonObject> rows = frame.objects("boxes");
+PseudoBoxes frame_from_json(io::JsonObject& frame, const std::string& where) {
+  std::vector<io::JsonObject> rows = frame.objects("boxes");
   const int64_t m = static_cast<int64_t>(rows.size());
   PseudoBoxes p = PseudoBoxes::make_empty();
   p.boxes = at::zeros({m, 7}, at::kFloat);
@@ -56,7 +56,7 @@ PseudoBoxes frame_from_json(config::JsonObject& frame, const std::string& where)
   p.counters = at::zeros({m}, at::kLong);
   int64_t positive = 0, ignored = 0;
   for (int64_t i = 0; i < m; ++i) {
-    config::JsonObject& r = rows[static_cast<size_t>(i)];
+    io::JsonObject& r = rows[static_cast<size_t>(i)];
     const std::vector<double> box = r.require<std::vector<double>>("box");
     TORCH_CHECK(box.size() == 7, r.path(), ".box: expected 7 numbers (x, y, z, dx, dy, dz, heading), got ",
                 box.size());
@@ -131,7 +131,7 @@ RoundFile round_from_text(const std::string& text, const std::string& path) {
   } catch (const nlohmann::json::parse_error& e) {
     TORCH_CHECK(false, path, ": invalid JSON at byte ", e.byte, ": ", e.what());
   }
-  config::JsonObject root(json, path + ":");
+  io::JsonObject root(json, path + ":");
   const std::string format = root.require<std::string>("format");
   TORCH_CHECK(format == kFormat, path, ": format: expected \"", kFormat, "\", got \"", format, "\"");
   const int64_t version = root.require<int64_t>("version");
@@ -139,14 +139,14 @@ RoundFile round_from_text(const std::string& text, const std::string& path) {
   RoundFile out;
   out.round = root.require<int64_t>("round");
   TORCH_CHECK(out.round >= 0, path, ": round: expected a round >= 0, got ", out.round);
-  config::JsonObject totals = root.object("totals");
+  io::JsonObject totals = root.object("totals");
   const int64_t frames_total = totals.require<int64_t>("frames");
   const int64_t boxes_total = totals.require<int64_t>("boxes");
   const int64_t positive_total = totals.require<int64_t>("positive");
   const int64_t ignored_total = totals.require<int64_t>("ignored");
   totals.finish();
   if (root.has("thresholds")) {
-    config::JsonObject t = root.object("thresholds");
+    io::JsonObject t = root.object("thresholds");
     PseudoLabelThresholds th;
     th.pos = t.require<std::vector<double>>("pos");
     th.neg = t.require<std::vector<double>>("neg");
@@ -158,12 +158,12 @@ RoundFile round_from_text(const std::string& text, const std::string& path) {
     }
     out.thresholds = th;
   }
-  config::JsonObject frames = root.object("frames");  // checks it is an object, marks it read
+  io::JsonObject frames = root.object("frames");  // checks it is an object, marks it read
   root.finish();
   int64_t boxes = 0, positive = 0, ignored = 0;
   for (const auto& item : json.at("frames").items()) {
     const std::string where = path + ": frames." + item.key();
-    config::JsonObject frame(item.value(), where);
+    io::JsonObject frame(item.value(), where);
     PseudoBoxes p = frame_from_json(frame, where);
     boxes += p.size();
     positive += p.num_positive();

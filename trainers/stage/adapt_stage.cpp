@@ -28,17 +28,16 @@ struct AdaptData {
 AdaptData open_adapt_data(TrainingRun& r) {
   const config::AdaptConfig& a = r.cfg.adapt;
   AdaptData d;
-  d.source_aug = std::make_shared<data::AugmentationPipeline>(r.cfg.source.dataset.augmentations,
-                                                              r.cfg.source.dataset_path, r.source_train.get());
+  d.source_aug = std::make_shared<data::AugmentationPipeline>(r.cfg.source.dataset.augmentations, r.source_train.get());
   d.target_aug = std::make_shared<data::AugmentationPipeline>(
-      a.target_augment ? r.cfg.target.dataset.augmentations : nlohmann::json::array(), r.cfg.target.dataset_path,
+      a.target_augment ? r.cfg.target.dataset.augmentations : data::AugmentationConfig{},
       r.cfg.target.dataset.class_names, nullptr);  // never a GT database from the target's labels
   data::LoaderOptions lo;
   lo.batch_size = a.batch_size;
   lo.shuffle = true;
   lo.num_workers = r.cfg.num_workers;
   lo.seed = r.cfg.seed + 1000003;  // the adaptation stage draws its own batches
-  lo.voxels = data::voxel_grid(r.cfg.model, true);
+  lo.voxels = config::voxel_grid(r.cfg.model, true);
   lo.shuffle_points = true;
   r.replicas.shard(lo);
   if (a.source.use && r.source_train) {
@@ -57,11 +56,17 @@ AdaptData open_adapt_data(TrainingRun& r) {
   return d;
 }
 
+void start_methods(TrainingRun& r) {
+  const config::AdaptConfig& a = r.cfg.adapt;
+  r.losses = nn::LossComposer(r.cfg.model.loss_weights, a.source.weights, a.target.weights);
+  for (const auto& m : r.methods) m->start_adaptation(r.model, r.losses);
+}
+
 // Stage II starts from the Stage-I weights (or adapt.init_checkpoint), or resumes its checkpoint.
 void start_adapt(TrainingRun& r, StageRun& run, bool resume, bool pseudo) {
   const config::AdaptConfig& a = r.cfg.adapt;
   if (resume) {
-    for (const auto& m : r.methods) m->start_adaptation(r.model);
+    start_methods(r);
     r.resume(run);
     if (pseudo && run.state.round >= 0) {
       r.rounds->restore(run.state.round);
@@ -78,7 +83,7 @@ void start_adapt(TrainingRun& r, StageRun& run, bool resume, bool pseudo) {
     load_model_weights(init, *r.model);
   }
   r.sync_replicas();
-  for (const auto& m : r.methods) m->start_adaptation(r.model);
+  start_methods(r);
   r.say("adapt: starting from " + init);
 }
 
@@ -128,13 +133,13 @@ void adapt(TrainingRun& r, bool resume) {
       }
       TORCH_CHECK(sb.has_value(), "adapt: the source loader gives no batch");
       sb->generator = generator;
-      domain_pass(r, *sb, {a.source, true, true, progress, "src/", 1.0 / micro}, terms);
+      domain_pass(r, *sb, {true, true, progress, "src/", 1.0 / micro}, terms);
     }
     if (d.target) {
       std::optional<nn::Batch> tb = d.target->next();
       TORCH_CHECK(tb.has_value(), "adapt: the target loader ended early");
       tb->generator = generator;
-      domain_pass(r, *tb, {a.target, pseudo, true, progress, "tgt/", 1.0 / micro}, terms);
+      domain_pass(r, *tb, {pseudo, true, progress, "tgt/", 1.0 / micro}, terms);
     }
   };
   plan.shown = [](const StepTerms& t, double lr) -> ProgressTerms { return {{"loss", t.at("total")}, {"lr", lr}}; };

@@ -98,12 +98,12 @@ void domain_pass(TrainingRun& r, const nn::Batch& batch, const PassPlan& plan, S
   const nn::DetectorOutput out = r.model->forward(batch);
   at::Tensor loss = at::zeros({}, at::kFloat);
   if (plan.detection) {
-    const nn::DetectorLosses& l = out.losses;
-    const config::DomainLossConfig& w = plan.weights;
+    // A batch holds one domain; the other's terms are zero, so both are weighed.
+    const nn::WeightedLosses s = r.losses.weigh(out.losses.source, false);
+    const nn::WeightedLosses t = r.losses.weigh(out.losses.target, true);
     const std::pair<const char*, at::Tensor> parts[] = {
-        {"cls", l.cls * w.cls}, {"loc", l.loc * w.box}, {"dir", l.dir * w.box}, {"iou", l.iou * w.iou}};
-    for (const auto& [name, value] : parts) {
-      const at::Tensor weighted = value * w.weight;  // in float32, as it enters the sum
+        {"cls", s.cls + t.cls}, {"loc", s.loc + t.loc}, {"dir", s.dir + t.dir}, {"iou", s.iou + t.iou}};
+    for (const auto& [name, weighted] : parts) {
       terms[plan.prefix + name] += weighted.item<double>() * plan.scale;
       loss = loss + weighted;
     }
@@ -113,7 +113,7 @@ void domain_pass(TrainingRun& r, const nn::Batch& batch, const PassPlan& plan, S
     for (const auto& m : r.methods) {
       const MethodLoss added = m->loss(pass);
       for (const auto& [name, value] : added.logged) terms[plan.prefix + name] += value * plan.scale;
-      if (added.loss.defined()) loss = loss + added.loss;
+      if (added.loss.defined()) loss = loss + r.losses.weigh_method(m->name(), added.loss);
     }
   }
   for (const auto& [name, value] : terms) {

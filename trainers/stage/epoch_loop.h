@@ -31,12 +31,11 @@ struct EpochPlan {
 // Runs the stage's remaining epochs, then writes <stage>_final.pt.
 void run_epochs(TrainingRun& r, StageRun& run, const EpochPlan& plan);
 
-// One domain's forward + backward. `detection`: the detector's losses join with `weights`;
+// One domain's forward + backward. `detection`: the detector's losses join, weighed by r.losses;
 // `adapting`: the adaptation methods add theirs (Stage II). Terms are logged under `prefix`,
 // scaled by `scale` (1 / micro-batches); a non-finite term stops the run naming the last good
 // checkpoint.
 struct PassPlan {
-  const config::DomainLossConfig& weights;
   bool detection = true;
   bool adapting = false;
   double progress = 0;

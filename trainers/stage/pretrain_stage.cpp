@@ -9,8 +9,7 @@ namespace stal3d::trainers {
 
 void pretrain(TrainingRun& r, bool resume) {
   const config::PretrainConfig& p = r.cfg.pretrain;
-  auto augment = std::make_shared<data::AugmentationPipeline>(r.cfg.source.dataset.augmentations,
-                                                              r.cfg.source.dataset_path, r.source_train.get());
+  auto augment = std::make_shared<data::AugmentationPipeline>(r.cfg.source.dataset.augmentations, r.source_train.get());
   data::LoaderOptions lo;
   lo.batch_size = p.batch_size;
   lo.shuffle = true;
@@ -18,7 +17,7 @@ void pretrain(TrainingRun& r, bool resume) {
   lo.drop_last = r.source_train->size() >= p.batch_size * r.replicas.world();
   lo.num_workers = r.cfg.num_workers;
   lo.seed = r.cfg.seed;
-  lo.voxels = data::voxel_grid(r.cfg.model, true);
+  lo.voxels = config::voxel_grid(r.cfg.model, true);
   lo.shuffle_points = true;
   r.replicas.shard(lo);
   data::DataLoader loader(r.source_train, lo, augment);
@@ -29,7 +28,7 @@ void pretrain(TrainingRun& r, bool resume) {
     r.say("resumed pretrain after epoch " + std::to_string(run.state.epoch));
   }
   r.model->train();
-  const config::DomainLossConfig weights{};
+  r.losses = nn::LossComposer(r.cfg.model.loss_weights);
   EpochPlan plan;
   plan.micro_batches = p.accumulate_steps;
   plan.begin_epoch = [&](int64_t epoch) {
@@ -40,7 +39,7 @@ void pretrain(TrainingRun& r, bool resume) {
     std::optional<nn::Batch> batch = loader.next();
     TORCH_CHECK(batch.has_value(), "pretrain: the source loader ended early");
     batch->generator = generator;
-    domain_pass(r, *batch, {weights, true, false, 0.0, "", 1.0 / p.accumulate_steps}, terms);
+    domain_pass(r, *batch, {true, false, 0.0, "", 1.0 / p.accumulate_steps}, terms);
   };
   plan.shown = [](const StepTerms& t, double lr) -> ProgressTerms {
     return {{"loss", t.at("total")}, {"cls", t.at("cls")}, {"loc", t.at("loc")}, {"lr", lr}};

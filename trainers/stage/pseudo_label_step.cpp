@@ -14,7 +14,7 @@ namespace {
 // batch), swap their shares through the store, and all merge the same labels into identical
 // memory banks; rank 0 writes the round file.
 nlohmann::json label_and_merge(TrainingRun& r, int64_t epoch) {
-  const data::VoxelGridOptions voxels = data::voxel_grid(r.cfg.model, false);
+  const data::VoxelGridOptions voxels = config::voxel_grid(r.cfg.model, false);
   if (!r.replicas.distributed()) return r.rounds->generate(r.model, r.target_plain, voxels, epoch, r.tty);
   r.sync_statistics();
   dist::ProcessGroup& pg = r.replicas.group();
@@ -43,6 +43,7 @@ void pseudo_label_round(TrainingRun& r, int64_t epoch) {
   const auto start = std::chrono::steady_clock::now();
   const nlohmann::json stats = label_and_merge(r, epoch);
   const int64_t round = r.rounds->current_round();
+  for (const auto& m : r.methods) m->on_round(round);
   nlohmann::json line = {{"kind", "round"}, {"round", round}, {"epoch", epoch},
                          {"step", r.run_step + 1}};  // it precedes step run_step + 1: replayed on resume
   for (const char* k : {"positive", "ignored", "fresh_positive", "fresh_ignored", "matched", "added", "removed",
@@ -70,7 +71,7 @@ void calibrate_thresholds(TrainingRun& r) {
   const std::shared_ptr<data::Dataset> source_val =
       open_split(r.cfg.source, r.cfg.source.val_split, r.cfg.source.max_val_frames);
   r.set_domain(false);
-  const nlohmann::json c = r.rounds->calibrate(r.model, source_val, data::voxel_grid(r.cfg.model, false), r.tty);
+  const nlohmann::json c = r.rounds->calibrate(r.model, source_val, config::voxel_grid(r.cfg.model, false), r.tty);
   r.model->train();
   nlohmann::json line = {{"kind", "calibration"}, {"step", r.run_step + 1}, {"thresholds", c["thresholds"]},
                          {"frames", c["frames"]}, {"details", c}};

@@ -31,7 +31,7 @@ void TrainingRun::evaluate_here(const std::string& name, const std::string& stag
   EvaluateOptions eo;
   eo.classes = cfg.eval.classes;
   eo.fov_filter = cfg.eval.fov_filter;
-  eo.voxels = data::voxel_grid(cfg.model, false);
+  eo.voxels = config::voxel_grid(cfg.model, false);
   eo.out_dir = folder->path("eval/" + name);
   eo.show_progress = tty;
   set_domain(true);

@@ -9,8 +9,9 @@
 #include <iostream>
 #include <sstream>
 
-#include "stal3d/config/json_reader.h"
+#include "stal3d/io/json_reader.h"
 #include "stal3d/trainers/checkpoint/checkpoint.h"
+#include "stal3d/modules/detectors/detector_factory.h"
 
 namespace stal3d::trainers {
 
@@ -45,9 +46,11 @@ void TrainingRun::prepare() {
   }
 
   at::manual_seed(static_cast<uint64_t>(cfg.seed));
-  model = nn::SecondIoU(cfg.model.model);
-  model_json = config::load_json_file(cfg.model_path);
+  model = nn::make_detector(cfg.model.detector, cfg.model.model);
+  model_json = io::load_json_file(cfg.model_path);
   methods = make_adaptation_methods(cfg.adapt);  // after the model: same initial weights for a seed
+  if (opt.extra_methods)
+    for (auto& m : opt.extra_methods(cfg)) methods.push_back(std::move(m));
 
   if (cfg.pretrain.epochs > 0 || (cfg.adapt.enabled && cfg.adapt.source.use))
     source_train = open_split(cfg.source, cfg.source.train_split, cfg.source.max_train_frames);

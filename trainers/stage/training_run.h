@@ -48,7 +48,8 @@ struct TrainingRun {
   bool tty = false;
   std::ostream quiet{nullptr};  // where the other ranks' progress bars go
 
-  nn::SecondIoU model{nullptr};
+  nn::Detector model{nullptr};
+  nn::LossComposer losses;  // the running stage's loss weights
   AdaptationMethods methods;
   nlohmann::json model_json;  // the model config as read, stored in checkpoints for `stal3d infer`
 

@@ -1,15 +1,6 @@
 #pragma once
-// The ordered augmentation list of a dataset config, e.g.
-//   [{"name": "random_world_flip", "axes": ["x", "y"]},
-//    {"name": "random_world_rotation", "angle": [-0.785398, 0.785398]},
-//    {"name": "random_world_scaling", "scale": [0.95, 1.05]},
-//    {"name": "random_object_scaling", "scale": [0.75, 0.95]},
-//    {"name": "curriculum", "update_epochs": [5, 10, 20, 25], "scale": 1.1}]
-// Names: random_world_flip, random_world_rotation, random_world_scaling, random_object_scaling
-// (ROS), normalize_object_size (SN), random_object_rotation, gt_sampling, and curriculum (no step
-// of its own: the intensity update of set_epoch). configs/README.md lists every key.
-
-#include <nlohmann/json.hpp>
+// The augmentation steps of a dataset config (augmentation_config.h), built and applied in order,
+// with the curriculum's intensity update.
 
 #include <memory>
 #include <random>
@@ -17,6 +8,7 @@
 #include <vector>
 
 #include "stal3d/data/augment/augmentation.h"
+#include "stal3d/data/augment/augmentation_config.h"
 #include "stal3d/data/frame.h"
 
 namespace stal3d::data {
@@ -25,12 +17,12 @@ class Dataset;
 
 class AugmentationPipeline {
  public:
-  // `list`: a JSON array of step objects; `source` names the config in errors; `database_source`
-  // is the dataset gt_sampling builds its database from (required when the list has gt_sampling).
-  // Per-class settings (normalize_object_size / gt_sampling by class name) use the class names of
-  // database_source's config; the second form passes them explicitly.
-  AugmentationPipeline(const nlohmann::json& list, const std::string& source, const Dataset* database_source = nullptr);
-  AugmentationPipeline(const nlohmann::json& list, const std::string& source, std::vector<std::string> class_names,
+  // `database_source` is the dataset gt_sampling builds its database from (required when the
+  // config has gt_sampling). Per-class settings (normalize_object_size / gt_sampling by class
+  // name) become class ids by the class names of database_source's config; the second form
+  // passes them explicitly.
+  explicit AugmentationPipeline(const AugmentationConfig& config, const Dataset* database_source = nullptr);
+  AugmentationPipeline(const AugmentationConfig& config, std::vector<std::string> class_names,
                        const Dataset* database_source = nullptr);
   void apply(Frame& frame, std::mt19937_64& rng) const;   // in order
   void set_epoch(int64_t epoch);                           // curriculum intensity update

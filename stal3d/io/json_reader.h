@@ -10,7 +10,7 @@
 #include <string>
 #include <vector>
 
-namespace stal3d::config {
+namespace stal3d::io {
 
 class JsonObject {
  public:
@@ -25,17 +25,24 @@ class JsonObject {
   template <typename T>
   T get(const std::string& key, const T& fallback);
 
+  // Optional numbers restricted to [lo, hi]; the error names the key and the range.
+  double number_in(const std::string& key, double fallback, double lo, double hi);
+  int64_t integer_in(const std::string& key, int64_t fallback, int64_t lo, int64_t hi);
+
   JsonObject object(const std::string& key);
   std::vector<JsonObject> objects(const std::string& key);
+  // The keys present, comments ('_') left out: for objects keyed by name ({"Car": ...}).
+  std::vector<std::string> keys() const;
 
   // Throws for keys that were never read, listing the known ones.
   void finish() const;
 
   const std::string& path() const { return path_; }
+  // The path of a key of this object, as errors name it.
+  std::string where(const std::string& key) const;
 
  private:
   const nlohmann::json& at(const std::string& key);
-  std::string where(const std::string& key) const;
 
   const nlohmann::json& value_;
   std::string path_;
@@ -45,4 +52,4 @@ class JsonObject {
 // Parses a file; errors name the file and, for syntax errors, the byte offset.
 nlohmann::json load_json_file(const std::string& path);
 
-}  // namespace stal3d::config
+}  // namespace stal3d::io

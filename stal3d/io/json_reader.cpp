@@ -1,12 +1,13 @@
-#include "stal3d/config/json_reader.h"
+#include "stal3d/io/json_reader.h"
 
 #include <c10/util/Exception.h>
 
+#include <cmath>
 #include <cstdint>
 #include <fstream>
 #include <sstream>
 
-namespace stal3d::config {
+namespace stal3d::io {
 namespace {
 
 template <typename T>
@@ -82,6 +83,26 @@ T JsonObject::get(const std::string& key, const T& fallback) {
   return require<T>(key);
 }
 
+double JsonObject::number_in(const std::string& key, double fallback, double lo, double hi) {
+  const double v = get<double>(key, fallback);
+  TORCH_CHECK(std::isfinite(v) && v >= lo && v <= hi, where(key), ": expected a number in [", lo, ", ", hi,
+              "], got ", v);
+  return v;
+}
+
+int64_t JsonObject::integer_in(const std::string& key, int64_t fallback, int64_t lo, int64_t hi) {
+  const int64_t v = get<int64_t>(key, fallback);
+  TORCH_CHECK(v >= lo && v <= hi, where(key), ": expected an integer in [", lo, ", ", hi, "], got ", v);
+  return v;
+}
+
+std::vector<std::string> JsonObject::keys() const {
+  std::vector<std::string> out;
+  for (const auto& item : value_.items())
+    if (item.key().rfind('_', 0) != 0) out.push_back(item.key());
+  return out;
+}
+
 JsonObject JsonObject::object(const std::string& key) { return JsonObject(at(key), where(key)); }
 
 std::vector<JsonObject> JsonObject::objects(const std::string& key) {
@@ -125,4 +146,4 @@ nlohmann::json load_json_file(const std::string& path) {
   }
 }
 
-}  // namespace stal3d::config
+}  // namespace stal3d::io

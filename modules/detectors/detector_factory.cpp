@@ -1,0 +1,38 @@
+#include "stal3d/modules/detectors/detector_factory.h"
+
+#include <c10/util/Exception.h>
+
+#include <functional>
+#include <memory>
+#include <utility>
+
+namespace stal3d::nn {
+namespace {
+
+using Builder = std::function<Detector(const SecondIoUOptions&)>;
+
+// One line per detector.
+const std::vector<std::pair<std::string, Builder>>& registry() {
+  static const std::vector<std::pair<std::string, Builder>> table{
+      {"second_iou", [](const SecondIoUOptions& o) { return as_detector(SecondIoU(o)); }},
+  };
+  return table;
+}
+
+}  // namespace
+
+std::vector<std::string> detector_names() {
+  std::vector<std::string> names;
+  for (const auto& [name, build] : registry()) names.push_back(name);
+  return names;
+}
+
+Detector make_detector(const std::string& name, const SecondIoUOptions& options) {
+  for (const auto& [known, build] : registry())
+    if (known == name) return build(options);
+  std::string list;
+  for (const std::string& n : detector_names()) list += (list.empty() ? "" : ", ") + n;
+  TORCH_CHECK(false, "unknown detector '", name, "' (known: ", list, ")");
+}
+
+}  // namespace stal3d::nn
