@@ -14,11 +14,12 @@ namespace {
 
 using io::JsonObject;
 
-double number(JsonObject& o, const char* key, double fallback, double lo, double hi) {
-  return o.number_in(key, fallback, lo, hi);
-}
 int integer(JsonObject& o, const char* key, int fallback, int lo, int hi) {
   return static_cast<int>(o.integer_in(key, fallback, lo, hi));
+}
+// A key that must be there, with its range.
+double required(JsonObject& o, const char* key, double lo, double hi) {
+  return o.number_in(key, o.require<double>(key), lo, hi);
 }
 
 void read_sensor(JsonObject r, SensorOptions& s) {
@@ -27,66 +28,64 @@ void read_sensor(JsonObject r, SensorOptions& s) {
   s.blocks.clear();
   for (JsonObject& b : blocks) {
     BeamBlock block;
-    block.beams = static_cast<int>(b.require<int64_t>("beams"));
-    TORCH_CHECK(block.beams >= 1 && block.beams <= 512, b.where("beams"), ": expected an integer in [1, 512], got ",
-                block.beams);
-    block.top_deg = b.number_in("top_deg", b.require<double>("top_deg"), -90, 90);
-    block.bottom_deg = b.number_in("bottom_deg", b.require<double>("bottom_deg"), -90, 90);
+    block.beams = static_cast<int>(b.integer_in("beams", b.require<int64_t>("beams"), 1, 512));
+    block.top_deg = required(b, "top_deg", -90, 90);
+    block.bottom_deg = required(b, "bottom_deg", -90, 90);
     b.finish();
     TORCH_CHECK(block.top_deg >= block.bottom_deg, b.path(), ": expected top_deg >= bottom_deg");
     s.blocks.push_back(block);
   }
   s.azimuth_steps = integer(r, "azimuth_steps", s.azimuth_steps, 16, 20000);
-  s.mount_height = number(r, "mount_height", s.mount_height, 0.1, 10);
-  s.ground_z = number(r, "ground_z", s.ground_z, -10, 10);
-  s.min_range = number(r, "min_range", s.min_range, 0, 10);
-  s.max_range = number(r, "max_range", s.max_range, 5, 500);
-  s.range_noise = number(r, "range_noise", s.range_noise, 0, 1);
-  s.dropout = number(r, "dropout", s.dropout, 0, 1);
-  s.min_power = number(r, "min_power", s.min_power, 0, 1);
-  s.intensity_noise = number(r, "intensity_noise", s.intensity_noise, 0, 1);
+  s.mount_height = r.number_in("mount_height", s.mount_height, 0.1, 10);
+  s.ground_z = r.number_in("ground_z", s.ground_z, -10, 10);
+  s.min_range = r.number_in("min_range", s.min_range, 0, 10);
+  s.max_range = r.number_in("max_range", s.max_range, 5, 500);
+  s.range_noise = r.number_in("range_noise", s.range_noise, 0, 1);
+  s.dropout = r.number_in("dropout", s.dropout, 0, 1);
+  s.min_power = r.number_in("min_power", s.min_power, 0, 1);
+  s.intensity_noise = r.number_in("intensity_noise", s.intensity_noise, 0, 1);
   r.finish();
 }
 
 void read_scene(JsonObject r, SceneOptions& s) {
   s.lanes = integer(r, "lanes", s.lanes, 1, 8);
-  s.lane_width = number(r, "lane_width", s.lane_width, 2, 6);
-  s.ego_lane = number(r, "ego_lane", s.ego_lane, 0, 7);
-  s.kerb_height = number(r, "kerb_height", s.kerb_height, 0, 0.5);
-  s.sidewalk_width = number(r, "sidewalk_width", s.sidewalk_width, 0.5, 10);
-  s.building_gap_prob = number(r, "building_gap_prob", s.building_gap_prob, 0, 1);
-  s.building_setback = number(r, "building_setback", s.building_setback, 0, 30);
-  s.poles_per_100m = number(r, "poles_per_100m", s.poles_per_100m, 0, 100);
-  s.trees_per_100m = number(r, "trees_per_100m", s.trees_per_100m, 0, 100);
-  s.ground_slope = number(r, "ground_slope", s.ground_slope, 0, 0.1);
-  s.ground_roughness = number(r, "ground_roughness", s.ground_roughness, 0, 0.2);
-  s.extent = number(r, "extent", s.extent, 10, 300);
+  s.lane_width = r.number_in("lane_width", s.lane_width, 2, 6);
+  s.ego_lane = r.number_in("ego_lane", s.ego_lane, 0, 7);
+  s.kerb_height = r.number_in("kerb_height", s.kerb_height, 0, 0.5);
+  s.sidewalk_width = r.number_in("sidewalk_width", s.sidewalk_width, 0.5, 10);
+  s.building_gap_prob = r.number_in("building_gap_prob", s.building_gap_prob, 0, 1);
+  s.building_setback = r.number_in("building_setback", s.building_setback, 0, 30);
+  s.poles_per_100m = r.number_in("poles_per_100m", s.poles_per_100m, 0, 100);
+  s.trees_per_100m = r.number_in("trees_per_100m", s.trees_per_100m, 0, 100);
+  s.ground_slope = r.number_in("ground_slope", s.ground_slope, 0, 0.1);
+  s.ground_roughness = r.number_in("ground_roughness", s.ground_roughness, 0, 0.2);
+  s.extent = r.number_in("extent", s.extent, 10, 300);
   r.finish();
   TORCH_CHECK(s.ego_lane < s.lanes, r.where("ego_lane"), ": expected < lanes");
 }
 
 SizeStats read_size(JsonObject r) {
   SizeStats s;
-  s.mean = r.number_in("mean", r.require<double>("mean"), 0.05, 30);
-  s.std = r.number_in("std", r.require<double>("std"), 0, 10);
+  s.mean = required(r, "mean", 0.05, 30);
+  s.std = required(r, "std", 0, 10);
   r.finish();
   return s;
 }
 
 void read_rain(JsonObject r, RainOptions& o) {
-  o.extinction_a = number(r, "extinction_a", o.extinction_a, 0, 1);
-  o.extinction_b = number(r, "extinction_b", o.extinction_b, 0, 2);
-  o.scatter_s = number(r, "scatter_s", o.scatter_s, 0, 1);
-  o.scatter_b = number(r, "scatter_b", o.scatter_b, 0, 2);
-  o.scatter_mean_range = number(r, "scatter_mean_range", o.scatter_mean_range, 0.1, 50);
-  o.scatter_max_range = number(r, "scatter_max_range", o.scatter_max_range, 0.5, 50);
-  o.noise_k = number(r, "noise_k", o.noise_k, 0, 1);
-  o.noise_r0 = number(r, "noise_r0", o.noise_r0, 1, 1000);
+  o.extinction_a = r.number_in("extinction_a", o.extinction_a, 0, 1);
+  o.extinction_b = r.number_in("extinction_b", o.extinction_b, 0, 2);
+  o.scatter_s = r.number_in("scatter_s", o.scatter_s, 0, 1);
+  o.scatter_b = r.number_in("scatter_b", o.scatter_b, 0, 2);
+  o.scatter_mean_range = r.number_in("scatter_mean_range", o.scatter_mean_range, 0.1, 50);
+  o.scatter_max_range = r.number_in("scatter_max_range", o.scatter_max_range, 0.5, 50);
+  o.noise_k = r.number_in("noise_k", o.noise_k, 0, 1);
+  o.noise_r0 = r.number_in("noise_r0", o.noise_r0, 1, 1000);
   r.finish();
 }
 
 void read_fog(JsonObject r, FogOptions& o) {
-  o.backscatter_length = number(r, "backscatter_length", o.backscatter_length, 0, 100);
+  o.backscatter_length = r.number_in("backscatter_length", o.backscatter_length, 0, 100);
   r.finish();
 }
 
@@ -119,8 +118,8 @@ DomainConfig parse_domain_config(const std::string& text, const std::string& fil
   TORCH_CHECK(fov == "front_camera" || fov == "360", r.where("label_fov"),
               ": expected \"front_camera\" or \"360\", got \"", fov, "\"");
   c.label_fov = fov == "front_camera" ? LabelFov::FrontCamera : LabelFov::Full;
-  c.label_range = number(r, "label_range", c.label_range, 5, 500);
-  c.val_fraction = number(r, "val_fraction", c.val_fraction, 0, 1);
+  c.label_range = r.number_in("label_range", c.label_range, 5, 500);
+  c.val_fraction = r.number_in("val_fraction", c.val_fraction, 0, 1);
   c.image_width = integer(r, "image_width", c.image_width, 16, 10000);
   c.image_height = integer(r, "image_height", c.image_height, 16, 10000);
   read_sensor(r.object("sensor"), c.sensor);
@@ -135,7 +134,7 @@ DomainConfig parse_domain_config(const std::string& text, const std::string& fil
     JsonObject cr = classes.object(name);
     ClassOptions co;
     co.name = name;
-    co.per_frame = cr.number_in("per_frame", cr.require<double>("per_frame"), 0, 200);
+    co.per_frame = required(cr, "per_frame", 0, 200);
     co.length = read_size(cr.object("length"));
     co.width = read_size(cr.object("width"));
     co.height = read_size(cr.object("height"));

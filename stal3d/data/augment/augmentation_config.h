@@ -68,7 +68,6 @@ using StepConfig = std::variant<WorldFlipConfig, WorldRotationConfig, WorldScali
 struct AugmentationConfig {
   std::vector<augment::StepConfig> steps;  // in order
   std::optional<augment::CurriculumConfig> curriculum;
-  bool empty() const { return steps.empty() && !curriculum; }
 };
 
 // `list`: the JSON array (null: no steps); `source` names it in errors ("kitti.json: augmentations");
