@@ -9,6 +9,13 @@
 # checkpoint (--resume), simulated frames already on disk are kept. Run it again after a crash or
 # in the next session; the report lists what has not run yet.
 #
+# Finished runs outlive the machine: each one's report, step records (gzip) and curves are copied
+# into results/paper_runs/<task>/<row>/seed<k>/ (committed), and a new machine restores them
+# instead of training them again. Weights are not kept there (megabytes per run): a Stage-I row is
+# trained again only when a Stage-II row still to run needs its weights, and the script checks that
+# the run trained again reproduces the archived evaluation (reproduced.txt; training is
+# deterministic per seed at one thread).
+#
 #   scripts/paper_tables.sh                      everything (many hours on 2 cores)
 #   scripts/paper_tables.sh --tables 3,5         only what Tables 3 and 5 need (and its Stage I rows)
 #   scripts/paper_tables.sh --report-only        only rewrite the report from the runs there are
@@ -61,6 +68,7 @@ if [[ $quick == 1 ]]; then
   quick_set=(--set "adapt.pseudo_label.interval=1" --set "pretrain.batch_size=2" --set "adapt.batch_size=2"
              --set "adapt.accumulate_steps=1")
   report="$out/paper_tables"
+  archive="$out/archive"
 else
   out="${STAL3D_PAPER_OUT:-output/paper}"; data="${STAL3D_PAPER_DATA:-data/paper}"
   # Frames per domain as simulated; kitti_like keeps half for val, the other presets a fifth.
@@ -68,6 +76,7 @@ else
   pre_epochs=""; adapt_epochs=""  # the configs' own
   quick_set=()
   report="results/paper_tables"
+  archive="${STAL3D_PAPER_ARCHIVE:-results/paper_runs}"
 fi
 cfg=configs/experiments/paper
 mkdir -p "$out"
@@ -141,7 +150,7 @@ shared_run() {  # task row seed -> a finished run of the same weights under anot
   for other in "${!task_src[@]}"; do
     [[ $other == "$1" ]] && continue
     local d="$out/$other/$2/seed$3"
-    if [[ -f $d/report.json && $(share_key "$other" "$2") == "$key" ]]; then
+    if [[ -f $d/report.json && -f $d/ckpt/pretrain_final.pt && $(share_key "$other" "$2") == "$key" ]]; then
       echo "$d"
       return 0
     fi
@@ -154,6 +163,55 @@ adopt_stage1() {  # from to
   cp "$1/ckpt/pretrain_final.pt" "$1/ckpt/$last" "$1/ckpt/latest.txt" "$2/ckpt/"
   grep -v '"kind":"eval"' "$1/metrics.jsonl" > "$2/metrics.jsonl" || true
   echo "shares the Stage-I weights of $1" > "$2/shared_from.txt"
+}
+
+archive_run() {  # task row seed: copy a finished run into the archive (once; atomically)
+  local d="$out/$1/$2/seed$3" a="$archive/$1/$2/seed$3"
+  if [[ -f $a/report.json ]]; then
+    [[ -f $d/reproduced.txt ]] && cp "$d/reproduced.txt" "$a/"
+    return 0
+  fi
+  [[ -f $d/restored.txt ]] && return 0
+  rm -rf "$a.tmp"
+  mkdir -p "$a.tmp"
+  cp "$d/report.json" "$a.tmp/"
+  [[ -f $d/metrics.jsonl ]] && gzip -9n -c "$d/metrics.jsonl" > "$a.tmp/metrics.jsonl.gz"
+  [[ -d $d/plots ]] && cp -r "$d/plots" "$a.tmp/"
+  [[ -f $d/shared_from.txt ]] && cp "$d/shared_from.txt" "$a.tmp/"
+  cp "$out/bin/REVISION" "$a.tmp/"
+  rm -rf "$a"
+  mv "$a.tmp" "$a"
+}
+# Every archived run this machine does not have becomes a finished run folder without weights
+# (restored.txt says so). A folder with checkpoints of its own is left alone: it is a run in
+# progress here (or the retraining of a restored Stage-I row).
+restore_runs() {
+  [[ -d $archive ]] || return 0
+  local r a d n=0
+  while IFS= read -r r; do
+    a=${r%/report.json}
+    d="$out/${a#"$archive"/}"
+    [[ -f $d/report.json || -f $d/ckpt/latest.txt ]] && continue
+    mkdir -p "$d"
+    [[ -f $a/metrics.jsonl.gz ]] && gunzip -c "$a/metrics.jsonl.gz" > "$d/metrics.jsonl"
+    cp "$a/report.json" "$d/"
+    echo "restored from $a: the evaluation and step records of a run finished on another machine, no weights" \
+      > "$d/restored.txt"
+    n=$((n + 1))
+  done < <(find "$archive" -name report.json -not -path '*.tmp/*' | sort)
+  ((n == 0)) || echo "== restored $n finished runs from $archive"
+}
+# A Stage-I row trained again for its weights must give the evaluation the archive holds.
+check_reproduced() {  # run folder
+  python3 - "$1/report.archived.json" "$1/report.json" > "$1/reproduced.txt" <<'PY' || true
+import json, sys
+old, new = (json.load(open(p))["final"]["ap"] for p in sys.argv[1:3])
+diff = [f"{c} {k}: archived {old[c][k]!r}, now {new.get(c, {}).get(k)!r}"
+        for c in sorted(old) for k in ("bev", "3d") if k in old[c] and new.get(c, {}).get(k) != old[c][k]]
+print("trained again: the final evaluation equals the archived one exactly" if not diff
+      else "trained again: the final evaluation differs from the archived one (the archived figure stays):\n" + "\n".join(diff))
+PY
+  echo "   $1: $(head -n 1 "$1/reproduced.txt")"
 }
 
 # ---------------------------------------------------------------------------------------------
@@ -240,6 +298,10 @@ if want 2; then short_rows lyft_to_kitti_rain; fi
 run_one() {  # task row config init seed [fixed]
   local t=$1 row=$2 config=$3 init=$4 seed=$5 variant=${6:-}
   local dir="$out/$t/$row/seed$seed"
+  if [[ $variant == retrain ]]; then  # a restored Stage-I row whose weights a Stage-II row needs
+    [[ -f $dir/report.json ]] && mv "$dir/report.json" "$dir/report.archived.json"
+    rm -f "$dir/metrics.jsonl" "$dir/restored.txt"
+  fi
   [[ -f "$dir/report.json" ]] && return 0
   mapfile -t args < <(task_args "$t")
   args+=(--set "seed=$seed" "${quick_set[@]}")
@@ -269,16 +331,34 @@ run_one() {  # task row config init seed [fixed]
   # One process per run folder, even when the script is started twice.
   flock -n "$dir/.lock" "$bin" --threads "$threads" train --config "$cfg/$config" --output "$dir" --no-progress \
     "${args[@]}" "${resume[@]}" >> "$dir/stdout.txt" 2>&1
+  [[ -f $dir/report.archived.json ]] && check_reproduced "$dir"
+  return 0
 }
 
 # Runs the jobs, $jobs at a time: whenever a slot is free, the first job in the list whose Stage-I
 # weights are there (or that needs none) starts; jobs whose weights can no longer appear are
 # skipped. A progress line per finished run with the rate and ETA.
 run_jobs() {
-  local pending=()
+  local pending=() retrain=()
   for j in "$@"; do
     read -r t row config init seed _ <<< "$j"
     [[ -f "$out/$t/$row/seed$seed/report.json" ]] || pending+=("$j")
+  done
+  # Restored Stage-I rows that a pending row starts from are trained again first.
+  for j in "${pending[@]}"; do
+    read -r t row config init seed _ <<< "$j"
+    local d="$out/$t/$init/seed$seed"
+    [[ $init != - && -f $d/report.json && ! -f $d/ckpt/pretrain_final.pt ]] || continue
+    local k
+    for k in "$@"; do
+      read -r kt krow kconfig kinit kseed _ <<< "$k"
+      if [[ $kt == "$t" && $krow == "$init" && $kseed == "$seed" ]]; then
+        [[ " ${retrain[*]} " == *" $kt/$krow/$kseed "* ]] && break
+        retrain+=("$kt/$krow/$kseed")
+        pending=("$kt $krow $kconfig $kinit $kseed retrain" "${pending[@]}")
+        break
+      fi
+    done
   done
   local total=${#pending[@]} finished=0 start
   start=$(date +%s)
@@ -317,7 +397,8 @@ run_jobs() {
     read -r t row config init seed _ <<< "$j"
     (
       s=$(date +%s)
-      if run_one $j; then r=ok; else r="FAILED (see $out/$t/$row/seed$seed/stdout.txt)"; fi
+      if run_one $j && [[ -f $out/$t/$row/seed$seed/report.json ]]; then r=ok; else r="FAILED (see $out/$t/$row/seed$seed/stdout.txt)"; fi
+      [[ $r == ok ]] && archive_run "$t" "$row" "$seed"
       echo "   $t/$row/seed$seed: $r in $(( $(date +%s) - s )) s"
       [[ $r == ok ]]
     ) &
@@ -330,6 +411,14 @@ run_jobs() {
   done
   echo "== $ok of $# runs finished, $(( $(date +%s) - start )) s"
 }
+
+# Runs finished here before they were archived go in first, then the archive fills the gaps.
+while IFS= read -r r; do
+  rel=${r#"$out"/}
+  IFS=/ read -r t row seed_dir _ <<< "$rel"
+  archive_run "$t" "$row" "${seed_dir#seed}"
+done < <(find "$out" -mindepth 4 -maxdepth 4 -name report.json -path '*/seed*/report.json' -not -path "$archive/*" | sort)
+restore_runs
 
 if [[ $report_only == 0 ]]; then
   tasks_needed=()
