@@ -18,6 +18,7 @@ stal3d_add_layer(stal3d_core EXPORT_NAME core
     io/point_cloud_io.cpp
     io/input_limits.cpp
     io/json_reader.cpp
+    io/layered_json.cpp
     viz/bev_image.cpp
     viz/bitmap_font.cpp
     viz/line_plot.cpp
@@ -67,6 +68,7 @@ stal3d_add_layer(stal3d_eval EXPORT_NAME eval
     eval/prediction_export.cpp
     eval/closed_gap.cpp
     eval/box_errors.cpp
+    eval/detection_counts.cpp
   PUBLIC stal3d_data)
 
 # The LiDAR simulator.
@@ -75,6 +77,9 @@ stal3d_add_layer(stal3d_sim EXPORT_NAME sim
     sim/domain_config.cpp
     sim/primitives.cpp
     sim/object_models.cpp
+    sim/street_layout.cpp
+    sim/street_clutter.cpp
+    sim/volume_scatter.cpp
     sim/scene.cpp
     sim/ray_caster.cpp
     sim/weather.cpp
@@ -82,6 +87,7 @@ stal3d_add_layer(stal3d_sim EXPORT_NAME sim
     sim/labels.cpp
     sim/kitti_writer.cpp
     sim/simulator.cpp
+    sim/realism_stats.cpp
     sim/dataset_stats.cpp
   PUBLIC stal3d_data)
 

@@ -41,6 +41,7 @@ stal3d_add_test_suite(stal3d_eval_tests
   eval/test_kitti_eval.cpp
   eval/test_kitti_eval_real.cpp
   eval/test_eval_io_export.cpp
+  eval/test_detection_counts.cpp
   report/test_paper_tables.cpp)
 
 # The LiDAR domain simulator.
@@ -50,7 +51,8 @@ stal3d_add_test_suite(stal3d_sim_tests
   sim/test_sim_objects.cpp
   sim/test_sim_weather.cpp
   sim/test_sim_labels.cpp
-  sim/test_sim_dataset.cpp)
+  sim/test_sim_dataset.cpp
+  sim/test_sim_clutter.cpp)
 
 # STAL3D's adversarial parts, the Scale Filtering Module and DSNorm.
 stal3d_add_test_suite(stal3d_adversarial_tests

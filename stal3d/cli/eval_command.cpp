@@ -12,6 +12,8 @@
 
 #include "stal3d/cli/commands.h"
 #include "stal3d/cli/precision_option.h"
+#include "stal3d/common/atomic_file.h"
+#include "stal3d/eval/detection_counts.h"
 #include "stal3d/eval/eval_io.h"
 #include "stal3d/eval/eval_table.h"
 #include "stal3d/eval/kitti_eval.h"
@@ -34,6 +36,10 @@ struct EvalCommandOptions {
   std::vector<std::string> overrides;
   std::string precision;
   std::string out_dir;
+  // Counts at an operating point (eval/detection_counts.h), for test sets too small for an AP.
+  std::vector<double> counts_at;  // score thresholds
+  double counts_iou = 0.5;
+  double counts_max_distance = 0;  // 0 = no limit
 };
 
 std::vector<std::string> split_list(const std::string& s) {
@@ -83,8 +89,21 @@ void run_eval(const EvalCommandOptions& o) {
   for (const auto& [id, d] : pred) num_det += d.size();
   std::cout << fmt::format("evaluated {} frames, {} detections in {:.2f} s\n", gt.size(), num_det,
                            seconds);
+  nlohmann::json counts = nlohmann::json::array();
+  for (const double score : o.counts_at) {
+    for (const std::string& cls : options.classes) {
+      eval::CountOptions co;
+      co.cls = cls, co.min_score = score, co.bev_iou = o.counts_iou;
+      if (o.counts_max_distance > 0) co.max_distance = o.counts_max_distance;
+      const eval::DetectionCounts c = eval::count_detections(gt, pred, co);
+      std::cout << eval::format_detection_counts(c);
+      counts.push_back(eval::detection_counts_json(c));
+    }
+  }
   if (!o.json_path.empty()) {
-    eval::write_eval_json(o.json_path, result);
+    nlohmann::json j = eval::eval_result_to_json(result);
+    if (!counts.empty()) j["counts"] = counts;
+    write_file_atomic(o.json_path, j.dump(2) + "\n");
     std::cout << "wrote " << o.json_path << "\n";
   }
 }
@@ -111,6 +130,14 @@ void register_eval(CLI::App& app, Action* action) {
   sub->add_option("--out", options->out_dir, "model mode: output folder (default <run>/eval/<checkpoint>)");
   sub->add_option("--classes", options->classes, "comma-separated classes")->capture_default_str();
   sub->add_option("--json", options->json_path, "also write every number to this JSON file");
+  sub->add_option("--counts-at", options->counts_at,
+                  "score thresholds: also count found ground truth and false positives there (BEV IoU --counts-iou)")
+      ->check(CLI::Range(0.0, 1.0));
+  sub->add_option("--counts-iou", options->counts_iou, "BEV IoU of a match for --counts-at")
+      ->check(CLI::Range(0.01, 1.0))->capture_default_str();
+  sub->add_option("--counts-max-distance", options->counts_max_distance,
+                  "--counts-at leaves out boxes and detections farther than this (m, BEV; 0 = none)")
+      ->check(CLI::NonNegativeNumber);
   sub->add_flag("--r11-height-quirk", options->quirk_r11_height,
                 "GT minimum height test with '<' as prclibo/kitti_eval (official: '<=')");
   sub->callback([options, action] { *action = [options] { run_eval(*options); }; });

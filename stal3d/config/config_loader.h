@@ -8,16 +8,12 @@
 #include <string>
 #include <vector>
 
+#include "stal3d/io/layered_json.h"
+
 namespace stal3d::config {
 
-// Loads `path`; when it has "_base_" (a path or a list of paths, relative to this file's folder),
-// the bases are loaded first (recursively, cycles are errors) and this file is merged over them:
-// objects merge key by key, anything else (arrays included) replaces. `"_delete_": true` inside an
-// object drops the inherited value of that key before merging.
-nlohmann::json load_layered_json(const std::string& path);
-
-// Deep merge of `over` into `base` with the rules above.
-void merge_json(nlohmann::json& base, const nlohmann::json& over);
+using io::load_layered_json;
+using io::merge_json;
 
 // One override "a.b[2].c=value": the value is parsed as JSON when it is valid JSON (numbers,
 // true/false, null, arrays, objects, quoted strings) and taken as a plain string otherwise.

@@ -64,12 +64,18 @@ DatasetStats compute_dataset_stats(const std::string& root) {
     s.points_per_frame.add(static_cast<double>(points.size(0)));
     std::vector<double> flat;
     std::vector<std::string> names;
+    // Every labelled box, DontCare and the classes nobody trains on included: what is inside a box
+    // is not background.
+    std::vector<std::array<double, 7>> all_boxes;
     for (const auto& o : objects) {
-      if (o.type == "DontCare") continue;
       const auto box = data::camera_box_to_lidar(o.camera_box(), calib);
+      all_boxes.push_back({box[0], box[1], box[2], box[3], box[4], box[5], box[6]});
+      if (o.type == "DontCare") continue;
       flat.insert(flat.end(), box.begin(), box.end());
       names.push_back(o.type);
     }
+    const at::Tensor xyzi = points.to(at::kFloat).contiguous();
+    add_realism_frame(s.realism, xyzi.data_ptr<float>(), xyzi.size(0), all_boxes);
     std::map<std::string, int> count;
     for (auto& [name, c] : s.classes) count[name] = 0;
     std::vector<long long> inside(names.size(), 0);
@@ -115,7 +121,7 @@ std::string format_dataset_stats(const DatasetStats& s) {
     }
     out += "\n";
   }
-  return out;
+  return out + format_realism(s.realism);
 }
 
 nlohmann::json dataset_stats_json(const DatasetStats& s) {
@@ -129,6 +135,7 @@ nlohmann::json dataset_stats_json(const DatasetStats& s) {
                           {"width", rs(c.width)},  {"height", rs(c.height)},
                           {"points_by_distance", bins}, {"zero_point_boxes", c.zero_point_boxes}};
   }
+  j["realism"] = realism_json(s.realism);
   return j;
 }
 

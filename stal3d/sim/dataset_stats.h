@@ -1,13 +1,15 @@
 #pragma once
 // Summary statistics of a KITTI-layout dataset (simulated or real), so domains can be compared
-// side by side: points per frame, labelled objects per frame and class, mean/std box sizes, and
-// LiDAR points per object in BEV distance bins.
+// side by side: points per frame, labelled objects per frame and class, mean/std box sizes,
+// LiDAR points per object in BEV distance bins, and the realism statistics (realism_stats.h).
 
 #include <map>
 #include <string>
 #include <vector>
 
 #include <nlohmann/json.hpp>
+
+#include "stal3d/sim/realism_stats.h"
 
 namespace stal3d::sim {
 
@@ -32,6 +34,7 @@ struct DatasetStats {
   RunningStats points_per_frame;
   std::vector<double> distance_edges;  // bin k is [edges[k], edges[k+1]); the last is open
   std::map<std::string, ClassStats> classes;
+  RealismStats realism = make_realism_stats();  // ground, background and intensity (realism_stats.h)
 };
 
 // ROOT is a KITTI object root (holding training/) or its training/ folder itself. Frames are the

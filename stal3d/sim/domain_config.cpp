@@ -5,9 +5,9 @@
 #include <nlohmann/json.hpp>
 
 #include <fstream>
-#include <sstream>
 
 #include "stal3d/io/json_reader.h"
+#include "stal3d/io/layered_json.h"
 
 namespace stal3d::sim {
 namespace {
@@ -20,6 +20,25 @@ int integer(JsonObject& o, const char* key, int fallback, int lo, int hi) {
 // A key that must be there, with its range.
 double required(JsonObject& o, const char* key, double lo, double hi) {
   return o.number_in(key, o.require<double>(key), lo, hi);
+}
+
+// [[range, value], ...] with increasing ranges and values in [0, hi].
+RangeCurve read_curve(JsonObject& r, const char* key, double hi) {
+  RangeCurve c;
+  for (const auto& pt : r.require<std::vector<std::vector<double>>>(key)) {
+    TORCH_CHECK(pt.size() == 2 && pt[0] >= 0 && pt[1] >= 0 && pt[1] <= hi, r.where(key),
+                ": expected [range m, value in [0, ", hi, "]] pairs");
+    TORCH_CHECK(c.points.empty() || pt[0] > c.points.back()[0], r.where(key), ": expected increasing ranges");
+    c.points.push_back({pt[0], pt[1]});
+  }
+  return c;
+}
+
+void read_ray_drop(JsonObject r, RayDropOptions& o) {
+  o.dark_below = r.number_in("dark_below", o.dark_below, 0, 1);
+  o.dark_probability = r.number_in("dark_probability", o.dark_probability, 0, 1);
+  if (r.has("range_curve")) o.range_curve = read_curve(r, "range_curve", 1);
+  r.finish();
 }
 
 void read_sensor(JsonObject r, SensorOptions& s) {
@@ -44,6 +63,27 @@ void read_sensor(JsonObject r, SensorOptions& s) {
   s.dropout = r.number_in("dropout", s.dropout, 0, 1);
   s.min_power = r.number_in("min_power", s.min_power, 0, 1);
   s.intensity_noise = r.number_in("intensity_noise", s.intensity_noise, 0, 1);
+  s.incidence_weight = r.number_in("incidence_weight", s.incidence_weight, 0, 1);
+  if (r.has("intensity_range")) s.intensity_range = read_curve(r, "intensity_range", 1);
+  if (r.has("ray_drop")) read_ray_drop(r.object("ray_drop"), s.ray_drop);
+  r.finish();
+}
+
+void read_clutter(JsonObject r, ClutterOptions& c) {
+  c.hedges_per_100m = r.number_in("hedges_per_100m", c.hedges_per_100m, 0, 100);
+  c.bushes_per_100m = r.number_in("bushes_per_100m", c.bushes_per_100m, 0, 100);
+  c.volumetric_crowns = r.get<bool>("volumetric_crowns", c.volumetric_crowns);
+  if (r.has("foliage_density")) {
+    const auto d = r.require<std::vector<double>>("foliage_density");
+    TORCH_CHECK(d.size() == 2 && d[0] > 0 && d[0] <= d[1] && d[1] <= 100, r.where("foliage_density"),
+                ": expected [min, max] extinction in 1/m with 0 < min <= max <= 100");
+    c.foliage_density = {d[0], d[1]};
+  }
+  c.fences_per_100m = r.number_in("fences_per_100m", c.fences_per_100m, 0, 100);
+  c.bins_per_100m = r.number_in("bins_per_100m", c.bins_per_100m, 0, 100);
+  c.signs_per_100m = r.number_in("signs_per_100m", c.signs_per_100m, 0, 100);
+  c.parked_bicycles_per_100m = r.number_in("parked_bicycles_per_100m", c.parked_bicycles_per_100m, 0, 100);
+  c.window_fraction = r.number_in("window_fraction", c.window_fraction, 0, 1);
   r.finish();
 }
 
@@ -60,6 +100,7 @@ void read_scene(JsonObject r, SceneOptions& s) {
   s.ground_slope = r.number_in("ground_slope", s.ground_slope, 0, 0.1);
   s.ground_roughness = r.number_in("ground_roughness", s.ground_roughness, 0, 0.2);
   s.extent = r.number_in("extent", s.extent, 10, 300);
+  if (r.has("clutter")) read_clutter(r.object("clutter"), s.clutter);
   r.finish();
   TORCH_CHECK(s.ego_lane < s.lanes, r.where("ego_lane"), ": expected < lanes");
 }
@@ -90,6 +131,29 @@ void read_fog(JsonObject r, FogOptions& o) {
 }
 
 }  // namespace
+
+double RangeCurve::at(double range) const {
+  const auto& c = points;
+  if (range <= c.front()[0]) return c.front()[1];
+  if (range >= c.back()[0]) return c.back()[1];
+  size_t k = 1;
+  while (c[k][0] < range) ++k;
+  const double w = (range - c[k - 1][0]) / (c[k][0] - c[k - 1][0]);
+  return c[k - 1][1] + w * (c[k][1] - c[k - 1][1]);
+}
+
+double ray_drop_probability(const RayDropOptions& o, double reflectivity, double range) {
+  double dark = 0;
+  if (o.dark_below > 0 && reflectivity < o.dark_below)
+    dark = o.dark_probability * (1 - reflectivity / o.dark_below);
+  const double far = o.range_curve.empty() ? 0.0 : o.range_curve.at(range);
+  return 1 - (1 - dark) * (1 - far);
+}
+
+bool ClutterOptions::any() const {
+  return hedges_per_100m > 0 || bushes_per_100m > 0 || volumetric_crowns || fences_per_100m > 0 ||
+         bins_per_100m > 0 || signs_per_100m > 0 || parked_bicycles_per_100m > 0 || window_fraction > 0;
+}
 
 std::vector<double> SensorOptions::elevations_deg() const {
   std::vector<double> e;
@@ -147,11 +211,8 @@ DomainConfig parse_domain_config(const std::string& text, const std::string& fil
 }
 
 DomainConfig load_domain_config(const std::string& path) {
-  std::ifstream in(path);
-  TORCH_CHECK(in.good(), "cannot open domain preset '", path, "'");
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return parse_domain_config(ss.str(), path);
+  TORCH_CHECK(std::ifstream(path).good(), "cannot open domain preset '", path, "'");
+  return parse_domain_config(io::load_layered_json(path).dump(), path);
 }
 
 }  // namespace stal3d::sim

@@ -2,6 +2,7 @@
 // A simulated LiDAR domain (configs/domains/*.json) as validated, typed options: the sensor, the
 // street scene, the object classes with their size statistics, and the rain model.
 
+#include <array>
 #include <string>
 #include <vector>
 
@@ -12,6 +13,24 @@ struct BeamBlock {
   double top_deg = 0;     // elevation of the first beam
   double bottom_deg = 0;  // elevation of the last beam (inclusive)
 };
+
+// A piecewise-linear function of range: (range m, value) points, linear between them, flat
+// outside; empty means "no effect" (the caller's neutral value).
+struct RangeCurve {
+  std::vector<std::array<double, 2>> points;
+  bool empty() const { return points.empty(); }
+  double at(double range) const;
+};
+
+// Returns lost beyond the plain dropout (on top of it, independently): dark surfaces (the
+// probability grows linearly from 0 at reflectivity `dark_below` to `dark_probability` at 0) and
+// range (`range_curve`: the probability by range).
+struct RayDropOptions {
+  double dark_below = 0;
+  double dark_probability = 0;
+  RangeCurve range_curve;
+};
+double ray_drop_probability(const RayDropOptions& o, double reflectivity, double range);
 
 struct SensorOptions {
   std::vector<BeamBlock> blocks;  // beams spread uniformly inside each block
@@ -24,8 +43,29 @@ struct SensorOptions {
   double dropout = 0.0;           // probability that a firing returns nothing
   double min_power = 2e-6;        // detection threshold on reflectivity * cos(incidence) / r^2
   double intensity_noise = 0.05;  // relative sigma of the intensity
+  // Intensity ~ sqrt(reflectivity) * ((1 - w) + w cos(incidence)) * f(range): spinning LiDARs
+  // report a compressed reflectivity that depends weakly on the incidence; f (default 1) is the
+  // fall with range (the HDL-64E's KITTI intensities drop towards 0 beyond ~40 m).
+  double incidence_weight = 0.3;
+  RangeCurve intensity_range;
+  RayDropOptions ray_drop;
   // Elevations in degrees, beam 0 first (the highest).
   std::vector<double> elevations_deg() const;
+};
+
+// Street furniture and vegetation beyond facades, poles and trees; counts are Poisson means per
+// 100 m of street (both sides together). All off by default: a preset asks for its clutter.
+struct ClutterOptions {
+  double hedges_per_100m = 0;   // scattering volumes along the back of the sidewalks
+  double bushes_per_100m = 0;   // scattering ellipsoids on the sidewalks' back half
+  bool volumetric_crowns = false;  // tree crowns scatter instead of being solid ellipsoids
+  std::array<double, 2> foliage_density{1.5, 4.0};  // extinction range of the volumes (1/m)
+  double fences_per_100m = 0;   // railing runs: posts every ~2 m and two rails
+  double bins_per_100m = 0;
+  double signs_per_100m = 0;    // a pole with a retro-reflective plate facing the road
+  double parked_bicycles_per_100m = 0;  // unlabelled (KITTI labels riders, not parked bicycles)
+  double window_fraction = 0;   // share of facade bays with a dark glass pane
+  bool any() const;
 };
 
 struct SceneOptions {
@@ -41,6 +81,7 @@ struct SceneOptions {
   double ground_slope = 0.01;     // max |slope| of the ground plane
   double ground_roughness = 0.02; // amplitude of the ground height ripple (m)
   double extent = 90;             // scene half-length along the road (m)
+  ClutterOptions clutter;
 };
 
 struct SizeStats {
@@ -95,7 +136,8 @@ struct DomainConfig {
 
 // Parses and validates a domain preset. Unknown keys, wrong types and out-of-range values throw,
 // naming the file and the key (e.g. "kitti_like.json: sensor.azimuth_steps: expected an integer").
-// Keys starting with '_' (e.g. "_sources") are documentation and ignored.
+// Keys starting with '_' (e.g. "_sources") are documentation and ignored; "_base_" names presets
+// this one is merged over (io/layered_json.h), so a variant states only what it changes.
 DomainConfig load_domain_config(const std::string& path);
 DomainConfig parse_domain_config(const std::string& json_text, const std::string& source_name);
 

@@ -93,7 +93,52 @@ bool hit_ellipsoid(const Primitive& p, Vec3 o, Vec3 d, double t_min, double t_ma
   return true;
 }
 
+// Entry and exit of the line o + t d through [-h, h] along one axis, intersected into (lo, hi).
+bool clip_slab(double o, double d, double h, double& lo, double& hi) {
+  if (std::abs(d) < 1e-15) return std::abs(o) <= h;
+  double t0 = (-h - o) / d, t1 = (h - o) / d;
+  if (t0 > t1) std::swap(t0, t1);
+  lo = std::max(lo, t0), hi = std::min(hi, t1);
+  return lo < hi;
+}
+
+// The two roots of a t^2 + 2 b t + c = 0 (a > 0) narrowed into (lo, hi).
+bool clip_quadric(double a, double b, double c, double& lo, double& hi) {
+  const double disc = b * b - a * c;
+  if (disc <= 0) return false;
+  const double r = std::sqrt(disc);
+  lo = std::max(lo, (-b - r) / a), hi = std::min(hi, (-b + r) / a);
+  return lo < hi;
+}
+
 }  // namespace
+
+bool span(const Primitive& p, Vec3 world_o, Vec3 world_d, double& t_in, double& t_out) {
+  const Vec3 o = to_local(p, world_o, false), d = to_local(p, world_d, true);
+  double lo = -1e300, hi = 1e300;
+  bool inside = false;
+  switch (p.shape) {
+    case Shape::Box:
+      inside = clip_slab(o.x, d.x, p.half.x, lo, hi) && clip_slab(o.y, d.y, p.half.y, lo, hi) &&
+               clip_slab(o.z, d.z, p.half.z, lo, hi);
+      break;
+    case Shape::Cylinder: {
+      const double a = d.x * d.x + d.y * d.y, c = o.x * o.x + o.y * o.y - p.half.x * p.half.x;
+      const bool side = a < 1e-15 ? c <= 0 : clip_quadric(a, o.x * d.x + o.y * d.y, c, lo, hi);
+      inside = side && clip_slab(o.z, d.z, p.half.z, lo, hi);
+      break;
+    }
+    case Shape::Ellipsoid: {
+      const Vec3 s = p.half;
+      const Vec3 os{o.x / s.x, o.y / s.y, o.z / s.z}, ds{d.x / s.x, d.y / s.y, d.z / s.z};
+      inside = clip_quadric(dot(ds, ds), dot(os, ds), dot(os, os) - 1, lo, hi);
+      break;
+    }
+  }
+  if (!inside) return false;
+  t_in = lo, t_out = hi;
+  return true;
+}
 
 double Primitive::footprint_radius() const {
   switch (shape) {

@@ -1,7 +1,8 @@
 #pragma once
 // Analytic shapes the ray caster intersects: yawed boxes, vertical cylinders and yawed ellipsoids.
 // A handful of these per object (car body + cabin, pedestrian legs/torso/head, ...) is enough
-// for LiDAR-like self-occlusion without meshes or a BVH.
+// for LiDAR-like self-occlusion without meshes or a BVH. A shape with a density is not a surface
+// but a scattering volume (foliage: hedges, bushes, tree crowns), see volume_scatter.h.
 
 #include <cmath>
 #include <cstdint>
@@ -27,6 +28,8 @@ struct Primitive {
   double yaw = 0;  // about z, counter-clockwise from +x
   double cos_yaw = 1, sin_yaw = 0;  // cached: the caster tests millions of rays per frame
   float reflectivity = 0.3f;
+  // Extinction coefficient (1/m) of a scattering volume; 0 = a solid surface.
+  float density = 0.0f;
   int owner = -1;  // object index, or -1 for the static scene
 
   // The xy radius of a circle around `centre` that holds the whole shape.
@@ -41,6 +44,10 @@ Primitive make_ellipsoid(Vec3 centre, Vec3 semi, double yaw, float reflectivity,
 // and the unit surface normal `normal` (pointing out of the shape) are set.
 bool intersect(const Primitive& p, Vec3 o, Vec3 d, double t_min, double t_max, double& t,
                Vec3& normal);
+
+// The interval (t_in, t_out) where the line o + t d (d unit length) is inside the shape; false when
+// it misses it. t_in may be negative (the origin inside or the shape behind it).
+bool span(const Primitive& p, Vec3 o, Vec3 d, double& t_in, double& t_out);
 
 // Unsigned distance from `q` to the surface of the shape (exact for boxes and cylinders, a first
 // order estimate for ellipsoids that is exact on the surface).

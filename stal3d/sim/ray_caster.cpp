@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include "stal3d/sim/volume_scatter.h"
+
 namespace stal3d::sim {
 namespace {
 
@@ -109,10 +111,17 @@ CastResult cast_rays(const Scene& scene, const SensorOptions& sensor) {
         if (e < cull.elev_lo[id] || e > cull.elev_hi[id]) return;
         const Primitive& p = scene.primitives[id];
         double t;
-        Vec3 n;
+        float cos_incidence;
         // Objects behind the first surface still count as "expected" for the occlusion level.
         const double limit = p.owner >= 0 ? t_max : best;
-        if (!intersect(p, o, d, t_min, limit, t, n)) return;
+        if (p.density > 0) {
+          const auto key = hash_key(scene.volume_seed, static_cast<std::uint64_t>(ray), static_cast<std::uint64_t>(id));
+          if (!scatter_in_volume(p, o, d, t_min, limit, key, t, cos_incidence)) return;
+        } else {
+          Vec3 n;
+          if (!intersect(p, o, d, t_min, limit, t, n)) return;
+          cos_incidence = static_cast<float>(std::abs(dot(n, d)));
+        }
         if (p.owner >= 0 && last_ray[p.owner] != ray) {
           last_ray[p.owner] = ray;
           ++out.expected_rays[p.owner];
@@ -121,7 +130,7 @@ CastResult cast_rays(const Scene& scene, const SensorOptions& sensor) {
           best = t;
           hit.owner = p.owner >= 0 ? p.owner : kHitStatic;
           hit.reflectivity = p.reflectivity;
-          hit.cos_incidence = static_cast<float>(std::abs(dot(n, d)));
+          hit.cos_incidence = cos_incidence;
         }
       };
       for (const int id : cull.everywhere) test(id);

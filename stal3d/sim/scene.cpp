@@ -1,62 +1,16 @@
 #include "stal3d/sim/scene.h"
 
-#include <ATen/ATen.h>
-
 #include <algorithm>
 #include <cmath>
 
-#include "stal3d/ops/iou3d.h"
 #include "stal3d/sim/object_models.h"
+#include "stal3d/sim/street_clutter.h"
+#include "stal3d/sim/street_layout.h"
 
 namespace stal3d::sim {
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
-
-double uniform(std::mt19937_64& rng, double lo, double hi) {
-  return std::uniform_real_distribution<double>(lo, hi)(rng);
-}
-double normal(std::mt19937_64& rng, double mean, double std) {
-  return std::normal_distribution<double>(mean, std)(rng);
-}
-int poisson(std::mt19937_64& rng, double mean) {
-  return mean > 0 ? std::poisson_distribution<int>(mean)(rng) : 0;
-}
-
-// Lateral layout of the street (y left of the sensor).
-struct Street {
-  double road_right, road_left;  // road edges (kerb lines)
-  double walk_width;
-  double lane_width;
-  int lanes;
-};
-
-Street street_of(const SceneOptions& s) {
-  Street st;
-  st.road_right = -(s.ego_lane + 0.5) * s.lane_width;
-  st.road_left = st.road_right + s.lanes * s.lane_width;
-  st.walk_width = s.sidewalk_width;
-  st.lane_width = s.lane_width;
-  st.lanes = s.lanes;
-  return st;
-}
-
-// Footprints already taken; a candidate is rejected when its BEV overlap with any is non-zero.
-class Occupancy {
- public:
-  void add(const std::array<double, 7>& b) { boxes_.insert(boxes_.end(), b.begin(), b.end()); }
-  bool free(std::array<double, 7> b, double margin) const {
-    if (boxes_.empty()) return true;
-    b[3] += margin, b[4] += margin;
-    const auto n = static_cast<int64_t>(boxes_.size() / 7);
-    const at::Tensor taken = at::from_blob(const_cast<double*>(boxes_.data()), {n, 7}, at::kDouble);
-    const at::Tensor cand = at::from_blob(b.data(), {1, 7}, at::kDouble);
-    return ops::boxes_iou_bev(cand, taken).max().item<double>() <= 0.0;
-  }
-
- private:
-  std::vector<double> boxes_;
-};
 
 void add_static_clutter(const DomainConfig& cfg, const Street& st, const Ground& g,
                         std::mt19937_64& rng, Scene& scene, Occupancy& occ) {
@@ -86,6 +40,7 @@ void add_static_clutter(const DomainConfig& cfg, const Street& st, const Ground&
         const double bottom = g.height(xc, yc) - 1.0;
         scene.primitives.push_back(make_box({xc, yc, bottom + height / 2}, {len / 2, depth / 2, height / 2},
                                             0, static_cast<float>(uniform(rng, 0.15, 0.6)), -1));
+        add_facade_windows(s.clutter.window_fraction, x, len, inner, side, bottom, height, rng, scene.primitives);
       }
       x += len + uniform(rng, 0, 4);
     }
@@ -110,10 +65,16 @@ void add_static_clutter(const DomainConfig& cfg, const Street& st, const Ground&
     const double bottom = g.height(x, y) + s.kerb_height - 0.05;
     scene.primitives.push_back(make_cylinder({x, y, bottom + trunk / 2}, r, trunk / 2, 0.2f, -1));
     const double sxy = uniform(rng, 1.0, 2.5), sz = uniform(rng, 1.0, 2.0);
-    scene.primitives.push_back(make_ellipsoid({x, y, bottom + trunk + 0.7 * sz}, {sxy, sxy, sz},
-                                              uniform(rng, -kPi, kPi), 0.15f, -1));
+    Primitive crown = make_ellipsoid({x, y, bottom + trunk + 0.7 * sz}, {sxy, sxy, sz}, uniform(rng, -kPi, kPi),
+                                     0.15f, -1);
+    if (s.clutter.volumetric_crowns) {
+      crown.reflectivity = kFoliageReflectivity;
+      crown.density = foliage_density(s.clutter, rng);
+    }
+    scene.primitives.push_back(crown);
     occ.add({x, y, bottom + trunk / 2, 2 * r + 0.2, 2 * r + 0.2, trunk, 0});
   }
+  add_street_clutter(s, st, g, rng, scene, occ);
 }
 
 // Where an object of the class goes: (x, y, heading, on_sidewalk).
@@ -226,6 +187,9 @@ Scene generate_scene(const DomainConfig& config, std::mt19937_64& rng) {
       }
     }
   }
+  // Only scenes with scattering volumes draw their seed: the other presets keep their stream.
+  if (std::any_of(scene.primitives.begin(), scene.primitives.end(), [](const Primitive& p) { return p.density > 0; }))
+    scene.volume_seed = rng();
   return scene;
 }
 

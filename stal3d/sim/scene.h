@@ -33,6 +33,7 @@ struct Scene {
   Vec3 sensor;                       // ray origin
   std::vector<Primitive> primitives; // static clutter and object parts (owner = object index)
   std::vector<SceneObject> objects;
+  std::uint64_t volume_seed = 0;     // the scattering volumes' draws (volume_scatter.h)
 };
 
 // A scene with the ground only (flat when `flat`), for sensor tests.

@@ -43,6 +43,10 @@ PointCloud returns_from_hits(const CastResult& cast, Vec3 o, const SensorOptions
       }
       if (h.owner == kHitNone) continue;
       const double r = h.range;
+      // The extra ray drop reuses the dropout draw (uniform again above the dropout), so presets
+      // without it keep their random stream.
+      const double p_drop = ray_drop_probability(sensor.ray_drop, h.reflectivity, r);
+      if (p_drop > 0 && (u_drop - sensor.dropout) < p_drop * (1 - sensor.dropout)) continue;
       const double attenuation = std::exp(-2 * alpha * r);
       const double power = h.reflectivity * h.cos_incidence / (r * r) * attenuation;
       if (power < sensor.min_power) continue;
@@ -50,8 +54,10 @@ PointCloud returns_from_hits(const CastResult& cast, Vec3 o, const SensorOptions
       if (noisy < sensor.min_range || noisy > sensor.max_range) continue;
       // Spinning LiDARs report a calibrated, compressed reflectivity that depends only weakly on
       // the incidence angle (asphalt reads ~0.3 on the HDL-64E), not the raw received power.
-      const double intensity = std::sqrt(h.reflectivity) * (0.7 + 0.3 * h.cos_incidence) * attenuation *
-                               (1 + sensor.intensity_noise * n_intensity);
+      const double w = sensor.incidence_weight;
+      double intensity = std::sqrt(h.reflectivity) * ((1 - w) + w * h.cos_incidence) * attenuation *
+                         (1 + sensor.intensity_noise * n_intensity);
+      if (!sensor.intensity_range.empty()) intensity *= sensor.intensity_range.at(r);
       emit(d, noisy, intensity, h.owner);
     }
   }

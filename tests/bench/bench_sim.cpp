@@ -1,6 +1,6 @@
 // The `sim` benchmark group: frames per second of `stal3d simulate` (two worker threads, files
-// written) for kitti_like and waymo_like, and the points per frame of every preset next to the
-// real sensors' typical figures.
+// written) for kitti_like, kitti_like_urban and waymo_like, and the points per frame of every
+// preset next to the real sensors' typical figures.
 
 #include <chrono>
 #include <cstdlib>
@@ -27,8 +27,10 @@ void bench_sim(Report& report) {
   };
   // KITTI HDL-64E ~120k, Waymo top LiDAR ~150k, nuScenes HDL-32E ~34k per sweep; no
   // reference figure for Lyft: its target is the number of firings.
-  const Preset presets[] = {{"kitti_like", true, 120000}, {"waymo_like", true, 150000},
-                            {"nuscenes_like", false, 34000}, {"lyft_like", false, 0}};
+  // kitti_like_urban: the same sensor with the clutter and ray drop of issue 24 (more primitives
+  // per ray, scattering volumes), timed since clutter is what costs.
+  const Preset presets[] = {{"kitti_like", true, 120000}, {"kitti_like_urban", true, 120000},
+                            {"waymo_like", true, 150000}, {"nuscenes_like", false, 34000}, {"lyft_like", false, 0}};
   for (const Preset& p : presets) {
     const sim::DomainConfig config = sim::load_domain_config(dir + "/" + p.name + ".json");
     const fs::path out = fs::temp_directory_path() / ("stal3d_bench_sim_" + std::string(p.name) + "_" +

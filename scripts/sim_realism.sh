@@ -1,0 +1,161 @@
+#!/usr/bin/env bash
+# The simulator judged on real LiDAR (issue 24): writes results/sim_realism.md + .json.
+#  1. Realism statistics (stal3d dataset-stats: points per object by distance, ground density by
+#     range, background share, intensity histogram) of the real KITTI frames in
+#     ../shared/data/real/kitti_object beside simulated kitti_like and kitti_like_urban frames.
+#  2. A lite SECOND-IoU trained only on each simulated domain (the demo's oracle recipe: Stage I on
+#     160 labelled frames), run on the real frames and scored there: KITTI AP (BEV / 3-D at the
+#     strict and loose overlaps) and, since three frames give no stable AP, the Car ground truth it
+#     finds and its false positives per frame at the operating score, within the lite model's 51.2 m.
+#  3. BEV pictures of a real frame with each model's detections and of a simulated frame.
+#  4. The sim -> real task (configs/experiments/tasks/waymo_to_real_kitti.json): STAL3D from the
+#     model zoo's lite ROS weights (models/lite/source_ros.pt, simulated waymo_like) with the real
+#     frames as the unlabelled target, scored on them like the models above. The real frames are
+#     linked into data/real_kitti with an ImageSets split listing every frame for train and val
+#     (three frames cannot be split; the config says what that means).
+# Resumable: simulated frames and finished trainings are kept (output/realism, data/realism).
+#
+#   scripts/sim_realism.sh              about 30 minutes on 2 cores
+#   options: --frames N (400 per domain), --threads T (2), --score S (operating score, 0.5),
+#            --adapt-epochs N (STAL3D epochs on the real frames, 2)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+frames=400
+threads=2
+score=0.5
+adapt_epochs=2
+while (($#)); do
+  case "$1" in
+    --frames) frames="$2"; shift ;;
+    --threads) threads="$2"; shift ;;
+    --score) score="$2"; shift ;;
+    --adapt-epochs) adapt_epochs="$2"; shift ;;
+    *) echo "usage: scripts/sim_realism.sh [--frames N] [--threads T] [--score S] [--adapt-epochs N]" >&2; exit 2 ;;
+  esac
+  shift
+done
+scripts/setup.sh --no-build >/dev/null
+bin="${STAL3D_BIN:-${STAL3D_BUILD_DIR:-build}/stal3d/stal3d}"
+[[ -x $bin ]] || scripts/setup.sh
+real="${STAL3D_REAL_KITTI:-../shared/data/real/kitti_object}"
+data=data/realism
+out=output/realism
+mkdir -p "$out" results
+domains=(kitti_like kitti_like_urban)
+
+ls "$real/training/velodyne" | sed -n 's/\.bin$//p' > "$out/real_ids.txt"
+# A checkpoint on the real frames: detections, AP and counts, and real frame 000002 with them.
+score_on_real() {  # name checkpoint
+  echo "== $1: the model on the real KITTI frames"
+  rm -rf "$out/real_pred_$1"
+  "$bin" --threads "$threads" infer --checkpoint "$2" --points "$real/training/velodyne" \
+    --calib "$real/training/calib" --out "$out/real_pred_$1" > /dev/null
+  "$bin" eval --gt "$real" --frames "$out/real_ids.txt" --pred "$out/real_pred_$1" --classes Car \
+    --counts-at 0.3 "$score" 0.7 --counts-max-distance 51.2 --json "$out/real_eval_$1.json" > "$out/real_eval_$1.txt"
+  "$bin" --threads "$threads" viz --points "$real/training/velodyne/000002.bin" --labels "$real/training/label_2/000002.txt" \
+    --calib "$real/training/calib/000002.txt" --pred "$out/real_pred_$1/000002.txt" --range 0,60,-30,30 \
+    --out "results/sim_realism_real_000002_$1.png" > /dev/null
+}
+"$bin" dataset-stats "$real" --json "$out/stats_real_kitti.json" > "$out/stats_real_kitti.txt"
+for d in "${domains[@]}"; do
+  echo "== $d: simulating $frames frames into $data/$d (frames already there are kept)"
+  "$bin" --threads "$threads" simulate --domain "configs/domains/$d.json" --frames "$frames" --seed 2 \
+    --out "$data/$d" --no-progress
+  "$bin" dataset-stats "$data/$d" --json "$out/stats_$d.json" > "$out/stats_$d.txt"
+
+  run="$out/train_$d"
+  if [[ ! -f $run/report.json ]]; then
+    echo "== $d: training the lite model on its labelled frames ($run)"
+    resume=()
+    [[ -f $run/ckpt/latest.txt ]] && resume=(--resume)
+    "$bin" --threads "$threads" train --config configs/experiments/oracle.json --output "$run" --no-progress \
+      --set "source.set.root=$data/$d" --set "target.set.root=$data/$d" --set "source.max_train_frames=160" \
+      --set "target.max_val_frames=100" --set "name=realism_$d" "${resume[@]}" > "$run.log" 2>&1 ||
+      { tail -n 20 "$run.log"; exit 1; }
+  fi
+  score_on_real "$d" "$run/ckpt/pretrain_final.pt"
+  "$bin" viz --points "$data/$d/training/velodyne/000000.bin" --labels "$data/$d/training/label_2/000000.txt" \
+    --calib "$data/$d/training/calib/000000.txt" --range 0,60,-30,30 --out "results/sim_realism_sim_$d.png" > /dev/null
+done
+
+echo "== the sim -> real task: STAL3D from models/lite/source_ros.pt with the real frames as the target"
+target=data/real_kitti
+mkdir -p "$target/ImageSets"
+ln -sfn "$(cd "$real" && pwd)/training" "$target/training"
+cp "$out/real_ids.txt" "$target/ImageSets/train.txt"
+cp "$out/real_ids.txt" "$target/ImageSets/val.txt"
+"$bin" --threads "$threads" simulate --domain configs/domains/waymo_like.json --frames 160 --seed 1 \
+  --out "$data/waymo_like" --no-progress
+run="$out/sim_to_real_stal3d"
+if [[ ! -f $run/report.json ]]; then
+  resume=()
+  [[ -f $run/ckpt/latest.txt ]] && resume=(--resume)
+  "$bin" --threads "$threads" train --config configs/experiments/tasks/waymo_to_real_kitti.json --output "$run" \
+    --set "source.set.root=$data/waymo_like" --set "target.set.root=$target" \
+    --set "adapt.init_checkpoint=models/lite/source_ros.pt" --set "adapt.epochs=$adapt_epochs" \
+    --set "adapt.pseudo_label.interval=1" --no-progress "${resume[@]}" > "$run.log" 2>&1 || { tail -n 20 "$run.log"; exit 1; }
+fi
+score_on_real zoo_source_ros models/lite/source_ros.pt
+score_on_real sim_to_real_stal3d "$run/ckpt/adapt_final.pt"
+
+/usr/bin/python3 - "$out" "$score" "$frames" <<'PY'
+import json, os, sys, datetime
+out, score, frames = sys.argv[1], float(sys.argv[2]), int(sys.argv[3])
+names = {"real_kitti": "real KITTI (3 frames)", "kitti_like": "simulated kitti_like", "kitti_like_urban": "simulated kitti_like_urban"}
+stats = {k: json.load(open(f"{out}/stats_{k}.json")) for k in names}
+models = {"kitti_like": "simulated kitti_like (160 labelled frames)",
+          "kitti_like_urban": "simulated kitti_like_urban (160 labelled frames)",
+          "zoo_source_ros": "model zoo source_ros (simulated waymo_like, ROS)",
+          "sim_to_real_stal3d": "the same + STAL3D on the real frames as target (sim -> real task)"}
+evals = {k: json.load(open(f"{out}/real_eval_{k}.json")) for k in models}
+L = ["# The simulator judged on real LiDAR (issue 24)", "",
+     f"Written by `scripts/sim_realism.sh` on {datetime.date.today()}: {frames} simulated frames per domain (seed 2), "
+     "the real KITTI frames of `../shared/data/real/kitti_object`. Every number below comes from "
+     f"`{out}/*.json` (copied into `results/sim_realism.json`).", "",
+     "## Realism statistics (front view, |azimuth| <= 45 deg)", "",
+     "| | " + " | ".join(names.values()) + " |", "|---|" + "---|" * len(names)]
+R = {k: s["realism"] for k, s in stats.items()}
+def row(label, f):
+    L.append(f"| {label} | " + " | ".join(f(k) for k in names) + " |")
+row("frames", lambda k: str(R[k]["frames"]))
+row("points per frame in view", lambda k: f"{R[k]['view_points_per_frame']:.0f}")
+row("ground share", lambda k: f"{100 * R[k]['ground_share']:.1f} %")
+row("background share (neither ground nor in a box)", lambda k: f"{100 * R[k]['background_share']:.1f} %")
+row("in labelled boxes", lambda k: f"{100 * R[k]['object_share']:.2f} %")
+edges = R["real_kitti"]["range_edges"]
+for i in range(len(edges) - 1):
+    row(f"ground points / m^2, {edges[i]:.0f}-{edges[i+1]:.0f} m", lambda k, i=i: f"{R[k]['ground_points_per_m2'][i]:.2f}")
+for i in range(10):
+    row(f"intensity {i/10:.1f}-{(i+1)/10:.1f}", lambda k, i=i: f"{100 * R[k]['intensity_share'][i]:.1f} %")
+def car_points(k):
+    c = stats[k].get("classes", {}).get("Car")
+    if not c: return "-"
+    e = stats[k]["distance_edges"]
+    return ", ".join(f"{e[i]:.0f}+ m: {b['mean']:.0f} (n={b['n']})" for i, b in enumerate(c["points_by_distance"]) if b["n"])
+row("Car points per box by distance", car_points)
+L += ["", "## Models trained only on simulated frames, run on the real KITTI frames", "",
+      "Lite SECOND-IoU (1.6 m BEV cells, front 51.2 m); the first two rows: the demo's oracle recipe on 160 labelled simulated frames of the domain. "
+      "KITTI AP (R40, moderate) over the real frames, and the counts at operating scores within 51.2 m (Car, BEV IoU 0.5; "
+      "a false positive overlaps no labelled box, DontCare regions excuse).", "",
+      "| trained on | Car AP_BEV / AP_3D @0.7 | @0.5 | found Car GT @0.5 (score 0.3 / %.1f / 0.7) | false positives per frame (0.3 / %.1f / 0.7) |" % (score, score),
+      "|---|---|---|---|---|"]
+for k, e in evals.items():
+    f = e["flat"]
+    def ap(suffix):
+        return f"{f['Car_bev/moderate_R40' + suffix]:.2f} / {f['Car_3d/moderate_R40' + suffix]:.2f}"
+    counts = [c for c in e.get("counts", []) if c["class"] == "Car"]
+    found = " / ".join(f"{c['found_gt']} of {c['num_gt']}" for c in counts)
+    fp = " / ".join(f"{c['false_positives_per_frame']:.1f}" for c in counts)
+    L.append(f"| {models[k]} | {ap('')} | {ap('_loose')} | {found} | {fp} |")
+L += ["", "Pictures: `results/sim_realism_real_000002_<domain>.png` (real frame 000002, labels green, the model's detections red), "
+      "`results/sim_realism_sim_<domain>.png` (a simulated frame of the domain with its labels).", ""]
+# The written reading (results/sim_realism_reading.md) follows the tables.
+if os.path.exists("results/sim_realism_reading.md"):
+    L += [open("results/sim_realism_reading.md").read().rstrip(), ""]
+open("results/sim_realism.md.tmp", "w").write("\n".join(L) + "\n")
+json.dump({"stats": stats, "real_eval": evals, "frames": frames, "score": score}, open("results/sim_realism.json.tmp", "w"), indent=1)
+os.replace("results/sim_realism.md.tmp", "results/sim_realism.md")
+os.replace("results/sim_realism.json.tmp", "results/sim_realism.json")
+PY
+echo "wrote results/sim_realism.md and results/sim_realism.json"

@@ -1,0 +1,124 @@
+#include "stal3d/sim/realism_stats.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <limits>
+#include <string>
+#include <unordered_map>
+
+namespace stal3d::sim {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+bool inside_box(const std::array<double, 7>& b, double x, double y, double z) {
+  const double dx = x - b[0], dy = y - b[1];
+  const double c = std::cos(b[6]), s = std::sin(b[6]);
+  const double lx = c * dx + s * dy, ly = -s * dx + c * dy;
+  return std::abs(lx) <= b[3] / 2 && std::abs(ly) <= b[4] / 2 && std::abs(z - b[2]) <= b[5] / 2;
+}
+
+std::int64_t cell_key(double x, double y, double cell) {
+  const auto i = static_cast<std::int64_t>(std::floor(x / cell)), j = static_cast<std::int64_t>(std::floor(y / cell));
+  return (i << 32) ^ (j & 0xffffffffLL);
+}
+
+}  // namespace
+
+RealismStats make_realism_stats(const RealismOptions& o) {
+  RealismStats s;
+  s.options = o;
+  s.ground_by_range.assign(o.range_edges.size() - 1, 0);
+  s.intensity.assign(o.intensity_bins, 0);
+  return s;
+}
+
+void add_realism_frame(RealismStats& s, const float* p, std::int64_t n, const std::vector<std::array<double, 7>>& boxes) {
+  const RealismOptions& o = s.options;
+  const double tan_half = std::tan(o.half_fov_deg * kPi / 180);
+  std::vector<std::int64_t> view;
+  view.reserve(static_cast<size_t>(n));
+  std::unordered_map<std::int64_t, float> lowest;
+  for (std::int64_t i = 0; i < n; ++i) {
+    const float x = p[4 * i], y = p[4 * i + 1], z = p[4 * i + 2];
+    if (x <= 0 || std::abs(y) > tan_half * x) continue;
+    view.push_back(i);
+    const auto key = cell_key(x, y, o.cell);
+    auto it = lowest.find(key);
+    if (it == lowest.end()) lowest.emplace(key, z);
+    else it->second = std::min(it->second, z);
+  }
+  ++s.frames;
+  for (const std::int64_t i : view) {
+    const float x = p[4 * i], y = p[4 * i + 1], z = p[4 * i + 2], v = p[4 * i + 3];
+    ++s.points;
+    const int bin = std::clamp(static_cast<int>(v * o.intensity_bins), 0, o.intensity_bins - 1);
+    ++s.intensity[bin];
+    const bool in_box = std::any_of(boxes.begin(), boxes.end(), [&](const auto& b) { return inside_box(b, x, y, z); });
+    const float floor = lowest.at(cell_key(x, y, o.cell));
+    const bool ground = !in_box && floor <= o.max_ground_z && z <= floor + o.ground_band;
+    if (in_box) {
+      ++s.in_boxes;
+    } else if (ground) {
+      ++s.ground;
+      const double r = std::hypot(x, y);
+      for (size_t k = 0; k + 1 < o.range_edges.size(); ++k)
+        if (r >= o.range_edges[k] && r < o.range_edges[k + 1]) ++s.ground_by_range[k];
+    } else {
+      ++s.background;
+    }
+  }
+}
+
+std::vector<double> RealismStats::ground_density() const {
+  std::vector<double> out;
+  // The view is a sector of 2 * half_fov of each annulus.
+  const double sector = 2 * options.half_fov_deg / 360.0;
+  for (size_t k = 0; k < ground_by_range.size(); ++k) {
+    const double r0 = options.range_edges[k], r1 = options.range_edges[k + 1];
+    const double area = sector * kPi * (r1 * r1 - r0 * r0);
+    out.push_back(frames ? ground_by_range[k] / area / frames : 0);
+  }
+  return out;
+}
+
+std::vector<double> RealismStats::intensity_share() const {
+  std::vector<double> out;
+  for (const long long c : intensity) out.push_back(points ? double(c) / points : 0);
+  return out;
+}
+
+nlohmann::json realism_json(const RealismStats& s) {
+  return {{"frames", s.frames},
+          {"view_points_per_frame", s.frames ? double(s.points) / s.frames : 0},
+          {"ground_share", s.ground_share()},
+          {"background_share", s.background_share()},
+          {"object_share", s.points ? double(s.in_boxes) / s.points : 0},
+          {"range_edges", s.options.range_edges},
+          {"ground_points_per_m2", s.ground_density()},
+          {"intensity_share", s.intensity_share()},
+          {"half_fov_deg", s.options.half_fov_deg}};
+}
+
+std::string format_realism(const RealismStats& s) {
+  char buf[256];
+  std::snprintf(buf, sizeof buf, "view (|azimuth| <= %.0f deg): %.0f points/frame, ground %.1f %%, background %.1f %%, in boxes %.2f %%\n",
+                s.options.half_fov_deg, s.frames ? double(s.points) / s.frames : 0, 100 * s.ground_share(),
+                100 * s.background_share(), s.points ? 100.0 * s.in_boxes / s.points : 0);
+  std::string out = buf;
+  out += "ground points / m^2 by range:";
+  const auto density = s.ground_density();
+  for (size_t k = 0; k < density.size(); ++k) {
+    std::snprintf(buf, sizeof buf, " [%.0f,%.0f) %.2f", s.options.range_edges[k], s.options.range_edges[k + 1], density[k]);
+    out += buf;
+  }
+  out += "\nintensity share per tenth of [0, 1]:";
+  for (const double v : s.intensity_share()) {
+    std::snprintf(buf, sizeof buf, " %.3f", v);
+    out += buf;
+  }
+  return out + "\n";
+}
+
+}  // namespace stal3d::sim

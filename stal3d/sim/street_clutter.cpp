@@ -1,0 +1,155 @@
+#include "stal3d/sim/street_clutter.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace stal3d::sim {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+// Dark plastic and glass return little, sign sheeting is retro-reflective.
+constexpr float kFoliage = kFoliageReflectivity, kMetal = 0.5f, kPlastic = 0.2f, kSignPlate = 0.95f,
+                kGlass = 0.03f;
+
+struct Spot {
+  double x, y, z;  // z: top of the sidewalk there
+  int side;
+};
+
+// A place on a sidewalk, `lo`..`hi` of its width behind the kerb.
+Spot sidewalk_spot(const Street& st, const Ground& g, double kerb, double extent, double lo, double hi,
+                   std::mt19937_64& rng) {
+  Spot s;
+  s.side = random_side(rng);
+  s.x = uniform(rng, -extent, extent);
+  s.y = st.behind_kerb(s.side, uniform(rng, lo, hi) * st.walk_width);
+  s.z = g.height(s.x, s.y) + kerb;
+  return s;
+}
+
+void hedges(const SceneOptions& s, const Street& st, const Ground& g, std::mt19937_64& rng, Scene& scene,
+            Occupancy& occ, int count) {
+  for (int i = 0; i < count; ++i) {
+    const double len = uniform(rng, 3, 15), depth = uniform(rng, 0.6, 1.4), h = uniform(rng, 0.8, 2.0);
+    const int side = random_side(rng);
+    const double x = uniform(rng, -s.extent, s.extent);
+    const double y = st.behind_kerb(side, st.walk_width - depth / 2);
+    const double bottom = g.height(x, y) + s.kerb_height;
+    Primitive p = make_box({x, y, bottom + h / 2}, {len / 2, depth / 2, h / 2}, 0, kFoliage, -1);
+    p.density = foliage_density(s.clutter, rng);
+    scene.primitives.push_back(p);
+    occ.add({x, y, bottom + h / 2, len, depth, h, 0});
+  }
+}
+
+void bushes(const SceneOptions& s, const Street& st, const Ground& g, std::mt19937_64& rng, Scene& scene,
+            Occupancy& occ, int count) {
+  for (int i = 0; i < count; ++i) {
+    const Spot at = sidewalk_spot(st, g, s.kerb_height, s.extent, 0.55, 0.9, rng);
+    const double a = uniform(rng, 0.4, 1.2), b = uniform(rng, 0.4, 1.2), c = uniform(rng, 0.3, 0.9);
+    Primitive p = make_ellipsoid({at.x, at.y, at.z + 0.8 * c}, {a, b, c}, uniform(rng, -kPi, kPi), kFoliage, -1);
+    p.density = foliage_density(s.clutter, rng);
+    scene.primitives.push_back(p);
+    const double r = std::max(a, b);
+    occ.add({at.x, at.y, at.z + c, 2 * r, 2 * r, 2 * c, 0});
+  }
+}
+
+// Posts every ~2 m and a top and a middle rail, along the back of the sidewalk.
+void railings(const SceneOptions& s, const Street& st, const Ground& g, std::mt19937_64& rng, Scene& scene,
+              Occupancy& occ, int count) {
+  for (int i = 0; i < count; ++i) {
+    const double len = uniform(rng, 4, 20), h = uniform(rng, 0.9, 1.5);
+    const int side = random_side(rng);
+    const double x0 = uniform(rng, -s.extent, s.extent), y = st.behind_kerb(side, st.walk_width - 0.15);
+    const double bottom = g.height(x0, y) + s.kerb_height;
+    const int posts = std::max(2, static_cast<int>(std::round(len / 2)) + 1);
+    for (int k = 0; k < posts; ++k) {
+      const double x = x0 - len / 2 + len * k / (posts - 1);
+      scene.primitives.push_back(make_box({x, y, bottom + h / 2}, {0.03, 0.03, h / 2}, 0, kMetal, -1));
+    }
+    for (const double z : {0.45 * h, 0.95 * h})
+      scene.primitives.push_back(make_box({x0, y, bottom + z}, {len / 2, 0.02, 0.025}, 0, kMetal, -1));
+    occ.add({x0, y, bottom + h / 2, len, 0.1, h, 0});
+  }
+}
+
+void bins(const SceneOptions& s, const Street& st, const Ground& g, std::mt19937_64& rng, Scene& scene,
+          Occupancy& occ, int count) {
+  for (int i = 0; i < count; ++i) {
+    const Spot at = sidewalk_spot(st, g, s.kerb_height, s.extent, 0.1, 0.3, rng);
+    const double h = uniform(rng, 0.8, 1.2);
+    if (uniform(rng, 0, 1) < 0.5) {
+      scene.primitives.push_back(make_cylinder({at.x, at.y, at.z + h / 2}, 0.3, h / 2, kPlastic, -1));
+    } else {
+      scene.primitives.push_back(
+          make_box({at.x, at.y, at.z + h / 2}, {0.35, 0.3, h / 2}, uniform(rng, -kPi, kPi), kPlastic, -1));
+    }
+    occ.add({at.x, at.y, at.z + h / 2, 0.8, 0.8, h, 0});
+  }
+}
+
+void signs(const SceneOptions& s, const Street& st, const Ground& g, std::mt19937_64& rng, Scene& scene,
+           Occupancy& occ, int count) {
+  for (int i = 0; i < count; ++i) {
+    const Spot at = sidewalk_spot(st, g, s.kerb_height, s.extent, 0.05, 0.15, rng);
+    const double h = uniform(rng, 2.0, 2.8), plate = uniform(rng, 0.3, 0.45);
+    scene.primitives.push_back(make_cylinder({at.x, at.y, at.z + h / 2}, 0.035, h / 2, kMetal, -1));
+    // The plate faces along the road, towards the traffic.
+    scene.primitives.push_back(make_box({at.x, at.y, at.z + h + plate}, {0.015, plate, plate}, 0, kSignPlate, -1));
+    occ.add({at.x, at.y, at.z + h / 2, 0.3, 2 * plate, h, 0});
+  }
+}
+
+// Two wheels, a frame and a saddle, standing along the kerb or against a wall.
+void parked_bicycles(const SceneOptions& s, const Street& st, const Ground& g, std::mt19937_64& rng,
+                     Scene& scene, Occupancy& occ, int count) {
+  for (int i = 0; i < count; ++i) {
+    const Spot at = sidewalk_spot(st, g, s.kerb_height, s.extent, 0.1, 0.9, rng);
+    const double yaw = (uniform(rng, 0, 1) < 0.5 ? 0.0 : 0.5 * kPi) + normal(rng, 0, 0.1);
+    const double c = std::cos(yaw), sn = std::sin(yaw), r = 0.33;
+    auto at_along = [&](double u, double z) { return Vec3{at.x + u * c, at.y + u * sn, at.z + z}; };
+    for (const double u : {-0.52, 0.52})
+      scene.primitives.push_back(make_ellipsoid(at_along(u, r), {r, 0.02, r}, yaw, kMetal, -1));
+    scene.primitives.push_back(make_box(at_along(0, 0.62), {0.45, 0.02, 0.03}, yaw, kMetal, -1));
+    scene.primitives.push_back(make_box(at_along(-0.25, 0.9), {0.12, 0.06, 0.03}, yaw, kPlastic, -1));
+    scene.primitives.push_back(make_box(at_along(0.45, 0.95), {0.03, 0.25, 0.02}, yaw, kMetal, -1));
+    occ.add({at.x, at.y, at.z + 0.5, 1.8, 0.6, 1.0, yaw});
+  }
+}
+
+}  // namespace
+
+float foliage_density(const ClutterOptions& c, std::mt19937_64& rng) {
+  return static_cast<float>(uniform(rng, c.foliage_density[0], c.foliage_density[1]));
+}
+
+void add_facade_windows(double window_fraction, double x0, double length, double face_y, int side,
+                        double bottom, double height, std::mt19937_64& rng, std::vector<Primitive>& out) {
+  if (window_fraction <= 0) return;
+  constexpr double kBay = 2.4, kFloor = 3.0;
+  const int bays = static_cast<int>(length / kBay);
+  const double first = x0 + (length - bays * kBay) / 2 + kBay / 2;
+  // Just in front of the face (1 cm gap), so the pane is what a ray meets.
+  const double y = face_y - side * 0.03;
+  for (double z = bottom + 1.0 + 1.2; z + 0.75 < std::min(bottom + height, bottom + 10.0); z += kFloor) {
+    for (int b = 0; b < bays; ++b) {
+      if (uniform(rng, 0, 1) >= window_fraction) continue;
+      out.push_back(make_box({first + b * kBay, y, z}, {0.6, 0.02, 0.75}, 0, kGlass, -1));
+    }
+  }
+}
+
+void add_street_clutter(const SceneOptions& s, const Street& st, const Ground& g, std::mt19937_64& rng,
+                        Scene& scene, Occupancy& occ) {
+  const ClutterOptions& c = s.clutter;
+  const double per = 2 * s.extent / 100;  // hundreds of metres of street in the scene
+  hedges(s, st, g, rng, scene, occ, poisson(rng, c.hedges_per_100m * per));
+  bushes(s, st, g, rng, scene, occ, poisson(rng, c.bushes_per_100m * per));
+  railings(s, st, g, rng, scene, occ, poisson(rng, c.fences_per_100m * per));
+  bins(s, st, g, rng, scene, occ, poisson(rng, c.bins_per_100m * per));
+  signs(s, st, g, rng, scene, occ, poisson(rng, c.signs_per_100m * per));
+  parked_bicycles(s, st, g, rng, scene, occ, poisson(rng, c.parked_bicycles_per_100m * per));
+}
+
+}  // namespace stal3d::sim

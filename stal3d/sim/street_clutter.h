@@ -1,0 +1,33 @@
+#pragma once
+// The clutter real streets have and that detectors mistake for objects (ClutterOptions):
+// vegetation as scattering volumes (hedges, bushes), railings, bins, signs, parked bicycles, and
+// dark glass panes on facades. Everything is static scene (owner -1) and unlabelled.
+
+#include <random>
+#include <vector>
+
+#include "stal3d/sim/scene.h"
+#include "stal3d/sim/street_layout.h"
+
+namespace stal3d::sim {
+
+// Leaves as the HDL-64E reports them: KITTI's vegetation returns have a median intensity near 0.3
+// (results/sim_realism.md), which sqrt(reflectivity) gives at 0.1-0.2; 0.15 puts them there.
+constexpr float kFoliageReflectivity = 0.15f;
+
+// Adds the preset's street furniture and vegetation on both sides of the street, each footprint
+// reserved in `occ` so labelled objects are not placed into it. Draws nothing for a kind whose
+// count is 0.
+void add_street_clutter(const SceneOptions& s, const Street& st, const Ground& g, std::mt19937_64& rng,
+                        Scene& scene, Occupancy& occ);
+
+// Glass panes for the road-facing side of one facade block: bays of 2.4 m on the floors below
+// 10 m, each glazed with probability window_fraction. face_y is the y of the road-facing face,
+// `side` -1 for the right side of the street (the face looks towards +y), +1 for the left.
+void add_facade_windows(double window_fraction, double x0, double length, double face_y, int side,
+                        double bottom, double height, std::mt19937_64& rng, std::vector<Primitive>& out);
+
+// A foliage extinction coefficient drawn from the preset's range.
+float foliage_density(const ClutterOptions& c, std::mt19937_64& rng);
+
+}  // namespace stal3d::sim

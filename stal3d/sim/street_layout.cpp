@@ -1,0 +1,28 @@
+#include "stal3d/sim/street_layout.h"
+
+#include <ATen/ATen.h>
+
+#include "stal3d/ops/iou3d.h"
+
+namespace stal3d::sim {
+
+Street street_of(const SceneOptions& s) {
+  Street st;
+  st.road_right = -(s.ego_lane + 0.5) * s.lane_width;
+  st.road_left = st.road_right + s.lanes * s.lane_width;
+  st.walk_width = s.sidewalk_width;
+  st.lane_width = s.lane_width;
+  st.lanes = s.lanes;
+  return st;
+}
+
+bool Occupancy::free(std::array<double, 7> b, double margin) const {
+  if (boxes_.empty()) return true;
+  b[3] += margin, b[4] += margin;
+  const auto n = static_cast<int64_t>(boxes_.size() / 7);
+  const at::Tensor taken = at::from_blob(const_cast<double*>(boxes_.data()), {n, 7}, at::kDouble);
+  const at::Tensor cand = at::from_blob(b.data(), {1, 7}, at::kDouble);
+  return ops::boxes_iou_bev(cand, taken).max().item<double>() <= 0.0;
+}
+
+}  // namespace stal3d::sim

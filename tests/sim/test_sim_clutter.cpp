@@ -1,0 +1,293 @@
+// Clutter and sensor effects of the simulator (issue 24), each against its defining property:
+// scattering volumes answer 1 - exp(-sigma L) of the rays that cross them, ray drop follows its
+// configured curve, intensity falls with the incidence angle, the clutter lands in the scene and
+// out of the objects' way, presets without clutter keep their scenes, and the realism statistics
+// count what a hand-made frame holds.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+#include "sim_support.h"
+#include "stal3d/sim/ray_caster.h"
+#include "stal3d/sim/realism_stats.h"
+#include "stal3d/sim/scene.h"
+#include "stal3d/sim/sensor_model.h"
+#include "stal3d/sim/street_clutter.h"
+#include "stal3d/sim/volume_scatter.h"
+#include "support.h"
+
+namespace stal3d::test {
+namespace {
+
+// Share of rays along +x, from the origin, that a volume answers, with the mean depth of the hits.
+struct Answer {
+  double share = 0, mean_depth = 0;
+};
+Answer shoot(const sim::Primitive& p, int rays) {
+  int hits = 0;
+  double depth = 0;
+  for (int k = 0; k < rays; ++k) {
+    double t = 0;
+    float cos_inc = 0;
+    if (!sim::scatter_in_volume(p, {0, 0, 0}, {1, 0, 0}, 1e-3, 100, sim::hash_key(7, k, 3), t, cos_inc)) continue;
+    EXPECT_GE(t, 10.0);
+    EXPECT_LT(t, 11.0);
+    EXPECT_GT(cos_inc, 0.0f);
+    EXPECT_LE(cos_inc, 1.0f);
+    ++hits, depth += t - 10;
+  }
+  return {double(hits) / rays, hits ? depth / hits : 0};
+}
+
+}  // namespace
+
+TEST(SimClutter, SpanOfEachShapeIsItsChord) {
+  double a = 0, b = 0;
+  const auto sphere = sim::make_ellipsoid({5, 0, 0}, {1, 1, 1}, 0.3, 0.5f, -1);
+  ASSERT_TRUE(sim::span(sphere, {0, 0, 0}, {1, 0, 0}, a, b));
+  EXPECT_NEAR(a, 4, 1e-9);
+  EXPECT_NEAR(b, 6, 1e-9);
+  // A box turned by 90 degrees: its 4 m length now lies across the ray, its 1 m width along it.
+  const auto box = sim::make_box({10, 0, 0}, {2, 0.5, 1}, M_PI / 2, 0.5f, -1);
+  ASSERT_TRUE(sim::span(box, {0, 0, 0}, {1, 0, 0}, a, b));
+  EXPECT_NEAR(a, 9.5, 1e-9);
+  EXPECT_NEAR(b, 10.5, 1e-9);
+  const auto cyl = sim::make_cylinder({0, 3, 0}, 1, 0.5, 0.5f, -1);
+  const double s = 1 / std::sqrt(2.0);
+  // Diagonal ray through the cylinder's axis at height 0: chord of 2 m in xy.
+  ASSERT_TRUE(sim::span(cyl, {-3, 0, 0}, {s, s, 0}, a, b));
+  EXPECT_NEAR(b - a, 2, 1e-9);
+  EXPECT_FALSE(sim::span(sphere, {0, 0, 0}, {0, 1, 0}, a, b));
+  EXPECT_FALSE(sim::span(cyl, {0, 0, 2}, {0, 1, 0}, a, b));  // passes above the top cap
+}
+
+TEST(SimClutter, AVolumeAnswersOneMinusExpOfDensityTimesChord) {
+  constexpr int kRays = 20000;
+  double previous = 0;
+  for (const float sigma : {0.2f, 0.7f, 2.0f, 5.0f}) {
+    auto p = sim::make_box({10.5, 0, 0}, {0.5, 2, 2}, 0, 0.45f, -1);
+    p.density = sigma;
+    const Answer a = shoot(p, kRays);
+    const double expected = 1 - std::exp(-sigma * 1.0);
+    const double sd = std::sqrt(expected * (1 - expected) / kRays);
+    EXPECT_NEAR(a.share, expected, 5 * sd + 1e-3) << "sigma " << sigma;
+    EXPECT_GT(a.share, previous) << "denser foliage answers more rays";
+    previous = a.share;
+    // Hits spread through the depth: mean of Exp(sigma) truncated to [0, 1].
+    const double mean = 1 / sigma - std::exp(-sigma) / (1 - std::exp(-sigma));
+    EXPECT_NEAR(a.mean_depth, mean, 0.02) << "sigma " << sigma;
+  }
+  // A solid shape (density 0) is not a volume.
+  const auto solid = sim::make_box({10.5, 0, 0}, {0.5, 2, 2}, 0, 0.45f, -1);
+  EXPECT_EQ(shoot(solid, 100).share, 0.0);
+}
+
+TEST(SimClutter, TheCasterSeesThroughAVolumeAndItsDrawsDoNotDependOnTheShapeOrder) {
+  sim::DomainConfig c = preset("kitti_like");
+  sim::Scene scene = sim::empty_scene(c, true);
+  scene.volume_seed = 11;
+  auto hedge = sim::make_box({8, 0, scene.sensor.z - 1.0}, {0.5, 20, 1.0}, 0, 0.45f, -1);
+  hedge.density = 1.0f;
+  const auto wall = sim::make_box({12, 0, scene.sensor.z}, {0.2, 20, 4}, 0, 0.3f, -1);
+  scene.primitives = {hedge, wall};
+  const sim::CastResult a = sim::cast_rays(scene, c.sensor);
+  int in_hedge = 0, on_wall = 0;
+  for (const auto& h : a.hits) {
+    if (h.owner != sim::kHitStatic) continue;
+    if (std::abs(h.reflectivity - 0.45f) < 1e-6f) ++in_hedge;
+    else ++on_wall;
+  }
+  EXPECT_GT(in_hedge, 100);
+  EXPECT_GT(on_wall, 100) << "rays through the hedge's gaps reach the wall behind it";
+  std::swap(scene.primitives[0], scene.primitives[1]);
+  const sim::CastResult b = sim::cast_rays(scene, c.sensor);
+  // The hash is keyed by the shape's index, so swapping re-draws, but the statistics stay.
+  int in_hedge_b = 0;
+  for (const auto& h : b.hits) in_hedge_b += h.owner == sim::kHitStatic && std::abs(h.reflectivity - 0.45f) < 1e-6f;
+  EXPECT_NEAR(in_hedge_b, in_hedge, 0.1 * in_hedge + 20);
+  // The same scene twice gives the same returns.
+  const sim::CastResult again = sim::cast_rays(scene, c.sensor);
+  for (size_t k = 0; k < b.hits.size(); ++k) ASSERT_EQ(b.hits[k].range, again.hits[k].range);
+}
+
+TEST(SimClutter, RayDropFollowsItsCurve) {
+  sim::RayDropOptions o;
+  o.range_curve.points = {{30, 0.0}, {60, 0.2}, {100, 0.6}};
+  EXPECT_DOUBLE_EQ(sim::ray_drop_probability(o, 0.5, 10), 0.0);
+  EXPECT_NEAR(sim::ray_drop_probability(o, 0.5, 45), 0.1, 1e-12);
+  EXPECT_NEAR(sim::ray_drop_probability(o, 0.5, 80), 0.4, 1e-12);
+  EXPECT_NEAR(sim::ray_drop_probability(o, 0.5, 150), 0.6, 1e-12);
+  o.dark_below = 0.2, o.dark_probability = 0.8;
+  EXPECT_NEAR(sim::ray_drop_probability(o, 0.1, 10), 0.4, 1e-12);  // half as dark as the limit
+  EXPECT_NEAR(sim::ray_drop_probability(o, 0.0, 45), 1 - (1 - 0.8) * (1 - 0.1), 1e-12);
+  EXPECT_DOUBLE_EQ(sim::ray_drop_probability(o, 0.3, 10), 0.0);
+
+  // The sensor model drops returns at that rate (on top of the plain dropout).
+  sim::SensorOptions sensor = preset("kitti_like").sensor;
+  sensor.dropout = 0.1, sensor.range_noise = 0, sensor.min_power = 0, sensor.ray_drop = o;
+  for (const double range : {20.0, 45.0, 80.0}) {
+    for (const float rho : {0.05f, 0.5f}) {
+      sim::CastResult cast;
+      cast.beams = 1, cast.azimuth_steps = 20000, cast.elevation_rad = {0.0f};
+      cast.hits.assign(cast.azimuth_steps, sim::RayHit{static_cast<float>(range), rho, 1.0f, sim::kHitStatic});
+      std::mt19937_64 rng(3);
+      const auto pc = sim::returns_from_hits(cast, {0, 0, 0}, sensor, {}, {}, {}, rng);
+      const double kept = (1 - sensor.dropout) * (1 - sim::ray_drop_probability(o, rho, range));
+      const double got = double(pc.size()) / cast.azimuth_steps;
+      EXPECT_NEAR(got, kept, 5 * std::sqrt(kept * (1 - kept) / cast.azimuth_steps) + 1e-3)
+          << "range " << range << " reflectivity " << rho;
+    }
+  }
+}
+
+TEST(SimClutter, IntensityFallsWithIncidenceAngleAndRange) {
+  sim::SensorOptions sensor = preset("kitti_like").sensor;
+  sensor.dropout = 0, sensor.range_noise = 0, sensor.min_power = 0, sensor.intensity_noise = 0;
+  sensor.incidence_weight = 0.5;
+  sensor.intensity_range.points = {{20, 1.0}, {60, 0.0}};
+  sim::CastResult cast;
+  cast.beams = 1, cast.azimuth_steps = 4, cast.elevation_rad = {0.0f};
+  cast.hits = {{10, 0.4f, 1.0f, sim::kHitStatic}, {10, 0.4f, 0.5f, sim::kHitStatic},
+               {10, 0.4f, 0.1f, sim::kHitStatic}, {40, 0.4f, 1.0f, sim::kHitStatic}};
+  std::mt19937_64 rng(1);
+  const auto pc = sim::returns_from_hits(cast, {0, 0, 0}, sensor, {}, {}, {}, rng);
+  ASSERT_EQ(pc.size(), 4u);
+  const auto I = [&](int k) { return pc.xyzi[4 * k + 3]; };
+  EXPECT_GT(I(0), I(1));
+  EXPECT_GT(I(1), I(2));
+  EXPECT_NEAR(I(1) / I(0), (0.5 + 0.5 * 0.5) / 1.0, 1e-5);
+  EXPECT_NEAR(I(3) / I(0), 0.5, 1e-5);  // 40 m: half way down the curve
+  EXPECT_NEAR(I(0), std::sqrt(0.4), 1e-5);
+}
+
+TEST(SimClutter, PresetsWithoutClutterKeepTheirScenes) {
+  // Clutter keys at their defaults draw nothing: the scene is the one the preset always made.
+  sim::DomainConfig plain = preset("kitti_like"), zeros = plain;
+  zeros.scene.clutter.foliage_density = {2, 3};  // a range alone adds nothing
+  std::mt19937_64 r1(5), r2(5);
+  const sim::Scene a = sim::generate_scene(plain, r1), b = sim::generate_scene(zeros, r2);
+  ASSERT_EQ(a.primitives.size(), b.primitives.size());
+  ASSERT_EQ(a.objects.size(), b.objects.size());
+  for (size_t k = 0; k < a.objects.size(); ++k) EXPECT_EQ(a.objects[k].box, b.objects[k].box);
+  EXPECT_EQ(r1(), r2());
+  EXPECT_EQ(a.volume_seed, 0u);
+}
+
+TEST(SimClutter, AnUrbanSceneHasItsClutterAndObjectsStayClearOfIt) {
+  const sim::DomainConfig urban = preset("kitti_like_urban");
+  ASSERT_TRUE(urban.scene.clutter.any());
+  EXPECT_EQ(urban.sensor.blocks.size(), preset("kitti_like").sensor.blocks.size()) << "_base_ brings the sensor";
+  int volumes = 0, glass = 0, scenes = 0;
+  for (uint64_t seed = 1; seed <= 4; ++seed, ++scenes) {
+    std::mt19937_64 rng(seed);
+    const sim::Scene s = sim::generate_scene(urban, rng);
+    EXPECT_NE(s.volume_seed, 0u);
+    for (const auto& p : s.primitives) {
+      volumes += p.density > 0;
+      glass += p.owner < 0 && p.reflectivity < 0.05f;
+    }
+    // No hedge or bush stands in a labelled object's centre column (tree crowns may overhang).
+    for (const auto& o : s.objects) {
+      for (const auto& p : s.primitives) {
+        if (p.owner >= 0 || p.density <= 0 || p.centre.z > urban.sensor.ground_z + 2) continue;
+        double a = 0, b = 0;
+        const bool through = sim::span(p, {o.box[0], o.box[1], o.box[2] - 5}, {0, 0, 1}, a, b);
+        EXPECT_FALSE(through && b > 0 && a < 10) << o.cls << " at " << o.box[0] << ", " << o.box[1];
+      }
+    }
+  }
+  EXPECT_GT(volumes, 4 * scenes);
+  EXPECT_GT(glass, 10 * scenes);
+}
+
+TEST(SimClutter, FacadeWindowsFillTheirBays) {
+  std::mt19937_64 rng(1);
+  std::vector<sim::Primitive> panes;
+  // 24 m block, 12 m high: 10 bays on the 3 floors whose panes end below 10 m.
+  sim::add_facade_windows(1.0, 0, 24, -7, -1, -1.73, 12, rng, panes);
+  EXPECT_EQ(panes.size(), 30u);
+  for (const auto& p : panes) {
+    EXPECT_GT(p.centre.y, -7.0) << "in front of a right-side face (the road is at +y)";
+    EXPECT_LT(p.centre.y - p.half.y, -7.0 + 0.05);
+    EXPECT_GE(p.centre.x - p.half.x, 0.0);
+    EXPECT_LE(p.centre.x + p.half.x, 24.0);
+  }
+  panes.clear();
+  sim::add_facade_windows(0.0, 0, 24, -7, -1, -1.73, 12, rng, panes);
+  EXPECT_TRUE(panes.empty());
+}
+
+TEST(SimClutter, RealismStatisticsCountAHandMadeFrame) {
+  std::vector<float> pts;
+  auto add = [&](float x, float y, float z, float i) { pts.insert(pts.end(), {x, y, z, i}); };
+  // Ground: a 1 m grid over x in [5, 25), |y| < 3 (inside the 45 degree view from x = 5 on).
+  int ground = 0, ground_near = 0;
+  for (int x = 5; x < 25; ++x) {
+    for (int y = -2; y <= 2; ++y) {
+      add(x + 0.5f, float(y), -1.73f, 0.05f);
+      ++ground, ground_near += x + 0.5 < 10 || std::hypot(x + 0.5, y) < 10;
+    }
+  }
+  // A car-sized box with 40 points, a wall of 30 points (2 m above the ground), 10 points behind.
+  for (int k = 0; k < 40; ++k) add(15.0f + 0.05f * k, 0.2f, -1.0f, 0.55f);
+  for (int k = 0; k < 30; ++k) add(20.0f, -2.0f + 0.1f * k, 0.5f, 0.95f);
+  for (int k = 0; k < 10; ++k) add(-5.0f, 0.0f, -1.73f, 0.5f);
+  sim::RealismStats s = sim::make_realism_stats();
+  sim::add_realism_frame(s, pts.data(), static_cast<int64_t>(pts.size() / 4), {{16, 0, -0.9, 4, 2, 1.6, 0}});
+  EXPECT_EQ(s.points, ground + 70);
+  EXPECT_EQ(s.in_boxes, 40);
+  EXPECT_EQ(s.background, 30);
+  EXPECT_EQ(s.ground, ground);
+  EXPECT_NEAR(s.background_share(), 30.0 / (ground + 70), 1e-12);
+  EXPECT_EQ(s.ground_by_range[0], ground_near);
+  const double sector_area = 0.25 * M_PI * 100;  // a quarter of the 10 m disc
+  EXPECT_NEAR(s.ground_density()[0], ground_near / sector_area, 1e-12);
+  EXPECT_EQ(s.intensity[0], ground);
+  EXPECT_EQ(s.intensity[5], 40);
+  EXPECT_EQ(s.intensity[9], 30);
+}
+
+TEST(SimClutter, ClutterRaisesTheBackgroundShareOfSimulatedFrames) {
+  // The same seeds and sensor with and without the urban street clutter: more of the view is
+  // background (the urban sensor's ray drop is left out: it thins background and ground alike).
+  sim::DomainConfig plain_cfg = preset("kitti_like"), urban_cfg = plain_cfg;
+  urban_cfg.scene.clutter = preset("kitti_like_urban").scene.clutter;
+  // Furniture and vegetation in front of the facades; see-through crowns and glass (which trade
+  // background returns for sky and holes) are left out of this comparison.
+  urban_cfg.scene.clutter.volumetric_crowns = false;
+  urban_cfg.scene.clutter.window_fraction = 0;
+  sim::RealismStats plain = sim::make_realism_stats(), urban = sim::make_realism_stats();
+  for (const auto& [cfg, stats] : {std::pair{&plain_cfg, &plain}, std::pair{&urban_cfg, &urban}}) {
+    const sim::DomainConfig& c = *cfg;
+    for (uint64_t seed = 1; seed <= 3; ++seed) {
+      std::mt19937_64 rng(seed);
+      const sim::Scene scene = sim::generate_scene(c, rng);
+      const auto cast = sim::cast_rays(scene, c.sensor);
+      const auto pc = sim::returns_from_hits(cast, scene.sensor, c.sensor, c.rain, c.fog, {}, rng);
+      std::vector<std::array<double, 7>> boxes;
+      for (const auto& o : scene.objects) boxes.push_back(o.box);
+      sim::add_realism_frame(*stats, pc.xyzi.data(), static_cast<int64_t>(pc.size()), boxes);
+    }
+  }
+  EXPECT_GT(urban.background_share(), plain.background_share() + 0.02);
+}
+
+TEST(SimClutter, BadClutterAndRayDropValuesAreNamed) {
+  const std::string head = R"({"name": "d", "sensor": {"beam_blocks": [{"beams": 4, "top_deg": 2, "bottom_deg": -20}])";
+  const std::string classes = R"(, "classes": {"Car": {"per_frame": 1, "length": {"mean": 4, "std": 0.2}, "width": {"mean": 1.8, "std": 0.1}, "height": {"mean": 1.5, "std": 0.1}}}})";
+  STAL3D_EXPECT_THROWS_WITH(
+      sim::parse_domain_config(head + R"(, "ray_drop": {"range_curve": [[50, 0.1], [40, 0.2]]}})" + classes, "d.json"),
+      "d.json: sensor.ray_drop.range_curve: expected increasing ranges");
+  STAL3D_EXPECT_THROWS_WITH(
+      sim::parse_domain_config(head + R"(, "ray_drop": {"range_curve": [[50, 1.5]]}})" + classes, "d.json"),
+      "d.json: sensor.ray_drop.range_curve: expected [range m, value in [0, 1]] pairs");
+  STAL3D_EXPECT_THROWS_WITH(
+      sim::parse_domain_config(head + R"(}, "scene": {"clutter": {"foliage_density": [3, 1]}})" + classes, "d.json"),
+      "d.json: scene.clutter.foliage_density: expected [min, max]");
+  STAL3D_EXPECT_THROWS_WITH(
+      sim::parse_domain_config(head + R"(}, "scene": {"clutter": {"hedge_per_100m": 3}})" + classes, "d.json"),
+      "d.json: scene.clutter.hedge_per_100m: unknown key");
+}
+
+}  // namespace stal3d::test
