@@ -100,6 +100,13 @@ void read_scene(JsonObject r, SceneOptions& s) {
   s.ground_slope = r.number_in("ground_slope", s.ground_slope, 0, 0.1);
   s.ground_roughness = r.number_in("ground_roughness", s.ground_roughness, 0, 0.2);
   s.extent = r.number_in("extent", s.extent, 10, 300);
+  s.ground_patch = r.number_in("ground_patch", s.ground_patch, 0, 100);
+  if (r.has("ground_reflectivity")) {
+    const auto g = r.require<std::vector<double>>("ground_reflectivity");
+    TORCH_CHECK(g.size() == 2 && g[0] >= 0 && g[0] <= g[1] && g[1] <= 1, r.where("ground_reflectivity"),
+                ": expected [min, max] with 0 <= min <= max <= 1");
+    s.ground_reflectivity = {g[0], g[1]};
+  }
   if (r.has("clutter")) read_clutter(r.object("clutter"), s.clutter);
   r.finish();
   TORCH_CHECK(s.ego_lane < s.lanes, r.where("ego_lane"), ": expected < lanes");

@@ -81,6 +81,10 @@ struct SceneOptions {
   double ground_slope = 0.01;     // max |slope| of the ground plane
   double ground_roughness = 0.02; // amplitude of the ground height ripple (m)
   double extent = 90;             // scene half-length along the road (m)
+  // Ground materials: square patches of this size (m) with a reflectivity drawn in the range
+  // (patched asphalt, dark repairs, verges); 0 = one asphalt everywhere.
+  double ground_patch = 0;
+  std::array<double, 2> ground_reflectivity{0.03, 0.18};
   ClutterOptions clutter;
 };
 

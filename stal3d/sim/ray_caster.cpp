@@ -102,7 +102,7 @@ CastResult cast_rays(const Scene& scene, const SensorOptions& sensor) {
             best = t;
             const double nz = 1 / std::sqrt(1 + g.slope_x * g.slope_x);
             hit.owner = kHitGround;
-            hit.reflectivity = kGroundReflectivity;
+            hit.reflectivity = g.reflectivity_at(p.x, p.y, kGroundReflectivity);
             hit.cos_incidence = static_cast<float>(std::abs(-g.slope_x * nz * d.x + nz * d.z));
           }
         }

@@ -6,6 +6,7 @@
 #include "stal3d/sim/object_models.h"
 #include "stal3d/sim/street_clutter.h"
 #include "stal3d/sim/street_layout.h"
+#include "stal3d/sim/volume_scatter.h"
 
 namespace stal3d::sim {
 namespace {
@@ -127,6 +128,13 @@ double wrap_angle(double a) { return a - 2 * kPi * std::floor((a + kPi) / (2 * k
 
 double Ground::height(double x, double y) const { return z0 + slope_x * x; }
 
+float Ground::reflectivity_at(double x, double y, float asphalt) const {
+  if (patch <= 0) return asphalt;
+  const auto i = static_cast<std::int64_t>(std::floor(x / patch)), j = static_cast<std::int64_t>(std::floor(y / patch));
+  const double u = hash_uniform(hash_key(seed, static_cast<std::uint64_t>(i), static_cast<std::uint64_t>(j)));
+  return static_cast<float>(reflectivity_lo + u * (reflectivity_hi - reflectivity_lo));
+}
+
 double Ground::ripple_at(double x, double y) const {
   if (ripple == 0) return 0;
   return ripple * (std::sin(0.45 * x + phase_x) * std::sin(0.6 * y + phase_y) +
@@ -187,9 +195,17 @@ Scene generate_scene(const DomainConfig& config, std::mt19937_64& rng) {
       }
     }
   }
-  // Only scenes with scattering volumes draw their seed: the other presets keep their stream.
+  // Only scenes with scattering volumes or ground materials draw their seeds: the other presets
+  // keep their stream.
   if (std::any_of(scene.primitives.begin(), scene.primitives.end(), [](const Primitive& p) { return p.density > 0; }))
     scene.volume_seed = rng();
+  const SceneOptions& s = config.scene;
+  if (s.ground_patch > 0) {
+    g.patch = s.ground_patch;
+    g.reflectivity_lo = static_cast<float>(s.ground_reflectivity[0]);
+    g.reflectivity_hi = static_cast<float>(s.ground_reflectivity[1]);
+    g.seed = rng();
+  }
   return scene;
 }
 

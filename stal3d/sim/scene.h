@@ -19,8 +19,14 @@ struct Ground {
   double slope_x = 0;   // dz/dx along the road
   double ripple = 0;    // amplitude of the height ripple (m)
   double phase_x = 0, phase_y = 0;
+  // Surface materials: patches of `patch` m whose reflectivity is drawn (hashed from `seed`) in
+  // [reflectivity_lo, reflectivity_hi]; patch 0 = one asphalt everywhere.
+  double patch = 0;
+  float reflectivity_lo = 0, reflectivity_hi = 0;
+  std::uint64_t seed = 0;
   double height(double x, double y) const;  // plane only, without the ripple
   double ripple_at(double x, double y) const;
+  float reflectivity_at(double x, double y, float asphalt) const;
 };
 
 struct SceneObject {

@@ -201,6 +201,34 @@ TEST(SimClutter, AnUrbanSceneHasItsClutterAndObjectsStayClearOfIt) {
   EXPECT_GT(glass, 10 * scenes);
 }
 
+TEST(SimClutter, GroundMaterialsArePatchesInTheirRange) {
+  sim::Ground g;
+  EXPECT_EQ(g.reflectivity_at(3.2, -1.0, 0.15f), 0.15f) << "no patches: the asphalt everywhere";
+  g.patch = 4, g.reflectivity_lo = 0.03f, g.reflectivity_hi = 0.18f, g.seed = 9;
+  double sum = 0, sum_sq = 0;
+  int n = 0;
+  for (int i = -20; i < 20; ++i) {
+    for (int j = -20; j < 20; ++j) {
+      const float r = g.reflectivity_at(4 * i + 0.5, 4 * j + 0.5, 0.15f);
+      ASSERT_GE(r, 0.03f);
+      ASSERT_LE(r, 0.18f);
+      EXPECT_EQ(r, g.reflectivity_at(4 * i + 3.5, 4 * j + 3.9, 0.15f)) << "one value per patch";
+      sum += r, sum_sq += double(r) * r, ++n;
+    }
+  }
+  // Uniform over the range: mean (lo + hi) / 2, variance (hi - lo)^2 / 12.
+  const double mean = sum / n, var = sum_sq / n - mean * mean;
+  EXPECT_NEAR(mean, 0.105, 0.01);
+  EXPECT_NEAR(var, 0.15 * 0.15 / 12, 0.0006);
+  // The scene draws the patches' seed only when a preset asks for materials.
+  sim::DomainConfig c = preset("kitti_like");
+  c.scene.ground_patch = 4;
+  std::mt19937_64 rng(2);
+  const sim::Scene s = sim::generate_scene(c, rng);
+  EXPECT_EQ(s.ground.patch, 4);
+  EXPECT_NE(s.ground.seed, 0u);
+}
+
 TEST(SimClutter, FacadeWindowsFillTheirBays) {
   std::mt19937_64 rng(1);
   std::vector<sim::Primitive> panes;
