@@ -31,7 +31,16 @@
 # binary and its libraries into <out>/bin (with the git revision they were built from) and runs
 # those, so rebuilding the tree while the benchmark runs changes nothing in it.
 set -euo pipefail
-cd "$(dirname "$0")/.."
+# Bash reads a script while it runs it, so an edit of this file during a run of many hours would
+# change the rest of that run: the run executes a private copy.
+if [[ -z ${STAL3D_PAPER_TABLES_REPO:-} ]]; then
+  repo="$(cd "$(dirname "$0")/.." && pwd)"
+  copy=$(mktemp "${TMPDIR:-/tmp}/paper_tables.XXXXXX")
+  cp "$0" "$copy"
+  STAL3D_PAPER_TABLES_REPO="$repo" exec bash "$copy" "$@"
+fi
+trap 'rm -f "$0"' EXIT
+cd "$STAL3D_PAPER_TABLES_REPO"
 
 tables="1,2,3,4,5,6"
 tasks=""
@@ -94,6 +103,12 @@ else
   scripts/setup.sh --no-build
 fi
 bin="$out/bin/stal3d"
+# A benchmark comes from one build: say so when the archive's runs were made by another.
+archived_revs=$(cat "$archive"/*/*/seed*/REVISION 2>/dev/null | grep -v '^(' | sort -u | tr '\n' ' ' || true)
+if [[ -n $archived_revs && $archived_revs != "$(head -n 1 "$out/bin/REVISION") " ]]; then
+  echo "== note: archived runs come from revision(s) ${archived_revs}and this benchmark runs $(head -n 1 "$out/bin/REVISION");" \
+       "retrained Stage-I rows are checked against the archive (reproduced.txt), new rows are not"
+fi
 export LD_LIBRARY_PATH="$out/bin${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"  # before the build tree's RUNPATH
 
 # task -> source domain, target domain (rain: the KITTI-like target with random rain), ROS range.
@@ -176,7 +191,8 @@ archive_run() {  # task row seed: copy a finished run into the archive (once; at
   mkdir -p "$a.tmp"
   cp "$d/report.json" "$a.tmp/"
   [[ -f $d/metrics.jsonl ]] && gzip -9n -c "$d/metrics.jsonl" > "$a.tmp/metrics.jsonl.gz"
-  [[ -d $d/plots ]] && cp -r "$d/plots" "$a.tmp/"
+  # Curves of the Stage-II runs (their diagnostics); a Stage-I run's are in its step records.
+  [[ -d $d/plots && -d $d/ps_label ]] && cp -r "$d/plots" "$a.tmp/"
   [[ -f $d/shared_from.txt ]] && cp "$d/shared_from.txt" "$a.tmp/"
   cp "$out/bin/REVISION" "$a.tmp/"
   rm -rf "$a"
