@@ -12,12 +12,17 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
-bool inside_box(const std::array<double, 7>& b, double x, double y, double z) {
-  const double dx = x - b[0], dy = y - b[1];
-  const double c = std::cos(b[6]), s = std::sin(b[6]);
-  const double lx = c * dx + s * dy, ly = -s * dx + c * dy;
-  return std::abs(lx) <= b[3] / 2 && std::abs(ly) <= b[4] / 2 && std::abs(z - b[2]) <= b[5] / 2;
-}
+// A labelled box with its heading's cosine and sine, tested against every point of the view.
+struct Box {
+  std::array<double, 7> b;
+  double c, s;
+  explicit Box(const std::array<double, 7>& box) : b(box), c(std::cos(box[6])), s(std::sin(box[6])) {}
+  bool contains(double x, double y, double z) const {
+    const double dx = x - b[0], dy = y - b[1];
+    const double lx = c * dx + s * dy, ly = -s * dx + c * dy;
+    return std::abs(lx) <= b[3] / 2 && std::abs(ly) <= b[4] / 2 && std::abs(z - b[2]) <= b[5] / 2;
+  }
+};
 
 std::int64_t cell_key(double x, double y, double cell) {
   const auto i = static_cast<std::int64_t>(std::floor(x / cell)), j = static_cast<std::int64_t>(std::floor(y / cell));
@@ -50,12 +55,13 @@ void add_realism_frame(RealismStats& s, const float* p, std::int64_t n, const st
     else it->second = std::min(it->second, z);
   }
   ++s.frames;
+  const std::vector<Box> labelled(boxes.begin(), boxes.end());
   for (const std::int64_t i : view) {
     const float x = p[4 * i], y = p[4 * i + 1], z = p[4 * i + 2], v = p[4 * i + 3];
     ++s.points;
     const int bin = std::clamp(static_cast<int>(v * o.intensity_bins), 0, o.intensity_bins - 1);
     ++s.intensity[bin];
-    const bool in_box = std::any_of(boxes.begin(), boxes.end(), [&](const auto& b) { return inside_box(b, x, y, z); });
+    const bool in_box = std::any_of(labelled.begin(), labelled.end(), [&](const Box& b) { return b.contains(x, y, z); });
     const float floor = lowest.at(cell_key(x, y, o.cell));
     const bool ground = !in_box && floor <= o.max_ground_z && z <= floor + o.ground_band;
     if (in_box) {

@@ -1,7 +1,8 @@
 #pragma once
 // One frame's street: a gently sloped, rippled ground plane, a road with lanes, raised sidewalks
-// behind kerbs, building facades with gaps, poles and trees, and the labelled objects (Car,
-// Pedestrian, Cyclist) placed on road and sidewalks without overlapping each other or the clutter.
+// behind kerbs, building facades with gaps, poles and trees, the preset's street clutter and
+// ground materials (street_clutter.h), and the labelled objects (Car, Pedestrian, Cyclist) placed
+// on road and sidewalks without overlapping each other or the clutter.
 
 #include <array>
 #include <cstdint>
