@@ -22,13 +22,15 @@ double required(JsonObject& o, const char* key, double lo, double hi) {
   return o.number_in(key, o.require<double>(key), lo, hi);
 }
 
-// [[range, value], ...] with increasing ranges and values in [0, hi].
-RangeCurve read_curve(JsonObject& r, const char* key, double hi) {
-  RangeCurve c;
+// [[x, value], ...] with increasing x >= 0 and values in [0, hi]; `x` names the variable
+// ("range m", "beam index") in the errors.
+PiecewiseLinear read_curve(JsonObject& r, const char* key, double hi, const char* x = "range m") {
+  PiecewiseLinear c;
   for (const auto& pt : r.require<std::vector<std::vector<double>>>(key)) {
     TORCH_CHECK(pt.size() == 2 && pt[0] >= 0 && pt[1] >= 0 && pt[1] <= hi, r.where(key),
-                ": expected [range m, value in [0, ", hi, "]] pairs");
-    TORCH_CHECK(c.points.empty() || pt[0] > c.points.back()[0], r.where(key), ": expected increasing ranges");
+                ": expected [", x, ", value in [0, ", hi, "]] pairs");
+    TORCH_CHECK(c.points.empty() || pt[0] > c.points.back()[0], r.where(key), ": expected increasing ", x,
+                " values");
     c.points.push_back({pt[0], pt[1]});
   }
   return c;
@@ -65,6 +67,7 @@ void read_sensor(JsonObject r, SensorOptions& s) {
   s.intensity_noise = r.number_in("intensity_noise", s.intensity_noise, 0, 1);
   s.incidence_weight = r.number_in("incidence_weight", s.incidence_weight, 0, 1);
   if (r.has("intensity_range")) s.intensity_range = read_curve(r, "intensity_range", 1);
+  if (r.has("beam_dropout")) s.beam_dropout = read_curve(r, "beam_dropout", 1, "beam index");
   if (r.has("ray_drop")) read_ray_drop(r.object("ray_drop"), s.ray_drop);
   r.finish();
 }
@@ -139,13 +142,13 @@ void read_fog(JsonObject r, FogOptions& o) {
 
 }  // namespace
 
-double RangeCurve::at(double range) const {
+double PiecewiseLinear::at(double x) const {
   const auto& c = points;
-  if (range <= c.front()[0]) return c.front()[1];
-  if (range >= c.back()[0]) return c.back()[1];
+  if (x <= c.front()[0]) return c.front()[1];
+  if (x >= c.back()[0]) return c.back()[1];
   size_t k = 1;
-  while (c[k][0] < range) ++k;
-  const double w = (range - c[k - 1][0]) / (c[k][0] - c[k - 1][0]);
+  while (c[k][0] < x) ++k;
+  const double w = (x - c[k - 1][0]) / (c[k][0] - c[k - 1][0]);
   return c[k - 1][1] + w * (c[k][1] - c[k - 1][1]);
 }
 

@@ -14,12 +14,12 @@ struct BeamBlock {
   double bottom_deg = 0;  // elevation of the last beam (inclusive)
 };
 
-// A piecewise-linear function of range: (range m, value) points, linear between them, flat
-// outside; empty means "no effect" (the caller's neutral value).
-struct RangeCurve {
+// A piecewise-linear function (of range, or of the beam index): (x, value) points, linear between
+// them, flat outside; empty means "no effect" (the caller's neutral value).
+struct PiecewiseLinear {
   std::vector<std::array<double, 2>> points;
   bool empty() const { return points.empty(); }
-  double at(double range) const;
+  double at(double x) const;
 };
 
 // Returns lost beyond the plain dropout (on top of it, independently): dark surfaces (the
@@ -28,7 +28,7 @@ struct RangeCurve {
 struct RayDropOptions {
   double dark_below = 0;
   double dark_probability = 0;
-  RangeCurve range_curve;
+  PiecewiseLinear range_curve;
 };
 double ray_drop_probability(const RayDropOptions& o, double reflectivity, double range);
 
@@ -47,7 +47,10 @@ struct SensorOptions {
   // report a compressed reflectivity that depends weakly on the incidence; f (default 1) is the
   // fall with range (the HDL-64E's KITTI intensities drop towards 0 beyond ~40 m).
   double incidence_weight = 0.3;
-  RangeCurve intensity_range;
+  PiecewiseLinear intensity_range;
+  // Drop probability by beam index (0 = the highest beam), on top of the dropout: real spinning
+  // LiDARs lose more returns on some beams than on others.
+  PiecewiseLinear beam_dropout;
   RayDropOptions ray_drop;
   // Elevations in degrees, beam 0 first (the highest).
   std::vector<double> elevations_deg() const;

@@ -141,6 +141,29 @@ TEST(SimClutter, RayDropFollowsItsCurve) {
   }
 }
 
+TEST(SimClutter, BeamDropoutFollowsItsCurveOverTheBeams) {
+  sim::SensorOptions sensor = preset("kitti_like").sensor;
+  sensor.dropout = 0, sensor.range_noise = 0, sensor.min_power = 0;
+  sensor.beam_dropout.points = {{0, 0.0}, {3, 0.6}};  // beam b loses 20 b % of its returns
+  sim::CastResult cast;
+  cast.beams = 4, cast.azimuth_steps = 20000, cast.elevation_rad = {0.02f, 0.0f, -0.02f, -0.04f};
+  cast.hits.assign(static_cast<size_t>(cast.beams) * cast.azimuth_steps, sim::RayHit{10, 0.5f, 1.0f, sim::kHitStatic});
+  std::mt19937_64 rng(4);
+  const auto pc = sim::returns_from_hits(cast, {0, 0, 0}, sensor, {}, {}, {}, rng);
+  std::vector<int> kept(cast.beams, 0);
+  for (size_t i = 0; i < pc.size(); ++i) {
+    const double e = std::atan2(pc.xyzi[4 * i + 2], std::hypot(pc.xyzi[4 * i], pc.xyzi[4 * i + 1]));
+    int beam = 0;
+    for (int b = 1; b < cast.beams; ++b)
+      if (std::abs(cast.elevation_rad[b] - e) < std::abs(cast.elevation_rad[beam] - e)) beam = b;
+    ++kept[beam];
+  }
+  for (int b = 0; b < cast.beams; ++b) {
+    const double expected = 1 - 0.2 * b, got = double(kept[b]) / cast.azimuth_steps;
+    EXPECT_NEAR(got, expected, 5 * std::sqrt(expected * (1 - expected) / cast.azimuth_steps) + 1e-3) << "beam " << b;
+  }
+}
+
 TEST(SimClutter, IntensityFallsWithIncidenceAngleAndRange) {
   sim::SensorOptions sensor = preset("kitti_like").sensor;
   sensor.dropout = 0, sensor.range_noise = 0, sensor.min_power = 0, sensor.intensity_noise = 0;
@@ -306,7 +329,7 @@ TEST(SimClutter, BadClutterAndRayDropValuesAreNamed) {
   const std::string classes = R"(, "classes": {"Car": {"per_frame": 1, "length": {"mean": 4, "std": 0.2}, "width": {"mean": 1.8, "std": 0.1}, "height": {"mean": 1.5, "std": 0.1}}}})";
   STAL3D_EXPECT_THROWS_WITH(
       sim::parse_domain_config(head + R"(, "ray_drop": {"range_curve": [[50, 0.1], [40, 0.2]]}})" + classes, "d.json"),
-      "d.json: sensor.ray_drop.range_curve: expected increasing ranges");
+      "d.json: sensor.ray_drop.range_curve: expected increasing range m values");
   STAL3D_EXPECT_THROWS_WITH(
       sim::parse_domain_config(head + R"(, "ray_drop": {"range_curve": [[50, 1.5]]}})" + classes, "d.json"),
       "d.json: sensor.ray_drop.range_curve: expected [range m, value in [0, 1]] pairs");
