@@ -72,16 +72,22 @@ void read_sensor(JsonObject r, SensorOptions& s) {
   r.finish();
 }
 
+// An optional [min, max] pair inside [lo, hi] (min > lo instead when `min_above_lo`).
+void read_interval(JsonObject& r, const char* key, double lo, double hi, bool min_above_lo, const char* unit,
+                   std::array<double, 2>& out) {
+  if (!r.has(key)) return;
+  const auto v = r.require<std::vector<double>>(key);
+  const bool min_ok = v.size() == 2 && (min_above_lo ? v[0] > lo : v[0] >= lo);
+  TORCH_CHECK(min_ok && v[0] <= v[1] && v[1] <= hi, r.where(key), ": expected [min, max]", unit, " with ", lo,
+              min_above_lo ? " < " : " <= ", "min <= max <= ", hi);
+  out = {v[0], v[1]};
+}
+
 void read_clutter(JsonObject r, ClutterOptions& c) {
   c.hedges_per_100m = r.number_in("hedges_per_100m", c.hedges_per_100m, 0, 100);
   c.bushes_per_100m = r.number_in("bushes_per_100m", c.bushes_per_100m, 0, 100);
   c.volumetric_crowns = r.get<bool>("volumetric_crowns", c.volumetric_crowns);
-  if (r.has("foliage_density")) {
-    const auto d = r.require<std::vector<double>>("foliage_density");
-    TORCH_CHECK(d.size() == 2 && d[0] > 0 && d[0] <= d[1] && d[1] <= 100, r.where("foliage_density"),
-                ": expected [min, max] extinction in 1/m with 0 < min <= max <= 100");
-    c.foliage_density = {d[0], d[1]};
-  }
+  read_interval(r, "foliage_density", 0, 100, true, " extinction in 1/m", c.foliage_density);
   c.fences_per_100m = r.number_in("fences_per_100m", c.fences_per_100m, 0, 100);
   c.bins_per_100m = r.number_in("bins_per_100m", c.bins_per_100m, 0, 100);
   c.signs_per_100m = r.number_in("signs_per_100m", c.signs_per_100m, 0, 100);
@@ -104,12 +110,7 @@ void read_scene(JsonObject r, SceneOptions& s) {
   s.ground_roughness = r.number_in("ground_roughness", s.ground_roughness, 0, 0.2);
   s.extent = r.number_in("extent", s.extent, 10, 300);
   s.ground_patch = r.number_in("ground_patch", s.ground_patch, 0, 100);
-  if (r.has("ground_reflectivity")) {
-    const auto g = r.require<std::vector<double>>("ground_reflectivity");
-    TORCH_CHECK(g.size() == 2 && g[0] >= 0 && g[0] <= g[1] && g[1] <= 1, r.where("ground_reflectivity"),
-                ": expected [min, max] with 0 <= min <= max <= 1");
-    s.ground_reflectivity = {g[0], g[1]};
-  }
+  read_interval(r, "ground_reflectivity", 0, 1, false, "", s.ground_reflectivity);
   if (r.has("clutter")) read_clutter(r.object("clutter"), s.clutter);
   r.finish();
   TORCH_CHECK(s.ego_lane < s.lanes, r.where("ego_lane"), ": expected < lanes");
