@@ -25,6 +25,8 @@
 #            thresholds, which run by default right after Table 3's: the issue asks for both rules),
 #            --quick (tiny data and schedules into output/paper_quick: a smoke run of the script)
 #            --refreeze (take the current build's binaries instead of the frozen ones, below)
+#            --rows r1,r2 (only these rows, in the script's order, and the Stage-I rows they start
+#            from: a way to run a chosen comparison first; e.g. --rows src_cls_sf_iou__tgt_cls_sf_iou)
 # Environment: STAL3D_PAPER_OUT (output/paper), STAL3D_PAPER_DATA (data/paper).
 #
 # Every run of a benchmark uses the same build: at the first start the script copies the stal3d
@@ -51,6 +53,7 @@ fixed=1
 report_only=0
 quick=0
 refreeze=0
+rows=""
 while (($#)); do
   case "$1" in
     --tables) tables="$2"; shift ;;
@@ -63,8 +66,9 @@ while (($#)); do
     --report-only) report_only=1 ;;
     --quick) quick=1 ;;
     --refreeze) refreeze=1 ;;
+    --rows) rows="$2"; shift ;;
     *) echo "usage: scripts/paper_tables.sh [--tables 1,2,3,4,5,6] [--tasks t1,t2] [--seeds N] [--jobs J] [--threads T]" \
-            "[--fixed-thresholds] [--report-only] [--quick]" >&2; exit 2 ;;
+            "[--fixed-thresholds] [--rows r1,r2] [--report-only] [--quick] [--refreeze]" >&2; exit 2 ;;
   esac
   shift
 done
@@ -309,6 +313,22 @@ if want 1; then
   for t in waymo_to_lyft waymo_to_nuscenes nuscenes_to_kitti lyft_to_kitti; do short_rows "$t"; done
 fi
 if want 2; then short_rows lyft_to_kitti_rain; fi
+if [[ -n $rows ]]; then  # keep the chosen rows and the Stage-I runs they start from
+  kept=() inits=" "
+  for j in "${joblist[@]}"; do
+    read -r t row _ init seed _ <<< "$j"
+    if [[ ",$rows," == *",$row,"* ]]; then
+      kept+=("$j")
+      [[ $init != - ]] && inits+="$t/$init/$seed "
+    fi
+  done
+  ((${#kept[@]} > 0)) || { echo "paper_tables: --rows $rows matches no row of the chosen tables, tasks and seeds" >&2; exit 2; }
+  for j in "${joblist[@]}"; do
+    read -r t row _ init seed _ <<< "$j"
+    [[ $inits == *" $t/$row/$seed "* && ",$rows," != *",$row,"* ]] && kept=("$j" "${kept[@]}")
+  done
+  joblist=("${kept[@]}")
+fi
 
 # ---------------------------------------------------------------------------------------------
 run_one() {  # task row config init seed [fixed]
