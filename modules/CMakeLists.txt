@@ -32,4 +32,5 @@ stal3d_add_layer(stal3d_nn EXPORT_NAME nn
     adversarial/regressor_alignment.cpp
     adversarial/adversarial_alignment.cpp
     norm/domain_batch_norm.cpp
+    pfe/stack_sa_module.cpp
   PUBLIC stal3d_ops torch)

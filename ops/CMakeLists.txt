@@ -21,7 +21,14 @@ add_library(stal3d_ops SHARED
   autograd/batch_norm_relu_autograd.cpp
   grad_reverse.cpp
   cpu/grad_reverse_kernel.cpp
-  autograd/grad_reverse_autograd.cpp)
+  autograd/grad_reverse_autograd.cpp
+  point_sampling.cpp
+  cpu/point_sampling_kernel.cpp
+  ball_query.cpp
+  cpu/ball_query_kernel.cpp
+  group_points.cpp
+  cpu/group_points_kernel.cpp
+  autograd/group_points_autograd.cpp)
 add_library(stal3d::ops ALIAS stal3d_ops)
 set_target_properties(stal3d_ops PROPERTIES EXPORT_NAME ops VERSION ${PROJECT_VERSION}
                                             SOVERSION ${PROJECT_VERSION_MAJOR})

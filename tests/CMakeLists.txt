@@ -23,6 +23,7 @@ stal3d_add_test_suite(stal3d_tests
   ops/test_voxelize.cpp
   ops/test_points_in_boxes.cpp
   ops/test_batch_norm_relu.cpp
+  ops/test_point_ops.cpp
   data/test_kitti_io.cpp
   sparse/test_sparse_conv.cpp
   sparse/test_sparse_modules.cpp
@@ -32,6 +33,7 @@ stal3d_add_test_suite(stal3d_tests
   modules/test_loss_composer.cpp
   modules/test_precision.cpp
   modules/test_roi_head.cpp
+  modules/test_stack_sa_module.cpp
   trainers/test_one_cycle.cpp
   config/test_model_config.cpp
   config/test_experiment_config.cpp)

@@ -77,6 +77,29 @@ void bench_html(sb::Report& report, const std::string& frame) {
 
 }  // namespace
 
+// PV-RCNN's keypoint sampling and its raw-point set abstraction on the real frame: 16,384 points of
+// the detection range, 2,048 keypoints, balls of 0.8 m with 16 neighbours (pv_rcnn.yaml's raw_points
+// layer). OpenPCDet and mmcv have these ops for CUDA only, so there is no CPU peer to run beside them.
+void bench_point_ops(sb::Report& report, const std::string& frame) {
+  const at::Tensor points = stal3d::io::load_points_bin(frame, 4);
+  const at::Tensor x = points.select(1, 0), y = points.select(1, 1);
+  const at::Tensor in_range = points.index({(x >= 0) & (x < 70.4) & (y.abs() < 40)});
+  TORCH_CHECK(in_range.size(0) >= 16384, "bench points: ", frame, " has only ", in_range.size(0),
+              " points in the detection range, 16384 needed");
+  const at::Tensor xyz = in_range.narrow(0, 0, 16384).narrow(1, 0, 3).contiguous();
+  const at::Tensor batch = xyz.unsqueeze(0);
+  const double fps = sb::median_ms([&] { stal3d::ops::furthest_point_sample(batch, 2048); }, 11, 2);
+  const at::Tensor keypoints = xyz.index_select(0, stal3d::ops::furthest_point_sample(batch, 2048)[0]);
+  const at::Tensor n = at::tensor({int64_t{16384}}), m = at::tensor({int64_t{2048}});
+  const double bq = sb::median_ms([&] { stal3d::ops::ball_query(xyz, n, keypoints, m, 0.8, 16); }, 11, 2);
+  const at::Tensor idx = stal3d::ops::ball_query(xyz, n, keypoints, m, 0.8, 16);
+  const at::Tensor features = at::randn({16384, 32});
+  const double group = sb::median_ms([&] { stal3d::ops::group_points(features, idx); }, 11, 2);
+  report.add("furthest_point_sample_16384_to_2048", fps, "ms", 30);
+  report.add("ball_query_2048_of_16384_r0.8_n16", bq, "ms", 20);
+  report.add("group_points_2048x16_c32", group, "ms", 2);
+}
+
 int main(int argc, char** argv) {
   stal3d::RuntimeOptions runtime = stal3d::runtime_options_from_env();
   std::string json_path, frame = "../shared/data/real/kitti_object/training/velodyne/000000.bin";
@@ -85,7 +108,7 @@ int main(int argc, char** argv) {
   app.add_option("--threads", runtime.num_threads, "threads (0 = all cores)");
   app.add_option("--json", json_path, "also write the figures to this JSON file");
   app.add_option("--frame", frame, "KITTI velodyne frame for the voxelization figures");
-  app.add_option("--only", only, "run only the group with this name (voxelize, iou, nms, sparse, eval, sim, detector, data, dist, html, memory)");
+  app.add_option("--only", only, "run only the group with this name (voxelize, iou, nms, points, sparse, eval, sim, detector, data, dist, html, memory)");
   CLI11_PARSE(app, argc, argv);
   try {
     stal3d::init_runtime(runtime);
@@ -95,6 +118,7 @@ int main(int argc, char** argv) {
     if (only.empty() || only == "voxelize") bench_voxelize(report, frame);
     if (only.empty() || only == "iou") bench_iou(report);
     if (only.empty() || only == "nms") bench_nms(report);
+    if (only.empty() || only == "points") bench_point_ops(report, frame);
     if (only.empty() || only == "sparse") sb::bench_sparse_conv(report, frame);
     if (only.empty() || only == "eval") sb::bench_eval(report);
     if (only.empty() || only == "detector") sb::bench_detector(report, frame);

@@ -48,6 +48,22 @@ theirs = torch.autograd.grad(ref, (f, w, bias), g)
 for o, t in zip(ours, theirs):
     assert torch.allclose(o, t, atol=1e-9), (o - t).abs().max()
 
+# Point ops (PointNet++ set abstraction): FPS and ball query against torch.cdist, grouping by
+# torch.autograd.gradcheck.
+cloud = torch.randn(1, 200, 3, dtype=torch.float64)
+picks = ops.furthest_point_sample(cloud, 20)[0]
+d2 = torch.cdist(cloud[0], cloud[0]) ** 2
+for k in range(1, 20):
+    nearest = d2[:, picks[:k]].min(1).values
+    assert picks[k].item() == int(nearest.argmax()), (k, picks)
+centres = cloud[0, :7] + 0.05
+idx = ops.ball_query(cloud[0], torch.tensor([200]), centres, torch.tensor([7]), 0.8, 5)
+for j in range(7):
+    inside = (torch.cdist(centres[j:j + 1], cloud[0])[0] < 0.8).nonzero().flatten()[:5].tolist()
+    assert idx[j, :len(inside)].tolist() == inside, (j, idx[j], inside)
+feat = torch.randn(200, 4, dtype=torch.float64, requires_grad=True)
+assert torch.autograd.gradcheck(lambda t: ops.group_points(t, idx), (feat,))
+
 try:
     ops.boxes_iou_bev(torch.zeros(3), b)
 except RuntimeError as e:
