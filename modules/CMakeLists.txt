@@ -33,4 +33,6 @@ stal3d_add_layer(stal3d_nn EXPORT_NAME nn
     adversarial/adversarial_alignment.cpp
     norm/domain_batch_norm.cpp
     pfe/stack_sa_module.cpp
+    pfe/keypoints.cpp
+    pfe/voxel_set_abstraction.cpp
   PUBLIC stal3d_ops torch)

@@ -67,14 +67,21 @@ void VoxelBackBone8xImpl::reset() {
                               false));
 }
 
-SparseTensor VoxelBackBone8xImpl::forward(const SparseTensor& voxels) {
+SparseTensor VoxelBackBone8xImpl::forward(const SparseTensor& voxels) { return forward_multi_scale(voxels).out; }
+
+VoxelBackBone8xFeatures VoxelBackBone8xImpl::forward_multi_scale(const SparseTensor& voxels) {
   TORCH_CHECK(voxels.spatial_shape == options.sparse_shape(), "VoxelBackBone8x: input spatial shape does not match "
               "the configured sparse_shape");
+  VoxelBackBone8xFeatures f;
   SparseTensor x = conv_input->forward(voxels);
+  SparseTensor* outputs[] = {&f.x_conv1, &f.x_conv2, &f.x_conv3, &f.x_conv4};
+  int stage_index = 0;
   for (auto* stage : {&conv1, &conv2, &conv3, &conv4}) {
     for (const auto& block : **stage) x = block->as<SparseBlock>()->forward(x);
+    *outputs[stage_index++] = x;
   }
-  return conv_out->forward(x);
+  f.out = conv_out->forward(x);
+  return f;
 }
 
 std::vector<int64_t> VoxelBackBone8xImpl::output_shape() const {

@@ -44,6 +44,12 @@ struct VoxelBackBone8xOptions {
   TORCH_ARG(int64_t, last_pad) = 0;
 };
 
+// Every stage's output, for heads that read the multi-scale voxel features (PV-RCNN's voxel set
+// abstraction reads x_conv1..x_conv4 at strides 1, 2, 4, 8).
+struct VoxelBackBone8xFeatures {
+  SparseTensor x_conv1, x_conv2, x_conv3, x_conv4, out;
+};
+
 //   VoxelBackBone8x net(VoxelBackBone8xOptions(4, {41, 1600, 1408}));
 //   SparseTensor out = net->forward(SparseTensor::from_unsorted(features, coords, {41, 1600, 1408}, 1));
 class VoxelBackBone8xImpl : public torch::nn::Cloneable<VoxelBackBone8xImpl> {
@@ -51,6 +57,7 @@ class VoxelBackBone8xImpl : public torch::nn::Cloneable<VoxelBackBone8xImpl> {
   explicit VoxelBackBone8xImpl(VoxelBackBone8xOptions options) : options(std::move(options)) { reset(); }
   void reset() override;
   SparseTensor forward(const SparseTensor& voxels);
+  VoxelBackBone8xFeatures forward_multi_scale(const SparseTensor& voxels);
 
   // Output spatial shape (D', H', W') for the configured input shape.
   std::vector<int64_t> output_shape() const;
