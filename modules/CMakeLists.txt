@@ -35,4 +35,5 @@ stal3d_add_layer(stal3d_nn EXPORT_NAME nn
     pfe/stack_sa_module.cpp
     pfe/keypoints.cpp
     pfe/voxel_set_abstraction.cpp
+    pfe/point_head_simple.cpp
   PUBLIC stal3d_ops torch)
