@@ -20,7 +20,9 @@ stal3d_add_layer(stal3d_nn EXPORT_NAME nn
     roi_heads/proposal_layer.cpp
     roi_heads/roi_grid_pool.cpp
     roi_heads/roi_sampler.cpp
+    roi_heads/fc_layers.cpp
     roi_heads/second_head.cpp
+    roi_heads/pvrcnn_head.cpp
     detectors/post_processing.cpp
     common/precision.cpp
     detectors/second_iou.cpp
