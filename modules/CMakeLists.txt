@@ -15,6 +15,7 @@ stal3d_add_layer(stal3d_nn EXPORT_NAME nn
     losses/losses.cpp
     losses/loss_terms.cpp
     losses/loss_composer.cpp
+    losses/corner_loss.cpp
     dense_heads/target_assigner.cpp
     dense_heads/anchor_head_loss.cpp
     roi_heads/proposal_layer.cpp
@@ -23,6 +24,7 @@ stal3d_add_layer(stal3d_nn EXPORT_NAME nn
     roi_heads/fc_layers.cpp
     roi_heads/second_head.cpp
     roi_heads/pvrcnn_head.cpp
+    roi_heads/pvrcnn_head_loss.cpp
     detectors/post_processing.cpp
     common/precision.cpp
     detectors/second_iou.cpp

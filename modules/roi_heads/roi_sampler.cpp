@@ -29,6 +29,7 @@ SampledRois sample_rois(const Proposals& p, const at::Tensor& gt_boxes, const at
   out.rois = at::zeros({b, r, 7}, p.rois.options());
   out.roi_labels = at::zeros({b, r}, at::kLong);
   out.iou_targets = at::zeros({b, r}, p.rois.options());
+  out.gt_of_rois = at::zeros({b, r, 7}, p.rois.options());
   out.rows = at::zeros({b, r}, at::kLong);
   out.valid = at::zeros({b, r}, at::kBool);
   const double fg_thresh = std::min(o.reg_fg_thresh, o.cls_fg_thresh);
@@ -37,13 +38,16 @@ SampledRois sample_rois(const Proposals& p, const at::Tensor& gt_boxes, const at
     const at::Tensor rois = p.rois[s].index_select(0, valid_rows);
     const at::Tensor labels = p.roi_labels[s].index_select(0, valid_rows);
     at::Tensor max_iou = at::zeros({rois.size(0)}, rois.options());
+    at::Tensor matched = at::zeros({rois.size(0), 7}, rois.options());
     const at::Tensor gt_rows = (gt_classes[s] != 0).nonzero().squeeze(1);
     if (gt_rows.numel() > 0 && rois.size(0) > 0) {
       const at::Tensor gts = gt_boxes[s].index_select(0, gt_rows).to(rois.scalar_type());
       const at::Tensor gt_ids = gt_classes[s].index_select(0, gt_rows).to(at::kLong);
       const at::Tensor iou = ops::boxes_iou_3d(rois.contiguous(), gts.contiguous());
       const at::Tensor same_class = labels.unsqueeze(1) == gt_ids.unsqueeze(0);
-      max_iou = std::get<0>(at::where(same_class, iou, at::zeros_like(iou)).max(1));
+      const auto best = at::where(same_class, iou, at::zeros_like(iou)).max(1);
+      max_iou = std::get<0>(best);
+      matched = gts.index_select(0, std::get<1>(best));
     }
     const at::Tensor fg = (max_iou >= fg_thresh).nonzero().squeeze(1);
     const at::Tensor hard = ((max_iou < fg_thresh) & (max_iou >= o.cls_bg_thresh_lo)).nonzero().squeeze(1);
@@ -69,6 +73,7 @@ SampledRois sample_rois(const Proposals& p, const at::Tensor& gt_boxes, const at
     out.rois[s].narrow(0, 0, n).copy_(rois.index_select(0, sel));
     out.roi_labels[s].narrow(0, 0, n).copy_(labels.index_select(0, sel));
     out.iou_targets[s].narrow(0, 0, n).copy_(max_iou.index_select(0, sel));
+    out.gt_of_rois[s].narrow(0, 0, n).copy_(matched.index_select(0, sel));
     out.rows[s].narrow(0, 0, n).copy_(valid_rows.index_select(0, sel));
     out.valid[s].narrow(0, 0, n).fill_(true);
   }

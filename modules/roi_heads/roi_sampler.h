@@ -26,6 +26,7 @@ struct SampledRois {
   at::Tensor rois;        // [B, R, 7]
   at::Tensor roi_labels;  // [B, R]
   at::Tensor iou_targets; // [B, R] raw 3-D IoU with the best GT of the ROI's class
+  at::Tensor gt_of_rois;  // [B, R, 7] that GT, for box refinement (meaningless where the IoU is 0)
   at::Tensor rows;        // [B, R] index of the ROI in the proposals
   at::Tensor valid;       // [B, R] false for a sample without any proposal
 };

@@ -93,6 +93,9 @@ TEST(RoiSampler, ForegroundHardAndEasyBackground) {
   EXPECT_NEAR(s.iou_targets[0].index({rows == 0}).item<double>(), 1.0, 1e-6);
   EXPECT_NEAR(s.iou_targets[0].index({rows == 1})[0].item<double>(), 1.0 / 3.0, 1e-5);
   EXPECT_EQ(s.iou_targets[0].index({rows == 3}).sum().item<double>(), 0.0) << "ignored GT never matches";
+  // The matched GT of the foreground and the hard background is the class-1 GT.
+  EXPECT_TRUE(at::equal(s.gt_of_rois[0].index({rows == 0})[0], gt[0][0]));
+  EXPECT_TRUE(at::equal(s.gt_of_rois[0].index({rows == 1})[0], gt[0][0]));
 }
 
 at::Generator seeded(uint64_t seed) { return at::make_generator<at::CPUGeneratorImpl>(seed); }
