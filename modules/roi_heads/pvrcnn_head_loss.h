@@ -6,7 +6,8 @@
 // Scale filtering (STAL3D's SFM) with two stages of regression: the per-sample code weights that
 // filter the anchor head's size terms filter the refinement residuals the same way, and a sample
 // whose size terms are filtered gets no corner loss, because the corners depend on the box sizes
-// and would supervise them again.
+// and would supervise them again (weigh_refinement_loss). The pseudo-label thresholds read the
+// final score, the refinement stage's confidence, as they read SECOND-IoU's rescored one.
 
 #include <ATen/core/Tensor.h>
 
@@ -21,7 +22,6 @@ struct PVRCNNLossOptions {
   double reg_fg_thresh = 0.55;  // RoIs above this IoU are regressed
   double cls_fg_thresh = 0.75;  // confidence label 1 above, 0 below cls_bg_thresh, linear between
   double cls_bg_thresh = 0.25;
-  double cls_weight = 1.0, reg_weight = 1.0, corner_weight = 1.0;
   double reg_beta = 1.0 / 9.0;  // smooth-L1 of the residuals (OpenPCDet's WeightedSmoothL1Loss default)
 };
 
@@ -36,14 +36,22 @@ at::Tensor decode_refinement(const at::Tensor& residuals, const at::Tensor& rois
 // The confidence label of RoIs with IoU `ious`: 1 above fg, 0 below bg, (iou - bg) / (fg - bg) between.
 at::Tensor roi_iou_labels(const at::Tensor& ious, double fg, double bg);
 
+// The head's terms before any weight, per sample, as the detector interface hands loss terms to
+// the loss composer: each such that the batch's term is the sum over its samples.
 struct PVRCNNLoss {
-  // Each [B]: the share of the batch's loss that each sample's RoIs carry (the batch's loss is the
-  // sum), already weighted by cls_weight, reg_weight and corner_weight.
-  at::Tensor cls, reg, corner;
+  at::Tensor cls;     // [B] BCE of the confidence, averaged over the batch's valid RoIs
+  at::Tensor reg;     // [B, 7] smooth-L1 per residual component, over the RoIs above reg_fg_thresh
+  at::Tensor corner;  // [B] corner loss of the refined boxes, over the same RoIs
 };
 
-// code_weights [B, 7]: per-sample weights of the residual terms (all 1 without SFM).
-PVRCNNLoss pvrcnn_head_loss(const PVRCNNHeadOutput& out, const SampledRois& sampled, const at::Tensor& code_weights,
+PVRCNNLoss pvrcnn_head_loss(const PVRCNNHeadOutput& out, const SampledRois& sampled,
                             const PVRCNNLossOptions& options = {});
+
+// The weighted per-sample total: cls_weight * cls + reg_weight * (reg . code_weights) +
+// corner_weight * corner, where a sample whose size terms (dx, dy, dz) are filtered out (a zero
+// code weight among them) gets no corner term. code_weights [B, 7]: per-sample weights of the
+// residual components (all 1 without SFM). Returns [B].
+at::Tensor weigh_refinement_loss(const PVRCNNLoss& loss, const at::Tensor& code_weights, double cls_weight = 1.0,
+                                 double reg_weight = 1.0, double corner_weight = 1.0);
 
 }  // namespace stal3d::nn

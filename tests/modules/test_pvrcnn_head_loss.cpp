@@ -80,29 +80,28 @@ TEST(PVRCNNHeadLoss, ExactResidualsCostNothingAndSharesSumToTheBatchLoss) {
   PVRCNNHeadOutput out;
   out.box_residuals = refinement_targets(s.rois, s.gt_of_rois);
   out.cls_logits = at::zeros({2, 2, 1}, at::kDouble);
-  const at::Tensor ones = at::ones({2, 7}, at::kDouble);
-  const PVRCNNLoss exact = pvrcnn_head_loss(out, s, ones);
-  EXPECT_NEAR(exact.reg.sum().item<double>(), 0.0, 1e-12);
+  const PVRCNNLoss exact = pvrcnn_head_loss(out, s);
+  EXPECT_NEAR(exact.reg.abs().sum().item<double>(), 0.0, 1e-12);
   EXPECT_NEAR(exact.corner.sum().item<double>(), 0.0, 1e-12);
   // Zero logits: BCE = log 2 per valid RoI whatever the label, averaged over the 3 valid RoIs.
   EXPECT_NEAR(exact.cls.sum().item<double>(), std::log(2.0), 1e-12);
   EXPECT_NEAR(exact.cls[0].item<double>(), 2 * std::log(2.0) / 3, 1e-12);
   // Residuals off by 1 on every term: the two RoIs above 0.55 (one per sample) each cost
-  // 7 * (1 - beta / 2); the normaliser is their count.
+  // 1 - beta / 2 per component; the normaliser is their count.
   out.box_residuals = out.box_residuals + 1;
-  const PVRCNNLoss off = pvrcnn_head_loss(out, s, ones);
-  const double per_roi = 7 * (1 - 0.5 / 9.0);
-  EXPECT_NEAR(off.reg[0].item<double>(), per_roi / 2, 1e-9);
-  EXPECT_NEAR(off.reg[1].item<double>(), per_roi / 2, 1e-9);
-  EXPECT_GT(off.corner.sum().item<double>(), 0.0);
-  // SFM on sample 1: its size terms weigh 0 and it gets no corner loss.
-  at::Tensor sfm = ones.clone();
+  const PVRCNNLoss off = pvrcnn_head_loss(out, s);
+  const double per_term = (1 - 0.5 / 9.0) / 2;
+  EXPECT_TRUE(at::allclose(off.reg, at::full({2, 7}, per_term, at::kDouble), 1e-9, 1e-9));
+  EXPECT_GT(off.corner[0].item<double>(), 0.0);
+  EXPECT_GT(off.corner[1].item<double>(), 0.0);
+  // SFM on sample 1: its size terms weigh 0 and it gets no corner term; sample 0 keeps both.
+  at::Tensor sfm = at::ones({2, 7}, at::kDouble);
   sfm[1].narrow(0, 3, 3).zero_();
-  const PVRCNNLoss filtered = pvrcnn_head_loss(out, s, sfm);
-  EXPECT_NEAR(filtered.reg[1].item<double>(), 4 * (1 - 0.5 / 9.0) / 2, 1e-9);
-  EXPECT_NEAR(filtered.corner[1].item<double>(), 0.0, 1e-12);
-  EXPECT_NEAR(filtered.corner[0].item<double>(), off.corner[0].item<double>(), 1e-12);
-  STAL3D_EXPECT_THROWS_WITH(pvrcnn_head_loss(out, s, at::ones({2, 6}, at::kDouble)), "code_weights must be [2, 7]");
+  const at::Tensor total = weigh_refinement_loss(off, sfm, 1.0, 2.0, 0.5);
+  EXPECT_NEAR(total[0].item<double>(),
+              off.cls[0].item<double>() + 2.0 * 7 * per_term + 0.5 * off.corner[0].item<double>(), 1e-9);
+  EXPECT_NEAR(total[1].item<double>(), off.cls[1].item<double>() + 2.0 * 4 * per_term, 1e-9);
+  STAL3D_EXPECT_THROWS_WITH(weigh_refinement_loss(off, at::ones({2, 6}, at::kDouble)), "code_weights must be [2, 7]");
 }
 
 }  // namespace
