@@ -196,7 +196,8 @@ archive_run() {  # task row seed: copy a finished run into the archive (once; at
   cp "$d/report.json" "$a.tmp/"
   [[ -f $d/metrics.jsonl ]] && gzip -9n -c "$d/metrics.jsonl" > "$a.tmp/metrics.jsonl.gz"
   # Curves of the Stage-II runs (their diagnostics); a Stage-I run's are in its step records.
-  [[ -d $d/plots && -d $d/ps_label ]] && cp -r "$d/plots" "$a.tmp/"
+  # (A Stage-I run may have an empty ps_label folder: the test is for round files.)
+  [[ -d $d/plots ]] && compgen -G "$d/ps_label/round_*.json" > /dev/null && cp -r "$d/plots" "$a.tmp/"
   [[ -f $d/shared_from.txt ]] && cp "$d/shared_from.txt" "$a.tmp/"
   cp "$out/bin/REVISION" "$a.tmp/"
   rm -rf "$a"
