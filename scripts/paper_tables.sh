@@ -200,6 +200,11 @@ archive_run() {  # task row seed: copy a finished run into the archive (once; at
   [[ -d $d/plots ]] && compgen -G "$d/ps_label/round_*.json" > /dev/null && cp -r "$d/plots" "$a.tmp/"
   [[ -f $d/shared_from.txt ]] && cp "$d/shared_from.txt" "$a.tmp/"
   cp "$out/bin/REVISION" "$a.tmp/"
+  # The same build on another CPU trains differently from the first step on (oneDNN and OpenBLAS
+  # pick their kernels by the CPU), so each run also records the machine it ran on.
+  { grep -m1 '^model name' /proc/cpuinfo | sed 's/^model name[[:space:]]*:[[:space:]]*//'
+    echo "cores $(nproc); avx512_bf16 $(grep -qw avx512_bf16 /proc/cpuinfo && echo yes || echo no)"; } \
+    > "$a.tmp/MACHINE" 2>/dev/null || true
   rm -rf "$a"
   mv "$a.tmp" "$a"
 }
