@@ -273,7 +273,9 @@ TEST(SecondIoU, Bf16TrainsFp32WeightsAndHandsOnFp32Outputs) {
     ASSERT_TRUE(gb.defined()) << p.key();
     EXPECT_EQ(gb.scalar_type(), at::kFloat) << p.key();
     // Loose on purpose: each ReLU on the path adds a few per cent (test_precision.cpp says why).
-    if (ga.norm().item<double>() > 1e-6) EXPECT_LT(relative_error(gb, ga), 0.25) << p.key();
+    if (ga.norm().item<double>() > 1e-6) {
+      EXPECT_LT(relative_error(gb, ga), 0.25) << p.key();
+    }
   }
   torch::optim::Adam opt(bf16->parameters(), torch::optim::AdamOptions(1e-3));
   opt.step();

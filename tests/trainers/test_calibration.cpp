@@ -91,7 +91,9 @@ TEST(ScoreAtPrecision, AgreesWithABruteForceSearchOverEveryThreshold) {
     const auto got = trainers::score_at_precision(matches(1, n, d), precision);
     SCOPED_TRACE(trial);
     ASSERT_EQ(got.has_value(), expected.has_value());
-    if (expected) EXPECT_FLOAT_EQ(got->score, *expected);
+    if (expected) {
+      EXPECT_FLOAT_EQ(got->score, *expected);
+    }
   }
 }
 
