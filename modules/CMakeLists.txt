@@ -27,6 +27,7 @@ stal3d_add_layer(stal3d_nn EXPORT_NAME nn
     roi_heads/pvrcnn_head_loss.cpp
     detectors/post_processing.cpp
     common/precision.cpp
+    common/box_frame.cpp
     detectors/second_iou.cpp
     detectors/detector_factory.cpp
     adversarial/gradient_reversal.cpp

@@ -6,6 +6,8 @@
 #include <cmath>
 #include <vector>
 
+#include "stal3d/modules/common/box_frame.h"
+
 namespace stal3d::nn {
 
 at::Tensor box_corners_3d(const at::Tensor& boxes) {
@@ -13,10 +15,7 @@ at::Tensor box_corners_3d(const at::Tensor& boxes) {
   static const std::vector<double> signs{1, 1, -1, 1, -1, -1, -1, -1, -1, -1, 1, -1,
                                         1, 1, 1,  1, -1, 1,  -1, -1, 1,  -1, 1, 1};
   const at::Tensor unit = at::tensor(signs, boxes.options()).view({1, 8, 3}) * 0.5;
-  const at::Tensor local = unit * boxes.narrow(1, 3, 3).unsqueeze(1);  // [N, 8, 3]
-  const at::Tensor c = boxes.select(1, 6).cos().unsqueeze(1), s = boxes.select(1, 6).sin().unsqueeze(1);
-  const at::Tensor x = local.select(2, 0), y = local.select(2, 1);
-  return at::stack({x * c - y * s, x * s + y * c, local.select(2, 2)}, 2) + boxes.narrow(1, 0, 3).unsqueeze(1);
+  return box_local_to_world(unit * boxes.narrow(1, 3, 3).unsqueeze(1), boxes);
 }
 
 at::Tensor corner_loss(const at::Tensor& pred, const at::Tensor& gt) {

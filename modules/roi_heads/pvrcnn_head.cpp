@@ -6,6 +6,7 @@
 #include <torch/nn/modules/conv.h>
 #include <torch/utils.h>
 
+#include "stal3d/modules/common/box_frame.h"
 #include "stal3d/modules/roi_heads/fc_layers.h"
 
 namespace stal3d::nn {
@@ -28,10 +29,7 @@ at::Tensor roi_grid_points(const at::Tensor& rois, int64_t g) {
   const at::Tensor idx = at::stack({mesh[0].flatten(), mesh[1].flatten(), mesh[2].flatten()}, 1);  // [g^3, 3]
   const at::Tensor size = rois.narrow(1, 3, 3).unsqueeze(1);                                    // [N, 1, 3]
   const at::Tensor local = (idx.unsqueeze(0) + 0.5) / static_cast<double>(g) * size - size / 2;  // [N, g^3, 3]
-  const at::Tensor c = rois.select(1, 6).cos().view({-1, 1}), s = rois.select(1, 6).sin().view({-1, 1});
-  const at::Tensor lx = local.select(2, 0), ly = local.select(2, 1);
-  const at::Tensor rotated = at::stack({lx * c - ly * s, lx * s + ly * c, local.select(2, 2)}, 2);
-  return rotated + rois.narrow(1, 0, 3).unsqueeze(1);
+  return box_local_to_world(local, rois);
 }
 
 void PVRCNNHeadImpl::reset() {

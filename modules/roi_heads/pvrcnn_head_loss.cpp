@@ -5,17 +5,12 @@
 
 #include <cmath>
 
+#include "stal3d/modules/common/box_frame.h"
 #include "stal3d/modules/dense_heads/box_coder.h"
 #include "stal3d/modules/losses/corner_loss.h"
 
 namespace stal3d::nn {
 namespace {
-
-// (x, y) of v [..., 3+] turned by `angle` [...] about z.
-at::Tensor rotate_xy(const at::Tensor& v, const at::Tensor& angle) {
-  const at::Tensor c = angle.cos(), s = angle.sin(), x = v.select(-1, 0), y = v.select(-1, 1);
-  return at::cat({at::stack({x * c - y * s, x * s + y * c}, -1), v.narrow(-1, 2, v.size(-1) - 2)}, -1);
-}
 
 // The RoI as the anchor of its own frame: its size at the origin with heading 0.
 at::Tensor frame_anchor(const at::Tensor& rois) {
@@ -30,7 +25,7 @@ at::Tensor refinement_targets(const at::Tensor& rois, const at::Tensor& gt) {
               "[..., 7] of the same shape, got ", rois.sizes(), " and ", gt.sizes());
   const at::Tensor heading = rois.select(-1, 6);
   at::Tensor local = at::cat({gt.narrow(-1, 0, 3) - rois.narrow(-1, 0, 3), gt.narrow(-1, 3, 3)}, -1);
-  local = rotate_xy(local, -heading);
+  local = rotate_about_z(local, -heading);
   at::Tensor h = at::remainder(gt.select(-1, 6) - heading, 2 * M_PI);
   const at::Tensor backwards = (h > M_PI / 2) & (h < M_PI * 1.5);
   h = at::where(backwards, at::remainder(h + M_PI, 2 * M_PI), h);
@@ -41,7 +36,7 @@ at::Tensor refinement_targets(const at::Tensor& rois, const at::Tensor& gt) {
 at::Tensor decode_refinement(const at::Tensor& residuals, const at::Tensor& rois) {
   const at::Tensor local = decode_boxes(residuals, frame_anchor(rois));
   const at::Tensor heading = rois.select(-1, 6);
-  const at::Tensor turned = rotate_xy(local.narrow(-1, 0, 6), heading);
+  const at::Tensor turned = rotate_about_z(local.narrow(-1, 0, 6), heading);
   return at::cat({turned.narrow(-1, 0, 3) + rois.narrow(-1, 0, 3), turned.narrow(-1, 3, 3),
                   (local.select(-1, 6) + heading).unsqueeze(-1)},
                  -1);
