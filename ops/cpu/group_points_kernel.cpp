@@ -16,7 +16,8 @@ void check_index(const at::Tensor& idx, int64_t num_points, const char* op) {
   detail::check_shape(idx, op, "idx", 2, -1, -1, "[M, S]");
   TORCH_CHECK(idx.scalar_type() == at::kLong, "stal3d::", op, ": idx must be int64, got ", idx.scalar_type());
   if (idx.numel() == 0) return;
-  const int64_t lo = idx.min().item<int64_t>(), hi = idx.max().item<int64_t>();
+  const auto range = at::aminmax(idx);  // one pass over the indices
+  const int64_t lo = std::get<0>(range).item<int64_t>(), hi = std::get<1>(range).item<int64_t>();
   TORCH_CHECK(lo >= -1 && hi < num_points, "stal3d::", op, ": idx must lie in [-1, ", num_points,
               ") (a row of features or -1 for an empty slot), got values in [", lo, ", ", hi, "]");
 }
