@@ -28,7 +28,9 @@ stal3d_add_layer(stal3d_nn EXPORT_NAME nn
     detectors/post_processing.cpp
     common/precision.cpp
     common/box_frame.cpp
+    detectors/anchor_trunk.cpp
     detectors/second_iou.cpp
+    detectors/pv_rcnn.cpp
     detectors/detector_factory.cpp
     adversarial/gradient_reversal.cpp
     adversarial/domain_classifier.cpp

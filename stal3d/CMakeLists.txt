@@ -95,6 +95,7 @@ stal3d_add_layer(stal3d_sim EXPORT_NAME sim
 stal3d_add_layer(stal3d_config EXPORT_NAME config
   SOURCES
     config/model_config.cpp
+    config/pv_rcnn_config.cpp
     config/adversarial_config.cpp
     config/config_loader.cpp
     config/experiment_config.cpp

@@ -38,6 +38,7 @@ stal3d_add_test_suite(stal3d_tests
   modules/test_point_head_simple.cpp
   modules/test_pvrcnn_head.cpp
   modules/test_pvrcnn_head_loss.cpp
+  modules/test_pv_rcnn.cpp
   trainers/test_one_cycle.cpp
   config/test_model_config.cpp
   config/test_experiment_config.cpp)

@@ -19,6 +19,8 @@
 
 namespace stal3d::nn {
 
+struct AnchorTrunk;
+
 struct SecondIoUOptions {
   SecondIoUOptions(int64_t point_features, std::vector<double> voxel_size, std::vector<double> point_cloud_range,
                    std::vector<AnchorClassConfig> classes)
@@ -72,6 +74,7 @@ class SecondIoUImpl : public DetectorImpl {
 
  private:
   void reset();
+  AnchorTrunk trunk() const;
 };
 TORCH_MODULE(SecondIoU);
 

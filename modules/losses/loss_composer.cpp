@@ -6,6 +6,8 @@
 #include <cmath>
 #include <vector>
 
+#include "stal3d/modules/roi_heads/pvrcnn_head_loss.h"
+
 namespace stal3d::nn {
 namespace {
 
@@ -21,6 +23,17 @@ void validate(const DetectionLossWeights& w) {
   check_weight(w.dir, "dir_weight");
   check_weight(w.iou, "iou_loss_weight");
   for (double c : w.code) check_weight(c, "code_weights");
+  check_weight(w.point_cls, "point_cls_weight");
+  check_weight(w.refine_reg, "rcnn_reg_weight");
+  check_weight(w.refine_corner, "rcnn_corner_weight");
+  for (double c : w.refine_code) check_weight(c, "rcnn_code_weights");
+}
+
+at::Tensor WeightedLosses::total() const {
+  at::Tensor sum = cls + loc + dir + iou;
+  if (point.defined()) sum = sum + point;
+  if (refine.defined()) sum = sum + refine;
+  return sum;
 }
 
 LossComposer::LossComposer(DetectionLossWeights detection, DomainLossWeights source, DomainLossWeights target)
@@ -39,6 +52,18 @@ WeightedLosses LossComposer::weigh(const DomainLossTerms& t, bool target) const 
   out.loc = (t.loc * code_weights).sum() * (w.loc * d.box * d.weight);
   out.dir = t.dir * (w.dir * d.box * d.weight);
   out.iou = t.iou * (w.iou * d.iou * d.weight);
+  if (t.point_cls.defined()) out.point = t.point_cls * ((d.cls_on ? w.point_cls : 0.0) * d.cls * d.weight);
+  if (t.refine_loc.defined()) {
+    TORCH_CHECK(t.refine_corner.defined(), "LossComposer: refine_loc without refine_corner");
+    std::vector<double> refine_code(7);
+    for (size_t i = 0; i < 7; ++i) refine_code[i] = w.refine_code[i] * d.code_mask[i];
+    PVRCNNLoss refine;
+    refine.cls = at::zeros({1}, t.refine_loc.options());
+    refine.reg = t.refine_loc.view({1, 7});
+    refine.corner = t.refine_corner.view({1});
+    const at::Tensor mask = at::tensor(refine_code, at::kDouble).to(t.refine_loc.scalar_type()).view({1, 7});
+    out.refine = weigh_refinement_loss(refine, mask, 0.0, w.refine_reg, w.refine_corner).squeeze(0) * (d.box * d.weight);
+  }
   return out;
 }
 

@@ -22,14 +22,21 @@ using CodeWeights = std::array<double, 7>;
 // The Scale Filtering Module's regression mask: the size components (dx, dy, dz) off.
 inline CodeWeights scale_filtered_code_weights() { return {1, 1, 1, 0, 0, 0, 1}; }
 
-// The detection terms' weights (the model config's loss block).
+// The detection terms' weights (the model config's loss block). PV-RCNN's IoU-guided confidence
+// is weighed by `iou` (rcnn_cls_weight), its keypoint segmentation by `point_cls`, its refinement
+// residuals by `refine_reg` times `refine_code` and its corner loss by `refine_corner`.
 struct DetectionLossWeights {
   double cls = 1.0, loc = 2.0, dir = 0.2, iou = 1.0;
   CodeWeights code{1, 1, 1, 1, 1, 1, 1};
+  double point_cls = 1.0, refine_reg = 1.0, refine_corner = 1.0;
+  CodeWeights refine_code{1, 1, 1, 1, 1, 1, 1};
 };
 
 // How one domain's terms enter the loss: an overall weight, the separate weights of the class,
 // box (loc + dir) and IoU terms, and the SFM switches (classification on, regression mask).
+// A detector's further terms follow the same switches: keypoint segmentation is classification
+// (cls, cls_on), box refinement is box regression (box, code_mask, and no corner loss where the
+// mask filters a size component: weigh_refinement_loss).
 struct DomainLossWeights {
   double weight = 1.0;
   double cls = 1.0, box = 1.0, iou = 1.0;
@@ -39,7 +46,8 @@ struct DomainLossWeights {
 
 struct WeightedLosses {
   at::Tensor cls, loc, dir, iou;  // scalars, as they enter the sum
-  at::Tensor total() const { return cls + loc + dir + iou; }
+  at::Tensor point, refine;       // PV-RCNN's keypoint and refinement terms; undefined for others
+  at::Tensor total() const;
 };
 
 class LossComposer {

@@ -86,7 +86,7 @@ at::Tensor PointHeadSimpleImpl::assign_targets(const at::Tensor& point_coords, c
   return labels;
 }
 
-at::Tensor PointHeadSimpleImpl::loss(const at::Tensor& logits, const at::Tensor& labels) const {
+at::Tensor PointHeadSimpleImpl::keypoint_losses(const at::Tensor& logits, const at::Tensor& labels) const {
   TORCH_CHECK(logits.dim() == 2 && logits.size(1) == options.num_class() && labels.dim() == 1 &&
                   labels.size(0) == logits.size(0),
               "PointHeadSimple::loss: logits must be [M, ", options.num_class(), "] and labels [M], got ",
@@ -100,7 +100,21 @@ at::Tensor PointHeadSimpleImpl::loss(const at::Tensor& logits, const at::Tensor&
                                  .to(logits.scalar_type());
   return sigmoid_focal_loss(logits.unsqueeze(0), one_hot.unsqueeze(0), weights.unsqueeze(0), options.focal_alpha(),
                             options.focal_gamma())
-      .sum();
+      .squeeze(0)
+      .sum(1);
+}
+
+at::Tensor PointHeadSimpleImpl::loss(const at::Tensor& logits, const at::Tensor& labels) const {
+  return keypoint_losses(logits, labels).sum();
+}
+
+at::Tensor PointHeadSimpleImpl::sample_loss(const at::Tensor& logits, const at::Tensor& labels,
+                                            const at::Tensor& point_coords, int64_t batch_size) const {
+  TORCH_CHECK(point_coords.dim() == 2 && point_coords.size(0) == logits.size(0) && point_coords.size(1) == 4,
+              "PointHeadSimple::sample_loss: point_coords must be [", logits.size(0), ", 4], got ", point_coords.sizes());
+  const at::Tensor per_keypoint = keypoint_losses(logits, labels);
+  return at::zeros({batch_size}, per_keypoint.options())
+      .index_add(0, point_coords.select(1, 0).to(at::kLong), per_keypoint);
 }
 
 }  // namespace stal3d::nn

@@ -53,6 +53,12 @@ class PointHeadSimpleImpl : public torch::nn::Cloneable<PointHeadSimpleImpl> {
   // Focal loss summed over the keypoints, background and foreground weighted 1 and normalised by
   // the number of foreground keypoints (at least 1); ignored keypoints weigh 0.
   at::Tensor loss(const at::Tensor& logits, const at::Tensor& labels) const;
+  // The same loss per frame [batch_size] (keypoints point_coords [M, 4] with the batch index
+  // first), normalised by the whole batch's foreground count, so that the frames sum to loss().
+  at::Tensor sample_loss(const at::Tensor& logits, const at::Tensor& labels, const at::Tensor& point_coords,
+                         int64_t batch_size) const;
+  // Each keypoint's share of loss() [M].
+  at::Tensor keypoint_losses(const at::Tensor& logits, const at::Tensor& labels) const;
 
   PointHeadSimpleOptions options;
   torch::nn::Sequential cls_layers{nullptr};

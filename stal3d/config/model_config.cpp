@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <filesystem>
 
+#include "stal3d/config/pv_rcnn_config.h"
 #include "stal3d/io/json_reader.h"
 #include "stal3d/modules/detectors/detector_factory.h"
 
@@ -34,10 +35,19 @@ nn::CodeWeights code_weights(io::JsonObject& o, const std::string& key, const nn
 
 ModelConfig parse_model_config(const nlohmann::json& json, const std::string& source) {
   io::JsonObject root(json, source + ":");
-  ModelConfig c{root.get<std::string>("name", std::filesystem::path(source).stem().string()), "second_iou",
+  ModelConfig c{root.get<std::string>("name", std::filesystem::path(source).stem().string()),
+                root.get<std::string>("detector", "second_iou"),
                 nn::SecondIoUOptions(root.require<int64_t>("point_features"), root.require<std::vector<double>>("voxel_size"),
                                      root.require<std::vector<double>>("point_cloud_range"), {}),
+                {},
+                {},
                 {}};
+  const std::vector<std::string> known = nn::detector_names();
+  if (std::find(known.begin(), known.end(), c.detector) == known.end()) {
+    std::string list;
+    for (const std::string& n : known) list += (list.empty() ? "" : ", ") + n;
+    TORCH_CHECK(false, source, ": detector: unknown detector '", c.detector, "', expected one of: ", list);
+  }
   TORCH_CHECK(c.model.voxel_size().size() == 3, source, ": voxel_size needs 3 values");
   TORCH_CHECK(c.model.point_cloud_range().size() == 6, source, ": point_cloud_range needs 6 values");
   if (root.has("voxelization")) {
@@ -137,17 +147,15 @@ ModelConfig parse_model_config(const nlohmann::json& json, const std::string& so
     }
     c.model.post_processing(po);
   }
+  if (root.has("pv_rcnn")) {
+    TORCH_CHECK(c.detector == "pv_rcnn", root.where("pv_rcnn"), ": only a \"pv_rcnn\" detector reads this block (detector is '",
+                c.detector, "')");
+    parse_pv_rcnn(root.object("pv_rcnn"), c.pv_rcnn, c.loss_weights);
+  }
   try {
     nn::validate(c.loss_weights);
   } catch (const c10::Error& e) {
     TORCH_CHECK(false, source, ": ", e.what_without_backtrace());
-  }
-  c.detector = root.get<std::string>("detector", c.detector);
-  const std::vector<std::string> known = nn::detector_names();
-  if (std::find(known.begin(), known.end(), c.detector) == known.end()) {
-    std::string list;
-    for (const std::string& n : known) list += (list.empty() ? "" : ", ") + n;
-    TORCH_CHECK(false, source, ": detector: unknown detector '", c.detector, "', expected one of: ", list);
   }
   root.finish();
   return c;

@@ -6,6 +6,7 @@
 #include <string>
 
 #include "stal3d/data/collate.h"
+#include "stal3d/modules/detectors/pv_rcnn.h"
 #include "stal3d/modules/detectors/second_iou.h"
 #include "stal3d/modules/losses/loss_composer.h"
 
@@ -20,9 +21,11 @@ struct VoxelizationConfig {
 struct ModelConfig {
   std::string name;
   std::string detector = "second_iou";  // the nn::make_detector name ("detector")
-  nn::SecondIoUOptions model;
+  nn::SecondIoUOptions model;  // the parts every detector has
+  nn::PVRCNNPartsOptions pv_rcnn;  // what PV-RCNN adds ("pv_rcnn" block; detector "pv_rcnn" only)
   VoxelizationConfig voxelization;
-  // The loss block's cls/loc/dir weights and code weights, and roi_head.iou_loss_weight.
+  // The loss block's cls/loc/dir weights and code weights, roi_head.iou_loss_weight, and
+  // pv_rcnn.loss's weights.
   nn::DetectionLossWeights loss_weights;
 };
 

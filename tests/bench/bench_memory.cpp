@@ -29,7 +29,7 @@ void bench_memory(Report& report, const std::string& frame) {
   for (const auto& e : fs::directory_iterator(velodyne))
     if (e.path().extension() == ".bin") clouds.push_back(io::load_points_bin(e.path().string(), 4));
   const auto cfg = config::load_model_config(std::string(STAL3D_SOURCE_DIR) + "/configs/models/second_iou_lite.json");
-  nn::Detector model = nn::make_detector(cfg.detector, cfg.model);
+  nn::Detector model = nn::make_detector(cfg.detector, cfg.model, cfg.pv_rcnn);
   model->eval();
   torch::NoGradGuard no_grad;
   const int warmup = 50, frames = 500;

@@ -6,6 +6,7 @@
 
 #include "stal3d/io/json_reader.h"
 #include "stal3d/config/model_config.h"
+#include "stal3d/modules/detectors/detector_factory.h"
 #include "support.h"
 
 namespace stal3d::test {
@@ -92,10 +93,59 @@ TEST(ModelConfig, TheDetectorNameAndTheLossWeightsAreRead) {
   EXPECT_EQ(c.loss_weights.code, (nn::CodeWeights{1, 1, 1, 2, 2, 2, 1}));
   j["detector"] = "pv_rcnn_typo";
   STAL3D_EXPECT_THROWS_WITH(config::parse_model_config(j, "m.json"),
-                            "m.json: detector: unknown detector 'pv_rcnn_typo', expected one of: second_iou");
+                            "m.json: detector: unknown detector 'pv_rcnn_typo', expected one of: second_iou, pv_rcnn");
   j["detector"] = "second_iou";
   j["dense_head"]["loss"]["loc_weight"] = -1.0;
   STAL3D_EXPECT_THROWS_WITH(config::parse_model_config(j, "m.json"), "m.json: loss weights: loc_weight must be");
+}
+
+TEST(ModelConfig, PvRcnnConfigsReadTheirBlockAndBuildTheDetector) {
+  const auto da = config::load_model_config(config_path("pv_rcnn_da.json"));
+  EXPECT_EQ(da.detector, "pv_rcnn");
+  EXPECT_EQ(da.pv_rcnn.num_keypoints, 4096);
+  ASSERT_EQ(da.pv_rcnn.voxel_sources.size(), 2u);
+  EXPECT_EQ(da.pv_rcnn.voxel_sources[1].stage, 4);
+  EXPECT_EQ(da.pv_rcnn.voxel_sources[1].radii, (std::vector<double>{2.4, 4.8}));
+  EXPECT_EQ(da.pv_rcnn.roi_head.grid_size(), 6);
+  EXPECT_EQ(da.model.post_processing().nms_thresh, 0.1);
+  const nn::Detector da_model = nn::make_detector(da.detector, da.model, da.pv_rcnn);
+  const auto* pv = dynamic_cast<const nn::PVRCNNImpl*>(da_model.get());
+  ASSERT_NE(pv, nullptr);
+  EXPECT_EQ(pv->pfe->fused_input_channels(), 544);
+  const auto lite = config::load_model_config(config_path("pv_rcnn_lite.json"));
+  const nn::Detector lite_model = nn::make_detector(lite.detector, lite.model, lite.pv_rcnn);
+  EXPECT_EQ(lite_model->class_names(), (std::vector<std::string>{"Car", "Pedestrian", "Cyclist"}));
+
+  auto j = minimal();
+  j["detector"] = "pv_rcnn";
+  j["pv_rcnn"] = nlohmann::json::parse(R"({"num_keypoints": 256, "features_source": ["x_conv2", "raw_points"],
+      "sa_layer": {"x_conv2": {"nsample": [8, 8]}, "x_conv4": {"nsample": [4, 4]}},
+      "loss": {"point_cls_weight": 0.5, "rcnn_cls_weight": 2.0, "rcnn_code_weights": [1, 1, 1, 0, 0, 0, 1]}})");
+  const config::ModelConfig c = config::parse_model_config(j, "m.json");
+  EXPECT_FALSE(c.pv_rcnn.use_bev);
+  ASSERT_EQ(c.pv_rcnn.voxel_sources.size(), 1u);
+  EXPECT_EQ(c.pv_rcnn.voxel_sources[0].stage, 2);
+  EXPECT_EQ(c.pv_rcnn.voxel_sources[0].nsamples, (std::vector<int64_t>{8, 8}));
+  EXPECT_EQ(c.pv_rcnn.voxel_sources[0].radii, (std::vector<double>{0.8, 1.2})) << "pv_rcnn.yaml's x_conv2 default";
+  EXPECT_EQ(c.loss_weights.point_cls, 0.5);
+  EXPECT_EQ(c.loss_weights.iou, 2.0) << "rcnn_cls_weight weighs the refinement confidence";
+  EXPECT_EQ(c.loss_weights.refine_code, (nn::CodeWeights{1, 1, 1, 0, 0, 0, 1}));
+
+  auto bad = j;
+  bad["pv_rcnn"]["features_source"] = nlohmann::json::parse(R"(["bev", "x_conv9"])");
+  STAL3D_EXPECT_THROWS_WITH(config::parse_model_config(bad, "m.json"),
+                            "m.json: pv_rcnn.features_source: unknown source 'x_conv9'");
+  bad = j;
+  bad["pv_rcnn"]["sa_layer"]["x_conv2"]["pool_radius"] = nlohmann::json::parse("[0.5]");
+  STAL3D_EXPECT_THROWS_WITH(config::parse_model_config(bad, "m.json"),
+                            "pv_rcnn.sa_layer.x_conv2: mlps, pool_radius and nsample need one entry per scale");
+  bad = j;
+  bad["pv_rcnn"]["roi_head"] = nlohmann::json::parse(R"({"gird_size": 6})");
+  STAL3D_EXPECT_THROWS_WITH(config::parse_model_config(bad, "m.json"), "pv_rcnn.roi_head.gird_size: unknown key");
+  bad = j;
+  bad["detector"] = "second_iou";
+  STAL3D_EXPECT_THROWS_WITH(config::parse_model_config(bad, "m.json"),
+                            "m.json: pv_rcnn: only a \"pv_rcnn\" detector reads this block");
 }
 
 }  // namespace

@@ -48,6 +48,40 @@ TEST(LossComposer, AppliesEveryWeightOnceAsWritten) {
   STAL3D_EXPECT_THROWS_WITH(m.set_method_weight("adversarial", -1), "adversarial.loss_weight must be a finite value >= 0");
 }
 
+// PV-RCNN's further terms: keypoint segmentation follows the classification weights and switch,
+// the refinement the box weights and regression mask, and a mask that filters a size component
+// drops the corner loss (the corners would supervise the sizes again).
+TEST(LossComposer, PointAndRefinementTermsFollowTheDomainSwitches) {
+  nn::DetectionLossWeights w;
+  w.point_cls = 3.0, w.refine_reg = 0.5, w.refine_corner = 2.0;
+  w.refine_code = {1, 1, 1, 2, 2, 2, 1};
+  nn::DomainLossWeights source;
+  source.cls = 2.0, source.box = 4.0, source.weight = 0.5;
+  nn::DomainLossWeights target = source;
+  target.cls_on = false;
+  target.code_mask = nn::scale_filtered_code_weights();
+  const nn::LossComposer c(w, source, target);
+  nn::DomainLossTerms t = terms(0.3, {1, 2, 3, 4, 5, 6, 7}, 0.4, 0.8);
+  t.point_cls = at::tensor(0.6, at::kDouble);
+  t.refine_loc = at::tensor(std::vector<double>{1, 2, 3, 4, 5, 6, 7}, at::kDouble);
+  t.refine_corner = at::tensor(0.9, at::kDouble);
+  const nn::WeightedLosses s = c.weigh(t, false);
+  EXPECT_DOUBLE_EQ(s.point.item<double>(), 0.6 * 3.0 * 2.0 * 0.5);
+  EXPECT_DOUBLE_EQ(s.refine.item<double>(), ((1 + 2 + 3 + 2 * (4 + 5 + 6) + 7) * 0.5 + 0.9 * 2.0) * 4.0 * 0.5);
+  const nn::WeightedLosses g = c.weigh(t, true);
+  EXPECT_DOUBLE_EQ(g.point.item<double>(), 0.0);
+  EXPECT_DOUBLE_EQ(g.refine.item<double>(), (1 + 2 + 3 + 7) * 0.5 * 4.0 * 0.5) << "sizes and corners filtered";
+  EXPECT_DOUBLE_EQ(s.total().item<double>(), (s.cls + s.loc + s.dir + s.iou + s.point + s.refine).item<double>());
+  // SECOND-IoU's terms have neither: undefined, and the total is the four terms.
+  const nn::WeightedLosses plain = c.weigh(terms(0.3, {1, 2, 3, 4, 5, 6, 7}, 0.4, 0.8), false);
+  EXPECT_FALSE(plain.point.defined());
+  EXPECT_FALSE(plain.refine.defined());
+  EXPECT_DOUBLE_EQ(plain.total().item<double>(), (plain.cls + plain.loc + plain.dir + plain.iou).item<double>());
+  nn::DetectionLossWeights bad;
+  bad.refine_corner = -1;
+  STAL3D_EXPECT_THROWS_WITH(nn::validate(bad), "rcnn_corner_weight must be a finite value >= 0");
+}
+
 TEST(LossComposer, ClassificationSwitchAndBadWeights) {
   nn::DomainLossWeights off;
   off.cls_on = false;
@@ -67,7 +101,7 @@ TEST(LossComposer, ClassificationSwitchAndBadWeights) {
 }
 
 TEST(DetectorFactory, BuildsTheNamedDetectorAndRejectsUnknownNames) {
-  EXPECT_EQ(nn::detector_names(), (std::vector<std::string>{"second_iou"}));
+  EXPECT_EQ(nn::detector_names(), (std::vector<std::string>{"second_iou", "pv_rcnn"}));
   nn::AnchorClassConfig car{"Car", {{3.9, 1.6, 1.56}}, {0, 1.5708}, {-1.6}, 0.6, 0.45};
   nn::SecondIoUOptions o(3, {0.2, 0.2, 0.2}, {0, -12.8, -2, 25.6, 12.8, 2.8}, {car});
   o.backbone_channels({4, 8, 8, 8}).backbone_out_channels(8);
@@ -83,7 +117,7 @@ TEST(DetectorFactory, BuildsTheNamedDetectorAndRejectsUnknownNames) {
   const auto a = d->named_parameters(), b = direct->named_parameters();
   ASSERT_EQ(a.size(), b.size());
   for (const auto& p : a) EXPECT_TRUE(at::equal(p.value(), b[p.key()])) << p.key();
-  STAL3D_EXPECT_THROWS_WITH(nn::make_detector("pointpillars", o), "unknown detector 'pointpillars' (known: second_iou)");
+  STAL3D_EXPECT_THROWS_WITH(nn::make_detector("pointpillars", o), "unknown detector 'pointpillars' (known: second_iou, pv_rcnn)");
 }
 
 }  // namespace

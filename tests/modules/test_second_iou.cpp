@@ -15,13 +15,15 @@
 #include "stal3d/ops/cpu_features.h"
 #include "stal3d/ops/iou3d.h"
 #include "stal3d/ops/voxelize.h"
+#include "modules/synthetic_cars.h"
 #include "support.h"
 
 namespace stal3d::test {
 namespace {
 
-const std::vector<double> kRange{0, -12.8, -2, 25.6, 12.8, 2.8};
-const std::vector<double> kVoxel{0.2, 0.2, 0.2};
+using cars::kRange;
+using cars::kVoxel;
+using cars::synthetic_frame;
 
 nn::SecondIoUOptions lite_options() {
   nn::AnchorClassConfig car{"Car", {{3.9, 1.6, 1.56}}, {0, 1.5708}, {-1.6}, 0.6, 0.45};
@@ -38,48 +40,6 @@ nn::SecondIoUOptions lite_options() {
   post.score_thresh = 0.3;
   o.post_processing(post);
   return o;
-}
-
-// A frame of points on the ground and on the visible faces of three cars.
-nn::Batch synthetic_frame(at::Tensor* gt_out) {
-  std::mt19937 rng(5);
-  std::uniform_real_distribution<double> u(0, 1);
-  const std::vector<std::array<double, 7>> cars = {
-      {8.0, -3.0, -0.82, 4.0, 1.7, 1.56, 0.2}, {15.0, 4.0, -0.8, 4.4, 1.8, 1.6, -1.4}, {20.0, -6.0, -0.85, 3.8, 1.6, 1.5, 3.0}};
-  std::vector<float> pts;
-  for (int i = 0; i < 6000; ++i) {  // ground at z = -1.6
-    pts.insert(pts.end(), {static_cast<float>(25.6 * u(rng)), static_cast<float>(25.6 * u(rng) - 12.8), -1.6f, 0.1f});
-  }
-  for (const auto& c : cars) {
-    const double cs = std::cos(c[6]), sn = std::sin(c[6]);
-    for (int i = 0; i < 900; ++i) {
-      // Uniform on the box surface minus the bottom face.
-      double lx = (u(rng) - 0.5) * c[3], ly = (u(rng) - 0.5) * c[4], lz = (u(rng) - 0.5) * c[5];
-      const int face = static_cast<int>(u(rng) * 5);
-      if (face == 0) lz = c[5] / 2;
-      if (face == 1) lx = c[3] / 2;
-      if (face == 2) lx = -c[3] / 2;
-      if (face == 3) ly = c[4] / 2;
-      if (face == 4) ly = -c[4] / 2;
-      pts.insert(pts.end(), {static_cast<float>(c[0] + lx * cs - ly * sn), static_cast<float>(c[1] + lx * sn + ly * cs),
-                             static_cast<float>(c[2] + lz), 0.5f});
-    }
-  }
-  const at::Tensor points = at::tensor(pts).reshape({-1, 4});
-  auto [voxels, coords, num] = ops::voxelize(points, kVoxel, kRange, 5, 20000);
-  nn::Batch b;
-  b.voxels = voxels;
-  b.num_points = num;
-  b.coords = at::cat({at::zeros({coords.size(0), 1}, at::kInt), coords}, 1);
-  b.batch_size = 1;
-  std::vector<double> flat;
-  for (const auto& c : cars) flat.insert(flat.end(), c.begin(), c.end());
-  const at::Tensor gt = at::tensor(flat, at::kDouble).reshape({1, 3, 7}).to(at::kFloat);
-  b.gt_boxes = gt;
-  b.gt_classes = at::ones({1, 3}, at::kLong);
-  b.is_target = at::zeros({1}, at::kBool);
-  if (gt_out) *gt_out = gt[0];
-  return b;
 }
 
 TEST(SecondIoU, LiteModelOverfitsOneFrame) {

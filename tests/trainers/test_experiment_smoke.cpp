@@ -61,7 +61,8 @@ TEST(ExperimentSmoke, EveryShippedExperimentRunsTwoSteps) {
                                          "source.max_train_frames=4", "target.max_train_frames=4",
                                          "target.max_val_frames=2", "log_every=1000"};
   // The Stage-I weights the adaptation configs start from: the lite model's for the demo configs,
-  // the bench model's for the paper benchmark (configs/experiments/paper).
+  // the bench model's for the paper benchmark (configs/experiments/paper), the lite PV-RCNN's for
+  // configs/experiments/pv_rcnn.
   std::vector<std::string> ros = tiny;
   ros.insert(ros.end(), {"pretrain.epochs=1", "pretrain.batch_size=2"});
   trainers::Trainer(config::load_experiment_config("configs/experiments/source_ros.json", ros), quiet(tmp + "/ros"))
@@ -69,11 +70,16 @@ TEST(ExperimentSmoke, EveryShippedExperimentRunsTwoSteps) {
   trainers::Trainer(config::load_experiment_config("configs/experiments/paper/source_ros.json", ros),
                     quiet(tmp + "/paper_ros"))
       .run();
+  trainers::Trainer(config::load_experiment_config("configs/experiments/pv_rcnn/source_ros.json", ros),
+                    quiet(tmp + "/pv_rcnn_ros"))
+      .run();
 
   auto overrides = [&](const fs::path& config) {
     const bool paper = config.string().find("/paper/") != std::string::npos;
+    const bool pv_rcnn = config.string().find("/pv_rcnn/") != std::string::npos;
+    const std::string init = paper ? "/paper_ros" : pv_rcnn ? "/pv_rcnn_ros" : "/ros";
     std::vector<std::string> o = tiny;
-    o.insert(o.end(), {"adapt.init_checkpoint=" + tmp + (paper ? "/paper_ros" : "/ros") + "/ckpt/pretrain_final.pt",
+    o.insert(o.end(), {"adapt.init_checkpoint=" + tmp + init + "/ckpt/pretrain_final.pt",
                        "pretrain.batch_size=2", "adapt.batch_size=2", "adapt.accumulate_steps=1",
                        "adapt.pseudo_label.pos_thresh=[0.1]", "adapt.pseudo_label.neg_thresh=[0.05]"});
     // oracle trains on the target's labels: its source is the target's folder.
@@ -97,12 +103,22 @@ TEST(ExperimentSmoke, EveryShippedExperimentRunsTwoSteps) {
         EXPECT_TRUE(has_key_with_prefix(r, "loss/tgt/")) << r.dump();
       }
     }
+    if (path.find("experiments/pv_rcnn/") != std::string::npos && !steps.empty()) {
+      // PV-RCNN's keypoint and refinement terms are trained (and logged) in every row.
+      bool refine = false, point = false;
+      for (const auto& item : steps[0].items()) {
+        const std::string& k = item.key();
+        refine |= k.size() >= 6 && k.compare(k.size() - 6, 6, "refine") == 0;
+        point |= k.size() >= 5 && k.compare(k.size() - 5, 5, "point") == 0;
+      }
+      EXPECT_TRUE(refine && point) << steps[0].dump();
+    }
     if (path == "configs/experiments/paper/st_source_label.json" && !steps.empty()) {
       EXPECT_TRUE(has_key_with_prefix(steps[0], "loss/src/")) << "the row with source labels trains on them";
     }
     ++n;
   }
-  EXPECT_GE(n, 45);
+  EXPECT_GE(n, 51);
   // Every task overlay over the STAL3D row (the overlays' roots point at the tiny folders).
   int64_t overlays = 0;
   for (const auto& e : fs::directory_iterator("configs/experiments/paper/tasks")) {

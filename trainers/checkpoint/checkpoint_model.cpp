@@ -23,7 +23,7 @@ CheckpointModel load_checkpoint_model(const std::string& path, nn::Precision pre
     m.target_shift_coor = {s[0], s[1], s[2]};
   }
   m.config.model.precision(precision);
-  m.model = nn::make_detector(m.config.detector, m.config.model);
+  m.model = nn::make_detector(m.config.detector, m.config.model, m.config.pv_rcnn);
   load_model_weights(path, *m.model);
   m.model->eval();
   return m;

@@ -12,6 +12,12 @@
 namespace stal3d::trainers {
 namespace {
 
+// Both domains' share of a term a detector may not have (undefined when neither has it).
+at::Tensor sum_defined(const at::Tensor& a, const at::Tensor& b) {
+  if (!a.defined()) return b;
+  return b.defined() ? a + b : a;
+}
+
 // Step values that are measurements, not loss terms: logged under their own name, not summed.
 bool is_diagnostic(const std::string& name) {
   return name.find("domain_acc") != std::string::npos || name.find("disparity") != std::string::npos;
@@ -101,9 +107,12 @@ void domain_pass(TrainingRun& r, const nn::Batch& batch, const PassPlan& plan, S
     // A batch holds one domain; the other's terms are zero, so both are weighed.
     const nn::WeightedLosses s = r.losses.weigh(out.losses.source, false);
     const nn::WeightedLosses t = r.losses.weigh(out.losses.target, true);
+    // A detector's further terms (PV-RCNN's point and refine) are logged only where it has them.
     const std::pair<const char*, at::Tensor> parts[] = {
-        {"cls", s.cls + t.cls}, {"loc", s.loc + t.loc}, {"dir", s.dir + t.dir}, {"iou", s.iou + t.iou}};
+        {"cls", s.cls + t.cls}, {"loc", s.loc + t.loc},   {"dir", s.dir + t.dir},
+        {"iou", s.iou + t.iou}, {"point", sum_defined(s.point, t.point)}, {"refine", sum_defined(s.refine, t.refine)}};
     for (const auto& [name, weighted] : parts) {
+      if (!weighted.defined()) continue;
       terms[plan.prefix + name] += weighted.item<double>() * plan.scale;
       loss = loss + weighted;
     }

@@ -46,7 +46,7 @@ void TrainingRun::prepare() {
   }
 
   at::manual_seed(static_cast<uint64_t>(cfg.seed));
-  model = nn::make_detector(cfg.model.detector, cfg.model.model);
+  model = nn::make_detector(cfg.model.detector, cfg.model.model, cfg.model.pv_rcnn);
   model_json = io::load_json_file(cfg.model_path);
   methods = make_adaptation_methods(cfg.adapt);  // after the model: same initial weights for a seed
   if (opt.extra_methods)

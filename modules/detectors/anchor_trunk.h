@@ -1,0 +1,57 @@
+#pragma once
+// The single-stage part SECOND-IoU and PV-RCNN share: MeanVFE -> VoxelBackBone8x ->
+// HeightCompression -> BaseBEVBackbone -> AnchorHeadSingle, and in training the anchor head's
+// per-sample losses and the RoIs sampled for the second stage. Each detector registers these
+// parts under OpenPCDet's names (vfe, backbone_3d, map_to_bev, backbone_2d, dense_head) and adds
+// its own second stage.
+
+#include <ATen/core/Tensor.h>
+#include <torch/nn/module.h>
+
+#include "stal3d/modules/detectors/second_iou.h"
+
+namespace stal3d::nn {
+
+struct AnchorTrunk {
+  MeanVFE vfe{nullptr};
+  VoxelBackBone8x backbone_3d{nullptr};
+  HeightCompression map_to_bev{nullptr};
+  BaseBEVBackbone backbone_2d{nullptr};
+  AnchorHeadSingle dense_head{nullptr};
+};
+
+// Builds the parts for `options` and registers them on `owner`. Throws unless the x/y grid is
+// divisible by the BEV stride 8.
+AnchorTrunk register_anchor_trunk(torch::nn::Module& owner, const SecondIoUOptions& options);
+
+// (x, y, z) voxel grid size of the options; the sparse shape is (z + 1, y, x).
+std::vector<int64_t> trunk_grid_size(const SecondIoUOptions& options);
+
+struct AnchorTrunkOutput {
+  at::Tensor voxel_features;        // [V, C] the VFE's output
+  VoxelBackBone8xFeatures encoded;  // the sparse backbone's four stages and its output
+  at::Tensor dense;                 // [B, C', H, W] the height-compressed map
+  at::Tensor bev;                   // [B, C'', H, W] the BEV backbone's output (the heads read it)
+  AnchorHeadOutput head;
+  at::Tensor boxes;                 // [B, N, 7] decoded anchor boxes
+};
+
+// The forward up to the decoded anchor boxes, with the stage marks and (training) the backward
+// boundaries SECOND-IoU's benchmarks report.
+AnchorTrunkOutput run_anchor_trunk(AnchorTrunk trunk, const Batch& batch, const SecondIoUOptions& options,
+                                   bool training, StageTimes* times);
+
+// The detector output's BEV map and anchor head fields (what the adversarial parts read).
+DetectorOutput trunk_output(const AnchorTrunk& trunk, const AnchorTrunkOutput& forward);
+
+struct TrunkTraining {
+  SampleLosses anchor;  // cls, loc, dir per sample (iou zeros: the second stage fills it)
+  SampledRois rois;     // the second stage's training RoIs
+};
+
+// Training: anchor targets and the anchor head's per-sample losses, then the training proposals
+// (without gradients) and the sampled RoIs.
+TrunkTraining train_anchor_trunk(const AnchorTrunk& trunk, const AnchorTrunkOutput& forward, const Batch& batch,
+                                 const SecondIoUOptions& options, StageTimes* times);
+
+}  // namespace stal3d::nn
