@@ -95,14 +95,8 @@ cfg=configs/experiments/paper
 mkdir -p "$out"
 if [[ ! -x $out/bin/stal3d || $refreeze == 1 ]]; then
   scripts/setup.sh
-  build="${STAL3D_BUILD_DIR:-build}"
-  mkdir -p "$out/bin.tmp"
-  cp "$build/stal3d/stal3d" "$build"/lib/libstal3d_*.so.* "$build"/ops/libstal3d_ops.so.* "$out/bin.tmp/"
-  { git rev-parse HEAD 2>/dev/null || echo unknown; git status --porcelain 2>/dev/null | grep -q . && echo "(with uncommitted changes)"; } \
-    > "$out/bin.tmp/REVISION" || true
-  rm -rf "$out/bin"
-  mv "$out/bin.tmp" "$out/bin"
-  echo "== froze the binaries of $(head -n 1 "$out/bin/REVISION") into $out/bin"
+  source scripts/lib/freeze_binaries.sh
+  freeze_binaries "$out"
 else
   scripts/setup.sh --no-build
 fi

@@ -311,7 +311,7 @@ endforeach()
 
 if(STAL3D_BUILD_BENCH)
   add_executable(stal3d_bench bench/bench_main.cpp bench/bench_sparse_conv.cpp bench/bench_eval.cpp
-                              bench/bench_sim.cpp bench/bench_detector.cpp bench/bench_data.cpp
+                              bench/bench_sim.cpp bench/bench_detector.cpp bench/bench_pv_rcnn.cpp bench/bench_data.cpp
                               bench/bench_dist.cpp bench/bench_memory.cpp bench/bench_train_memory.cpp)
   stal3d_configure_target(stal3d_bench)
   target_compile_definitions(stal3d_bench PRIVATE STAL3D_SOURCE_DIR="${CMAKE_SOURCE_DIR}"

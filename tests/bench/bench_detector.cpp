@@ -17,10 +17,8 @@
 #include "bench_groups.h"
 #include "bench_util.h"
 #include "gemm_peak.h"
+#include "kitti_frame_batch.h"
 #include "stal3d/config/model_config.h"
-#include "stal3d/data/kitti_calib.h"
-#include "stal3d/data/kitti_label.h"
-#include "stal3d/io/point_cloud_io.h"
 #include "stal3d/modules/common/precision.h"
 #include "stal3d/modules/detectors/second_iou.h"
 #include "stal3d/modules/losses/loss_composer.h"
@@ -118,31 +116,9 @@ void bench_training_throughput(Report& report, const std::string& name, const at
 }  // namespace
 
 void bench_detector(Report& report, const std::string& frame) {
-  const std::string root = frame.substr(0, frame.rfind("/velodyne/"));
-  const std::string id = frame.substr(frame.rfind('/') + 1, 6);
   const auto cfg = config::load_model_config(std::string(STAL3D_SOURCE_DIR) + "/configs/models/second_iou_kitti.json");
-  const at::Tensor points = io::load_points_bin(frame, 4);
-  const at::Tensor x = points.select(1, 0), y = points.select(1, 1);
-  const at::Tensor wedge = points.index({(x > 0) & (y.abs() < x)}).contiguous();
-  auto [voxels, coords, num] = ops::voxelize(wedge, cfg.model.voxel_size(), cfg.model.point_cloud_range(), 5, 40000);
-  nn::Batch batch;
-  batch.voxels = voxels;
-  batch.num_points = num;
-  batch.coords = at::cat({at::zeros({coords.size(0), 1}, at::kInt), coords}, 1);
-  // Ground truth from the frame's labels (Car / Pedestrian / Cyclist -> 1 / 2 / 3).
-  const auto calib = data::load_kitti_calib(root + "/calib/" + id + ".txt");
-  std::vector<double> flat;
-  std::vector<int64_t> ids;
-  for (const auto& o : data::load_kitti_objects(root + "/label_2/" + id + ".txt")) {
-    const int64_t cls = o.type == "Car" ? 1 : o.type == "Pedestrian" ? 2 : o.type == "Cyclist" ? 3 : 0;
-    if (cls == 0) continue;
-    const auto b = data::camera_box_to_lidar(o.camera_box(), calib);
-    flat.insert(flat.end(), b.begin(), b.end());
-    ids.push_back(cls);
-  }
-  const int64_t m = static_cast<int64_t>(ids.size());
-  batch.gt_boxes = at::tensor(flat, at::kDouble).reshape({1, m, 7}).to(at::kFloat);
-  batch.gt_classes = at::tensor(ids, at::kLong).reshape({1, m});
+  const at::Tensor wedge = kitti_wedge_points(frame);
+  const nn::Batch batch = kitti_frame_batch(frame, cfg);
 
   nn::SecondIoU model(cfg.model);
   const double bev_gflop = dense_gflop(*model);

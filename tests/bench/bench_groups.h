@@ -9,6 +9,8 @@ namespace stal3d::bench {
 void bench_sparse_conv(Report& report, const std::string& frame);
 void bench_eval(Report& report);
 void bench_detector(Report& report, const std::string& frame);
+// PV-RCNN (OpenPCDet's KITTI config) on the same frame: inference, train step, stage breakdown.
+void bench_pv_rcnn(Report& report, const std::string& frame);
 void bench_sim(Report& report);
 // `frame`: a velodyne file of a KITTI training folder; every frame of that folder is used.
 void bench_data(Report& report, const std::string& frame);

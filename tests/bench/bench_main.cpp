@@ -108,7 +108,7 @@ int main(int argc, char** argv) {
   app.add_option("--threads", runtime.num_threads, "threads (0 = all cores)");
   app.add_option("--json", json_path, "also write the figures to this JSON file");
   app.add_option("--frame", frame, "KITTI velodyne frame for the voxelization figures");
-  app.add_option("--only", only, "run only the group with this name (voxelize, iou, nms, points, sparse, eval, sim, detector, data, dist, html, memory)");
+  app.add_option("--only", only, "run only the group with this name (voxelize, iou, nms, points, sparse, eval, sim, detector, pv_rcnn, data, dist, html, memory)");
   CLI11_PARSE(app, argc, argv);
   try {
     stal3d::init_runtime(runtime);
@@ -122,6 +122,7 @@ int main(int argc, char** argv) {
     if (only.empty() || only == "sparse") sb::bench_sparse_conv(report, frame);
     if (only.empty() || only == "eval") sb::bench_eval(report);
     if (only.empty() || only == "detector") sb::bench_detector(report, frame);
+    if (only.empty() || only == "pv_rcnn") sb::bench_pv_rcnn(report, frame);
     if (only.empty() || only == "sim") sb::bench_sim(report);
     if (only.empty() || only == "data") sb::bench_data(report, frame);
     if (only.empty() || only == "dist") sb::bench_dist(report);
