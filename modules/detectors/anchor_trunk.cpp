@@ -50,6 +50,21 @@ AnchorTrunk register_anchor_trunk(torch::nn::Module& owner, const SecondIoUOptio
   return t;
 }
 
+void AnchorTrunkDetectorImpl::register_trunk(const SecondIoUOptions& options) {
+  const AnchorTrunk t = register_anchor_trunk(*this, options);
+  vfe = t.vfe;
+  backbone_3d = t.backbone_3d;
+  map_to_bev = t.map_to_bev;
+  backbone_2d = t.backbone_2d;
+  dense_head = t.dense_head;
+}
+
+std::vector<std::string> AnchorTrunkDetectorImpl::class_names() const {
+  std::vector<std::string> names;
+  for (const AnchorClassConfig& c : dense_head->options.classes()) names.push_back(c.name);
+  return names;
+}
+
 AnchorTrunkOutput run_anchor_trunk(AnchorTrunk trunk, const Batch& batch, const SecondIoUOptions& options,
                                    bool training, StageTimes* t) {
   TORCH_CHECK(batch.voxels.defined() && batch.coords.defined() && batch.num_points.defined(),

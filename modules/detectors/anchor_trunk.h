@@ -8,7 +8,16 @@
 #include <ATen/core/Tensor.h>
 #include <torch/nn/module.h>
 
-#include "stal3d/modules/detectors/second_iou.h"
+#include <string>
+#include <vector>
+
+#include "stal3d/modules/backbones_2d/base_bev_backbone.h"
+#include "stal3d/modules/backbones_2d/height_compression.h"
+#include "stal3d/modules/backbones_3d/mean_vfe.h"
+#include "stal3d/modules/backbones_3d/voxel_backbone8x.h"
+#include "stal3d/modules/dense_heads/anchor_head_single.h"
+#include "stal3d/modules/detectors/detector.h"
+#include "stal3d/modules/detectors/second_iou_options.h"
 
 namespace stal3d::nn {
 
@@ -23,6 +32,25 @@ struct AnchorTrunk {
 // Builds the parts for `options` and registers them on `owner`. Throws unless the x/y grid is
 // divisible by the BEV stride 8.
 AnchorTrunk register_anchor_trunk(torch::nn::Module& owner, const SecondIoUOptions& options);
+
+// A detector built on the trunk: the five parts as public members under their OpenPCDet names, and
+// the class names of its anchors. SecondIoUImpl and PVRCNNImpl add their second stages.
+class AnchorTrunkDetectorImpl : public DetectorImpl {
+ public:
+  std::vector<std::string> class_names() const override;
+
+  MeanVFE vfe{nullptr};
+  VoxelBackBone8x backbone_3d{nullptr};
+  HeightCompression map_to_bev{nullptr};
+  BaseBEVBackbone backbone_2d{nullptr};
+  AnchorHeadSingle dense_head{nullptr};
+
+ protected:
+  explicit AnchorTrunkDetectorImpl(std::string name) : DetectorImpl(std::move(name)) {}
+  // Registers the parts (first, so they lead the state dict as in OpenPCDet).
+  void register_trunk(const SecondIoUOptions& options);
+  AnchorTrunk trunk() const { return {vfe, backbone_3d, map_to_bev, backbone_2d, dense_head}; }
+};
 
 // (x, y, z) voxel grid size of the options; the sparse shape is (z + 1, y, x).
 std::vector<int64_t> trunk_grid_size(const SecondIoUOptions& options);

@@ -3,7 +3,6 @@
 #include <ATen/ATen.h>
 #include <c10/util/Exception.h>
 
-#include "stal3d/modules/detectors/anchor_trunk.h"
 
 namespace stal3d::nn {
 
@@ -46,23 +45,10 @@ VoxelSetAbstractionOptions vsa_options(const PVRCNNOptions& options, int64_t bev
   return v;
 }
 
-std::vector<std::string> PVRCNNImpl::class_names() const {
-  std::vector<std::string> names;
-  for (const AnchorClassConfig& c : options.shared().classes()) names.push_back(c.name);
-  return names;
-}
-
-AnchorTrunk PVRCNNImpl::trunk() const { return {vfe, backbone_3d, map_to_bev, backbone_2d, dense_head}; }
-
 void PVRCNNImpl::reset() {
   const SecondIoUOptions& s = options.shared();
   const PVRCNNPartsOptions& p = options.parts();
-  const AnchorTrunk t = register_anchor_trunk(*this, s);
-  vfe = t.vfe;
-  backbone_3d = t.backbone_3d;
-  map_to_bev = t.map_to_bev;
-  backbone_2d = t.backbone_2d;
-  dense_head = t.dense_head;
+  register_trunk(s);
   pfe = register_module("pfe", VoxelSetAbstraction(vsa_options(options, map_to_bev->output_channels())));
   PointHeadSimpleOptions point(pfe->fused_input_channels());
   point.cls_fc(p.point_cls_fc).gt_extra_width(p.gt_extra_width);

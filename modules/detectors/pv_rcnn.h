@@ -21,16 +21,14 @@
 #include <string>
 #include <vector>
 
-#include "stal3d/modules/detectors/detector.h"
-#include "stal3d/modules/detectors/second_iou.h"
+#include "stal3d/modules/detectors/anchor_trunk.h"
+#include "stal3d/modules/detectors/second_iou_options.h"
 #include "stal3d/modules/pfe/point_head_simple.h"
 #include "stal3d/modules/pfe/voxel_set_abstraction.h"
 #include "stal3d/modules/roi_heads/pvrcnn_head.h"
 #include "stal3d/modules/roi_heads/pvrcnn_head_loss.h"
 
 namespace stal3d::nn {
-
-struct AnchorTrunk;
 
 // One sparse stage read by the voxel set abstraction; its stride and channels come from the
 // backbone (stage s has stride 2^(s-1) and the backbone's s-th channel count).
@@ -76,25 +74,20 @@ struct PVRCNNOptions {
 VoxelSetAbstractionOptions vsa_options(const PVRCNNOptions& options, int64_t bev_channels);
 
 //   PVRCNN model(PVRCNNOptions(SecondIoUOptions(3, {0.1, 0.1, 0.15}, {-75.2, -75.2, -2, 75.2, 75.2, 4}, {car})));
-class PVRCNNImpl : public DetectorImpl {
+class PVRCNNImpl : public AnchorTrunkDetectorImpl {
  public:
-  explicit PVRCNNImpl(PVRCNNOptions options) : DetectorImpl("PVRCNN"), options(std::move(options)) { reset(); }
+  explicit PVRCNNImpl(PVRCNNOptions options) : AnchorTrunkDetectorImpl("PVRCNN"), options(std::move(options)) {
+    reset();
+  }
   DetectorOutput forward(const Batch& batch) override;
-  std::vector<std::string> class_names() const override;
 
   PVRCNNOptions options;
-  MeanVFE vfe{nullptr};
-  VoxelBackBone8x backbone_3d{nullptr};
-  HeightCompression map_to_bev{nullptr};
   VoxelSetAbstraction pfe{nullptr};
-  BaseBEVBackbone backbone_2d{nullptr};
-  AnchorHeadSingle dense_head{nullptr};
   PointHeadSimple point_head{nullptr};
   PVRCNNHead roi_head{nullptr};
 
  private:
   void reset();
-  AnchorTrunk trunk() const;
   // The batch's points inside the x/y range as [N, 1 + C] (batch index first), the keypoints'
   // source; a frame without any gets one point at the range's lower corner, away from every voxel,
   // so that its keypoints and RoIs pool nothing instead of failing.

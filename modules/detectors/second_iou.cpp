@@ -6,27 +6,13 @@
 
 #include <cmath>
 
-#include "stal3d/modules/detectors/anchor_trunk.h"
 
 namespace stal3d::nn {
 
 std::vector<int64_t> SecondIoUImpl::grid_size() const { return trunk_grid_size(options); }
 
-std::vector<std::string> SecondIoUImpl::class_names() const {
-  std::vector<std::string> names;
-  for (const AnchorClassConfig& c : options.classes()) names.push_back(c.name);
-  return names;
-}
-
-AnchorTrunk SecondIoUImpl::trunk() const { return {vfe, backbone_3d, map_to_bev, backbone_2d, dense_head}; }
-
 void SecondIoUImpl::reset() {
-  const AnchorTrunk t = register_anchor_trunk(*this, options);
-  vfe = t.vfe;
-  backbone_3d = t.backbone_3d;
-  map_to_bev = t.map_to_bev;
-  backbone_2d = t.backbone_2d;
-  dense_head = t.dense_head;
+  register_trunk(options);
   RoiGridPoolOptions pool;
   pool.grid_size = options.roi_grid_size();
   pool.point_cloud_range = options.point_cloud_range();

@@ -18,6 +18,7 @@
 #include "bench_util.h"
 #include "gemm_peak.h"
 #include "kitti_frame_batch.h"
+#include "stage_breakdown.h"
 #include "stal3d/config/model_config.h"
 #include "stal3d/modules/common/precision.h"
 #include "stal3d/modules/detectors/second_iou.h"
@@ -50,10 +51,6 @@ double dense_gflop(const nn::SecondIoUImpl& m) {
   const int64_t a = m.dense_head->num_anchors_per_location();
   flop += 2.0 * c * a * (m.dense_head->num_class() + 7 + 2) * h0 * w0;
   return flop / 1e9;
-}
-
-void print_stages(const std::string& what, const std::vector<std::pair<std::string, double>>& stages, int runs) {
-  std::cerr << "# detector " << what << ": " << nn::StageTimes::format(stages, runs) << "\n";
 }
 
 // Training frames per second of the lite model (the demo's) and of the paper-table benchmark's
@@ -172,34 +169,7 @@ void bench_detector(Report& report, const std::string& frame) {
   for (const nn::Precision precision : {nn::Precision::kFloat32, nn::Precision::kBFloat16}) {
     if (precision == nn::Precision::kBFloat16 && !bf16_ok) break;
     model->options.precision(precision);
-    model->eval();
-    // Where the time goes: a few more runs with the stage clocks on (means; they add no work).
-    auto times = std::make_shared<nn::StageTimes>();
-    model->stage_times = times;
-    const int runs = 3;
-    for (int r = 0; r < runs; ++r) {
-      torch::NoGradGuard no_grad;
-      model->forward(batch);
-    }
-    const std::string name = nn::precision_name(precision);
-    print_stages("inference " + name, times->forward, runs);
-    times->clear();
-    model->train();
-    double optimizer_s = 0;
-    for (int r = 0; r < runs; ++r) {
-      opt.zero_grad();
-      const at::Tensor loss = nn::LossComposer().total(model->forward(batch).losses);
-      times->begin_backward();
-      loss.backward();
-      times->end_backward("backbone_3d_and_compression");
-      const auto t0 = std::chrono::steady_clock::now();
-      opt.step(step++);
-      optimizer_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    }
-    times->add(times->backward, "optimizer_step", optimizer_s);
-    print_stages("train step " + name + ", forward", times->forward, runs);
-    print_stages("train step " + name + ", backward + optimizer", times->backward, runs);
-    model->stage_times = nullptr;
+    print_stage_breakdown(*model, batch, nn::LossComposer(), opt, step, std::string("SECOND-IoU ") + nn::precision_name(precision));
   }
   const double peak = gemm_peak_gflops(at::kFloat);
   const double peak_bf16 = bf16_ok ? gemm_peak_gflops(at::kBFloat16) : 0;

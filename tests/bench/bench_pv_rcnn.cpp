@@ -6,13 +6,12 @@
 #include <ATen/ATen.h>
 #include <torch/utils.h>
 
-#include <chrono>
 #include <iostream>
-#include <memory>
 
 #include "bench_groups.h"
 #include "bench_util.h"
 #include "kitti_frame_batch.h"
+#include "stage_breakdown.h"
 #include "stal3d/modules/detectors/pv_rcnn.h"
 #include "stal3d/modules/losses/loss_composer.h"
 #include "stal3d/trainers/optim/one_cycle.h"
@@ -42,31 +41,7 @@ void bench_pv_rcnn(Report& report, const std::string& frame) {
   const double infer_ms = median_ms(infer, 5, 1);
   const double train_ms = median_ms(train, 5, 1);
 
-  auto times = std::make_shared<nn::StageTimes>();
-  model->stage_times = times;
-  const int runs = 3;
-  model->eval();
-  for (int r = 0; r < runs; ++r) {
-    torch::NoGradGuard no_grad;
-    model->forward(batch);
-  }
-  std::cerr << "# pv_rcnn inference: " << nn::StageTimes::format(times->forward, runs) << "\n";
-  times->clear();
-  model->train();
-  double optimizer_s = 0;
-  for (int r = 0; r < runs; ++r) {
-    opt.zero_grad();
-    const at::Tensor loss = losses.total(model->forward(batch).losses);
-    times->begin_backward();
-    loss.backward();
-    times->end_backward("backbone_3d_and_compression");
-    const auto t0 = std::chrono::steady_clock::now();
-    opt.step(step++);
-    optimizer_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  }
-  times->add(times->backward, "optimizer_step", optimizer_s);
-  std::cerr << "# pv_rcnn train step, forward: " << nn::StageTimes::format(times->forward, runs) << "\n";
-  std::cerr << "# pv_rcnn train step, backward + optimizer: " << nn::StageTimes::format(times->backward, runs) << "\n";
+  print_stage_breakdown(*model, batch, losses, opt, step, "PV-RCNN FP32");
   std::cerr << "# pv_rcnn: " << batch.points[0].size(0) << " points, " << batch.voxels.size(0) << " voxels, "
             << cfg.pv_rcnn.num_keypoints << " keypoints, " << batch.gt_boxes.size(1) << " labelled objects\n";
   report.add("pv_rcnn_kitti_inference", infer_ms / 1e3, "s", 1.5);

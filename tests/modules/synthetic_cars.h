@@ -3,13 +3,16 @@
 // 25.6 x 25.6 m range, voxelized for a 0.2 m grid, with the cars as ground truth.
 
 #include <ATen/ATen.h>
+#include <torch/utils.h>
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <random>
 #include <vector>
 
-#include "stal3d/modules/detectors/batch.h"
+#include "stal3d/modules/detectors/detector.h"
+#include "stal3d/ops/iou3d.h"
 #include "stal3d/ops/voxelize.h"
 
 namespace stal3d::test::cars {
@@ -58,6 +61,23 @@ inline nn::Batch synthetic_frame(at::Tensor* gt_out) {
   b.is_target = at::zeros({1}, at::kBool);
   if (gt_out) *gt_out = gt[0];
   return b;
+}
+
+// A trained model's eval output on `batch` after `settle` training-mode passes without gradients,
+// which settle BatchNorm's running statistics (momentum 0.01) on the frame.
+template <typename Holder>
+nn::DetectorOutput settle_and_eval(Holder& model, const nn::Batch& batch, int settle = 300) {
+  torch::NoGradGuard no_grad;
+  model->train();
+  for (int i = 0; i < settle; ++i) model->forward(batch);
+  model->eval();
+  return model->forward(batch);
+}
+
+// The best 3-D IoU of the first `top` predicted boxes (all when top <= 0) with each car of gt [3, 7].
+inline at::Tensor best_iou_per_car(const nn::FramePredictions& p, const at::Tensor& gt, int64_t top = 0) {
+  const at::Tensor boxes = top > 0 ? p.boxes.narrow(0, 0, std::min<int64_t>(top, p.boxes.size(0))) : p.boxes;
+  return std::get<0>(ops::boxes_iou_3d(boxes.contiguous(), gt.contiguous()).max(0));
 }
 
 }  // namespace stal3d::test::cars

@@ -12,9 +12,15 @@
 namespace stal3d::test {
 namespace {
 
+nn::DomainLossTerms terms(const at::Tensor& cls, const at::Tensor& loc, const at::Tensor& dir, const at::Tensor& iou) {
+  nn::DomainLossTerms t;
+  t.cls = cls, t.loc = loc, t.dir = dir, t.iou = iou;
+  return t;
+}
+
 nn::DomainLossTerms terms(double cls, std::vector<double> loc, double dir, double iou) {
-  return {at::tensor(cls, at::kDouble), at::tensor(loc, at::kDouble), at::tensor(dir, at::kDouble),
-          at::tensor(iou, at::kDouble)};
+  return terms(at::tensor(cls, at::kDouble), at::tensor(loc, at::kDouble), at::tensor(dir, at::kDouble),
+               at::tensor(iou, at::kDouble));
 }
 
 TEST(LossComposer, AppliesEveryWeightOnceAsWritten) {
@@ -87,7 +93,7 @@ TEST(LossComposer, ClassificationSwitchAndBadWeights) {
   off.cls_on = false;
   const nn::LossComposer c({}, off);
   const at::Tensor cls = at::full({}, 0.9).requires_grad_(true);
-  const nn::DomainLossTerms t{cls, at::ones({7}), at::zeros({}), at::zeros({})};
+  const nn::DomainLossTerms t = terms(cls, at::ones({7}), at::zeros({}), at::zeros({}));
   const nn::WeightedLosses w = c.weigh(t, false);
   EXPECT_EQ(w.cls.item<double>(), 0.0);
   w.total().backward();

@@ -11,6 +11,7 @@
 #include <filesystem>
 #include <set>
 
+#include "modules/checkpoint_round_trip.h"
 #include "modules/synthetic_cars.h"
 #include "stal3d/modules/detectors/detector_factory.h"
 #include "stal3d/modules/detectors/pv_rcnn.h"
@@ -116,45 +117,19 @@ TEST(PVRCNN, LiteModelOverfitsOneFrameWithRefinedBoxes) {
   EXPECT_LT(v(last.point), v(first.point) / 3) << "keypoint segmentation";
   EXPECT_LT(v(last.refine), v(first.refine) / 2) << "refinement residuals and corners";
   EXPECT_LT(v(last.iou), v(first.iou)) << "IoU-guided confidence (BCE on soft labels has an entropy floor)";
-  {
-    torch::NoGradGuard no_grad;
-    for (int i = 0; i < 300; ++i) model->forward(batch);  // settle BatchNorm's running statistics
-  }
-  model->eval();
-  torch::NoGradGuard no_grad;
-  const nn::DetectorOutput out = model->forward(batch);
+  const nn::DetectorOutput out = cars::settle_and_eval(model, batch);
   ASSERT_EQ(out.predictions.size(), 1u);
   const nn::FramePredictions& p = out.predictions[0];
   ASSERT_GE(p.boxes.size(0), 3) << "expected the three cars";
-  const at::Tensor best = std::get<0>(ops::boxes_iou_3d(p.boxes.contiguous(), gt.contiguous()).max(0));
+  const at::Tensor best = cars::best_iou_per_car(p, gt);
   EXPECT_TRUE((best >= 0.7).all().item<bool>()) << "best 3-D IoU per car " << best;
   // The NMS score is the refinement confidence.
   EXPECT_TRUE(at::allclose(p.scores, p.iou_scores));
 }
 
 TEST(PVRCNN, CheckpointRoundTripGivesIdenticalPredictions) {
-  at::manual_seed(1);
-  nn::PVRCNN a(lite_options());
-  const nn::Batch batch = synthetic_frame(nullptr);
-  {
-    torch::NoGradGuard no_grad;
-    a->train();
-    a->forward(batch);
-  }
-  const std::string path = (std::filesystem::temp_directory_path() / "stal3d_pv_rcnn_ckpt.pt").string();
-  torch::save(a, path);
-  at::manual_seed(2);
-  nn::PVRCNN b(lite_options());
-  torch::load(b, path);
-  std::filesystem::remove(path);
-  a->eval();
-  b->eval();
-  torch::NoGradGuard no_grad;
-  const auto pa = a->forward(batch), pb = b->forward(batch);
-  ASSERT_EQ(pa.predictions.size(), 1u);
-  ASSERT_EQ(pb.predictions.size(), 1u);
-  EXPECT_TRUE(at::equal(pa.predictions[0].boxes, pb.predictions[0].boxes));
-  EXPECT_TRUE(at::equal(pa.predictions[0].scores, pb.predictions[0].scores));
+  expect_checkpoint_round_trip([] { return nn::PVRCNN(lite_options()); }, synthetic_frame(nullptr),
+                               "stal3d_pv_rcnn_ckpt.pt");
 }
 
 TEST(PVRCNN, LossTermsComePerDomainAndSfmFiltersTheRefinement) {

@@ -15,6 +15,7 @@
 #include "stal3d/ops/cpu_features.h"
 #include "stal3d/ops/iou3d.h"
 #include "stal3d/ops/voxelize.h"
+#include "modules/checkpoint_round_trip.h"
 #include "modules/synthetic_cars.h"
 #include "support.h"
 
@@ -66,47 +67,18 @@ TEST(SecondIoU, LiteModelOverfitsOneFrame) {
   EXPECT_LT(last, first / 10) << "dense-head loss " << first << " -> " << last;
   // BCE on soft IoU targets has an entropy floor; it must still fall.
   EXPECT_LT(last_iou, first_iou) << "IoU loss " << first_iou << " -> " << last_iou;
-  {
-    // Settle BatchNorm's running statistics (momentum 0.01) on the frame before eval.
-    torch::NoGradGuard no_grad;
-    for (int i = 0; i < 300; ++i) model->forward(batch);
-  }
-  model->eval();
-  torch::NoGradGuard no_grad;
-  const nn::DetectorOutput out = model->forward(batch);
+  const nn::DetectorOutput out = cars::settle_and_eval(model, batch);
   ASSERT_EQ(out.predictions.size(), 1u);
-  const nn::FramePredictions& p = out.predictions[0];
-  ASSERT_GE(p.boxes.size(0), 3) << "expected the three cars";
-  const at::Tensor iou = ops::boxes_iou_3d(p.boxes.narrow(0, 0, 3).contiguous(), gt.contiguous());
-  const at::Tensor best = std::get<0>(iou.max(0));
+  ASSERT_GE(out.predictions[0].boxes.size(0), 3) << "expected the three cars";
+  const at::Tensor best = cars::best_iou_per_car(out.predictions[0], gt, 3);
   EXPECT_TRUE((best >= 0.7).all().item<bool>()) << "best 3-D IoU per car " << best;
   EXPECT_EQ(out.spatial_features_2d.sizes(), (at::IntArrayRef{1, 128, 16, 16}));
   EXPECT_EQ(out.cls_map.sizes(), (at::IntArrayRef{1, 2, 16, 16}));
 }
 
 TEST(SecondIoU, CheckpointRoundTripGivesIdenticalPredictions) {
-  at::manual_seed(1);
-  nn::SecondIoU a(lite_options());
-  const nn::Batch batch = synthetic_frame(nullptr);
-  {
-    // Some non-trivial BN statistics.
-    torch::NoGradGuard no_grad;
-    a->train();
-    a->forward(batch);
-  }
-  const std::string path = (std::filesystem::temp_directory_path() / "stal3d_second_iou_ckpt.pt").string();
-  torch::save(a, path);
-  at::manual_seed(2);
-  nn::SecondIoU b(lite_options());
-  torch::load(b, path);
-  a->eval();
-  b->eval();
-  torch::NoGradGuard no_grad;
-  const auto pa = a->forward(batch), pb = b->forward(batch);
-  ASSERT_EQ(pa.predictions.size(), pb.predictions.size());
-  EXPECT_TRUE(at::equal(pa.spatial_features_2d, pb.spatial_features_2d));
-  EXPECT_TRUE(at::equal(pa.predictions[0].boxes, pb.predictions[0].boxes));
-  EXPECT_TRUE(at::equal(pa.predictions[0].scores, pb.predictions[0].scores));
+  expect_checkpoint_round_trip([] { return nn::SecondIoU(lite_options()); }, synthetic_frame(nullptr),
+                               "stal3d_second_iou_ckpt.pt");
 }
 
 // The stage clocks name every stage in the order it runs and account for the whole pass.
