@@ -11,9 +11,11 @@
 # row still needs its weights. Writes results/fig9_pv_rcnn.md + .json.
 #
 #   scripts/fig9_pv_rcnn.sh [--jobs J]    (J runs at a time, 1 thread each; default 2)
-# The first start copies the build's binaries into output/fig9_pv_rcnn/bin (scripts/lib/freeze_binaries.sh).
+# The first start copies the build's binaries into output/fig9_pv_rcnn/bin (scripts/lib/freeze_binaries.sh)
+# and every run uses that copy.
 set -euo pipefail
-cd "$(dirname "$0")/.."
+[[ ${STAL3D_PRIVATE_COPY:-} == "$0" ]] && lib=$STAL3D_PRIVATE_REPO/scripts/lib || lib=$(dirname "$0")/lib
+source "$lib/private_copy.sh"  # runs a private copy of this script (an edit meanwhile is safe)
 jobs=2
 while (($#)); do
   case "$1" in
@@ -26,15 +28,8 @@ out=output/fig9_pv_rcnn
 data=data/demo_full  # the demo's frames (scripts/demo.sh writes the same ones)
 archive=results/fig9_pv_rcnn
 mkdir -p "$out/runs" "$archive"
-if [[ ! -x $out/bin/stal3d ]]; then
-  scripts/setup.sh
-  source scripts/lib/freeze_binaries.sh
-  freeze_binaries "$out"
-else
-  scripts/setup.sh --no-build
-fi
-bin="$out/bin/stal3d"
-export LD_LIBRARY_PATH="$out/bin${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
+source scripts/lib/freeze_binaries.sh
+use_frozen_binaries "$out"
 start=$(date +%s)
 
 echo "== simulating the demo's domains into $data (frames already there are kept)"

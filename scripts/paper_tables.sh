@@ -33,16 +33,8 @@
 # binary and its libraries into <out>/bin (with the git revision they were built from) and runs
 # those, so rebuilding the tree while the benchmark runs changes nothing in it.
 set -euo pipefail
-# Bash reads a script while it runs it, so an edit of this file during a run of many hours would
-# change the rest of that run: the run executes a private copy.
-if [[ -z ${STAL3D_PAPER_TABLES_REPO:-} ]]; then
-  repo="$(cd "$(dirname "$0")/.." && pwd)"
-  copy=$(mktemp "${TMPDIR:-/tmp}/paper_tables.XXXXXX")
-  cp "$0" "$copy"
-  STAL3D_PAPER_TABLES_REPO="$repo" exec bash "$copy" "$@"
-fi
-trap 'rm -f "$0"' EXIT
-cd "$STAL3D_PAPER_TABLES_REPO"
+[[ ${STAL3D_PRIVATE_COPY:-} == "$0" ]] && lib=$STAL3D_PRIVATE_REPO/scripts/lib || lib=$(dirname "$0")/lib
+source "$lib/private_copy.sh"  # runs a private copy of this script (an edit meanwhile is safe)
 
 tables="1,2,3,4,5,6"
 tasks=""
@@ -93,21 +85,14 @@ else
 fi
 cfg=configs/experiments/paper
 mkdir -p "$out"
-if [[ ! -x $out/bin/stal3d || $refreeze == 1 ]]; then
-  scripts/setup.sh
-  source scripts/lib/freeze_binaries.sh
-  freeze_binaries "$out"
-else
-  scripts/setup.sh --no-build
-fi
-bin="$out/bin/stal3d"
+source scripts/lib/freeze_binaries.sh
+use_frozen_binaries "$out" "$refreeze"
 # A benchmark comes from one build: say so when the archive's runs were made by another.
 archived_revs=$(cat "$archive"/*/*/seed*/REVISION 2>/dev/null | grep -v '^(' | sort -u | tr '\n' ' ' || true)
 if [[ -n $archived_revs && $archived_revs != "$(head -n 1 "$out/bin/REVISION") " ]]; then
   echo "== note: archived runs come from revision(s) ${archived_revs}and this benchmark runs $(head -n 1 "$out/bin/REVISION");" \
        "retrained Stage-I rows are checked against the archive (reproduced.txt), new rows are not"
 fi
-export LD_LIBRARY_PATH="$out/bin${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"  # before the build tree's RUNPATH
 
 # task -> source domain, target domain (rain: the KITTI-like target with random rain), ROS range.
 # ROS: ST3D's Waymo -> KITTI range [0.70, 0.95] (secondiou_old_anchor_ros.yaml) and its

@@ -3,7 +3,6 @@
 #include <ATen/ATen.h>
 #include <c10/util/Exception.h>
 
-
 namespace stal3d::nn {
 
 std::vector<PVRCNNVoxelSource> PVRCNNPartsOptions::da_voxel_sources() {
