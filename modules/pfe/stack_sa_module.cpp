@@ -69,18 +69,29 @@ at::Tensor StackSAModuleImpl::forward(const at::Tensor& xyz, const at::Tensor& x
   for (size_t s = 0; s < options.radii().size(); ++s) {
     const at::Tensor idx = ops::ball_query(xyz, xyz_batch_cnt, new_xyz, new_xyz_batch_cnt, options.radii()[s],
                                            options.nsamples()[s]);
-    std::vector<at::Tensor> parts;
+    torch::nn::SequentialImpl& mlp = *mlps->ptr<torch::nn::SequentialImpl>(s);
+    // The first 1x1 convolution is linear in the grouped [offsets; features]: its feature part runs
+    // on the N points before grouping (N x C x C' instead of M x S x C x C' multiply-adds, and the
+    // gather moves C' channels instead of C), its offset part on the grouped offsets. The same
+    // function as OpenPCDet's conv over the concatenation, summed in another order.
+    const at::Tensor w = mlp.ptr<torch::nn::Conv2dImpl>(0)->weight;  // [C', (3 +) C, 1, 1]
+    const at::Tensor weight = w.view({w.size(0), w.size(1)});
+    at::Tensor h;  // [M, C', S]
+    if (has_features) {
+      const at::Tensor w_features = weight.narrow(1, options.use_xyz() ? 3 : 0, options.in_channels());
+      h = ops::group_points(at::matmul(features, w_features.t()).contiguous(), idx);
+    }
     if (options.use_xyz()) {
       // Offsets to the centre; an empty ball's slots are all -1 and stay zero, as OpenPCDet zeroes them.
       const at::Tensor empty = idx.select(1, 0).lt(0).view({-1, 1, 1});
-      const at::Tensor offsets = ops::group_points(xyz, idx) - new_xyz.unsqueeze(-1);
-      parts.push_back(offsets.masked_fill(empty, 0));
+      const at::Tensor offsets = (ops::group_points(xyz, idx) - new_xyz.unsqueeze(-1)).masked_fill(empty, 0);
+      const at::Tensor from_offsets = at::matmul(weight.narrow(1, 0, 3), offsets);  // [C', 3] x [M, 3, S]
+      h = h.defined() ? h + from_offsets : from_offsets;
     }
-    if (has_features) parts.push_back(ops::group_points(features, idx));
-    at::Tensor grouped = parts.size() == 1 ? parts[0] : at::cat(parts, 1);  // [M, C, S]
     // OpenPCDet runs the MLP on one [1, C, M, S] image, so BatchNorm's statistics span all groups.
-    at::Tensor h = mlps->ptr<torch::nn::SequentialImpl>(s)->forward(grouped.permute({1, 0, 2}).unsqueeze(0));
-    outputs.push_back(std::get<0>(h.max(3)).squeeze(0).t());  // [M, C_out]
+    at::Tensor x = h.permute({1, 0, 2}).unsqueeze(0);
+    for (auto layer = mlp.begin() + 1; layer != mlp.end(); ++layer) x = layer->forward(x);
+    outputs.push_back(std::get<0>(x.max(3)).squeeze(0).t());  // [M, C_out]
   }
   return outputs.size() == 1 ? outputs[0] : at::cat(outputs, 1);
 }
