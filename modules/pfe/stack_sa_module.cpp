@@ -8,8 +8,10 @@
 #include <torch/nn/modules/container/sequential.h>
 #include <torch/nn/modules/conv.h>
 
+#include <memory>
+#include <vector>
+
 #include "stal3d/ops/ball_query.h"
-#include "stal3d/ops/group_points.h"
 
 namespace stal3d::nn {
 
@@ -57,6 +59,23 @@ void StackSAModuleImpl::reset() {
   }
 }
 
+namespace {
+
+// BatchNorm2d's forward on rows [R, C] instead of on OpenPCDet's image [1, C, M, S]: the same
+// statistics (per channel over every position) and the same update of the running statistics.
+at::Tensor batch_norm_rows(torch::nn::BatchNorm2dImpl& bn, const at::Tensor& x) {
+  const torch::nn::BatchNormOptions& o = bn.options;
+  double factor = o.momentum().value_or(0.0);
+  if (bn.is_training() && o.track_running_stats() && bn.num_batches_tracked.defined()) {
+    bn.num_batches_tracked += 1;
+    if (!o.momentum()) factor = 1.0 / bn.num_batches_tracked.item<double>();
+  }
+  return at::batch_norm(x, bn.weight, bn.bias, bn.running_mean, bn.running_var,
+                        bn.is_training() || !o.track_running_stats(), factor, o.eps(), false);
+}
+
+}  // namespace
+
 at::Tensor StackSAModuleImpl::forward(const at::Tensor& xyz, const at::Tensor& xyz_batch_cnt,
                                       const at::Tensor& new_xyz, const at::Tensor& new_xyz_batch_cnt,
                                       const at::Tensor& features) {
@@ -65,33 +84,45 @@ at::Tensor StackSAModuleImpl::forward(const at::Tensor& xyz, const at::Tensor& x
                                 features.size(1) == options.in_channels()),
               "StackSAModule: features must be [N = ", xyz.size(0), ", ", options.in_channels(), "], got ",
               features.defined() ? features.sizes() : at::IntArrayRef{});
+  const int64_t n = xyz.size(0), m = new_xyz.size(0);
   std::vector<at::Tensor> outputs;
   for (size_t s = 0; s < options.radii().size(); ++s) {
-    const at::Tensor idx = ops::ball_query(xyz, xyz_batch_cnt, new_xyz, new_xyz_batch_cnt, options.radii()[s],
-                                           options.nsamples()[s]);
+    const int64_t ns = options.nsamples()[s];
+    const at::Tensor idx = ops::ball_query(xyz, xyz_batch_cnt, new_xyz, new_xyz_batch_cnt, options.radii()[s], ns);
+    // The neighbours as rows [M * S] of the points; an empty ball (all -1) reads row N, a zero row
+    // appended to the points, as OpenPCDet's grouping gives it zeros.
+    const at::Tensor rows = at::where(idx.lt(0), at::full({}, n, idx.options()), idx).view({-1});
     torch::nn::SequentialImpl& mlp = *mlps->ptr<torch::nn::SequentialImpl>(s);
-    // The first 1x1 convolution is linear in the grouped [offsets; features]: its feature part runs
-    // on the N points before grouping (N x C x C' instead of M x S x C x C' multiply-adds, and the
-    // gather moves C' channels instead of C), its offset part on the grouped offsets. The same
-    // function as OpenPCDet's conv over the concatenation, summed in another order.
+    // The MLP runs on rows [M * S, C] (OpenPCDet runs it on one [1, C, M, S] image: the same
+    // per-channel maps and BatchNorm statistics over all groups). Its first 1x1 convolution is
+    // linear in the grouped [offsets; features], so its feature part runs on the N points before
+    // the gather (N x C x C' multiply-adds instead of M x S x C x C', and C' channels gathered).
     const at::Tensor w = mlp.ptr<torch::nn::Conv2dImpl>(0)->weight;  // [C', (3 +) C, 1, 1]
     const at::Tensor weight = w.view({w.size(0), w.size(1)});
-    at::Tensor h;  // [M, C', S]
+    at::Tensor x;  // [M * S, C']
     if (has_features) {
       const at::Tensor w_features = weight.narrow(1, options.use_xyz() ? 3 : 0, options.in_channels());
-      h = ops::group_points(at::matmul(features, w_features.t()).contiguous(), idx);
+      const at::Tensor projected = at::matmul(features, w_features.t());
+      x = at::cat({projected, at::zeros({1, projected.size(1)}, projected.options())}).index_select(0, rows);
     }
     if (options.use_xyz()) {
-      // Offsets to the centre; an empty ball's slots are all -1 and stay zero, as OpenPCDet zeroes them.
-      const at::Tensor empty = idx.select(1, 0).lt(0).view({-1, 1, 1});
-      const at::Tensor offsets = (ops::group_points(xyz, idx) - new_xyz.unsqueeze(-1)).masked_fill(empty, 0);
-      const at::Tensor from_offsets = at::matmul(weight.narrow(1, 0, 3), offsets);  // [C', 3] x [M, 3, S]
-      h = h.defined() ? h + from_offsets : from_offsets;
+      const at::Tensor centres = new_xyz.unsqueeze(1).expand({m, ns, 3}).reshape({m * ns, 3});
+      const at::Tensor offsets = (at::cat({xyz, at::zeros({1, 3}, xyz.options())}).index_select(0, rows) - centres)
+                                     .masked_fill(rows.eq(n).unsqueeze(1), 0);
+      const at::Tensor from_offsets = at::matmul(offsets, weight.narrow(1, 0, 3).t());
+      x = x.defined() ? x + from_offsets : from_offsets;
     }
-    // OpenPCDet runs the MLP on one [1, C, M, S] image, so BatchNorm's statistics span all groups.
-    at::Tensor x = h.permute({1, 0, 2}).unsqueeze(0);
-    for (auto layer = mlp.begin() + 1; layer != mlp.end(); ++layer) x = layer->forward(x);
-    outputs.push_back(std::get<0>(x.max(3)).squeeze(0).t());  // [M, C_out]
+    for (size_t k = 1; k < mlp.size(); ++k) {
+      const std::shared_ptr<torch::nn::Module> layer = mlp.ptr(k);
+      if (auto* conv = layer->as<torch::nn::Conv2d>()) {
+        x = at::matmul(x, conv->weight.view({conv->weight.size(0), conv->weight.size(1)}).t());
+      } else if (auto* bn = layer->as<torch::nn::BatchNorm2d>()) {
+        x = batch_norm_rows(*bn, x);
+      } else {
+        x = at::relu(x);  // the Sequential holds Conv2d, BatchNorm2d and ReLU only (reset)
+      }
+    }
+    outputs.push_back(std::get<0>(x.view({m, ns, x.size(1)}).max(1)));  // [M, C_out]
   }
   return outputs.size() == 1 ? outputs[0] : at::cat(outputs, 1);
 }

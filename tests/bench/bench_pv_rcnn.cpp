@@ -9,6 +9,8 @@
 #include <iostream>
 
 #include "bench_groups.h"
+#include <torch/csrc/autograd/profiler_legacy.h>
+#include <cstdlib>
 #include "bench_util.h"
 #include "kitti_frame_batch.h"
 #include "stage_breakdown.h"
@@ -38,6 +40,14 @@ void bench_pv_rcnn(Report& report, const std::string& frame) {
     losses.total(model->forward(batch).losses).backward();
     opt.step(step++);
   };
+  if (std::getenv("PV_PROFILE")) {
+    train();
+    {
+      torch::autograd::profiler::RecordProfile guard("/tmp/pv_profile.json");
+      train();
+    }
+    return;
+  }
   const double infer_ms = median_ms(infer, 5, 1);
   const double train_ms = median_ms(train, 5, 1);
 

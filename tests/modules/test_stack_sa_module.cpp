@@ -11,6 +11,8 @@
 #include <vector>
 
 #include "stal3d/modules/pfe/stack_sa_module.h"
+#include "stal3d/ops/ball_query.h"
+#include "stal3d/ops/group_points.h"
 #include "support.h"
 
 namespace stal3d::test {
@@ -102,6 +104,48 @@ TEST_F(StackSAModuleTest, MatchesDenseReferenceInEvalMode) {
   const at::Tensor ref0 = reference_scale(xyz, n_cnt, q, m_cnt, features, 0.6, 4, *sa->mlps->ptr<torch::nn::SequentialImpl>(0));
   const at::Tensor ref1 = reference_scale(xyz, n_cnt, q, m_cnt, features, 1.2, 8, *sa->mlps->ptr<torch::nn::SequentialImpl>(1));
   EXPECT_TRUE(at::allclose(out, at::cat({ref0, ref1}, 1), 1e-10, 1e-10));
+}
+
+// Training mode against OpenPCDet's layout: the grouped [offsets; features] as one [1, C, M, S]
+// image through the module's own Conv2d / BatchNorm2d / ReLU layers (a clone), then the max. The
+// module runs the same maps on rows and applies the first layer's feature part before grouping:
+// outputs, gradients and the BatchNorm running statistics must agree.
+TEST_F(StackSAModuleTest, TrainingMatchesOpenPCDetImageLayout) {
+  StackSAModule sa(two_scales());
+  sa->to(at::kDouble);
+  auto image = std::dynamic_pointer_cast<nn::StackSAModuleImpl>(sa->clone());
+  sa->train();
+  image->train();
+  const at::Tensor cnt = at::tensor(std::vector<int64_t>{70, 50}), qcnt = at::tensor(std::vector<int64_t>{9, 7});
+  const at::Tensor xyz = at::rand({120, 3}, at::kDouble) * 3;
+  const at::Tensor features = at::randn({120, 4}, at::kDouble);
+  at::Tensor q = at::rand({16, 3}, at::kDouble) * 3;
+  q[5] = at::full({3}, 40.0, at::kDouble);  // an empty ball
+  const at::Tensor x1 = xyz.clone().requires_grad_(true), f1 = features.clone().requires_grad_(true);
+  const at::Tensor x2 = xyz.clone().requires_grad_(true), f2 = features.clone().requires_grad_(true);
+  const at::Tensor out = sa->forward(x1, cnt, q, qcnt, f1);
+  std::vector<at::Tensor> scales;
+  for (size_t s = 0; s < 2; ++s) {
+    const at::Tensor idx = ops::ball_query(x2, cnt, q, qcnt, two_scales().radii()[s], two_scales().nsamples()[s]);
+    const at::Tensor empty = idx.select(1, 0).lt(0).view({-1, 1, 1});
+    const at::Tensor offsets = (ops::group_points(x2, idx) - q.unsqueeze(-1)).masked_fill(empty, 0);
+    const at::Tensor grouped = at::cat({offsets, ops::group_points(f2, idx)}, 1);  // [M, C, S]
+    const at::Tensor h =
+        image->mlps->ptr<torch::nn::SequentialImpl>(s)->forward(grouped.permute({1, 0, 2}).unsqueeze(0));
+    scales.push_back(std::get<0>(h.max(3)).squeeze(0).t());
+  }
+  const at::Tensor ref = at::cat(scales, 1);
+  ASSERT_EQ(out.sizes(), ref.sizes());
+  EXPECT_TRUE(at::allclose(out, ref, 1e-9, 1e-9));
+  const at::Tensor w = at::randn_like(out);
+  (out * w).sum().backward();
+  (ref * w).sum().backward();
+  EXPECT_TRUE(at::allclose(f1.grad(), f2.grad(), 1e-9, 1e-9));
+  EXPECT_TRUE(at::allclose(x1.grad(), x2.grad(), 1e-9, 1e-9));
+  const auto a = sa->named_parameters(), b = image->named_parameters();
+  for (const auto& p : a) EXPECT_TRUE(at::allclose(p.value().grad(), b[p.key()].grad(), 1e-9, 1e-9)) << p.key();
+  const auto ab = sa->named_buffers(), bb = image->named_buffers();
+  for (const auto& p : ab) EXPECT_TRUE(at::allclose(p.value(), bb[p.key()], 1e-12, 1e-12)) << p.key();
 }
 
 TEST_F(StackSAModuleTest, TrainsThroughFeaturesAndOffsetsOnly) {
