@@ -62,7 +62,8 @@ WeightedLosses LossComposer::weigh(const DomainLossTerms& t, bool target) const 
     refine.reg = t.refine_loc.view({1, 7});
     refine.corner = t.refine_corner.view({1});
     const at::Tensor mask = at::tensor(refine_code, at::kDouble).to(t.refine_loc.scalar_type()).view({1, 7});
-    out.refine = weigh_refinement_loss(refine, mask, 0.0, w.refine_reg, w.refine_corner).squeeze(0) * (d.box * d.weight);
+    out.refine =
+        weigh_refinement_loss(refine, mask, 0.0, w.refine_reg, w.refine_corner).squeeze(0) * (d.box * d.weight);
   }
   return out;
 }

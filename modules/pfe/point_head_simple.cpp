@@ -111,7 +111,8 @@ at::Tensor PointHeadSimpleImpl::loss(const at::Tensor& logits, const at::Tensor&
 at::Tensor PointHeadSimpleImpl::sample_loss(const at::Tensor& logits, const at::Tensor& labels,
                                             const at::Tensor& point_coords, int64_t batch_size) const {
   TORCH_CHECK(point_coords.dim() == 2 && point_coords.size(0) == logits.size(0) && point_coords.size(1) == 4,
-              "PointHeadSimple::sample_loss: point_coords must be [", logits.size(0), ", 4], got ", point_coords.sizes());
+              "PointHeadSimple::sample_loss: point_coords must be [", logits.size(0), ", 4], got ",
+              point_coords.sizes());
   const at::Tensor per_keypoint = keypoint_losses(logits, labels);
   return at::zeros({batch_size}, per_keypoint.options())
       .index_add(0, point_coords.select(1, 0).to(at::kLong), per_keypoint);

@@ -148,8 +148,8 @@ ModelConfig parse_model_config(const nlohmann::json& json, const std::string& so
     c.model.post_processing(po);
   }
   if (root.has("pv_rcnn")) {
-    TORCH_CHECK(c.detector == "pv_rcnn", root.where("pv_rcnn"), ": only a \"pv_rcnn\" detector reads this block (detector is '",
-                c.detector, "')");
+    TORCH_CHECK(c.detector == "pv_rcnn", root.where("pv_rcnn"),
+                ": only a \"pv_rcnn\" detector reads this block (detector is '", c.detector, "')");
     parse_pv_rcnn(root.object("pv_rcnn"), c.pv_rcnn, c.loss_weights);
   }
   try {

@@ -114,8 +114,8 @@ void parse_pv_rcnn(io::JsonObject b, nn::PVRCNNPartsOptions& p, nn::DetectionLos
     w.refine_corner = l.get<double>("rcnn_corner_weight", w.refine_corner);
     if (l.has("rcnn_code_weights")) {
       const std::vector<double> v = l.require<std::vector<double>>("rcnn_code_weights");
-      TORCH_CHECK(v.size() == 7, l.where("rcnn_code_weights"), ": expected 7 weights (x, y, z, dx, dy, dz, heading), got ",
-                  v.size());
+      TORCH_CHECK(v.size() == 7, l.where("rcnn_code_weights"),
+                  ": expected 7 weights (x, y, z, dx, dy, dz, heading), got ", v.size());
       std::copy(v.begin(), v.end(), w.refine_code.begin());
     }
     l.finish();
