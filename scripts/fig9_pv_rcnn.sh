@@ -95,7 +95,8 @@ for r in source_only source_ros oracle st3d st3d_pp stal3d; do
   done_row "$r" || { echo "fig9: $r did not finish (see $out/runs/$r/train.log); rerun to resume" >&2; exit 1; }
 done
 
-run_dir() { if [[ -f $out/runs/$1/report.json ]]; then echo "$out/runs/$1"; else echo "$archive/$1"; fi; }
+# The table names the committed copies of the reports.
+run_dir() { if [[ -f $archive/$1/report.json ]]; then echo "$archive/$1"; else echo "$out/runs/$1"; fi; }
 "$bin" compare --title "Fig. 9 in small: lite PV-RCNN, simulated waymo_like -> kitti_like, AP_BEV / AP_3D (moderate, R40), target val" \
   --run "source_only=$(run_dir source_only)" --run "source_ros=$(run_dir source_ros)" --run "st3d=$(run_dir st3d)" \
   --run "st3d_pp=$(run_dir st3d_pp)" --run "stal3d=$(run_dir stal3d)" --run "oracle=$(run_dir oracle)" \
