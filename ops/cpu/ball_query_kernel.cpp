@@ -1,6 +1,8 @@
-// CPU kernel of stal3d::ball_query: a scan of the query's frame in point order, so that the
-// neighbours and their order are those of the reference CUDA kernel, which also stops at nsample.
-// The scan tests blocks of 64 points at a time, then walks the block's hits.
+// CPU kernel of stal3d::ball_query. The neighbours and their order are those of the reference
+// CUDA kernel: the first nsample points of the query's frame, in point order, inside the radius.
+// A small frame is scanned in point order (blocks of 64 points tested at a time, stopping at
+// nsample); a large one is first binned into a grid of cells at least one radius wide, so a query
+// tests only the 27 cells around its own and keeps the nsample lowest point indices among its hits.
 
 #include <ATen/ATen.h>
 #include <ATen/Parallel.h>
@@ -63,6 +65,95 @@ void query_range(const T* px, const T* py, const T* pz, const T* q, T r2, int64_
   }
 }
 
+// Frames with at least this many points are binned into a grid (below it the scan is as fast).
+constexpr int64_t kGridMinPoints = 256;
+
+// One frame's points binned into cells of `cell` metres (>= the radius): the points of cell c are
+// order[start[c] .. start[c + 1]), in point order.
+template <typename T>
+struct FrameGrid {
+  T origin[3] = {0, 0, 0};
+  T cell = 0;
+  int64_t dims[3] = {0, 0, 0};
+  std::vector<int64_t> start, order;
+
+  int64_t cell_of(T v, int axis) const {
+    return static_cast<int64_t>(std::floor((v - origin[axis]) / cell));
+  }
+};
+
+template <typename T>
+FrameGrid<T> build_grid(const T* px, const T* py, const T* pz, int64_t begin, int64_t end, T radius) {
+  FrameGrid<T> g;
+  const T* axes[3] = {px, py, pz};
+  T hi[3];
+  for (int a = 0; a < 3; ++a) {
+    g.origin[a] = *std::min_element(axes[a] + begin, axes[a] + end);
+    hi[a] = *std::max_element(axes[a] + begin, axes[a] + end);
+  }
+  // Coarser cells (still >= the radius, so the 27 neighbours cover the ball) keep the cell count
+  // near the point count when the frame is wide.
+  const int64_t n = end - begin, cap = 4 * n + 1024;
+  g.cell = radius;
+  for (;;) {
+    int64_t total = 1;
+    for (int a = 0; a < 3; ++a) {
+      g.dims[a] = static_cast<int64_t>(std::floor((hi[a] - g.origin[a]) / g.cell)) + 1;
+      total = g.dims[a] > cap ? cap + 1 : std::min<int64_t>(total * g.dims[a], cap + 1);
+    }
+    if (total <= cap) break;
+    g.cell *= 2;
+  }
+  std::vector<int64_t> cell_index(n);
+  g.start.assign(g.dims[0] * g.dims[1] * g.dims[2] + 1, 0);
+  for (int64_t i = 0; i < n; ++i) {
+    const int64_t p = begin + i;
+    const int64_t cx = std::min(g.cell_of(px[p], 0), g.dims[0] - 1), cy = std::min(g.cell_of(py[p], 1), g.dims[1] - 1),
+                  cz = std::min(g.cell_of(pz[p], 2), g.dims[2] - 1);
+    cell_index[i] = (cz * g.dims[1] + cy) * g.dims[0] + cx;
+    ++g.start[cell_index[i] + 1];
+  }
+  for (size_t c = 1; c < g.start.size(); ++c) g.start[c] += g.start[c - 1];
+  g.order.resize(n);
+  std::vector<int64_t> fill(g.start.begin(), g.start.end() - 1);
+  for (int64_t i = 0; i < n; ++i) g.order[fill[cell_index[i]]++] = begin + i;  // stable: point order per cell
+  return g;
+}
+
+// The grid search for query j: every hit of the 27 cells, then the nsample lowest indices in order.
+template <typename T>
+void query_grid(const FrameGrid<T>& g, const T* px, const T* py, const T* pz, const T* q, T r2, int64_t nsample,
+                int64_t j, std::vector<int64_t>& hits, int64_t* slots) {
+  const T qx = q[3 * j], qy = q[3 * j + 1], qz = q[3 * j + 2];
+  const int64_t c[3] = {g.cell_of(qx, 0), g.cell_of(qy, 1), g.cell_of(qz, 2)};
+  int64_t lo[3], up[3];
+  for (int a = 0; a < 3; ++a) {
+    lo[a] = std::max<int64_t>(c[a] - 1, 0);
+    up[a] = std::min<int64_t>(c[a] + 1, g.dims[a] - 1);
+  }
+  hits.clear();
+  for (int64_t z = lo[2]; z <= up[2]; ++z) {
+    for (int64_t y = lo[1]; y <= up[1]; ++y) {
+      for (int64_t x = lo[0]; x <= up[0]; ++x) {
+        const int64_t cell = (z * g.dims[1] + y) * g.dims[0] + x;
+        for (int64_t k = g.start[cell]; k < g.start[cell + 1]; ++k) {
+          const int64_t p = g.order[k];
+          const T dx = px[p] - qx, dy = py[p] - qy, dz = pz[p] - qz;
+          if (dx * dx + dy * dy + dz * dz < r2) hits.push_back(p);
+        }
+      }
+    }
+  }
+  if (hits.empty()) {
+    std::fill(slots, slots + nsample, int64_t{-1});
+    return;
+  }
+  const int64_t found = std::min<int64_t>(nsample, static_cast<int64_t>(hits.size()));
+  std::partial_sort(hits.begin(), hits.begin() + found, hits.end());
+  std::copy(hits.begin(), hits.begin() + found, slots);
+  std::fill(slots + found, slots + nsample, hits[0]);
+}
+
 at::Tensor ball_query_cpu(const at::Tensor& xyz_in, const at::Tensor& xyz_batch_cnt, const at::Tensor& new_xyz_in,
                           const at::Tensor& new_xyz_batch_cnt, double radius, int64_t nsample) {
   const char* op = "ball_query";
@@ -101,9 +192,29 @@ at::Tensor ball_query_cpu(const at::Tensor& xyz_in, const at::Tensor& xyz_batch_
     const scalar_t* q = new_xyz.data_ptr<scalar_t>();
     const scalar_t r2 = static_cast<scalar_t>(radius * radius);
     int64_t* out = index.data_ptr<int64_t>();
+    const scalar_t* px = soa.data();
+    const scalar_t* py = px + n;
+    const scalar_t* pz = py + n;
+    // The grid of each large frame, indexed by the frame's first point row.
+    std::vector<FrameGrid<scalar_t>> grids(n_cnt.size());
+    std::vector<int64_t> frame_of_query(m);
+    for (size_t f = 0, p0 = 0, q0 = 0; f < n_cnt.size(); p0 += n_cnt[f], q0 += m_cnt[f], ++f) {
+      for (int64_t k = 0; k < m_cnt[f]; ++k) frame_of_query[q0 + k] = static_cast<int64_t>(f);
+      if (n_cnt[f] >= kGridMinPoints && m_cnt[f] > 0) {
+        grids[f] = build_grid(px, py, pz, static_cast<int64_t>(p0), static_cast<int64_t>(p0) + n_cnt[f],
+                              static_cast<scalar_t>(radius));
+      }
+    }
     at::parallel_for(0, m, 64, [&](int64_t begin, int64_t end) {
-      query_range(soa.data(), soa.data() + n, soa.data() + 2 * n, q, r2, nsample, point_begin, point_end, begin, end,
-                  out);
+      std::vector<int64_t> hits;
+      for (int64_t j = begin; j < end; ++j) {
+        const FrameGrid<scalar_t>& g = grids[frame_of_query[j]];
+        if (g.order.empty()) {
+          query_range(px, py, pz, q, r2, nsample, point_begin, point_end, j, j + 1, out);
+        } else {
+          query_grid(g, px, py, pz, q, r2, nsample, j, hits, out + j * nsample);
+        }
+      }
     });
   });
   return index;

@@ -129,6 +129,35 @@ TEST_F(PointOpsTest, BallQueryMatchesBruteForceAcrossFrames) {
   }
 }
 
+// Large frames go through the kernel's grid (cells >= the radius, coarsened when the frame is wide):
+// a wide sparse frame with dense clusters, queries outside its bounding box, and points exactly one
+// radius from a query (outside: the radius is strict), against the brute force.
+TEST_F(PointOpsTest, BallQueryGridMatchesBruteForceOnWideFrames) {
+  const at::Tensor spread =
+      at::rand({1500, 3}, at::kDouble) * at::tensor(std::vector<double>{400, 400, 4}, at::kDouble);
+  const at::Tensor cluster = at::rand({1500, 3}, at::kDouble) * 2 + 10;
+  at::Tensor xyz = at::cat({spread, cluster, at::rand({700, 3}, at::kDouble) * 3});
+  // Exactly 0.5 from the query at (20, 20, 1) along each axis.
+  xyz[0] = at::tensor(std::vector<double>{20.5, 20, 1}, at::kDouble);
+  xyz[1] = at::tensor(std::vector<double>{20, 19.5, 1}, at::kDouble);
+  xyz[2] = at::tensor(std::vector<double>{20, 20, 1.5}, at::kDouble);
+  const std::vector<int64_t> n_cnt{3000, 700}, m_cnt{70, 30};
+  const at::Tensor exact_query = at::tensor(std::vector<double>{20, 20, 1}, at::kDouble).view({1, 3});
+  const at::Tensor q = at::cat({cluster.index_select(0, at::randint(1500, {40}, at::kLong)) + 0.05,
+                                spread.index_select(0, at::randint(1500, {20}, at::kLong)),
+                                at::full({9, 3}, -30.0, at::kDouble), exact_query, at::rand({30, 3}, at::kDouble) * 3});
+  const at::Tensor n_t = at::tensor(n_cnt, at::kLong), m_t = at::tensor(m_cnt, at::kLong);
+  for (const double radius : {0.5, 0.8}) {
+    for (const int64_t nsample : {1, 16, 256}) {
+      const at::Tensor idx = ball_query(xyz, n_t, q, m_t, radius, nsample);
+      const auto expected = reference_ball_query(xyz, n_cnt, q, m_cnt, radius, nsample);
+      for (int64_t j = 0; j < 100; ++j)
+        for (int64_t s = 0; s < nsample; ++s) ASSERT_EQ(idx[j][s].item<int64_t>(), expected[j][s]) << j << "/" << s;
+    }
+  }
+  EXPECT_EQ(ball_query(xyz, n_t, q, m_t, 0.5, 4)[69][0].item<int64_t>(), -1) << "the three points one radius away";
+}
+
 TEST_F(PointOpsTest, BallQueryRadiusIsStrictAndSlotsRepeatTheFirst) {
   // Distances 1 (excluded at radius 1), 0.75 and 0.5 (inside), in that point order.
   const at::Tensor xyz = at::tensor({1.0, 0.0, 0.0, 0.0, 0.75, 0.0, 0.0, 0.0, -0.5}, at::kDouble).reshape({3, 3});
