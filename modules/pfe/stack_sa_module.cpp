@@ -7,11 +7,13 @@
 #include <torch/nn/modules/batchnorm.h>
 #include <torch/nn/modules/container/sequential.h>
 #include <torch/nn/modules/conv.h>
+#include <torch/utils.h>
 
 #include <memory>
 #include <vector>
 
 #include "stal3d/ops/ball_query.h"
+#include "stal3d/ops/batch_norm_relu.h"
 
 namespace stal3d::nn {
 
@@ -61,17 +63,26 @@ void StackSAModuleImpl::reset() {
 
 namespace {
 
-// BatchNorm2d's forward on rows [R, C] instead of on OpenPCDet's image [1, C, M, S]: the same
-// statistics (per channel over every position) and the same update of the running statistics.
-at::Tensor batch_norm_rows(torch::nn::BatchNorm2dImpl& bn, const at::Tensor& x) {
+// BatchNorm2d (+ ReLU when `relu`) on rows [R, C] instead of on OpenPCDet's image [1, C, M, S]: the
+// same statistics (per channel over every position) and the same update of the running
+// statistics. Training runs the fused op of the sparse backbone (four passes over the rows with its
+// backward where batch_norm + relu and theirs make seven).
+at::Tensor batch_norm_rows(torch::nn::BatchNorm2dImpl& bn, const at::Tensor& x, bool relu) {
   const torch::nn::BatchNormOptions& o = bn.options;
-  double factor = o.momentum().value_or(0.0);
-  if (bn.is_training() && o.track_running_stats() && bn.num_batches_tracked.defined()) {
+  if (bn.is_training() && o.track_running_stats() && bn.num_batches_tracked.defined() && x.size(0) > 1) {
     bn.num_batches_tracked += 1;
-    if (!o.momentum()) factor = 1.0 / bn.num_batches_tracked.item<double>();
+    const double factor = o.momentum() ? *o.momentum() : 1.0 / bn.num_batches_tracked.item<double>();
+    auto [y, mean, var] = ops::batch_norm_relu(x, bn.weight, bn.bias, o.eps(), relu);
+    torch::NoGradGuard no_grad;
+    const double n = static_cast<double>(x.size(0));
+    bn.running_mean.mul_(1 - factor).add_(mean, factor);
+    bn.running_var.mul_(1 - factor).add_(var, factor * n / (n - 1));  // BatchNorm keeps the unbiased variance
+    return y;
   }
-  return at::batch_norm(x, bn.weight, bn.bias, bn.running_mean, bn.running_var,
-                        bn.is_training() || !o.track_running_stats(), factor, o.eps(), false);
+  at::Tensor y = at::batch_norm(x, bn.weight, bn.bias, bn.running_mean, bn.running_var,
+                                bn.is_training() || !o.track_running_stats(), o.momentum().value_or(0.0), o.eps(),
+                                false);
+  return relu ? at::relu(y) : y;
 }
 
 }  // namespace
@@ -117,7 +128,9 @@ at::Tensor StackSAModuleImpl::forward(const at::Tensor& xyz, const at::Tensor& x
       if (auto* conv = layer->as<torch::nn::Conv2d>()) {
         x = at::matmul(x, conv->weight.view({conv->weight.size(0), conv->weight.size(1)}).t());
       } else if (auto* bn = layer->as<torch::nn::BatchNorm2d>()) {
-        x = batch_norm_rows(*bn, x);
+        const bool relu = k + 1 < mlp.size() && mlp.ptr(k + 1)->as<torch::nn::ReLU>() != nullptr;
+        x = batch_norm_rows(*bn, x, relu);
+        k += relu ? 1 : 0;
       } else {
         x = at::relu(x);  // the Sequential holds Conv2d, BatchNorm2d and ReLU only (reset)
       }
