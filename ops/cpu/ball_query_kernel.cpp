@@ -77,8 +77,11 @@ struct FrameGrid {
   int64_t dims[3] = {0, 0, 0};
   std::vector<int64_t> start, order;
 
+  // The cell coordinate of v, clamped to [-2, dims + 1] before the cast (a far query stays far and
+  // cannot overflow the integer).
   int64_t cell_of(T v, int axis) const {
-    return static_cast<int64_t>(std::floor((v - origin[axis]) / cell));
+    const double c = std::floor((static_cast<double>(v) - origin[axis]) / cell);
+    return static_cast<int64_t>(std::min(std::max(c, -2.0), static_cast<double>(dims[axis] + 1)));
   }
 };
 
@@ -98,7 +101,8 @@ FrameGrid<T> build_grid(const T* px, const T* py, const T* pz, int64_t begin, in
   for (;;) {
     int64_t total = 1;
     for (int a = 0; a < 3; ++a) {
-      g.dims[a] = static_cast<int64_t>(std::floor((hi[a] - g.origin[a]) / g.cell)) + 1;
+      const double cells = std::floor((static_cast<double>(hi[a]) - g.origin[a]) / g.cell) + 1;
+      g.dims[a] = static_cast<int64_t>(std::min(cells, static_cast<double>(cap + 1)));
       total = g.dims[a] > cap ? cap + 1 : std::min<int64_t>(total * g.dims[a], cap + 1);
     }
     if (total <= cap) break;
@@ -195,7 +199,7 @@ at::Tensor ball_query_cpu(const at::Tensor& xyz_in, const at::Tensor& xyz_batch_
     const scalar_t* px = soa.data();
     const scalar_t* py = px + n;
     const scalar_t* pz = py + n;
-    // The grid of each large frame, indexed by the frame's first point row.
+    // The grid of each large frame (frames with few points or no queries keep an empty one: scanned).
     std::vector<FrameGrid<scalar_t>> grids(n_cnt.size());
     std::vector<int64_t> frame_of_query(m);
     for (size_t f = 0, p0 = 0, q0 = 0; f < n_cnt.size(); p0 += n_cnt[f], q0 += m_cnt[f], ++f) {
