@@ -21,37 +21,6 @@
 
 namespace stal3d::nn {
 
-struct AnchorTrunk {
-  MeanVFE vfe{nullptr};
-  VoxelBackBone8x backbone_3d{nullptr};
-  HeightCompression map_to_bev{nullptr};
-  BaseBEVBackbone backbone_2d{nullptr};
-  AnchorHeadSingle dense_head{nullptr};
-};
-
-// Builds the parts for `options` and registers them on `owner`. Throws unless the x/y grid is
-// divisible by the BEV stride 8.
-AnchorTrunk register_anchor_trunk(torch::nn::Module& owner, const SecondIoUOptions& options);
-
-// A detector built on the trunk: the five parts as public members under their OpenPCDet names, and
-// the class names of its anchors. SecondIoUImpl and PVRCNNImpl add their second stages.
-class AnchorTrunkDetectorImpl : public DetectorImpl {
- public:
-  std::vector<std::string> class_names() const override;
-
-  MeanVFE vfe{nullptr};
-  VoxelBackBone8x backbone_3d{nullptr};
-  HeightCompression map_to_bev{nullptr};
-  BaseBEVBackbone backbone_2d{nullptr};
-  AnchorHeadSingle dense_head{nullptr};
-
- protected:
-  explicit AnchorTrunkDetectorImpl(std::string name) : DetectorImpl(std::move(name)) {}
-  // Registers the parts (first, so they lead the state dict as in OpenPCDet).
-  void register_trunk(const SecondIoUOptions& options);
-  AnchorTrunk trunk() const { return {vfe, backbone_3d, map_to_bev, backbone_2d, dense_head}; }
-};
-
 // (x, y, z) voxel grid size of the options; the sparse shape is (z + 1, y, x).
 std::vector<int64_t> trunk_grid_size(const SecondIoUOptions& options);
 
@@ -64,22 +33,38 @@ struct AnchorTrunkOutput {
   at::Tensor boxes;                 // [B, N, 7] decoded anchor boxes
 };
 
-// The forward up to the decoded anchor boxes, with the stage marks and (training) the backward
-// boundaries SECOND-IoU's benchmarks report.
-AnchorTrunkOutput run_anchor_trunk(AnchorTrunk trunk, const Batch& batch, const SecondIoUOptions& options,
-                                   bool training, StageTimes* times);
-
-// The detector output's BEV map and anchor head fields (what the adversarial parts read).
-DetectorOutput trunk_output(const AnchorTrunk& trunk, const AnchorTrunkOutput& forward);
-
 struct TrunkTraining {
   SampleLosses anchor;  // cls, loc, dir per sample (iou zeros: the second stage fills it)
   SampledRois rois;     // the second stage's training RoIs
 };
 
-// Training: anchor targets and the anchor head's per-sample losses, then the training proposals
-// (without gradients) and the sampled RoIs.
-TrunkTraining train_anchor_trunk(const AnchorTrunk& trunk, const AnchorTrunkOutput& forward, const Batch& batch,
-                                 const SecondIoUOptions& options, StageTimes* times);
+// A detector built on the trunk: the five parts as public members under their OpenPCDet names, the
+// class names of its anchors, and the trunk's steps for the forward of a derived detector.
+// SecondIoUImpl and PVRCNNImpl add their second stages.
+class AnchorTrunkDetectorImpl : public DetectorImpl {
+ public:
+  std::vector<std::string> class_names() const override;
+
+  MeanVFE vfe{nullptr};
+  VoxelBackBone8x backbone_3d{nullptr};
+  HeightCompression map_to_bev{nullptr};
+  BaseBEVBackbone backbone_2d{nullptr};
+  AnchorHeadSingle dense_head{nullptr};
+
+ protected:
+  explicit AnchorTrunkDetectorImpl(std::string name) : DetectorImpl(std::move(name)) {}
+  // Builds and registers the parts (first, so they lead the state dict as in OpenPCDet). Throws
+  // unless the x/y grid is divisible by the BEV stride 8.
+  void register_trunk(const SecondIoUOptions& options);
+
+  // The forward up to the decoded anchor boxes, with the stage marks and (training) the backward
+  // boundaries SECOND-IoU's benchmarks report.
+  AnchorTrunkOutput run_trunk(const Batch& batch, const SecondIoUOptions& options);
+  // The detector output's BEV map and anchor head fields (what the adversarial parts read).
+  DetectorOutput trunk_output(const AnchorTrunkOutput& forward) const;
+  // Training: anchor targets and the anchor head's per-sample losses, then the training proposals
+  // (without gradients) and the sampled RoIs.
+  TrunkTraining train_trunk(const AnchorTrunkOutput& forward, const Batch& batch, const SecondIoUOptions& options);
+};
 
 }  // namespace stal3d::nn

@@ -3,6 +3,8 @@
 #include <ATen/ATen.h>
 #include <c10/util/Exception.h>
 
+#include "stal3d/modules/roi_heads/pvrcnn_head_loss.h"
+
 namespace stal3d::nn {
 
 std::vector<PVRCNNVoxelSource> PVRCNNPartsOptions::da_voxel_sources() {
@@ -85,16 +87,15 @@ at::Tensor PVRCNNImpl::keypoint_source(const Batch& batch) const {
 DetectorOutput PVRCNNImpl::forward(const Batch& batch) {
   StageTimes* t = stage_times.get();
   const SecondIoUOptions& s = options.shared();
-  const AnchorTrunk parts = trunk();
-  const AnchorTrunkOutput f = run_anchor_trunk(parts, batch, s, is_training(), t);
-  DetectorOutput out = trunk_output(parts, f);
+  const AnchorTrunkOutput f = run_trunk(batch, s);
+  DetectorOutput out = trunk_output(f);
   if (t) t->mark("voxel_set_abstraction");
   const VsaOutput k = pfe->forward({keypoint_source(batch), batch.batch_size, &f.encoded, f.dense});
   if (t) t->mark("point_head");
   const at::Tensor point_logits = point_head->forward(k.point_features_before_fusion);
   const at::Tensor point_scores = PointHeadSimpleImpl::point_scores(point_logits);
   if (is_training()) {
-    TrunkTraining train = train_anchor_trunk(parts, f, batch, s, t);
+    TrunkTraining train = train_trunk(f, batch, s);
     if (t) t->mark("point_loss");
     const at::Tensor labels = point_head->assign_targets(k.point_coords, batch.gt_boxes, batch.gt_classes);
     train.anchor.point_cls = point_head->sample_loss(point_logits, labels, k.point_coords, batch.batch_size);

@@ -26,7 +26,6 @@
 #include "stal3d/modules/pfe/point_head_simple.h"
 #include "stal3d/modules/pfe/voxel_set_abstraction.h"
 #include "stal3d/modules/roi_heads/pvrcnn_head.h"
-#include "stal3d/modules/roi_heads/pvrcnn_head_loss.h"
 
 namespace stal3d::nn {
 

@@ -30,11 +30,10 @@ void SecondIoUImpl::reset() {
 
 DetectorOutput SecondIoUImpl::forward(const Batch& batch) {
   StageTimes* t = stage_times.get();
-  const AnchorTrunk parts = trunk();
-  const AnchorTrunkOutput f = run_anchor_trunk(parts, batch, options, is_training(), t);
-  DetectorOutput out = trunk_output(parts, f);
+  const AnchorTrunkOutput f = run_trunk(batch, options);
+  DetectorOutput out = trunk_output(f);
   if (is_training()) {
-    TrunkTraining train = train_anchor_trunk(parts, f, batch, options, t);
+    TrunkTraining train = train_trunk(f, batch, options);
     if (t) t->mark("roi_head");
     train.anchor.iou = roi_head->sample_loss(roi_head->forward(f.bev, train.rois.rois, batch.generator), train.rois);
     out.losses = split_by_domain(train.anchor, batch.is_target);

@@ -96,12 +96,14 @@ at::Tensor StackSAModuleImpl::forward(const at::Tensor& xyz, const at::Tensor& x
               "StackSAModule: features must be [N = ", xyz.size(0), ", ", options.in_channels(), "], got ",
               features.defined() ? features.sizes() : at::IntArrayRef{});
   const int64_t n = xyz.size(0), m = new_xyz.size(0);
+  // The points with a zero row N appended: an empty ball (all -1) reads it, as OpenPCDet's grouping
+  // gives empty balls zeros.
+  const at::Tensor xyz_padded = options.use_xyz() ? at::cat({xyz, at::zeros({1, 3}, xyz.options())}) : at::Tensor();
   std::vector<at::Tensor> outputs;
   for (size_t s = 0; s < options.radii().size(); ++s) {
     const int64_t ns = options.nsamples()[s];
     const at::Tensor idx = ops::ball_query(xyz, xyz_batch_cnt, new_xyz, new_xyz_batch_cnt, options.radii()[s], ns);
-    // The neighbours as rows [M * S] of the points; an empty ball (all -1) reads row N, a zero row
-    // appended to the points, as OpenPCDet's grouping gives it zeros.
+    // The neighbours as rows [M * S] of the points, an empty ball's as row N (the zero row).
     const at::Tensor rows = at::where(idx.lt(0), at::full({}, n, idx.options()), idx).view({-1});
     torch::nn::SequentialImpl& mlp = *mlps->ptr<torch::nn::SequentialImpl>(s);
     // The MLP runs on rows [M * S, C] (OpenPCDet runs it on one [1, C, M, S] image: the same
@@ -118,8 +120,8 @@ at::Tensor StackSAModuleImpl::forward(const at::Tensor& xyz, const at::Tensor& x
     }
     if (options.use_xyz()) {
       const at::Tensor centres = new_xyz.unsqueeze(1).expand({m, ns, 3}).reshape({m * ns, 3});
-      const at::Tensor offsets = (at::cat({xyz, at::zeros({1, 3}, xyz.options())}).index_select(0, rows) - centres)
-                                     .masked_fill(rows.eq(n).unsqueeze(1), 0);
+      const at::Tensor offsets =
+          (xyz_padded.index_select(0, rows) - centres).masked_fill(rows.eq(n).unsqueeze(1), 0);
       const at::Tensor from_offsets = at::matmul(offsets, weight.narrow(1, 0, 3).t());
       x = x.defined() ? x + from_offsets : from_offsets;
     }

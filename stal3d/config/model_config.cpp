@@ -22,16 +22,16 @@ nn::ProposalOptions proposals(io::JsonObject o, const nn::ProposalOptions& d) {
   return p;
 }
 
-nn::CodeWeights code_weights(io::JsonObject& o, const std::string& key, const nn::CodeWeights& d) {
-  if (!o.has(key)) return d;
+}  // namespace
+
+nn::CodeWeights read_code_weights(io::JsonObject& o, const std::string& key, const nn::CodeWeights& fallback) {
+  if (!o.has(key)) return fallback;
   const std::vector<double> v = o.require<std::vector<double>>(key);
-  TORCH_CHECK(v.size() == 7, o.path(), ".", key, ": expected 7 weights (x, y, z, dx, dy, dz, heading), got ", v.size());
-  nn::CodeWeights w;
+  TORCH_CHECK(v.size() == 7, o.where(key), ": expected 7 weights (x, y, z, dx, dy, dz, heading), got ", v.size());
+  nn::CodeWeights w{};
   std::copy(v.begin(), v.end(), w.begin());
   return w;
 }
-
-}  // namespace
 
 ModelConfig parse_model_config(const nlohmann::json& json, const std::string& source) {
   io::JsonObject root(json, source + ":");
@@ -101,7 +101,7 @@ ModelConfig parse_model_config(const nlohmann::json& json, const std::string& so
       w.dir = l.get<double>("dir_weight", w.dir);
       lo.focal_alpha = l.get<double>("focal_alpha", lo.focal_alpha);
       lo.focal_gamma = l.get<double>("focal_gamma", lo.focal_gamma);
-      w.code = code_weights(l, "code_weights", w.code);
+      w.code = read_code_weights(l, "code_weights", w.code);
       l.finish();
       c.model.loss(lo);
     }

@@ -6,6 +6,7 @@
 #include <string>
 
 #include "stal3d/data/collate.h"
+#include "stal3d/io/json_reader.h"
 #include "stal3d/modules/detectors/pv_rcnn.h"
 #include "stal3d/modules/detectors/second_iou.h"
 #include "stal3d/modules/losses/loss_composer.h"
@@ -28,6 +29,10 @@ struct ModelConfig {
   // pv_rcnn.loss's weights.
   nn::DetectionLossWeights loss_weights;
 };
+
+// A block's 7 regression code weights (x, y, z, dx, dy, dz, heading) under `key`, `fallback` when
+// absent; the error names the key. Shared by the model config's blocks (dense_head.loss, pv_rcnn.loss).
+nn::CodeWeights read_code_weights(io::JsonObject& block, const std::string& key, const nn::CodeWeights& fallback);
 
 // `source` names the origin in error messages (a file name).
 ModelConfig parse_model_config(const nlohmann::json& json, const std::string& source);

@@ -6,6 +6,8 @@
 #include <string>
 #include <vector>
 
+#include "stal3d/config/model_config.h"
+
 namespace stal3d::config {
 namespace {
 
@@ -112,12 +114,7 @@ void parse_pv_rcnn(io::JsonObject b, nn::PVRCNNPartsOptions& p, nn::DetectionLos
     w.iou = l.get<double>("rcnn_cls_weight", w.iou);
     w.refine_reg = l.get<double>("rcnn_reg_weight", w.refine_reg);
     w.refine_corner = l.get<double>("rcnn_corner_weight", w.refine_corner);
-    if (l.has("rcnn_code_weights")) {
-      const std::vector<double> v = l.require<std::vector<double>>("rcnn_code_weights");
-      TORCH_CHECK(v.size() == 7, l.where("rcnn_code_weights"),
-                  ": expected 7 weights (x, y, z, dx, dy, dz, heading), got ", v.size());
-      std::copy(v.begin(), v.end(), w.refine_code.begin());
-    }
+    w.refine_code = read_code_weights(l, "rcnn_code_weights", w.refine_code);
     l.finish();
   }
   b.finish();

@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "stal3d/modules/detectors/detector.h"
+#include "stal3d/modules/detectors/second_iou_options.h"
 #include "stal3d/ops/iou3d.h"
 #include "stal3d/ops/voxelize.h"
 
@@ -19,6 +20,24 @@ namespace stal3d::test::cars {
 
 inline const std::vector<double> kRange{0, -12.8, -2, 25.6, 12.8, 2.8};
 inline const std::vector<double> kVoxel{0.2, 0.2, 0.2};
+
+// The small anchor detector the frame's tests train (one Car class, a quarter of the channels,
+// one BEV block per level, 32 training RoIs), post-processing at score 0.3; each test adds its
+// second stage's settings.
+inline nn::SecondIoUOptions lite_trunk_options() {
+  nn::AnchorClassConfig car{"Car", {{3.9, 1.6, 1.56}}, {0, 1.5708}, {-1.6}, 0.6, 0.45};
+  nn::SecondIoUOptions o(4, kVoxel, kRange, {car});
+  o.backbone_channels({8, 16, 32, 32}).backbone_out_channels(32);
+  o.bev_layer_nums({1, 1}).bev_num_filters({32, 64}).bev_num_upsample_filters({64, 64});
+  o.train_proposals({2000, 128, 0.8}).test_proposals({512, 50, 0.7});
+  nn::RoiSamplerOptions sampler;
+  sampler.roi_per_image = 32;
+  o.roi_sampler(sampler);
+  nn::PostProcessingOptions post;
+  post.score_thresh = 0.3;
+  o.post_processing(post);
+  return o;
+}
 
 // A frame of points on the ground and on the visible faces of three cars.
 inline nn::Batch synthetic_frame(at::Tensor* gt_out) {

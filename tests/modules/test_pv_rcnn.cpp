@@ -22,22 +22,9 @@
 namespace stal3d::test {
 namespace {
 
-using cars::kRange;
-using cars::kVoxel;
 using cars::synthetic_frame;
 
 nn::PVRCNNOptions lite_options() {
-  nn::AnchorClassConfig car{"Car", {{3.9, 1.6, 1.56}}, {0, 1.5708}, {-1.6}, 0.6, 0.45};
-  nn::SecondIoUOptions o(4, kVoxel, kRange, {car});
-  o.backbone_channels({8, 16, 32, 32}).backbone_out_channels(32);
-  o.bev_layer_nums({1, 1}).bev_num_filters({32, 64}).bev_num_upsample_filters({64, 64});
-  o.train_proposals({2000, 128, 0.8}).test_proposals({512, 50, 0.7});
-  nn::RoiSamplerOptions sampler;
-  sampler.roi_per_image = 32;
-  o.roi_sampler(sampler);
-  nn::PostProcessingOptions post;
-  post.score_thresh = 0.3;
-  o.post_processing(post);
   nn::PVRCNNPartsOptions p;
   p.num_keypoints = 512;
   p.num_output_features = 32;
@@ -45,7 +32,7 @@ nn::PVRCNNOptions lite_options() {
   for (auto& s : p.voxel_sources) s.mlps = {{16, 16}, {16, 16}};
   p.point_cls_fc = {32, 32};
   p.roi_head.grid_size(4).pool_mlps({{16, 16}, {16, 16}}).shared_fc({64, 64}).cls_fc({32, 32}).reg_fc({32, 32});
-  return nn::PVRCNNOptions(o, p);
+  return nn::PVRCNNOptions(cars::lite_trunk_options(), p);
 }
 
 // Two copies of the frame: the first from the source, the second from the target.

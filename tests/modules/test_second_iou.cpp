@@ -22,23 +22,13 @@
 namespace stal3d::test {
 namespace {
 
-using cars::kRange;
-using cars::kVoxel;
 using cars::synthetic_frame;
 
 nn::SecondIoUOptions lite_options() {
-  nn::AnchorClassConfig car{"Car", {{3.9, 1.6, 1.56}}, {0, 1.5708}, {-1.6}, 0.6, 0.45};
-  nn::SecondIoUOptions o(4, kVoxel, kRange, {car});
-  o.backbone_channels({8, 16, 32, 32}).backbone_out_channels(32);
-  o.bev_layer_nums({1, 1}).bev_num_filters({32, 64}).bev_num_upsample_filters({64, 64});
+  nn::SecondIoUOptions o = cars::lite_trunk_options();
   o.roi_shared_fc({64, 64}).roi_iou_fc({64, 64});
-  o.train_proposals({2000, 128, 0.8}).test_proposals({512, 50, 0.7});
-  nn::RoiSamplerOptions sampler;
-  sampler.roi_per_image = 32;
-  o.roi_sampler(sampler);
-  nn::PostProcessingOptions post;
+  nn::PostProcessingOptions post = o.post_processing();
   post.score_type = "cls";
-  post.score_thresh = 0.3;
   o.post_processing(post);
   return o;
 }
