@@ -45,17 +45,17 @@ std::tuple<at::Tensor, at::Tensor, at::Tensor, at::Tensor> sparse_conv_rulebook(
 
 at::Tensor sparse_conv(const at::Tensor& features, const at::Tensor& weight, const at::Tensor& in_rows,
                        const at::Tensor& out_rows, const at::Tensor& offset_splits, int64_t num_out,
-                       bool subm) {
+                       bool subm, bool bf16) {
   static const auto op = c10::Dispatcher::singleton()
                              .findSchemaOrThrow("stal3d::sparse_conv", "")
                              .typed<at::Tensor(const at::Tensor&, const at::Tensor&, const at::Tensor&,
-                                               const at::Tensor&, const at::Tensor&, int64_t, bool)>();
-  return op.call(features, weight, in_rows, out_rows, offset_splits, num_out, subm);
+                                               const at::Tensor&, const at::Tensor&, int64_t, bool, bool)>();
+  return op.call(features, weight, in_rows, out_rows, offset_splits, num_out, subm, bf16);
 }
 
 at::Tensor sparse_conv_affine(const at::Tensor& features, const at::Tensor& weight, const at::Tensor& in_rows,
                               const at::Tensor& out_rows, const at::Tensor& offset_splits, int64_t num_out,
-                              bool subm, const at::Tensor& scale, const at::Tensor& shift, bool relu) {
+                              bool subm, const at::Tensor& scale, const at::Tensor& shift, bool relu, bool bf16) {
   TORCH_CHECK(!at::GradMode::is_enabled() ||
                   !(features.requires_grad() || weight.requires_grad() || scale.requires_grad() ||
                     shift.requires_grad()),
@@ -65,8 +65,8 @@ at::Tensor sparse_conv_affine(const at::Tensor& features, const at::Tensor& weig
       c10::Dispatcher::singleton()
           .findSchemaOrThrow("stal3d::sparse_conv_affine", "")
           .typed<at::Tensor(const at::Tensor&, const at::Tensor&, const at::Tensor&, const at::Tensor&,
-                            const at::Tensor&, int64_t, bool, const at::Tensor&, const at::Tensor&, bool)>();
-  return op.call(features, weight, in_rows, out_rows, offset_splits, num_out, subm, scale, shift, relu);
+                            const at::Tensor&, int64_t, bool, const at::Tensor&, const at::Tensor&, bool, bool)>();
+  return op.call(features, weight, in_rows, out_rows, offset_splits, num_out, subm, scale, shift, relu, bf16);
 }
 
 std::tuple<at::Tensor, at::Tensor> sparse_conv_backward(const at::Tensor& grad_out,
@@ -75,14 +75,14 @@ std::tuple<at::Tensor, at::Tensor> sparse_conv_backward(const at::Tensor& grad_o
                                                         const at::Tensor& in_rows,
                                                         const at::Tensor& out_rows,
                                                         const at::Tensor& offset_splits, bool subm,
-                                                        std::array<bool, 2> output_mask) {
+                                                        std::array<bool, 2> output_mask, bool bf16) {
   static const auto op =
       c10::Dispatcher::singleton()
           .findSchemaOrThrow("stal3d::sparse_conv_backward", "")
           .typed<std::tuple<at::Tensor, at::Tensor>(const at::Tensor&, const at::Tensor&, const at::Tensor&,
                                                     const at::Tensor&, const at::Tensor&, const at::Tensor&,
-                                                    bool, std::array<bool, 2>)>();
-  return op.call(grad_out, features, weight, in_rows, out_rows, offset_splits, subm, output_mask);
+                                                    bool, std::array<bool, 2>, bool)>();
+  return op.call(grad_out, features, weight, in_rows, out_rows, offset_splits, subm, output_mask, bf16);
 }
 
 TORCH_LIBRARY_FRAGMENT(stal3d, m) {
@@ -92,13 +92,14 @@ TORCH_LIBRARY_FRAGMENT(stal3d, m) {
       "Tensor out_rows, Tensor offset_splits)");
   m.def(
       "sparse_conv(Tensor features, Tensor weight, Tensor in_rows, Tensor out_rows, Tensor offset_splits, "
-      "int num_out, bool subm) -> Tensor");
+      "int num_out, bool subm, bool bf16=False) -> Tensor");
   m.def(
       "sparse_conv_affine(Tensor features, Tensor weight, Tensor in_rows, Tensor out_rows, "
-      "Tensor offset_splits, int num_out, bool subm, Tensor scale, Tensor shift, bool relu) -> Tensor");
+      "Tensor offset_splits, int num_out, bool subm, Tensor scale, Tensor shift, bool relu, "
+      "bool bf16=False) -> Tensor");
   m.def(
       "sparse_conv_backward(Tensor grad_out, Tensor features, Tensor weight, Tensor in_rows, "
-      "Tensor out_rows, Tensor offset_splits, bool subm, bool[2] output_mask) -> (Tensor, Tensor)");
+      "Tensor out_rows, Tensor offset_splits, bool subm, bool[2] output_mask, bool bf16=False) -> (Tensor, Tensor)");
 }
 
 }  // namespace stal3d::ops

@@ -34,9 +34,16 @@ std::tuple<at::Tensor, at::Tensor, at::Tensor, at::Tensor> sparse_conv_rulebook(
 
 // Y[out] = sum over offsets k and pairs (in, out) of X[in] W_k, plus X W_centre for subm.
 // Differentiable in features and weight (autograd kernel registered for the op).
+//
+// `bf16`: the products in BF16 on AVX512-BF16 (float32 features and weight are rounded to BF16
+// inside the kernel, the sums and the output stay float32), about twice the FP32 throughput; the
+// result equals the FP32 op on BF16-rounded inputs up to the order of the sums. The backward then
+// computes both gradients the same way. It is an error on a CPU without AVX512-BF16 or for
+// double tensors; layers without a BF16 kernel (odd input channels, or output channels other than
+// 16, 32, 64 or 128) run in FP32.
 at::Tensor sparse_conv(const at::Tensor& features, const at::Tensor& weight, const at::Tensor& in_rows,
                        const at::Tensor& out_rows, const at::Tensor& offset_splits, int64_t num_out,
-                       bool subm);
+                       bool subm, bool bf16 = false);
 
 // Inference form with the following per-channel affine map and ReLU fused into the kernel:
 // Y = max(sparse_conv(...) * scale + shift, 0) (no max without `relu`); scale and shift are
@@ -45,16 +52,17 @@ at::Tensor sparse_conv(const at::Tensor& features, const at::Tensor& weight, con
 // mode is on.
 at::Tensor sparse_conv_affine(const at::Tensor& features, const at::Tensor& weight, const at::Tensor& in_rows,
                               const at::Tensor& out_rows, const at::Tensor& offset_splits, int64_t num_out,
-                              bool subm, const at::Tensor& scale, const at::Tensor& shift, bool relu);
+                              bool subm, const at::Tensor& scale, const at::Tensor& shift, bool relu,
+                              bool bf16 = false);
 
 // Gradients of sparse_conv: (grad_features, grad_weight); an entry is undefined when its flag in
-// `output_mask` is false.
+// `output_mask` is false. `bf16` as for sparse_conv.
 std::tuple<at::Tensor, at::Tensor> sparse_conv_backward(const at::Tensor& grad_out,
                                                         const at::Tensor& features,
                                                         const at::Tensor& weight,
                                                         const at::Tensor& in_rows,
                                                         const at::Tensor& out_rows,
                                                         const at::Tensor& offset_splits, bool subm,
-                                                        std::array<bool, 2> output_mask);
+                                                        std::array<bool, 2> output_mask, bool bf16 = false);
 
 }  // namespace stal3d::ops

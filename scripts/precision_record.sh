@@ -10,12 +10,22 @@
 # results/precision_bf16.md is the reading. Runs live in output/precision/ (resumable: a rerun
 # skips finished runs and resumes an interrupted one); about 70 minutes on 2 cores.
 #
-#   scripts/precision_record.sh
+#   scripts/precision_record.sh [--seeds N]    (seeds 0 .. N-1 of step 2; default 3)
 #
 # It runs frozen copies of the binaries (output/precision/bin), so rebuilding the tree meanwhile
 # changes nothing in it.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+seeds=3
+while (($#)); do
+  case "$1" in
+    --seeds) seeds="$2"; shift ;;
+    *) echo "precision_record.sh: unknown argument '$1' (expected --seeds N)" >&2; exit 2 ;;
+  esac
+  shift
+done
+[[ $seeds =~ ^[1-9][0-9]*$ ]] || { echo "precision_record.sh: --seeds needs a positive integer, got '$seeds'" >&2; exit 2; }
+seed_list=$(seq 0 $((seeds - 1)))
 
 scripts/setup.sh
 build="${STAL3D_BUILD_DIR:-build}"
@@ -71,7 +81,7 @@ train() {
 
 echo "== 2. Stage I and Stage II trained in each precision"
 runs=()
-for seed in 0 1 2; do
+for seed in $seed_list; do
   for p in bf16 fp32; do
     train "source_ros_${p}_s$seed" source_ros "$p" "$seed" --set "pretrain.epochs=10"
     train "stal3d_${p}_s$seed" stal3d "$p" "$seed" \
@@ -81,15 +91,15 @@ for seed in 0 1 2; do
 done
 for stage in source_ros stal3d; do
   for p in fp32 bf16; do
-    for seed in 0 1 2; do runs+=(--run "${stage}_${p}_s$seed=$out/runs/${stage}_${p}_s$seed"); done
+    for seed in $seed_list; do runs+=(--run "${stage}_${p}_s$seed=$out/runs/${stage}_${p}_s$seed"); done
   done
 done
-"$bin" compare --title "Trained in fp32 and in bf16 (seeds 0, 1, 2), lite waymo_like -> kitti_like, 200 target val frames, AP_BEV / AP_3D (moderate, R40)" \
+"$bin" compare --title "Trained in fp32 and in bf16 (seeds 0 to $((seeds - 1))), lite waymo_like -> kitti_like, 200 target val frames, AP_BEV / AP_3D (moderate, R40)" \
   "${runs[@]}" --out results/precision_bf16_training
 
 echo "== 3. the bf16-trained checkpoints evaluated in fp32 (checkpoints do not depend on the precision)"
 runs=()
-for seed in 0 1 2; do
+for seed in $seed_list; do
   for stage in source_ros stal3d; do
     ckpt="$out/runs/${stage}_bf16_s$seed/ckpt/$([[ $stage == stal3d ]] && echo adapt_final || echo pretrain_final).pt"
     dir="$out/eval/${stage}_bf16_s${seed}_in_fp32"

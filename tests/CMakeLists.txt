@@ -26,6 +26,7 @@ stal3d_add_test_suite(stal3d_tests
   ops/test_point_ops.cpp
   data/test_kitti_io.cpp
   sparse/test_sparse_conv.cpp
+  sparse/test_sparse_conv_bf16.cpp
   sparse/test_sparse_modules.cpp
   modules/test_detector_parts.cpp
   modules/test_anchor_head_training.cpp

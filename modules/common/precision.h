@@ -1,11 +1,13 @@
 #pragma once
-// The arithmetic the detector's dense part runs in. kBFloat16 runs the BEV backbone (nearly all of
-// the detector's FLOPs) under LibTorch's CPU autocast to BF16 (oneDNN's AVX512-BF16 kernels, FP32
-// accumulation) and hands its map on as FP32. The weights, the optimizer state, BatchNorm's running
+// The arithmetic the detector's backbones run in. kBFloat16 runs the BEV backbone (most of the
+// detector's FLOPs) under LibTorch's CPU autocast to BF16 (oneDNN's AVX512-BF16 kernels, FP32
+// accumulation) and hands its map on as FP32, and the sparse backbone's convolutions with their
+// products in BF16 (stal3d::sparse_conv's bf16 flag, set by the sparse modules inside the scope;
+// features, sums and BatchNorm stay FP32). The weights, the optimizer state, BatchNorm's running
 // statistics and everything numerically sensitive stay FP32: the losses, box decoding, IoU, NMS,
 // the domain classifier, and the anchor head and IoU stage, whose 1x1 convolutions are ~2 % of the
 // FLOPs but set the boxes' last centimetres (with them in BF16 too, the lite zoo's STAL3D model
-// lost 0.56 AP_3D Car on 200 frames; with the backbone alone it moved +0.10).
+// lost 0.56 AP_3D Car on 200 frames; with the BEV backbone alone it moved +0.10).
 // Checkpoints do not depend on it: the weights are FP32 in either precision.
 //
 //   model->options.precision(nn::Precision::kBFloat16);   // or "precision": "bf16" in a config

@@ -68,11 +68,14 @@ AnchorTrunkOutput AnchorTrunkDetectorImpl::run_trunk(const Batch& batch, const S
   mark(t, "sparse_tensor");
   const SparseTensor voxels =
       SparseTensor::from_unsorted(f.voxel_features, batch.coords, {g[2] + 1, g[1], g[0]}, batch.batch_size);
-  mark(t, "backbone_3d");
-  f.encoded = backbone_3d->forward_multi_scale(voxels);
+  // Both backbones in the run's precision; the heads read FP32 (precision.h says why).
+  {
+    LowerPrecisionScope lower(options.precision());
+    mark(t, "backbone_3d");
+    f.encoded = backbone_3d->forward_multi_scale(voxels);
+  }
   mark(t, "height_compression");
   f.dense = map_to_bev->forward(f.encoded.out);
-  // The BEV backbone in the run's precision; the heads read FP32 (precision.h says why).
   {
     LowerPrecisionScope lower(options.precision());
     mark(t, "backbone_2d");

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <ostream>
 
+#include "stal3d/modules/common/precision.h"
 #include "stal3d/ops/sparse_conv.h"
 
 namespace stal3d::nn {
@@ -105,8 +106,9 @@ template <typename Derived, bool Subm>
 SparseTensor SparseConvImplBase<Derived, Subm>::forward(const SparseTensor& input) {
   Rulebook scratch;
   const Rulebook& rb = rulebook_for(input, scratch);
+  // Inside a BF16 scope the products run in BF16 (the tensors stay FP32: ops/sparse_conv.h).
   at::Tensor out = ops::sparse_conv(input.features, weight, rb.in_rows, rb.out_rows, rb.offset_splits,
-                                    rb.out_indices.size(0), Subm);
+                                    rb.out_indices.size(0), Subm, bf16_autocast_active());
   if (bias.defined()) out = out + bias;
   return output(input, rb, out);
 }
@@ -120,7 +122,8 @@ SparseTensor SparseConvImplBase<Derived, Subm>::forward_affine(const SparseTenso
   const at::Tensor folded_shift = bias.defined() ? shift + bias * scale : shift;
   return output(input, rb,
                 ops::sparse_conv_affine(input.features, weight, rb.in_rows, rb.out_rows, rb.offset_splits,
-                                        rb.out_indices.size(0), Subm, scale, folded_shift, relu));
+                                        rb.out_indices.size(0), Subm, scale, folded_shift, relu,
+                                        bf16_autocast_active()));
 }
 
 template class SparseConvImplBase<SubMConv3dImpl, true>;

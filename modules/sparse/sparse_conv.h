@@ -38,6 +38,8 @@ class SparseConvImplBase : public torch::nn::Cloneable<Derived> {
   void reset() override;
   void reset_parameters();
   void pretty_print(std::ostream& stream) const override;
+  // Inside an nn::LowerPrecisionScope of kBFloat16 (precision.h) the products run in BF16, the
+  // features stay FP32.
   SparseTensor forward(const SparseTensor& input);
   // Inference only (no grad): max(conv(input) * scale + shift, 0) per output channel in one kernel
   // pass (no max without `relu`); the layer's bias, if any, is added before the scale.

@@ -11,6 +11,9 @@
 // Backward: dX is the same kernel on the transposed rulebook with W_k^T (for submanifold layers the
 // transposed rulebook is the rulebook itself with offsets mirrored, k <-> K-1-k); dW_k = X[in]^T dY[out]
 // per offset, offsets handed out to threads as they come (each offset's gradient has a single writer).
+//
+// bf16: the same partition and tiles with BF16 products (sparse_fused_tile_bf16.h): the source
+// table is converted to BF16 once per layer, the destinations and dW accumulate in FP32.
 
 #include <ATen/ATen.h>
 #include <ATen/Parallel.h>
@@ -27,7 +30,9 @@
 #include "ops/check.h"
 #include "ops/cpu/chunk_range.h"
 #include "ops/cpu/sparse_fused_tile.h"
+#include "ops/cpu/sparse_fused_tile_bf16.h"
 #include "ops/sparse/gemm.h"
+#include "stal3d/ops/cpu_features.h"
 #include "stal3d/ops/sparse_conv.h"
 
 namespace stal3d::ops {
@@ -141,6 +146,85 @@ void run_partitioned(const T* src, int64_t cs, const T* weights, T* dst, int64_t
   });
 }
 
+// ---- BF16 compute (bf16 = true): FP32 tensors in and out, BF16 products, FP32 sums ----
+
+// [N, C] FP32 -> [N, C] BF16, read by the tiles as C / 2 words per row.
+at::Tensor bf16_table(const at::Tensor& src) {
+  at::Tensor t = at::empty(src.sizes(), src.options().dtype(at::kBFloat16));
+  const float* s = src.data_ptr<float>();
+  auto* d = reinterpret_cast<uint16_t*>(t.data_ptr<at::BFloat16>());
+  at::parallel_for(0, src.numel(), 1 << 14, [&](int64_t b, int64_t e) { detail::convert_to_bf16(s + b, d + b, e - b); });
+  return t;
+}
+
+const uint32_t* table_words(const at::Tensor& table) {
+  return reinterpret_cast<const uint32_t*>(table.data_ptr<at::BFloat16>());
+}
+
+// [K, Cs, Cd] FP32 -> the packed BF16 blocks of sparse_fused_tile_bf16.h.
+at::Tensor bf16_packed_weights(const at::Tensor& w) {
+  at::Tensor packed = at::empty(w.sizes(), w.options().dtype(at::kBFloat16));
+  detail::pack_bf16_weights(w.data_ptr<float>(), w.size(0), w.size(1), w.size(2),
+                            reinterpret_cast<uint32_t*>(packed.data_ptr<at::BFloat16>()));
+  return packed;
+}
+
+// The rows r0..r1 as int32 (the identity offset of a submanifold layer run as a tile of pairs).
+const int32_t* identity_rows(int64_t r0, int64_t r1) {
+  thread_local std::vector<int32_t> rows;
+  rows.resize(r1 - r0);
+  std::iota(rows.begin(), rows.end(), static_cast<int32_t>(r0));
+  return rows.data();
+}
+
+// gather_gemm_scatter with BF16 tiles; the caller has checked bf16_tile_shape(cs, cd).
+void gather_gemm_scatter_bf16(const uint32_t* src, int64_t cs, const uint16_t* packed, float* dst, int64_t cd,
+                              const RuleView& rb, int64_t identity_centre, int64_t r0, int64_t r1) {
+  if (r1 <= r0) return;
+  std::fill(dst + r0 * cd, dst + r1 * cd, 0.f);
+  thread_local std::vector<float> spare;
+  spare.resize(cd);
+  for (int64_t k = 0; k < rb.volume; ++k) {
+    const uint16_t* w = packed + k * cs * cd;
+    if (k == identity_centre) {
+      const int32_t* rows = identity_rows(r0, r1);
+      detail::fused_offset_bf16_any(src, cs, w, dst, cd, rows, rows, r1 - r0, spare.data());
+      continue;
+    }
+    const int32_t* first = rb.dst_rows + rb.splits[k];
+    const int32_t* last = rb.dst_rows + rb.splits[k + 1];
+    const int64_t lo = std::lower_bound(first, last, static_cast<int32_t>(r0)) - rb.dst_rows;
+    const int64_t hi = std::lower_bound(first, last, static_cast<int32_t>(r1)) - rb.dst_rows;
+    detail::fused_offset_bf16_any(src, cs, w, dst, cd, rb.src_rows + lo, rb.dst_rows + lo, hi - lo, spare.data());
+  }
+}
+
+// run_partitioned in BF16: src [N_src, cs] and weights [K, cs, cd] FP32, dst FP32.
+void run_partitioned_bf16(const at::Tensor& src, int64_t cs, const at::Tensor& weights, float* dst, int64_t cd,
+                          int64_t num_dst, const RuleView& rb, int64_t identity_centre,
+                          const Epilogue<float>& epilogue = {}) {
+  const at::Tensor table = bf16_table(src);
+  const at::Tensor packed = bf16_packed_weights(weights);
+  const uint32_t* words = table_words(table);
+  const auto* w = reinterpret_cast<const uint16_t*>(packed.data_ptr<at::BFloat16>());
+  const int64_t threads = std::max<int64_t>(1, std::min<int64_t>(at::get_num_threads(), num_dst / 64 + 1));
+  detail::parallel_with_stealing(num_dst, threads, /*chunks_per_thread=*/8, [&](int64_t r0, int64_t r1) {
+    gather_gemm_scatter_bf16(words, cs, w, dst, cd, rb, identity_centre, r0, r1);
+    epilogue.apply(dst, cd, r0, r1);
+  });
+}
+
+// bf16 = true is refused on a CPU without AVX512-BF16 (never a silent FP32 run) and for
+// non-float tensors. Shapes without a BF16 tile (odd Cs, Cd not 16/32/64/128) still run in FP32.
+bool bf16_requested(bool bf16, const at::Tensor& features, const char* op) {
+  if (!bf16) return false;
+  TORCH_CHECK(cpu_has_avx512_bf16(), "stal3d::", op, ": bf16 = true needs a CPU with AVX512-BF16; this one has ",
+              cpu_feature_summary());
+  TORCH_CHECK(features.scalar_type() == at::kFloat, "stal3d::", op,
+              ": bf16 = true computes float32 tensors in BF16, got ", features.scalar_type());
+  return true;
+}
+
 struct ConvShapes {
   int64_t cout, volume, cin;
 };
@@ -184,7 +268,8 @@ void check_rows(const at::Tensor& rows, int64_t limit, const char* op, const cha
 // sparse_conv and sparse_conv_affine (scale/shift undefined: none).
 at::Tensor sparse_conv_impl(const at::Tensor& features_in, const at::Tensor& weight, const at::Tensor& in_rows_in,
                             const at::Tensor& out_rows_in, const at::Tensor& splits_in, int64_t num_out, bool subm,
-                            const at::Tensor& scale_in, const at::Tensor& shift_in, bool relu, const char* op) {
+                            const at::Tensor& scale_in, const at::Tensor& shift_in, bool relu, bool bf16,
+                            const char* op) {
   const ConvShapes s = check_conv_inputs(features_in, weight, in_rows_in, out_rows_in, splits_in, op);
   const at::Tensor features = features_in.contiguous(), in_rows = in_rows_in.contiguous(),
                    out_rows = out_rows_in.contiguous(), splits = splits_in.contiguous();
@@ -210,6 +295,13 @@ at::Tensor sparse_conv_impl(const at::Tensor& features_in, const at::Tensor& wei
   at::Tensor out = at::empty({num_out, s.cout}, features.options());
   const RuleView rb{in_rows.data_ptr<int32_t>(), out_rows.data_ptr<int32_t>(), splits.data_ptr<int64_t>(),
                     s.volume};
+  if (bf16_requested(bf16, features, op) && detail::bf16_tile_shape(s.cin, s.cout)) {
+    Epilogue<float> epilogue;
+    if (scale.defined()) epilogue = {scale.data_ptr<float>(), shift.data_ptr<float>(), relu};
+    run_partitioned_bf16(features, s.cin, w, out.data_ptr<float>(), s.cout, num_out, rb, subm ? s.volume / 2 : -1,
+                         epilogue);
+    return out;
+  }
   AT_DISPATCH_FLOATING_TYPES(features.scalar_type(), "sparse_conv", [&] {
     Epilogue<scalar_t> epilogue;
     if (scale.defined()) epilogue = {scale.data_ptr<scalar_t>(), shift.data_ptr<scalar_t>(), relu};
@@ -220,15 +312,17 @@ at::Tensor sparse_conv_impl(const at::Tensor& features_in, const at::Tensor& wei
 }
 
 at::Tensor sparse_conv_cpu(const at::Tensor& features, const at::Tensor& weight, const at::Tensor& in_rows,
-                           const at::Tensor& out_rows, const at::Tensor& splits, int64_t num_out, bool subm) {
-  return sparse_conv_impl(features, weight, in_rows, out_rows, splits, num_out, subm, {}, {}, false, "sparse_conv");
+                           const at::Tensor& out_rows, const at::Tensor& splits, int64_t num_out, bool subm,
+                           bool bf16) {
+  return sparse_conv_impl(features, weight, in_rows, out_rows, splits, num_out, subm, {}, {}, false, bf16,
+                          "sparse_conv");
 }
 
 at::Tensor sparse_conv_affine_cpu(const at::Tensor& features, const at::Tensor& weight, const at::Tensor& in_rows,
                                   const at::Tensor& out_rows, const at::Tensor& splits, int64_t num_out, bool subm,
-                                  const at::Tensor& scale, const at::Tensor& shift, bool relu) {
+                                  const at::Tensor& scale, const at::Tensor& shift, bool relu, bool bf16) {
   TORCH_CHECK(scale.defined() && shift.defined(), "stal3d::sparse_conv_affine: scale and shift are required");
-  return sparse_conv_impl(features, weight, in_rows, out_rows, splits, num_out, subm, scale, shift, relu,
+  return sparse_conv_impl(features, weight, in_rows, out_rows, splits, num_out, subm, scale, shift, relu, bf16,
                           "sparse_conv_affine");
 }
 
@@ -262,16 +356,35 @@ Transposed transpose_rulebook(const at::Tensor& in_rows, const at::Tensor& out_r
   return t;
 }
 
+// dW_k with BF16 products; false (w left zero) when the shape has no BF16 kernel.
+bool weight_grad_offset_bf16(const float* x, int64_t cin, const float* dy, int64_t cout, const RuleView& rb, int64_t k,
+                             int64_t identity_centre, int64_t num_rows, float* w) {
+  thread_local std::vector<uint32_t> xw, gw;
+  xw.resize(detail::bf16_weight_grad_buffer_words(cin));
+  gw.resize(detail::bf16_weight_grad_buffer_words(cout));
+  std::fill(w, w + cin * cout, 0.f);
+  if (k == identity_centre) {
+    const int32_t* rows = identity_rows(0, num_rows);
+    return detail::fused_weight_grad_bf16_any(x, cin, dy, cout, rows, rows, num_rows, w, xw.data(), gw.data());
+  }
+  const int64_t lo = rb.splits[k];
+  return detail::fused_weight_grad_bf16_any(x, cin, dy, cout, rb.src_rows + lo, rb.dst_rows + lo,
+                                            rb.splits[k + 1] - lo, w, xw.data(), gw.data());
+}
+
 // dW_k = X[in]^T dY[out] over the pairs of offset k.
 template <typename T>
 void weight_grad_offset(const T* x, int64_t cin, const T* dy, int64_t cout, const RuleView& rb, int64_t k,
-                        int64_t identity_centre, int64_t num_rows, T* dw) {
+                        int64_t identity_centre, int64_t num_rows, bool bf16, T* dw) {
   TileBuffers<T>& buf = tile_buffers<T>();
   if (static_cast<int64_t>(buf.a.size()) < kTile * cin) buf.a.resize(kTile * cin);
   if (static_cast<int64_t>(buf.c.size()) < kTile * cout) buf.c.resize(kTile * cout);
   T* a = buf.a.data();
   T* g = buf.c.data();
   T* w = dw + k * cin * cout;
+  if constexpr (std::is_same_v<T, float>) {
+    if (bf16 && weight_grad_offset_bf16(x, cin, dy, cout, rb, k, identity_centre, num_rows, w)) return;
+  }
   if (k == identity_centre) {
     sparse::gemm(true, false, cin, cout, num_rows, T(1), x, cin, dy, cout, T(0), w, cout);
     return;
@@ -296,7 +409,7 @@ std::tuple<at::Tensor, at::Tensor> sparse_conv_backward_cpu(const at::Tensor& gr
                                                             const at::Tensor& weight, const at::Tensor& in_rows_in,
                                                             const at::Tensor& out_rows_in,
                                                             const at::Tensor& splits_in, bool subm,
-                                                            std::array<bool, 2> mask) {
+                                                            std::array<bool, 2> mask, bool bf16) {
   const ConvShapes s =
       check_conv_inputs(features_in, weight, in_rows_in, out_rows_in, splits_in, "sparse_conv_backward");
   detail::check_shape(grad_in, "sparse_conv_backward", "grad_out", 2, s.cout, -1, "[N_out, Cout]");
@@ -307,6 +420,9 @@ std::tuple<at::Tensor, at::Tensor> sparse_conv_backward_cpu(const at::Tensor& gr
   check_rows(in_rows, n_in, "sparse_conv_backward", "in_rows");
   check_rows(out_rows, n_out, "sparse_conv_backward", "out_rows");
   const int64_t centre = subm ? s.volume / 2 : -1;
+  bf16 = bf16_requested(bf16, x, "sparse_conv_backward");
+  // dX is the forward kernel from Cout to Cin channels.
+  const bool bf16_dx = bf16 && detail::bf16_tile_shape(s.cout, s.cin);
   at::Tensor grad_x, grad_w;
   AT_DISPATCH_FLOATING_TYPES(x.scalar_type(), "sparse_conv_backward", [&] {
     using T = scalar_t;
@@ -323,14 +439,22 @@ std::tuple<at::Tensor, at::Tensor> sparse_conv_backward_cpu(const at::Tensor& gr
         const RuleView mirrored{in_rows.data_ptr<int32_t>(), out_rows.data_ptr<int32_t>(),
                                 splits.data_ptr<int64_t>(), s.volume};
         const at::Tensor wtc = wt.contiguous();
-        run_partitioned<T>(dy.data_ptr<T>(), s.cout, wtc.data_ptr<T>(), grad_x.data_ptr<T>(), s.cin, n_in,
-                           mirrored, centre);
+        if (bf16_dx) {
+          run_partitioned_bf16(dy, s.cout, wtc, grad_x.data_ptr<float>(), s.cin, n_in, mirrored, centre);
+        } else {
+          run_partitioned<T>(dy.data_ptr<T>(), s.cout, wtc.data_ptr<T>(), grad_x.data_ptr<T>(), s.cin, n_in,
+                             mirrored, centre);
+        }
       } else {
         const Transposed tr = transpose_rulebook(in_rows, out_rows, splits, s.volume);
         const RuleView rb{tr.src_rows.data_ptr<int32_t>(), tr.dst_rows.data_ptr<int32_t>(),
                           splits.data_ptr<int64_t>(), s.volume};
         const at::Tensor wtc = wt.contiguous();
-        run_partitioned<T>(dy.data_ptr<T>(), s.cout, wtc.data_ptr<T>(), grad_x.data_ptr<T>(), s.cin, n_in, rb, -1);
+        if (bf16_dx) {
+          run_partitioned_bf16(dy, s.cout, wtc, grad_x.data_ptr<float>(), s.cin, n_in, rb, -1);
+        } else {
+          run_partitioned<T>(dy.data_ptr<T>(), s.cout, wtc.data_ptr<T>(), grad_x.data_ptr<T>(), s.cin, n_in, rb, -1);
+        }
       }
     }
     if (mask[1]) {
@@ -347,7 +471,7 @@ std::tuple<at::Tensor, at::Tensor> sparse_conv_backward_cpu(const at::Tensor& gr
       std::atomic<int64_t> next{0};
       at::parallel_for(0, threads, 1, [&](int64_t, int64_t) {
         for (int64_t i = next++; i < s.volume; i = next++)
-          weight_grad_offset<T>(x.data_ptr<T>(), s.cin, dy.data_ptr<T>(), s.cout, rb, order[i], centre, n_in,
+          weight_grad_offset<T>(x.data_ptr<T>(), s.cin, dy.data_ptr<T>(), s.cout, rb, order[i], centre, n_in, bf16,
                                 dw.data_ptr<T>());
       });
       grad_w = dw.permute({2, 0, 1}).reshape(weight.sizes()).contiguous();

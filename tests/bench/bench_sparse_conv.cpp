@@ -14,6 +14,8 @@
 #include "gemm_peak.h"
 #include "stal3d/io/point_cloud_io.h"
 #include "stal3d/modules/backbones_3d/voxel_backbone8x.h"
+#include "stal3d/modules/common/precision.h"
+#include "stal3d/ops/cpu_features.h"
 #include "stal3d/ops/ops.h"
 
 namespace stal3d::bench {
@@ -102,6 +104,36 @@ void bench_sparse_conv(Report& report, const std::string& frame) {
             << " threads): " << spconv_forward_ms << " / " << spconv_train_ms << " ms\n";
   report.add("voxel_backbone8x_speedup_vs_stored_spconv121_forward", spconv_forward_ms / forward_ms, "x", 4.5);
   report.add("voxel_backbone8x_speedup_vs_stored_spconv121_train", spconv_train_ms / train_ms, "x", 4.5);
+
+  // The same network with its products in BF16 (the AVX512-BF16 tiles), against the BF16 GEMM peak.
+  if (ops::cpu_has_avx512_bf16()) {
+    net->eval();
+    const double forward_bf16_ms = median_ms([&] {
+      torch::NoGradGuard no_grad;
+      nn::LowerPrecisionScope bf16(nn::Precision::kBFloat16);
+      net->forward(fresh());
+    });
+    net->train();
+    const double train_bf16_ms = median_ms([&] {
+      nn::SparseTensor out;
+      {
+        nn::LowerPrecisionScope bf16(nn::Precision::kBFloat16);
+        out = net->forward(fresh());
+      }
+      out.features.sum().backward();
+      for (auto& p : net->parameters()) p.mutable_grad().reset();
+    });
+    const double peak_bf16 = gemm_peak_gflops(at::kBFloat16);
+    std::cerr << "# sparse conv: dense 2048^3 BF16 GEMM " << peak_bf16 << " GF/s\n";
+    report.add("voxel_backbone8x_forward_bf16", forward_bf16_ms, "ms", 20);
+    report.add("voxel_backbone8x_forward_bf16_speedup", forward_ms / forward_bf16_ms, "x", 1.65);
+    report.add("voxel_backbone8x_forward_backward_bf16", train_bf16_ms, "ms", 120 / 1.65);
+    report.add("voxel_backbone8x_forward_backward_bf16_speedup", train_ms / train_bf16_ms, "x", 1.65);
+    report.add("voxel_backbone8x_bf16_fraction_of_bf16_gemm", 100.0 * gflop / (forward_bf16_ms * 1e-3) / peak_bf16,
+               "%", 35);
+  } else {
+    std::cerr << "# sparse conv: no AVX512-BF16 on this CPU (" << ops::cpu_feature_summary() << "): FP32 only\n";
+  }
 
   // Dense conv3d on a window small enough to fit, same active sites: one subm 16 -> 16 layer.
   const at::Tensor c = input.indices;

@@ -187,6 +187,21 @@ TEST(SecondIoU, Bf16TrainsFp32WeightsAndHandsOnFp32Outputs) {
   // choice that rounding may change, and its gradients would differ for that reason alone.
   (a.cls + a.loc + a.dir).backward();
   (b.cls + b.loc + b.dir).backward();
+  // The reference for the gradients: the FP32 model with only its weights rounded to BF16. Through
+  // the ReLUs of the two backbones (~30 layers) a perturbation of BF16's size moves the gradients
+  // of this untrained network by up to ~50 % (test_precision.cpp says why); BF16, which also
+  // rounds the activations, must stay within the same order. Measured here: 0.8-1.9 times it.
+  nn::SecondIoU nudged(lite_options());
+  copy_weights(*fp32, *nudged);
+  {
+    torch::NoGradGuard no_grad;
+    for (auto& p : nudged->parameters()) p.copy_(p.to(at::kBFloat16).to(at::kFloat));
+  }
+  nudged->train();
+  at::manual_seed(4);
+  const nn::WeightedLosses n = nn::LossComposer().weigh(nudged->forward(batch).losses.source, false);
+  (n.cls + n.loc + n.dir).backward();
+  const auto pn = nudged->named_parameters();
   const auto pa = fp32->named_parameters(), pb = bf16->named_parameters();
   for (const auto& p : pa) {
     const at::Tensor& ga = p.value().grad();
@@ -194,9 +209,10 @@ TEST(SecondIoU, Bf16TrainsFp32WeightsAndHandsOnFp32Outputs) {
     if (!ga.defined()) continue;  // the IoU stage
     ASSERT_TRUE(gb.defined()) << p.key();
     EXPECT_EQ(gb.scalar_type(), at::kFloat) << p.key();
-    // Loose on purpose: each ReLU on the path adds a few per cent (test_precision.cpp says why).
     if (ga.norm().item<double>() > 1e-6) {
-      EXPECT_LT(relative_error(gb, ga), 0.25) << p.key();
+      const double sensitivity = relative_error(pn[p.key()].grad(), ga);
+      EXPECT_LT(relative_error(gb, ga), 2.5 * sensitivity + 0.01) << p.key() << " (nudged FP32: " << sensitivity << ")";
+      EXPECT_LT(relative_error(gb, ga), 0.75) << p.key() << ": a wrong kernel gives errors of order 1";
     }
   }
   torch::optim::Adam opt(bf16->parameters(), torch::optim::AdamOptions(1e-3));

@@ -36,16 +36,6 @@ const std::vector<Geometry> kGeometries = {
     {{3, 3, 3}, {1, 1, 1}, {1, 1, 1}, {1, 1, 1}, false, "regular k3 s1 p1"},
 };
 
-// Random unique sites of a [batch, D, H, W] grid, sorted by (b, z, y, x).
-at::Tensor random_sites(int64_t batch, const std::vector<int64_t>& shape, double density) {
-  const int64_t cells = batch * shape[0] * shape[1] * shape[2];
-  const int64_t n = std::max<int64_t>(1, static_cast<int64_t>(density * cells));
-  const at::Tensor sites = random_unique_sites(n, batch, shape).to(at::kLong);
-  const at::Tensor key = ((sites.select(1, 0) * shape[0] + sites.select(1, 1)) * shape[1] + sites.select(1, 2)) *
-                             shape[2] + sites.select(1, 3);
-  return sites.index_select(0, std::get<1>(key.sort())).to(at::kInt).contiguous();
-}
-
 at::Tensor gather_sites(const at::Tensor& dense_bcdhw, const at::Tensor& sites) {
   const at::Tensor s = sites.to(at::kLong);
   return dense_bcdhw.permute({0, 2, 3, 4, 1})
