@@ -36,11 +36,12 @@ std::tuple<at::Tensor, at::Tensor, at::Tensor, at::Tensor> sparse_conv_rulebook(
 // Differentiable in features and weight (autograd kernel registered for the op).
 //
 // `bf16`: the products in BF16 on AVX512-BF16 (float32 features and weight are rounded to BF16
-// inside the kernel, the sums and the output stay float32), about twice the FP32 throughput; the
-// result equals the FP32 op on BF16-rounded inputs up to the order of the sums. The backward then
-// computes both gradients the same way. It is an error on a CPU without AVX512-BF16 or for
-// double tensors; layers without a BF16 kernel (odd input channels, or output channels other than
-// 16, 32, 64 or 128) run in FP32.
+// inside the kernel, the sums and the output stay float32): twice FP32's multiply-adds per
+// instruction, 1.4x on VoxelBackBone8x's forward (the gathers and scatters stay as they are). The
+// result equals the FP32 op on BF16-rounded inputs up to the order of the sums; the backward then
+// computes both gradients the same way. It is an error on a CPU without AVX512-BF16 or for double
+// tensors; layers without a BF16 kernel (odd input channels, or output channels other than 16,
+// 32, 64 or 128) run in FP32.
 at::Tensor sparse_conv(const at::Tensor& features, const at::Tensor& weight, const at::Tensor& in_rows,
                        const at::Tensor& out_rows, const at::Tensor& offset_splits, int64_t num_out,
                        bool subm, bool bf16 = false);

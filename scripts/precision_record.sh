@@ -1,16 +1,17 @@
 #!/usr/bin/env bash
 # BF16 against FP32 on the full demo's lite task (issue 20's accuracy record):
 #   1. every model-zoo checkpoint (models/lite, FP32 weights) evaluated in fp32 and in bf16 on the
-#      demo's 200 simulated KITTI-like target val frames;
+#      demo's 200 simulated KITTI-like target val frames, and on 800 fresh ones (1b);
 #   2. Stage I (source with ROS) and Stage II (STAL3D from those weights) trained in bf16 and in
-#      fp32, seeds 0, 1 and 2, with the full demo's data and schedule, each evaluated in its own
+#      fp32, seeds 0 .. N-1, with the full demo's data and schedule, each evaluated in its own
 #      precision.
 #   3. the bf16-trained checkpoints evaluated in fp32.
-# Writes results/precision_bf16_{eval,training,cross}.{md,json};
+# Writes results/precision_bf16_{eval,eval_large,training,cross}.{md,json};
 # results/precision_bf16.md is the reading. Runs live in output/precision/ (resumable: a rerun
-# skips finished runs and resumes an interrupted one); about 70 minutes on 2 cores.
+# skips finished runs and resumes an interrupted one, so --seeds 5 after --seeds 3 adds two seeds);
+# about 12 minutes per seed on 2 cores of an AVX512-BF16 machine.
 #
-#   scripts/precision_record.sh [--seeds N]    (seeds 0 .. N-1 of step 2; default 3)
+#   scripts/precision_record.sh [--seeds N]    (default 3; the committed record used --seeds 5)
 #
 # It runs frozen copies of the binaries (output/precision/bin), so rebuilding the tree meanwhile
 # changes nothing in it.
@@ -51,18 +52,31 @@ common=(--set "source.set.root=$data/sim_waymo" --set "target.set.root=$data/sim
         --set "source.max_train_frames=320" --set "target.max_train_frames=200"
         --set "target.max_val_frames=200" --set "tag=precision")
 
-echo "== 1. the model zoo in fp32 and bf16 on 200 target val frames"
-runs=()
-for m in source_only source_ros oracle st st_bsal stal3d; do
-  for p in fp32 bf16; do
-    dir="$out/eval/${m}_$p"
-    [[ -f $dir/summary.json ]] || "$bin" --threads "$threads" eval --config "configs/experiments/$m.json" \
-      --checkpoint "models/lite/$m.pt" "${common[@]}" --precision "$p" --out "$dir" | tail -n 1
-    runs+=(--run "${m}_$p=$dir")
+# eval_zoo <folder> <table> <frames> [--set ...]: the six zoo checkpoints in both precisions.
+eval_zoo() {
+  local folder=$1 table=$2 frames=$3; shift 3
+  local runs=() m p dir
+  for m in source_only source_ros oracle st st_bsal stal3d; do
+    for p in fp32 bf16; do
+      dir="$out/$folder/${m}_$p"
+      [[ -f $dir/summary.json ]] || "$bin" --threads "$threads" eval --config "configs/experiments/$m.json" \
+        --checkpoint "models/lite/$m.pt" "${common[@]}" "$@" --precision "$p" --out "$dir" | tail -n 1
+      runs+=(--run "${m}_$p=$dir")
+    done
   done
-done
-"$bin" compare --title "The model zoo (FP32 weights) evaluated in fp32 and in bf16, lite waymo_like -> kitti_like, 200 target val frames, AP_BEV / AP_3D (moderate, R40)" \
-  "${runs[@]}" --out results/precision_bf16_eval
+  "$bin" compare --title "The model zoo (FP32 weights) evaluated in fp32 and in bf16, lite waymo_like -> kitti_like, $frames target val frames, AP_BEV / AP_3D (moderate, R40)" \
+    "${runs[@]}" --out "$table"
+}
+
+echo "== 1. the model zoo in fp32 and bf16 on 200 target val frames"
+eval_zoo eval results/precision_bf16_eval 200
+# One box crossing IoU 0.7 moves AP_3D by ~0.4 on 200 frames' ~300 cars, the size of the issue's
+# 0.5 target: the same comparison on a fresh simulated val split four times as large.
+echo "== 1b. the model zoo in fp32 and bf16 on 800 fresh target val frames"
+"$bin" --threads "$threads" simulate --domain configs/domains/kitti_like.json --frames 1600 --seed 11 \
+  --out "$data/sim_kitti_val_large" --no-progress
+eval_zoo eval_large results/precision_bf16_eval_large 800 --set "target.set.root=$data/sim_kitti_val_large" \
+  --set "target.max_val_frames=800"
 
 # train <name> <method> <precision> <seed> [--set ...]: fresh, resumed, or skipped when finished.
 train() {

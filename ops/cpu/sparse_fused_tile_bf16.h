@@ -26,6 +26,9 @@
 
 namespace stal3d::ops::detail {
 
+// Pairs per chunk of the BF16 weight gradient (its buffers hold half as many two-pair words).
+constexpr int64_t kBf16WeightGradChunk = 64;
+
 #if STAL3D_HAS_BF16_TILES
 
 // GCC 12's _mm512_cvtepu16_epi32 starts from a deliberately undefined register, which
@@ -133,7 +136,7 @@ STAL3D_BF16_TARGET inline void pack_bf16_weights(const float* w, int64_t volume,
 template <int kVectors>
 struct Bf16WeightGradShape {
   static constexpr int kRows = kVectors == 1 ? 16 : kVectors == 2 ? 8 : kVectors == 4 ? 4 : 2;
-  static constexpr int64_t kChunk = 64;
+  static constexpr int64_t kChunk = kBf16WeightGradChunk;
 };
 
 template <int kVectors, int R>
@@ -188,9 +191,6 @@ STAL3D_BF16_TARGET inline bool fused_weight_grad_bf16_if_blocked(const float* x,
   return true;
 }
 
-// Words the two chunk buffers of fused_weight_grad_bf16_any need, each.
-inline int64_t bf16_weight_grad_buffer_words(int64_t channels) { return 32 * channels; }
-
 // Dispatch on Cout (Cin even); false when unsupported. xw and gw
 // hold bf16_weight_grad_buffer_words(Cin) and (Cout) words.
 STAL3D_BF16_TARGET inline bool fused_weight_grad_bf16_any(const float* x, int64_t cin, const float* dy, int64_t cout,
@@ -207,7 +207,22 @@ STAL3D_BF16_TARGET inline bool fused_weight_grad_bf16_any(const float* x, int64_
 
 #pragma GCC diagnostic pop
 
+#else
+// Not x86-64: no BF16 tiles. The kernels refuse bf16 before they reach these (no AVX512-BF16).
+inline void convert_to_bf16(const float*, uint16_t*, int64_t) {}
+inline void pack_bf16_weights(const float*, int64_t, int64_t, int64_t, uint32_t*) {}
+inline bool fused_offset_bf16_any(const uint32_t*, int64_t, const uint16_t*, float*, int64_t, const int32_t*,
+                                  const int32_t*, int64_t, float*) {
+  return false;
+}
+inline bool fused_weight_grad_bf16_any(const float*, int64_t, const float*, int64_t, const int32_t*, const int32_t*,
+                                       int64_t, float*, uint32_t*, uint32_t*) {
+  return false;
+}
 #endif  // STAL3D_HAS_BF16_TILES
+
+// Words the two chunk buffers of fused_weight_grad_bf16_any need, each.
+inline int64_t bf16_weight_grad_buffer_words(int64_t channels) { return kBf16WeightGradChunk / 2 * channels; }
 
 inline bool bf16_tile_shape(int64_t cin, int64_t cout) {
   return STAL3D_HAS_BF16_TILES && cin % 2 == 0 && cin > 0 && (cout == 16 || cout == 32 || cout == 64 || cout == 128);

@@ -127,7 +127,7 @@ void bench_sparse_conv(Report& report, const std::string& frame) {
     std::cerr << "# sparse conv: dense 2048^3 BF16 GEMM " << peak_bf16 << " GF/s\n";
     report.add("voxel_backbone8x_forward_bf16", forward_bf16_ms, "ms", 20);
     report.add("voxel_backbone8x_forward_bf16_speedup", forward_ms / forward_bf16_ms, "x", 1.65);
-    report.add("voxel_backbone8x_forward_backward_bf16", train_bf16_ms, "ms", 120 / 1.65);
+    report.add("voxel_backbone8x_forward_backward_bf16", train_bf16_ms, "ms", 73);
     report.add("voxel_backbone8x_forward_backward_bf16_speedup", train_ms / train_bf16_ms, "x", 1.65);
     report.add("voxel_backbone8x_bf16_fraction_of_bf16_gemm", 100.0 * gflop / (forward_bf16_ms * 1e-3) / peak_bf16,
                "%", 35);

@@ -108,6 +108,29 @@ TEST_F(SparseConvBf16, BothGradientsEqualFp32OnRoundedOperands) {
   }
 }
 
+TEST_F(SparseConvBf16, AnyThreadCountGivesTheSameBits) {
+  // Each output row sums its offsets in one thread in a fixed order, and each offset's weight
+  // gradient has one writer, so hand-overs between threads (more threads than cores make them
+  // happen) change no bit.
+  const Case c = make_case({32, 64, true}, 0.3);
+  const at::Tensor dy = at::randn({c.num_out, 64});
+  const int previous = at::get_num_threads();
+  at::Tensor want[3];
+  for (const int threads : {1, 3, 8}) {
+    at::set_num_threads(threads);
+    const auto [dx, dw] = backward(c, dy, c.features, c.weight, true);
+    const at::Tensor got[3] = {forward(c, c.features, c.weight, true), dx, dw};
+    for (int i = 0; i < 3; ++i) {
+      if (threads == 1) {
+        want[i] = got[i];
+      } else {
+        EXPECT_TRUE(at::equal(got[i], want[i])) << "output " << i << " at " << threads << " threads";
+      }
+    }
+  }
+  at::set_num_threads(previous);
+}
+
 TEST_F(SparseConvBf16, AutogradCarriesTheSettingIntoTheBackward) {
   const Case c = make_case({16, 32, true}, 0.15);
   at::Tensor grads[2][2];
