@@ -6,7 +6,7 @@ namespace stal3d::cli {
 
 void add_precision_option(CLI::App* sub, std::string* value) {
   sub->add_option("--precision", *value,
-                  "arithmetic of the BEV backbone: fp32 (default) or bf16 (needs AVX512-BF16); "
+                  "arithmetic of the sparse and BEV backbones: fp32 (default) or bf16 (needs AVX512-BF16); "
                   "checkpoints run in either")
       ->check(CLI::IsMember({"fp32", "bf16"}));
 }
