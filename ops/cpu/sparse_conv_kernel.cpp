@@ -25,6 +25,7 @@
 #include <cstring>
 #include <numeric>
 #include <type_traits>
+#include <utility>
 #include <vector>
 
 #include "ops/check.h"
@@ -72,6 +73,15 @@ struct RuleView {
   const int32_t* dst_rows;
   const int64_t* splits;
   int64_t volume;
+
+  // The pairs [lo, hi) of offset k whose destination rows lie in [r0, r1) (two binary searches:
+  // the pairs are sorted by destination).
+  std::pair<int64_t, int64_t> pairs_into(int64_t k, int64_t r0, int64_t r1) const {
+    const int32_t* first = dst_rows + splits[k];
+    const int32_t* last = dst_rows + splits[k + 1];
+    return {std::lower_bound(first, last, static_cast<int32_t>(r0)) - dst_rows,
+            std::lower_bound(first, last, static_cast<int32_t>(r1)) - dst_rows};
+  }
 };
 
 // dst[rows r0..r1) += sum_k src[src_rows] W_k over the pairs of those rows (identity_centre: the
@@ -93,10 +103,7 @@ void gather_gemm_scatter(const T* src, int64_t cs, const T* weights, T* dst, int
   T* c = buf.c.data();
   for (int64_t k = 0; k < rb.volume; ++k) {
     if (k == identity_centre) continue;
-    const int32_t* first = rb.dst_rows + rb.splits[k];
-    const int32_t* last = rb.dst_rows + rb.splits[k + 1];
-    const int64_t lo = std::lower_bound(first, last, static_cast<int32_t>(r0)) - rb.dst_rows;
-    const int64_t hi = std::lower_bound(first, last, static_cast<int32_t>(r1)) - rb.dst_rows;
+    const auto [lo, hi] = rb.pairs_into(k, r0, r1);
     const T* w = weights + k * cs * cd;
     if constexpr (std::is_same_v<T, float>) {
       if (detail::fused_offset_any(src, cs, w, dst, cd, rb.src_rows + lo, rb.dst_rows + lo, hi - lo, c)) continue;
@@ -134,13 +141,18 @@ struct Epilogue {
   }
 };
 
-// Runs gather_gemm_scatter over all destination rows, each thread its own contiguous share first
-// (chunk_range.h).
+// Runs body(r0, r1) over all destination rows, each thread its own contiguous share first
+// (chunk_range.h); run_partitioned does it with gather_gemm_scatter.
+template <typename Body>
+void partition_rows(int64_t num_dst, Body&& body) {
+  const int64_t threads = std::max<int64_t>(1, std::min<int64_t>(at::get_num_threads(), num_dst / 64 + 1));
+  detail::parallel_with_stealing(num_dst, threads, /*chunks_per_thread=*/8, body);
+}
+
 template <typename T>
 void run_partitioned(const T* src, int64_t cs, const T* weights, T* dst, int64_t cd, int64_t num_dst,
                      const RuleView& rb, int64_t identity_centre, const Epilogue<T>& epilogue = {}) {
-  const int64_t threads = std::max<int64_t>(1, std::min<int64_t>(at::get_num_threads(), num_dst / 64 + 1));
-  detail::parallel_with_stealing(num_dst, threads, /*chunks_per_thread=*/8, [&](int64_t r0, int64_t r1) {
+  partition_rows(num_dst, [&](int64_t r0, int64_t r1) {
     gather_gemm_scatter(src, cs, weights, dst, cd, rb, identity_centre, r0, r1);
     epilogue.apply(dst, cd, r0, r1);
   });
@@ -191,10 +203,7 @@ void gather_gemm_scatter_bf16(const uint32_t* src, int64_t cs, const uint16_t* p
       detail::fused_offset_bf16_any(src, cs, w, dst, cd, rows, rows, r1 - r0, spare.data());
       continue;
     }
-    const int32_t* first = rb.dst_rows + rb.splits[k];
-    const int32_t* last = rb.dst_rows + rb.splits[k + 1];
-    const int64_t lo = std::lower_bound(first, last, static_cast<int32_t>(r0)) - rb.dst_rows;
-    const int64_t hi = std::lower_bound(first, last, static_cast<int32_t>(r1)) - rb.dst_rows;
+    const auto [lo, hi] = rb.pairs_into(k, r0, r1);
     detail::fused_offset_bf16_any(src, cs, w, dst, cd, rb.src_rows + lo, rb.dst_rows + lo, hi - lo, spare.data());
   }
 }
@@ -207,8 +216,7 @@ void run_partitioned_bf16(const at::Tensor& src, int64_t cs, const at::Tensor& w
   const at::Tensor packed = bf16_packed_weights(weights);
   const uint32_t* words = table_words(table);
   const auto* w = reinterpret_cast<const uint16_t*>(packed.data_ptr<at::BFloat16>());
-  const int64_t threads = std::max<int64_t>(1, std::min<int64_t>(at::get_num_threads(), num_dst / 64 + 1));
-  detail::parallel_with_stealing(num_dst, threads, /*chunks_per_thread=*/8, [&](int64_t r0, int64_t r1) {
+  partition_rows(num_dst, [&](int64_t r0, int64_t r1) {
     gather_gemm_scatter_bf16(words, cs, w, dst, cd, rb, identity_centre, r0, r1);
     epilogue.apply(dst, cd, r0, r1);
   });

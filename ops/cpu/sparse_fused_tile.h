@@ -14,6 +14,35 @@
 
 namespace stal3d::ops::detail {
 
+// Calls tile(s, d) over the pairs [0, count) of one offset, R pairs at a time: s[r] is the source
+// row src + src_rows[p + r] * stride (4-byte elements), d[r] the destination row of `cout` floats.
+// A last partial group is padded with pairs that read row 0 and add into `spare` (cout floats).
+template <int R, typename Src, typename Tile>
+inline void for_each_row_group(const Src* src, int64_t stride, float* dst, int64_t cout, const int32_t* src_rows,
+                               const int32_t* dst_rows, int64_t count, float* spare, Tile&& tile) {
+  static_assert(sizeof(Src) == 4, "16 elements per 64-byte line");
+  const Src* s[R];
+  float* d[R];
+  for (int64_t p = 0; p < count; p += R) {
+    const int64_t n = count - p < R ? count - p : R;
+    // The next group's rows, while this one computes: a tile runs longer than the out-of-order
+    // window reaches, so without this each group waited for its rows to come from L2 or L3.
+    if (p + 2 * R <= count) {
+      for (int r = 0; r < R; ++r) {
+        const Src* sn = src + static_cast<int64_t>(src_rows[p + R + r]) * stride;
+        for (int64_t j = 0; j < stride; j += 16) __builtin_prefetch(sn + j);
+        const float* dn = dst + static_cast<int64_t>(dst_rows[p + R + r]) * cout;
+        for (int64_t j = 0; j < cout; j += 16) __builtin_prefetch(dn + j, 1);
+      }
+    }
+    for (int r = 0; r < R; ++r) {
+      s[r] = src + (r < n ? static_cast<int64_t>(src_rows[p + r]) * stride : 0);
+      d[r] = r < n ? dst + static_cast<int64_t>(dst_rows[p + r]) * cout : spare;
+    }
+    tile(s, d);
+  }
+}
+
 #if defined(__AVX512F__)
 // Cout = 16 * kVectors; R pairs keep R * kVectors accumulators plus kVectors weight registers
 // within the 32 zmm registers.
@@ -47,28 +76,9 @@ inline void fused_tile(const float* const* src, int64_t cin, const float* w, flo
 template <int kVectors>
 inline void fused_offset(const float* src, int64_t cin, const float* w, float* dst, const int32_t* src_rows,
                          const int32_t* dst_rows, int64_t count, float* spare) {
-  constexpr int R = FusedTileShape<kVectors>::kRows;
-  constexpr int64_t cout = 16 * kVectors;
-  const float* s[R];
-  float* d[R];
-  for (int64_t p = 0; p < count; p += R) {
-    const int64_t n = count - p < R ? count - p : R;
-    // The next group's rows, while this one computes: a tile runs longer than the out-of-order
-    // window reaches, so without this each group waited for its rows to come from L2 or L3.
-    if (p + 2 * R <= count) {
-      for (int r = 0; r < R; ++r) {
-        const float* sn = src + static_cast<int64_t>(src_rows[p + R + r]) * cin;
-        for (int64_t j = 0; j < cin; j += 16) __builtin_prefetch(sn + j);
-        const float* dn = dst + static_cast<int64_t>(dst_rows[p + R + r]) * cout;
-        for (int64_t j = 0; j < cout; j += 16) __builtin_prefetch(dn + j, 1);
-      }
-    }
-    for (int r = 0; r < R; ++r) {
-      s[r] = src + (r < n ? static_cast<int64_t>(src_rows[p + r]) * cin : 0);
-      d[r] = r < n ? dst + static_cast<int64_t>(dst_rows[p + r]) * cout : spare;
-    }
-    fused_tile<kVectors>(s, cin, w, d);
-  }
+  for_each_row_group<FusedTileShape<kVectors>::kRows>(
+      src, cin, dst, 16 * kVectors, src_rows, dst_rows, count, spare,
+      [&](const float* const* s, float* const* d) { fused_tile<kVectors>(s, cin, w, d); });
 }
 
 // Dispatch on Cout; returns false when the shape has no fused kernel.

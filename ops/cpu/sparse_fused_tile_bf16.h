@@ -14,6 +14,8 @@
 
 #include <cstdint>
 
+#include "ops/cpu/sparse_fused_tile.h"
+
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
 #include <immintrin.h>
 #define STAL3D_HAS_BF16_TILES 1
@@ -76,35 +78,14 @@ STAL3D_BF16_TARGET inline void fused_tile_bf16(const uint32_t* const* src, int64
       _mm512_storeu_ps(dst[r] + 16 * v, _mm512_add_ps(_mm512_loadu_ps(dst[r] + 16 * v), acc[r][v]));
 }
 
-// The pairs [0, count) of one offset (rows sorted by destination), padded to whole tiles with
-// pairs that read row 0 and add into `spare` (Cout floats), as fused_offset does. The same walk
-// as fused_offset's, written out again: behind a shared walker taking the tile as a lambda, GCC
-// no longer inlined the AVX512-BF16 tile (the lambda has no target attribute), which cost 7 % of
-// the BF16 backbone's forward.
+// The pairs [0, count) of one offset (rows sorted by destination), as fused_offset.
 template <int kVectors>
 STAL3D_BF16_TARGET inline void fused_offset_bf16(const uint32_t* src, int64_t pairs, const uint16_t* w, float* dst,
                                                  const int32_t* src_rows, const int32_t* dst_rows, int64_t count,
                                                  float* spare) {
-  constexpr int R = Bf16TileShape<kVectors>::kRows;
-  constexpr int64_t cout = 16 * kVectors;
-  const uint32_t* s[R];
-  float* d[R];
-  for (int64_t p = 0; p < count; p += R) {
-    const int64_t n = count - p < R ? count - p : R;
-    if (p + 2 * R <= count) {  // the next group's rows, as in fused_offset
-      for (int r = 0; r < R; ++r) {
-        const uint32_t* sn = src + static_cast<int64_t>(src_rows[p + R + r]) * pairs;
-        for (int64_t j = 0; j < pairs; j += 16) __builtin_prefetch(sn + j);
-        const float* dn = dst + static_cast<int64_t>(dst_rows[p + R + r]) * cout;
-        for (int64_t j = 0; j < cout; j += 16) __builtin_prefetch(dn + j, 1);
-      }
-    }
-    for (int r = 0; r < R; ++r) {
-      s[r] = src + (r < n ? static_cast<int64_t>(src_rows[p + r]) * pairs : 0);
-      d[r] = r < n ? dst + static_cast<int64_t>(dst_rows[p + r]) * cout : spare;
-    }
-    fused_tile_bf16<kVectors>(s, pairs, w, d);
-  }
+  for_each_row_group<Bf16TileShape<kVectors>::kRows>(
+      src, pairs, dst, 16 * kVectors, src_rows, dst_rows, count, spare,
+      [&](const uint32_t* const* s, float* const* d) { fused_tile_bf16<kVectors>(s, pairs, w, d); });
 }
 
 // Dispatch on Cout; false when the shape has no BF16 tile (Cin odd, or Cout not 16/32/64/128).
