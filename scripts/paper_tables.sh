@@ -14,7 +14,9 @@
 # instead of training them again. Weights are not kept there (megabytes per run): a Stage-I row is
 # trained again only when a Stage-II row still to run needs its weights, and the script checks that
 # the run trained again reproduces the archived evaluation (reproduced.txt; training is
-# deterministic per seed at one thread).
+# deterministic per seed at one thread on one CPU, but differs between CPUs). Each Stage-II run
+# records the Stage-I evaluation it started from (init_run.txt + init_report.json, archived with
+# it): the report pairs it with that, and keeps the archived figure as the Stage-I row's.
 #
 #   scripts/paper_tables.sh                      everything (many hours on 2 cores)
 #   scripts/paper_tables.sh --tables 3,5         only what Tables 3 and 5 need (and its Stage I rows)
@@ -167,6 +169,10 @@ archive_run() {  # task row seed: copy a finished run into the archive (once; at
   local d="$out/$1/$2/seed$3" a="$archive/$1/$2/seed$3"
   if [[ -f $a/report.json ]]; then
     [[ -f $d/reproduced.txt ]] && cp "$d/reproduced.txt" "$a/"
+    # A run archived before it recorded its start (record_init below backfills it).
+    if [[ -f $d/init_report.json && ! -f $a/init_report.json && ! -f $d/restored.txt ]]; then
+      cp "$d/init_run.txt" "$a/" && cp "$d/init_report.json" "$a/"
+    fi
     return 0
   fi
   [[ -f $d/restored.txt ]] && return 0
@@ -178,6 +184,7 @@ archive_run() {  # task row seed: copy a finished run into the archive (once; at
   # (A Stage-I run may have an empty ps_label folder: the test is for round files.)
   [[ -d $d/plots ]] && compgen -G "$d/ps_label/round_*.json" > /dev/null && cp -r "$d/plots" "$a.tmp/"
   [[ -f $d/shared_from.txt ]] && cp "$d/shared_from.txt" "$a.tmp/"
+  [[ -f $d/init_report.json ]] && cp "$d/init_report.json" "$d/init_run.txt" "$a.tmp/"
   cp "$out/bin/REVISION" "$a.tmp/"
   # The same build on another CPU trains differently from the first step on (oneDNN and OpenBLAS
   # pick their kernels by the CPU), so each run also records the machine it ran on.
@@ -200,6 +207,7 @@ restore_runs() {
     mkdir -p "$d"
     [[ -f $a/metrics.jsonl.gz ]] && gunzip -c "$a/metrics.jsonl.gz" > "$d/metrics.jsonl"
     cp "$a/report.json" "$d/"
+    [[ -f $a/init_report.json ]] && cp "$a/init_run.txt" "$a/init_report.json" "$d/"
     echo "restored from $a: the evaluation and step records of a run finished on another machine, no weights" \
       > "$d/restored.txt"
     n=$((n + 1))
@@ -316,6 +324,17 @@ if [[ -n $rows ]]; then  # keep the chosen rows and the Stage-I runs they start 
 fi
 
 # ---------------------------------------------------------------------------------------------
+# A Stage-II run records the Stage-I row and the evaluation of the weights it starts from, so that
+# the report pairs it with them (a Stage-I row trained again on another CPU has other weights than
+# its archived figure). Written once, when the run starts; the name first, the report last (the
+# report reads both or neither).
+record_init() {  # run folder, Stage-I row, Stage-I run folder
+  [[ -f $1/init_report.json ]] && return 0
+  echo "$2" > "$1/init_run.txt"
+  cp "$3/report.json" "$1/init_report.json.tmp"
+  mv "$1/init_report.json.tmp" "$1/init_report.json"
+}
+
 run_one() {  # task row config init seed [fixed]
   local t=$1 row=$2 config=$3 init=$4 seed=$5 variant=${6:-}
   local dir="$out/$t/$row/seed$seed"
@@ -338,10 +357,11 @@ run_one() {  # task row config init seed [fixed]
     args+=(--set "source.dataset=$(dataset_of "$g")" --set "source.set.root=$data/$(folder_of "$g")")
   fi
   [[ $init != - ]] && args+=(--set "adapt.init_checkpoint=$out/$t/$init/seed$seed/ckpt/pretrain_final.pt")
+  mkdir -p "$dir"
+  [[ $init != - ]] && record_init "$dir" "$init" "$out/$t/$init/seed$seed"
   if [[ $variant == fixed ]]; then
     args+=(--set "adapt.pseudo_label.threshold_rule=fixed" --set "name=${row}")
   fi
-  mkdir -p "$dir"
   if [[ ! -f "$dir/ckpt/latest.txt" ]]; then
     local from
     from=$(shared_run "$t" "$row" "$seed")
@@ -433,6 +453,15 @@ run_jobs() {
   echo "== $ok of $# runs finished, $(( $(date +%s) - start )) s"
 }
 
+# Stage-II runs finished here before the script recorded their start: their Stage-I weights are
+# still the ones in the Stage-I folder (a folder with weights is never trained again).
+for j in "${joblist[@]}"; do
+  read -r t row _ init seed _ <<< "$j"
+  d="$out/$t/$row/seed$seed" i="$out/$t/$init/seed$seed"
+  if [[ $init != - && -f $d/report.json && ! -f $d/restored.txt && -f $i/ckpt/pretrain_final.pt ]]; then
+    record_init "$d" "$init" "$i"
+  fi
+done
 # Runs finished here before they were archived go in first, then the archive fills the gaps.
 while IFS= read -r r; do
   rel=${r#"$out"/}

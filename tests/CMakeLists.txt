@@ -279,6 +279,13 @@ if(STAL3D_DPKG_DEB)
   set_tests_properties(package.deb PROPERTIES LABELS slow TIMEOUT 900 RUN_SERIAL TRUE)
 endif()
 
+# scripts/paper_tables.sh --quick on one Stage-I and one Stage-II row, on this machine and on
+# "another" with only the archive: init records, retraining, reproduction check, pairing.
+add_test(NAME scripts.paper_tables
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/scripts/paper_tables_script.sh ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}
+                 ${CMAKE_CURRENT_BINARY_DIR}/paper_tables_script)
+set_tests_properties(scripts.paper_tables PROPERTIES LABELS slow TIMEOUT 600)
+
 # Python sees the same ops through torch.ops.load_library (Debian's python3-torch, same 1.13).
 find_program(STAL3D_SYSTEM_PYTHON python3 PATHS /usr/bin NO_DEFAULT_PATH)
 if(STAL3D_SYSTEM_PYTHON)

@@ -6,6 +6,9 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <fstream>
+#include <functional>
+#include <optional>
 #include <set>
 
 #include "stal3d/io/json_reader.h"
@@ -117,9 +120,32 @@ nlohmann::json run_diagnostics(const std::string& dir, const std::string& cls) {
   return d;
 }
 
+struct Figure {
+  double bev = 0, d3 = 0;
+  bool operator==(const Figure& o) const { return bev == o.bev && d3 == o.d3; }
+  double metric(int m) const { return m == 0 ? bev : d3; }
+};
+
+// The figure a run folder stands for. A Stage-I row trained again on another machine (for the
+// weights a Stage-II row needs) keeps its first, archived evaluation as the row's figure
+// (report.archived.json); its new one is what the Stage-II rows trained here started from.
+std::string figure_file(const std::string& run) {
+  const std::string archived = run + "/report.archived.json";
+  return fs::exists(archived) ? archived : run + "/report.json";
+}
+
+Figure read_figure(const nlohmann::json& r, const std::string& path, const std::string& cls, const std::string& which) {
+  TORCH_CHECK(r.contains(which) && r[which].is_object() && r[which].contains("ap") && r[which]["ap"].contains(cls),
+              path, ": no '", which, "' evaluation with class ", cls);
+  return {r[which]["ap"][cls]["bev"].get<double>(), r[which]["ap"][cls]["3d"].get<double>()};
+}
+
 struct SeedRun {
   uint64_t seed = 0;
-  double bev = 0, d3 = 0;
+  Figure figure;
+  bool stage2 = false;   // its evaluations are Stage II's ("stage": "adapt")
+  std::string init_run;  // the Stage-I row it started from, when the run recorded it
+  Figure init;           // that row's evaluation of the weights it started from
   nlohmann::json compute, diagnostics;
 };
 
@@ -128,23 +154,62 @@ std::vector<SeedRun> load_seeds(const std::string& dir, const std::vector<uint64
   std::vector<SeedRun> out;
   for (uint64_t seed : seeds) {
     const std::string run = dir + "/seed" + std::to_string(seed);
-    const std::string path = run + "/report.json";
-    if (!fs::exists(path)) {
+    if (!fs::exists(run + "/report.json")) {
       missing.push_back(run);
       continue;
     }
+    const std::string path = figure_file(run);
     const nlohmann::json r = io::load_json_file(path);
-    TORCH_CHECK(r.contains(which) && r[which].is_object() && r[which].contains("ap") && r[which]["ap"].contains(cls),
-                path, ": no '", which, "' evaluation with class ", cls);
     SeedRun s;
     s.seed = seed;
-    s.bev = r[which]["ap"][cls]["bev"].get<double>();
-    s.d3 = r[which]["ap"][cls]["3d"].get<double>();
+    s.figure = read_figure(r, path, cls, which);
+    s.stage2 = r[which].value("stage", "") == "adapt";
+    // scripts/paper_tables.sh writes both when a Stage-II run starts: the row and its report then.
+    const std::string init_report = run + "/init_report.json", init_name = run + "/init_run.txt";
+    TORCH_CHECK(fs::exists(init_report) == fs::exists(init_name), run,
+                ": expected init_report.json and init_run.txt together (the Stage-I weights a run started from)");
+    if (fs::exists(init_report)) {
+      std::ifstream in(init_name);
+      std::getline(in, s.init_run);
+      TORCH_CHECK(!s.init_run.empty(), init_name, ": expected the name of a Stage-I row on its first line");
+      s.init = read_figure(io::load_json_file(init_report), init_report, cls, which);
+    }
     s.compute = r.value("compute", nlohmann::json::object());
     s.diagnostics = run_diagnostics(run, cls);
     out.push_back(std::move(s));
   }
   return out;
+}
+
+// The values a paired difference compares for one seed, or why that seed cannot be paired. A
+// Stage-II row is compared with its own Stage-I row through the evaluation of the weights it
+// started from. Two Stage-II rows are a pair only when they started from the same weights: rows
+// trained on different CPUs from a Stage-I row trained again do not (FP32 training differs
+// between CPUs). A run that did not record its start (the archive's first runs) started from the
+// Stage-I row's figure: every run then was trained on one machine.
+struct SeedPair {
+  bool paired = true;
+  Figure row, ref;
+};
+using Stage1Lookup = std::function<std::optional<Figure>(const std::string& run, uint64_t seed)>;
+
+SeedPair pair_seed(const SeedRun& r, const std::string& ref_run, const SeedRun& ref, const Stage1Lookup& stage1) {
+  SeedPair p{true, r.figure, ref.figure};
+  if (r.stage2 && !r.init_run.empty() && r.init_run == ref_run) {
+    p.ref = r.init;
+    return p;
+  }
+  if (!r.stage2 || !ref.stage2) return p;
+  // Rows started from different Stage-I rows are independent: their seeds pair by number only.
+  if (!r.init_run.empty() && !ref.init_run.empty() && r.init_run != ref.init_run) return p;
+  const std::string init_run = !r.init_run.empty() ? r.init_run : ref.init_run;
+  if (init_run.empty()) return p;
+  auto start = [&](const SeedRun& s) -> std::optional<Figure> {
+    return !s.init_run.empty() ? std::optional<Figure>(s.init) : stage1(init_run, s.seed);
+  };
+  const std::optional<Figure> a = start(r), b = start(ref);
+  p.paired = a && b && *a == *b;
+  return p;
 }
 
 }  // namespace
@@ -179,13 +244,20 @@ nlohmann::json collect_paper_tables(const nlohmann::json& spec, const std::strin
   }
   std::set<std::string> missing;
   std::map<std::string, nlohmann::json> diagnostics;  // "<task>/<run>" -> per seed
+  std::string task;  // the table being read, for the Stage-I lookup
+  const Stage1Lookup stage1 = [&](const std::string& run, uint64_t seed) -> std::optional<Figure> {
+    const std::string dir = runs_root + "/" + task + "/" + run + "/seed" + std::to_string(seed);
+    if (!fs::exists(dir + "/report.json")) return std::nullopt;
+    const std::string path = figure_file(dir);
+    return read_figure(io::load_json_file(path), path, cls, which);
+  };
   for (io::JsonObject& t : root.objects("tables")) {
     nlohmann::json table = {{"id", t.require<std::string>("id")},
                             {"title", t.require<std::string>("title")},
                             {"task", t.require<std::string>("task")},
                             {"note", t.get<std::string>("note", "")},
                             {"rows", nlohmann::json::array()}};
-    const std::string task = table["task"];
+    task = table["task"].get<std::string>();
     TORCH_CHECK(task_seeds.count(task), t.path(), ".task: '", task, "' is not one of the spec's tasks");
     struct Row {
       std::string label, run, vs;
@@ -222,7 +294,7 @@ nlohmann::json collect_paper_tables(const nlohmann::json& spec, const std::strin
     };
     auto means = [](const Row& r) {
       std::vector<double> b, d;
-      for (const SeedRun& s : r.seeds) b.push_back(s.bev), d.push_back(s.d3);
+      for (const SeedRun& s : r.seeds) b.push_back(s.figure.bev), d.push_back(s.figure.d3);
       return std::make_pair(summarize(b), summarize(d));
     };
     for (const Row& r : rows) {
@@ -231,7 +303,10 @@ nlohmann::json collect_paper_tables(const nlohmann::json& spec, const std::strin
                           {"bev", summary_json(bev)}, {"3d", summary_json(d3)}, {"seeds", nlohmann::json::array()}};
       std::vector<double> compute_s;
       for (const SeedRun& s : r.seeds) {
-        j["seeds"].push_back({{"seed", s.seed}, {"bev", s.bev}, {"3d", s.d3}, {"compute", s.compute}});
+        nlohmann::json one = {{"seed", s.seed}, {"bev", s.figure.bev}, {"3d", s.figure.d3}, {"compute", s.compute}};
+        if (!s.init_run.empty())
+          one["init"] = {{"run", s.init_run}, {"bev", s.init.bev}, {"3d", s.init.d3}};
+        j["seeds"].push_back(one);
         compute_s.push_back(s.compute.value("total_s", 0.0));
         diagnostics[task + "/" + r.run]["seed" + std::to_string(s.seed)] = s.diagnostics;
       }
@@ -240,15 +315,27 @@ nlohmann::json collect_paper_tables(const nlohmann::json& spec, const std::strin
       if (!r.vs.empty()) {
         const Row& ref = find(r.vs, table["id"].get<std::string>() + " row " + r.label);
         nlohmann::json vs = {{"run", r.vs}, {"label", ref.label}};
+        std::map<uint64_t, double> a[2], b[2];
+        std::vector<uint64_t> unpaired;
+        for (const SeedRun& s : r.seeds) {
+          const auto other = std::find_if(ref.seeds.begin(), ref.seeds.end(),
+                                          [&](const SeedRun& o) { return o.seed == s.seed; });
+          if (other == ref.seeds.end()) continue;
+          const SeedPair sp = pair_seed(s, r.vs, *other, stage1);
+          if (!sp.paired) {
+            unpaired.push_back(s.seed);
+            continue;
+          }
+          for (int m = 0; m < 2; ++m) a[m][s.seed] = sp.row.metric(m), b[m][s.seed] = sp.ref.metric(m);
+        }
         for (int m = 0; m < 2; ++m) {
-          std::map<uint64_t, double> a, b;
-          for (const SeedRun& s : r.seeds) a[s.seed] = m == 0 ? s.bev : s.d3;
-          for (const SeedRun& s : ref.seeds) b[s.seed] = m == 0 ? s.bev : s.d3;
           const double paper_diff = r.paper[m] - ref.paper[m];
-          const PairedDiff p = paired_difference(a, b, paper_diff);
+          const PairedDiff p = paired_difference(a[m], b[m], paper_diff);
           vs[m == 0 ? "bev" : "3d"] = {{"paper_diff", paper_diff}, {"diff", summary_json(p.diff)},
                                         {"seeds", p.seeds}, {"verdict", verdict_name(p.verdict)}};
         }
+        // Seeds both rows ran but from different Stage-I weights (see pair_seed).
+        vs["unpaired_seeds"] = unpaired;
         j["vs"] = vs;
       }
       table["rows"].push_back(j);
@@ -290,6 +377,40 @@ std::string pm(const nlohmann::json& s) {
 
 std::string num(const nlohmann::json& j, const char* key, const char* f = "{:.2f}") {
   return j.contains(key) && j[key].is_number() ? fmt::format(fmt::runtime(f), j[key].get<double>()) : "-";
+}
+
+// Where a paired difference is not the rows' figures side by side: a seed paired with the Stage-I
+// evaluation it started from (a Stage-I row trained again on another CPU), a seed left unpaired.
+std::string pairing_notes(const nlohmann::json& table) {
+  std::string notes;
+  auto row_seed = [&](const std::string& run, uint64_t seed) -> const nlohmann::json* {
+    for (const auto& r : table["rows"])
+      if (r["run"] == run)
+        for (const auto& s : r["seeds"])
+          if (s["seed"].get<uint64_t>() == seed) return &s;
+    return nullptr;
+  };
+  for (const auto& r : table["rows"]) {
+    if (!r.contains("vs")) continue;
+    const std::string ref = r["vs"]["run"];
+    for (const auto& s : r["seeds"]) {
+      if (!s.contains("init") || s["init"]["run"] != ref) continue;
+      const nlohmann::json* fig = row_seed(ref, s["seed"].get<uint64_t>());
+      if (fig && (*fig)["3d"] == s["init"]["3d"] && (*fig)["bev"] == s["init"]["bev"]) continue;
+      notes += fmt::format("- {} seed {} is paired with the {} weights it started from ({:.2f} / {:.2f}), not with "
+                           "that row's figure{}: the Stage-I row was trained again on another CPU.\n",
+                           r["label"].get<std::string>(), s["seed"].get<uint64_t>(), r["vs"]["label"].get<std::string>(),
+                           s["init"]["bev"].get<double>(), s["init"]["3d"].get<double>(),
+                           fig ? fmt::format(" ({:.2f} / {:.2f})", (*fig)["bev"].get<double>(), (*fig)["3d"].get<double>())
+                               : std::string());
+    }
+    if (!r["vs"]["unpaired_seeds"].empty())
+      notes += fmt::format("- {} vs {}: seed(s) {} left out of the paired difference: the two rows started from "
+                           "different Stage-I weights.\n",
+                           r["label"].get<std::string>(), r["vs"]["label"].get<std::string>(),
+                           r["vs"]["unpaired_seeds"].dump());
+  }
+  return notes.empty() ? notes : "\n" + notes;
 }
 
 }  // namespace
@@ -347,6 +468,7 @@ std::string paper_tables_markdown(const nlohmann::json& t, const std::string& re
     }
     if (table.contains("oracle_minus_source_only_3d") && table["oracle_minus_source_only_3d"].is_number())
       md += fmt::format("\nOracle - Source-only: {:+.2f} AP_3D.\n", table["oracle_minus_source_only_3d"].get<double>());
+    md += pairing_notes(table);
     md += "\n";
   }
   md += "## Diagnostics of the runs (per seed, last round / last epoch / final evaluation)\n\n";

@@ -7,6 +7,12 @@
 // refresh, domain accuracy, clipping, size error). Runs live at <runs>/<task>/<run>/seed<k>/; a run
 // without report.json counts as not run (the report lists what is missing).
 //
+// Pairing: a Stage-II run records the Stage-I row and evaluation it started from
+// (init_run.txt + init_report.json, written by the script) and is paired with that evaluation; two
+// Stage-II rows pair only where they started from the same weights (a Stage-I row trained again on
+// another CPU gives other weights: FP32 training differs between CPUs). A Stage-I row's own figure
+// is its first, archived evaluation (report.archived.json when it was trained again).
+//
 // Verdict rule, the same for every comparison: with n >= 2 paired seeds, the difference is decisive
 // when |mean| exceeds the spread (max - min) of the per-seed differences (for n = 3 about a 90 %
 // paired t-test); it "agrees" with the paper when its sign is the paper's, "contradicts" otherwise,

@@ -47,10 +47,13 @@ void write(const fs::path& p, const std::string& text) {
   std::ofstream(p) << text;
 }
 
-void write_run(const fs::path& dir, double bev, double d3, double seconds) {
-  const json r = {{"final", {{"ap", {{"Car", {{"bev", bev}, {"3d", d3}}}, {"mean", {{"bev", bev}, {"3d", d3}}}}}}},
-                  {"compute", {{"total_s", seconds}}}};
-  write(dir / "report.json", r.dump());
+json run_report(double bev, double d3, double seconds, const char* stage = "pretrain") {
+  return {{"final", {{"stage", stage}, {"ap", {{"Car", {{"bev", bev}, {"3d", d3}}}, {"mean", {{"bev", bev}, {"3d", d3}}}}}}},
+          {"compute", {{"total_s", seconds}}}};
+}
+
+void write_run(const fs::path& dir, double bev, double d3, double seconds, const char* stage = "pretrain") {
+  write(dir / "report.json", run_report(bev, d3, seconds, stage).dump());
 }
 
 TEST(PaperTables, TablesFromRunFolders) {
@@ -132,6 +135,82 @@ TEST(PaperTables, TablesFromRunFolders) {
   bad = spec;
   bad["tables"][0]["rows"][0]["paper"] = json::array({1.0});
   STAL3D_EXPECT_THROWS_WITH(report::collect_paper_tables(bad, root.string()), "rows[0].paper: expected [AP_BEV, AP_3D]");
+  fs::remove_all(root);
+}
+
+// A Stage-I row trained again on another CPU (for the weights of a Stage-II row still to run)
+// keeps its archived figure, and the Stage-II rows trained from the new weights are paired with
+// the evaluation of the weights they started from (init_report.json), never with a row that
+// started elsewhere. Runs that recorded no start (the archive's first ones) pair as before.
+TEST(PaperTables, StageTwoRowsPairWithTheWeightsTheyStartedFrom) {
+  const fs::path root = fs::temp_directory_path() / ("stal3d_paper_tables_init_" + std::to_string(::getpid()));
+  fs::remove_all(root);
+  const fs::path t = root / "task";
+  auto seed = [](int s) { return "seed" + std::to_string(s); };
+  for (int s = 0; s < 3; ++s) write_run(t / "ros" / seed(s), 50 + s, 30 + s, 60);
+  // Seed 2 of the Stage-I row trained again here: 28 now, 32 in the archive.
+  write(t / "ros" / seed(2) / "report.archived.json", run_report(52, 32, 60).dump());
+  write_run(t / "ros" / seed(2), 47, 28, 60);
+  auto started_from = [&](const fs::path& dir, double bev, double d3) {
+    write(dir / "init_run.txt", "ros\n");
+    write(dir / "init_report.json", run_report(bev, d3, 60).dump());
+  };
+  // ST: seeds 0, 1 from the archive (no record of their start), seed 2 from the new weights.
+  write_run(t / "st" / seed(0), 60, 40, 100, "adapt");
+  write_run(t / "st" / seed(1), 61, 42, 100, "adapt");
+  write_run(t / "st" / seed(2), 58, 37, 100, "adapt");
+  started_from(t / "st" / seed(2), 47, 28);
+  // BS-AL: like ST.
+  write_run(t / "bsal" / seed(0), 65, 45, 100, "adapt");
+  write_run(t / "bsal" / seed(1), 66, 46, 100, "adapt");
+  write_run(t / "bsal" / seed(2), 62, 41, 100, "adapt");
+  started_from(t / "bsal" / seed(2), 47, 28);
+  // Full: seed 1 recorded the archived start (it pairs with ST's seed 1), seed 2 recorded nothing,
+  // so it started from the archived seed-2 weights, which ST's seed 2 did not.
+  write_run(t / "full" / seed(0), 66, 47, 100, "adapt");
+  write_run(t / "full" / seed(1), 67, 49, 100, "adapt");
+  started_from(t / "full" / seed(1), 51, 31);
+  write_run(t / "full" / seed(2), 60, 44, 100, "adapt");
+
+  const json spec = json::parse(R"({
+    "title": "t", "class": "Car", "tasks": {"task": {"title": "a task", "seeds": [0, 1, 2]}},
+    "tables": [{"id": "t3", "title": "Table 3", "task": "task",
+                "rows": [{"label": "ROS", "run": "ros", "paper": [70, 50]},
+                         {"label": "ST", "run": "st", "paper": [75, 60], "vs": "ros"},
+                         {"label": "BS-AL", "run": "bsal", "paper": [78, 65], "vs": "st"},
+                         {"label": "Full", "run": "full", "paper": [80, 67], "vs": "bsal"}]}]})");
+  const json out = report::collect_paper_tables(spec, root.string());
+  const json& rows = out["tables"][0]["rows"];
+  // The Stage-I row's figure is the archived one: 30, 31, 32.
+  EXPECT_DOUBLE_EQ(rows[0]["3d"]["mean"].get<double>(), 31);
+  // ST - ROS: 40 - 30, 42 - 31, and 37 - 28 (the weights seed 2 started from), not 37 - 32.
+  EXPECT_DOUBLE_EQ(rows[1]["vs"]["3d"]["diff"]["mean"].get<double>(), (10 + 11 + 9) / 3.0);
+  EXPECT_DOUBLE_EQ(rows[1]["vs"]["3d"]["diff"]["min"].get<double>(), 9);
+  EXPECT_DOUBLE_EQ(rows[1]["vs"]["bev"]["diff"]["max"].get<double>(), 58 - 47);
+  EXPECT_EQ(rows[1]["seeds"][2]["init"]["run"], "ros");
+  // BS-AL - ST: both seed-2 runs started from the new weights, so all three seeds pair: 5, 4, 4.
+  EXPECT_EQ(rows[2]["vs"]["3d"]["seeds"], json({0, 1, 2}));
+  EXPECT_DOUBLE_EQ(rows[2]["vs"]["3d"]["diff"]["mean"].get<double>(), 13.0 / 3);
+  EXPECT_TRUE(rows[2]["vs"]["unpaired_seeds"].empty());
+  // Full - BS-AL: seed 1 recorded the archived start (31, which BS-AL's unrecorded seed 1 had);
+  // seed 2 started from the archived weights, BS-AL's from the new ones: left out.
+  EXPECT_EQ(rows[3]["vs"]["3d"]["seeds"], json({0, 1}));
+  EXPECT_EQ(rows[3]["vs"]["unpaired_seeds"], json({2}));
+  EXPECT_DOUBLE_EQ(rows[3]["vs"]["3d"]["diff"]["mean"].get<double>(), 2.5);
+
+  const std::string md = report::paper_tables_markdown(out, "");
+  EXPECT_NE(md.find("ST seed 2 is paired with the ROS weights it started from (47.00 / 28.00), not with that row's "
+                    "figure (52.00 / 32.00)"),
+            std::string::npos)
+      << md;
+  EXPECT_NE(md.find("Full vs BS-AL: seed(s) [2] left out"), std::string::npos) << md;
+  // ST's seed 1 pairs with the row's own figure: no note.
+  EXPECT_EQ(md.find("ST seed 1"), std::string::npos) << md;
+
+  // A run with half a record of its start is refused with the run's folder named.
+  fs::remove(t / "full" / seed(1) / "init_run.txt");
+  STAL3D_EXPECT_THROWS_WITH(report::collect_paper_tables(spec, root.string()),
+                            "full/seed1: expected init_report.json and init_run.txt together");
   fs::remove_all(root);
 }
 

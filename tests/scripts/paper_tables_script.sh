@@ -1,0 +1,59 @@
+#!/usr/bin/env bash
+# scripts/paper_tables.sh end to end in its --quick mode, on one Stage-I row (Source w/ ROS) and
+# the Stage-II row trained from it (ST), twice: on "this machine", then on "another machine" that
+# has only the archive, whose Source w/ ROS figure its retraining does not reproduce (the archived
+# figure is edited, as another CPU's training would give other weights). Checks the record of the
+# weights each Stage-II run started from, the reproduction check, the archive and restore, the
+# report's pairing, and the backfill of a record for runs finished before it was written.
+# Usage: paper_tables_script.sh SOURCE_DIR BUILD_DIR WORK_DIR
+set -euo pipefail
+src=$1 build=$2 work=$3
+fail() { echo "FAIL: $*" >&2; exit 1; }
+rm -rf "$work"
+mkdir -p "$work/out/bin"
+export STAL3D_PAPER_OUT=$work/out STAL3D_PAPER_DATA=$work/data
+# The script's frozen binaries, from this build (so it sets up nothing and builds nothing).
+cp "$build/stal3d/stal3d" "$build"/lib/libstal3d_*.so.* "$build"/ops/libstal3d_ops.so.* "$work/out/bin/"
+echo "test build" > "$work/out/bin/REVISION"
+cd "$src"
+run() { scripts/paper_tables.sh --quick --tables 3 --rows st --seeds 1 --jobs 1 "$@" > "$work/log" 2>&1 || { cat "$work/log"; fail "paper_tables.sh $*"; }; }
+t=$work/out/waymo_to_kitti_rain a=$work/out/archive/waymo_to_kitti_rain
+json() { python3 -c "import json, sys; j = json.load(open(sys.argv[1])); print($2)" "$1"; }
+
+# 1. This machine: ST records the Source w/ ROS report it started from, and the archive keeps it.
+run
+[[ $(cat "$t/st/seed0/init_run.txt") == source_ros ]] || fail "init_run.txt: $(cat "$t/st/seed0/init_run.txt")"
+cmp -s "$t/st/seed0/init_report.json" "$t/source_ros/seed0/report.json" || fail "init_report.json is not the Stage-I report"
+cmp -s "$a/st/seed0/init_report.json" "$t/st/seed0/init_report.json" || fail "the archive lacks the init record"
+[[ ! -f $a/source_ros/seed0/init_report.json ]] || fail "a Stage-I run recorded a start"
+
+# 2. Another machine: only the archive; its Source w/ ROS figure is 5 AP above what training gives
+# here, and ST is still to run, so Source w/ ROS is trained again for its weights.
+python3 - "$a/source_ros/seed0/report.json" <<'PY'
+import json, sys
+r = json.load(open(sys.argv[1]))
+for k in ("bev", "3d"): r["final"]["ap"]["Car"][k] += 5.0
+json.dump(r, open(sys.argv[1], "w"))
+PY
+rm -rf "$a/st" "$t"
+run
+grep -q "differs from the archived one" "$t/source_ros/seed0/reproduced.txt" || fail "reproduced.txt: $(cat "$t/source_ros/seed0/reproduced.txt")"
+cmp -s "$t/st/seed0/init_report.json" "$t/source_ros/seed0/report.json" || fail "ST did not record the weights trained here"
+report=$work/out/paper_tables.json
+row="[r for t in j['tables'] if t['id'] == 'table3' for r in t['rows'] if r['run'] == '%s'][0]"
+ros_mean=$(json "$report" "$(printf "$row" source_ros)['3d']['mean']")
+archived=$(json "$a/source_ros/seed0/report.json" "j['final']['ap']['Car']['3d']")
+[[ $ros_mean == "$archived" ]] || fail "Source w/ ROS row: $ros_mean, the archived figure is $archived"
+diff=$(json "$report" "$(printf "$row" st)['vs']['3d']['diff']['mean']")
+want=$(python3 -c "import json; f = lambda p: json.load(open(p))['final']['ap']['Car']['3d']; print(f('$t/st/seed0/report.json') - f('$t/st/seed0/init_report.json'))")
+python3 -c "import sys; sys.exit(abs($diff - ($want)) > 1e-9)" || fail "ST - Source w/ ROS: $diff, expected $want (against the weights it started from)"
+grep -q "ST seed 0 is paired with the Source w/ ROS weights it started from" "$work/out/paper_tables.md" || fail "no pairing note"
+
+# 3. A run finished before its start was recorded gets the record from its Stage-I folder, here
+# and in the archive.
+rm "$t/st/seed0/init_run.txt" "$t/st/seed0/init_report.json" "$a/st/seed0/init_run.txt" "$a/st/seed0/init_report.json"
+run --report-only
+cmp -s "$t/st/seed0/init_report.json" "$t/source_ros/seed0/report.json" || fail "no backfilled record"
+[[ -f $a/st/seed0/init_report.json && -f $a/st/seed0/init_run.txt ]] || fail "the archive did not get the backfilled record"
+rm -rf "$work"
+echo "paper_tables.sh: init records, retraining, archive and pairing as expected"
