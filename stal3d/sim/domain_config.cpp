@@ -124,6 +124,23 @@ SizeStats read_size(JsonObject r) {
   return s;
 }
 
+std::vector<std::pair<CarShape, double>> read_car_shapes(JsonObject& cls, const std::string& name) {
+  TORCH_CHECK(name == "Car", cls.where("shapes"), ": body types are for Car only");
+  JsonObject r = cls.object("shapes");
+  std::vector<std::pair<CarShape, double>> shapes;
+  double total = 0;
+  for (const std::string& key : r.keys()) {
+    const std::optional<CarShape> shape = car_shape_from_name(key);
+    TORCH_CHECK(shape, r.where(key), ": unknown body type (expected one of ", car_shape_names(), ")");
+    const double weight = required(r, key.c_str(), 0, 1000);
+    shapes.emplace_back(*shape, weight);
+    total += weight;
+  }
+  r.finish();
+  TORCH_CHECK(total > 0, cls.where("shapes"), ": expected {body type: weight} with a positive total weight");
+  return shapes;
+}
+
 void read_rain(JsonObject r, RainOptions& o) {
   o.extinction_a = r.number_in("extinction_a", o.extinction_a, 0, 1);
   o.extinction_b = r.number_in("extinction_b", o.extinction_b, 0, 2);
@@ -213,6 +230,7 @@ DomainConfig parse_domain_config(const std::string& text, const std::string& fil
     co.length = read_size(cr.object("length"));
     co.width = read_size(cr.object("width"));
     co.height = read_size(cr.object("height"));
+    if (cr.has("shapes")) co.shapes = read_car_shapes(cr, name);
     cr.finish();
     c.classes.push_back(co);
   }

@@ -4,7 +4,10 @@
 
 #include <array>
 #include <string>
+#include <utility>
 #include <vector>
+
+#include "stal3d/sim/car_shape.h"
 
 namespace stal3d::sim {
 
@@ -99,6 +102,9 @@ struct ClassOptions {
   std::string name;             // KITTI type: Car, Pedestrian, Cyclist
   double per_frame = 0;         // Poisson mean of the objects placed in one frame
   SizeStats length, width, height;
+  // Car only: body types with their relative weights, one drawn per car; empty = every car
+  // classic (and no draw, so presets without a mix keep their scenes).
+  std::vector<std::pair<CarShape, double>> shapes;
 };
 
 struct RainOptions {

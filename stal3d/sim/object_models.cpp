@@ -21,25 +21,62 @@ float uniform(std::mt19937_64& rng, double lo, double hi) {
   return static_cast<float>(std::uniform_real_distribution<double>(lo, hi)(rng));
 }
 
-void car(const Frame& f, int id, std::mt19937_64& rng, std::vector<Primitive>& out) {
+// A body type's proportions, as fractions of the label box (x of the length, from its centre,
+// forward positive; z of the height, from the bottom; y of the width).
+struct CarProfile {
+  double body_lo, body_hi;           // the painted body between these heights
+  double cabin_centre, cabin_half;   // the glazed cabin along x; its top is the box top
+  double cabin_half_width;
+  double wheel_x;                    // wheel centres at +-wheel_x
+  bool bed = false;                  // an open load bed behind the cabin (pickup)
+};
+
+const CarProfile& profile_of(CarShape shape) {
+  // Classic: the shape of every car before body types (kept bit for bit). Sedan: a trunk behind a
+  // short cabin; hatchback and estate: the cabin runs to the rear; SUV: higher body and clearance;
+  // van: the cabin over almost the whole length, a short bonnet; pickup: a short cab and a bed.
+  static const CarProfile kProfiles[] = {
+      {0.15, 0.55, -0.06, 0.25, 0.42, 0.31},         // classic
+      {0.15, 0.50, -0.05, 0.23, 0.43, 0.31},         // sedan: cabin -0.28 .. 0.18
+      {0.15, 0.52, -0.16, 0.31, 0.43, 0.32},         // hatchback: -0.47 .. 0.15
+      {0.15, 0.50, -0.145, 0.325, 0.44, 0.32},       // wagon: -0.47 .. 0.18
+      {0.20, 0.60, -0.13, 0.34, 0.45, 0.31},         // suv: -0.47 .. 0.21
+      {0.12, 0.50, -0.06, 0.42, 0.47, 0.34},         // van: -0.48 .. 0.36
+      {0.15, 0.55, 0.08, 0.13, 0.44, 0.33, true},    // pickup: cab -0.05 .. 0.21
+  };
+  return kProfiles[static_cast<int>(shape)];
+}
+
+void car(const Frame& f, int id, CarShape shape, std::mt19937_64& rng, std::vector<Primitive>& out) {
+  const CarProfile& p = profile_of(shape);
   const double l = f.box[3], w = f.box[4], h = f.box[5], yaw = f.box[6];
   const float paint = uniform(rng, 0.15, 0.9), glass = 0.08f, tyre = 0.05f;
   const double wheel_r = std::min(0.36, 0.23 * h), wheel_w = std::min(0.12, 0.08 * w);
   for (const double sx : {-1.0, 1.0})
     for (const double sy : {-1.0, 1.0})
-      out.push_back(make_ellipsoid(f.world(sx * 0.31 * l, sy * (w / 2 - wheel_w), wheel_r),
+      out.push_back(make_ellipsoid(f.world(sx * p.wheel_x * l, sy * (w / 2 - wheel_w), wheel_r),
                                    {wheel_r, wheel_w, wheel_r}, yaw, tyre, id));
-  // Body between 15 % and 55 % of the height; its ends are half-ellipsoids (bumpers, bonnet).
-  const double end = 0.09 * l, body_lo = 0.15 * h, body_hi = 0.55 * h;
+  // The body's ends are half-ellipsoids (bumpers, bonnet).
+  const double end = 0.09 * l, body_lo = p.body_lo * h, body_hi = p.body_hi * h;
   const double body_zc = (body_lo + body_hi) / 2, body_hh = (body_hi - body_lo) / 2;
   out.push_back(make_box(f.world(0, 0, body_zc), {l / 2 - end, w / 2, body_hh}, yaw, paint, id));
   for (const double sx : {-1.0, 1.0})
     out.push_back(make_ellipsoid(f.world(sx * (l / 2 - end), 0, body_zc), {end, w / 2, body_hh},
                                  yaw, paint, id));
-  // Cabin: narrower, set back, glass-dark; its top is the box top.
+  // Cabin: narrower, glass-dark; its top is the box top.
   const double cabin_hh = (h - body_hi) / 2;
-  out.push_back(make_box(f.world(-0.06 * l, 0, body_hi + cabin_hh), {0.25 * l, 0.42 * w, cabin_hh},
-                         yaw, glass, id));
+  out.push_back(make_box(f.world(p.cabin_centre * l, 0, body_hi + cabin_hh),
+                         {p.cabin_half * l, p.cabin_half_width * w, cabin_hh}, yaw, glass, id));
+  if (p.bed) {
+    // Side walls and a tailgate up to 72 % of the height around an open bed (the body's top).
+    const double rear = -0.47 * l, front = (p.cabin_centre - p.cabin_half) * l;
+    const double wall = std::min(0.05, 0.03 * w), wall_hh = (0.72 * h - body_hi) / 2;
+    const double wall_zc = body_hi + wall_hh, wall_xc = (rear + front) / 2, wall_hx = (front - rear) / 2;
+    for (const double sy : {-1.0, 1.0})
+      out.push_back(make_box(f.world(wall_xc, sy * (w / 2 - wall / 2), wall_zc), {wall_hx, wall / 2, wall_hh}, yaw,
+                             paint, id));
+    out.push_back(make_box(f.world(rear + wall / 2, 0, wall_zc), {wall / 2, w / 2, wall_hh}, yaw, paint, id));
+  }
 }
 
 void pedestrian(const Frame& f, int id, std::mt19937_64& rng, std::vector<Primitive>& out) {
@@ -82,10 +119,36 @@ void cyclist(const Frame& f, int id, std::mt19937_64& rng, std::vector<Primitive
 
 }  // namespace
 
+const char* car_shape_name(CarShape s) {
+  switch (s) {
+    case CarShape::kClassic: return "classic";
+    case CarShape::kSedan: return "sedan";
+    case CarShape::kHatchback: return "hatchback";
+    case CarShape::kWagon: return "wagon";
+    case CarShape::kSuv: return "suv";
+    case CarShape::kVan: return "van";
+    case CarShape::kPickup: return "pickup";
+  }
+  return "?";
+}
+
+std::optional<CarShape> car_shape_from_name(const std::string& name) {
+  for (int k = 0; k <= static_cast<int>(CarShape::kPickup); ++k)
+    if (name == car_shape_name(static_cast<CarShape>(k))) return static_cast<CarShape>(k);
+  return std::nullopt;
+}
+
+std::string car_shape_names() {
+  std::string names;
+  for (int k = 0; k <= static_cast<int>(CarShape::kPickup); ++k)
+    names += std::string(k ? ", " : "") + car_shape_name(static_cast<CarShape>(k));
+  return names;
+}
+
 void append_object_parts(const std::string& cls, const std::array<double, 7>& box, int owner,
-                         std::mt19937_64& rng, std::vector<Primitive>& out) {
+                         std::mt19937_64& rng, std::vector<Primitive>& out, CarShape shape) {
   const Frame f{box, std::cos(box[6]), std::sin(box[6])};
-  if (cls == "Car") return car(f, owner, rng, out);
+  if (cls == "Car") return car(f, owner, shape, rng, out);
   if (cls == "Pedestrian") return pedestrian(f, owner, rng, out);
   if (cls == "Cyclist") return cyclist(f, owner, rng, out);
   TORCH_CHECK(false, "append_object_parts: unknown class '", cls, "' (expected Car, Pedestrian or Cyclist)");

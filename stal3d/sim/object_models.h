@@ -1,5 +1,6 @@
 #pragma once
-// Part-based object geometry: a car is a body with rounded ends, a cabin and wheels; a pedestrian
+// Part-based object geometry: a car is a body with rounded ends, a cabin and wheels (in one of the
+// body types of car_shape.h; a pickup adds its load bed's walls); a pedestrian
 // legs, arms, torso and head; a cyclist two wheels and a frame under a rider. Every part lies
 // inside the object's label box, so LiDAR returns fall inside the box but show the self-occlusion
 // and the non-box silhouette of real ones.
@@ -9,13 +10,15 @@
 #include <string>
 #include <vector>
 
+#include "stal3d/sim/car_shape.h"
 #include "stal3d/sim/primitives.h"
 
 namespace stal3d::sim {
 
 // box = (x, y, z centre, dx length, dy width, dz height, heading), LiDAR frame.
 // Appends the parts to `out`, all with owner `owner`; `rng` picks the paint / clothing reflectivity.
+// `shape`: a car's body type (other classes ignore it).
 void append_object_parts(const std::string& cls, const std::array<double, 7>& box, int owner,
-                         std::mt19937_64& rng, std::vector<Primitive>& out);
+                         std::mt19937_64& rng, std::vector<Primitive>& out, CarShape shape = CarShape::kClassic);
 
 }  // namespace stal3d::sim

@@ -124,6 +124,17 @@ Pose propose_pose(const std::string& cls, const std::array<double, 3>& size, con
 
 double wrap_angle(double a) { return a - 2 * kPi * std::floor((a + kPi) / (2 * kPi)); }
 
+CarShape draw_shape(const std::vector<std::pair<CarShape, double>>& shapes, std::mt19937_64& rng) {
+  double total = 0;
+  for (const auto& [shape, weight] : shapes) total += weight;
+  double u = uniform(rng, 0, total);
+  for (const auto& [shape, weight] : shapes) {
+    if (u < weight) return shape;
+    u -= weight;
+  }
+  return shapes.back().first;  // u rounded onto the total
+}
+
 }  // namespace
 
 double Ground::height(double x, double y) const { return z0 + slope_x * x; }
@@ -189,8 +200,9 @@ Scene generate_scene(const DomainConfig& config, std::mt19937_64& rng) {
         if (!occ.free(box, 0.3)) continue;
         occ.add(box);
         const int id = static_cast<int>(scene.objects.size());
-        scene.objects.push_back({c.name, box});
-        append_object_parts(c.name, box, id, rng, scene.primitives);
+        const CarShape shape = c.shapes.empty() ? CarShape::kClassic : draw_shape(c.shapes, rng);
+        scene.objects.push_back({c.name, box, shape});
+        append_object_parts(c.name, box, id, rng, scene.primitives, shape);
         break;
       }
     }

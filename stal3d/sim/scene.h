@@ -33,6 +33,7 @@ struct Ground {
 struct SceneObject {
   std::string cls;
   std::array<double, 7> box{};  // x, y, z centre, dx, dy, dz, heading (LiDAR frame)
+  CarShape shape = CarShape::kClassic;  // a car's body type
 };
 
 struct Scene {

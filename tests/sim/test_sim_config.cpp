@@ -47,4 +47,40 @@ TEST(SimConfig, Errors) {
   STAL3D_EXPECT_THROWS_WITH(sim::load_domain_config("/nonexistent/d.json"), "cannot open domain preset");
 }
 
+// Body types: read by name with their weights for Car; refused for other classes, unknown names
+// and an all-zero mix, naming the key; the urban preset carries its mix through its _base_.
+TEST(SimConfig, CarBodyTypes) {
+  auto car_with = [](const std::string& extra) {
+    std::string s = with("");
+    const std::string height = "\"height\": {\"mean\": 1.5, \"std\": 0.1}";
+    s.insert(s.find(height) + height.size(), extra);
+    return s;
+  };
+  const sim::DomainConfig c =
+      sim::parse_domain_config(car_with(", \"shapes\": {\"sedan\": 2, \"pickup\": 0.5}"), "t.json");
+  ASSERT_EQ(c.classes[0].shapes.size(), 2u);
+  // In the order of the names (the JSON object's), so a preset's draws do not depend on its layout.
+  EXPECT_EQ(c.classes[0].shapes[0], std::make_pair(sim::CarShape::kPickup, 0.5));
+  EXPECT_EQ(c.classes[0].shapes[1], std::make_pair(sim::CarShape::kSedan, 2.0));
+  EXPECT_TRUE(sim::parse_domain_config(with(""), "t.json").classes[0].shapes.empty());
+  STAL3D_EXPECT_THROWS_WITH(sim::parse_domain_config(car_with(", \"shapes\": {\"limo\": 1}"), "t.json"),
+                            "classes.Car.shapes.limo: unknown body type (expected one of classic, sedan, hatchback");
+  STAL3D_EXPECT_THROWS_WITH(sim::parse_domain_config(car_with(", \"shapes\": {\"van\": 0}"), "t.json"),
+                            "classes.Car.shapes: expected {body type: weight} with a positive total weight");
+  STAL3D_EXPECT_THROWS_WITH(sim::parse_domain_config(car_with(", \"shapes\": {\"van\": -1}"), "t.json"),
+                            "classes.Car.shapes.van: expected a number in [0, 1000], got -1");
+  std::string ped = with("");
+  ped.replace(ped.find("\"Car\""), 5, "\"Pedestrian\"");
+  const std::string height = "\"height\": {\"mean\": 1.5, \"std\": 0.1}";
+  ped.insert(ped.find(height) + height.size(), ", \"shapes\": {\"van\": 1}");
+  STAL3D_EXPECT_THROWS_WITH(sim::parse_domain_config(ped, "t.json"), "classes.Pedestrian.shapes: body types are for Car only");
+  const sim::DomainConfig urban = preset("kitti_like_urban");
+  for (const auto& cls : urban.classes)
+    if (cls.name == "Car") {
+      EXPECT_GE(cls.shapes.size(), 4u);
+      EXPECT_GT(cls.length.mean, 3) << "_base_ keeps the size statistics";
+    }
+  for (const auto& cls : preset("kitti_like").classes) EXPECT_TRUE(cls.shapes.empty()) << cls.name;
+}
+
 }  // namespace stal3d::test

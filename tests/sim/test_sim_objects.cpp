@@ -5,10 +5,12 @@
 #include <ATen/ATen.h>
 
 #include <cmath>
+#include <map>
 #include <random>
 
 #include "sim_support.h"
 #include "stal3d/ops/iou3d.h"
+#include "stal3d/sim/object_models.h"
 #include "stal3d/sim/ray_caster.h"
 #include "stal3d/sim/scene.h"
 #include "stal3d/sim/sensor_model.h"
@@ -75,6 +77,169 @@ TEST(SimObjects, PlacedWithoutCollisions) {
   const at::Tensor boxes = at::tensor(flat, at::kDouble).reshape({n, 7});
   const at::Tensor iou = ops::boxes_iou_bev(boxes, boxes) - at::eye(n, at::kDouble);
   EXPECT_LE(iou.max().item<double>(), 1e-9);
+}
+
+
+namespace car_shapes {
+
+constexpr sim::CarShape kAll[] = {sim::CarShape::kClassic, sim::CarShape::kSedan, sim::CarShape::kHatchback,
+                                  sim::CarShape::kWagon,   sim::CarShape::kSuv,   sim::CarShape::kVan,
+                                  sim::CarShape::kPickup};
+
+// The first surface a ray meets among the parts.
+bool first_hit(const std::vector<sim::Primitive>& parts, sim::Vec3 o, sim::Vec3 d, sim::Vec3& at) {
+  double best = 1e9;
+  for (const auto& p : parts) {
+    double t;
+    sim::Vec3 n;
+    if (sim::intersect(p, o, d, 1e-6, best, t, n)) best = t;
+  }
+  if (best >= 1e9) return false;
+  at = o + best * d;
+  return true;
+}
+
+struct Car {
+  std::array<double, 7> box;
+  std::vector<sim::Primitive> parts;
+  double c, s;
+  // Object frame (x forward, y left, z from the box bottom) -> LiDAR frame.
+  sim::Vec3 world(double x, double y, double z) const {
+    return {box[0] + c * x - s * y, box[1] + s * x + c * y, box[2] - box[5] / 2 + z};
+  }
+  // Height above the box bottom of the top surface at (x, y) in the object frame (a ray straight
+  // down from above the box); -1 when the ray meets nothing.
+  double top(double x, double y) const {
+    sim::Vec3 at;
+    if (!first_hit(parts, world(x, y, box[5] + 1), {0, 0, -1}, at)) return -1;
+    return at.z - (box[2] - box[5] / 2);
+  }
+};
+
+Car make_car(sim::CarShape shape, double yaw) {
+  Car car{{12.0, -3.0, -0.9, 4.5, 1.8, 1.6, yaw}, {}, std::cos(yaw), std::sin(yaw)};
+  std::mt19937_64 rng(3);
+  sim::append_object_parts("Car", car.box, 0, rng, car.parts, shape);
+  return car;
+}
+
+}  // namespace car_shapes
+
+// Every body type keeps all its surfaces inside the label box: rays from above and from the four
+// sides, on a grid over the box, hit only points within it.
+TEST(SimCarShapes, EveryBodyTypeStaysInsideItsLabelBox) {
+  using namespace car_shapes;
+  for (const sim::CarShape shape : kAll) {
+    const Car car = make_car(shape, 0.7);
+    const double l = car.box[3], w = car.box[4], h = car.box[5];
+    int hits = 0;
+    auto check = [&](sim::Vec3 o, sim::Vec3 d) {
+      sim::Vec3 at;
+      if (!first_hit(car.parts, o, d, at)) return;
+      ++hits;
+      const double dx = at.x - car.box[0], dy = at.y - car.box[1];
+      EXPECT_LE(std::abs(car.c * dx + car.s * dy), l / 2 + 1e-6) << sim::car_shape_name(shape);
+      EXPECT_LE(std::abs(-car.s * dx + car.c * dy), w / 2 + 1e-6) << sim::car_shape_name(shape);
+      EXPECT_LE(std::abs(at.z - car.box[2]), h / 2 + 1e-6) << sim::car_shape_name(shape);
+    };
+    for (double u = -0.55; u <= 0.55; u += 0.05) {
+      for (double v = -0.05; v <= 1.05; v += 0.05) {
+        check(car.world(u * l, 0.3 * w, h + 1), {0, 0, -1});
+        check(car.world(u * l, (v - 0.5) * w, h + 1), {0, 0, -1});
+        // Horizontal rays across the box, from both sides and both ends.
+        const sim::Vec3 side{-car.s, car.c, 0}, ahead{car.c, car.s, 0};
+        check(car.world(u * l, -w, v * h), side);
+        check(car.world(u * l, w, v * h), -1.0 * side);
+        check(car.world(-l, u * w, v * h), ahead);
+        check(car.world(l, u * w, v * h), -1.0 * ahead);
+      }
+    }
+    EXPECT_GT(hits, 500) << sim::car_shape_name(shape);
+  }
+}
+
+// The body types differ where real ones do: the roof over the rear quarter (a sedan's trunk, a
+// pickup's bed, against the hatchback's, estate's, SUV's and van's cabin that runs to the rear),
+// the roof over the bonnet (only the van's cabin reaches it), the pickup's bed walls.
+TEST(SimCarShapes, BodyTypesHaveTheirSilhouettes) {
+  using namespace car_shapes;
+  for (const sim::CarShape shape : kAll) {
+    const Car car = make_car(shape, -2.1);
+    const double l = car.box[3], w = car.box[4], h = car.box[5];
+    const std::string name = sim::car_shape_name(shape);
+    const double rear = car.top(-0.42 * l, 0), front = car.top(0.3 * l, 0);
+    const bool long_cabin = shape == sim::CarShape::kHatchback || shape == sim::CarShape::kWagon ||
+                            shape == sim::CarShape::kSuv || shape == sim::CarShape::kVan;
+    if (long_cabin) {
+      EXPECT_NEAR(rear, h, 1e-6) << name << ": the cabin runs over the rear";
+    } else {
+      EXPECT_LT(rear, 0.6 * h) << name << ": a trunk or a bed at the rear";
+      EXPECT_GT(rear, 0.4 * h) << name;
+    }
+    if (shape == sim::CarShape::kVan) {
+      EXPECT_NEAR(front, h, 1e-6) << name << ": the cabin reaches over the front axle";
+    } else {
+      EXPECT_LT(front, 0.65 * h) << name << ": a bonnet in front of the cabin";
+    }
+    // The middle of every car is its roof.
+    EXPECT_NEAR(car.top(0, 0), h, 1e-6) << name;
+    // A pickup's bed: open in the middle, walled at the sides; a sedan's rear is its
+    // trunk, the same height at the side as in the middle.
+    const double edge = car.top(-0.3 * l, 0.49 * w), middle = car.top(-0.3 * l, 0);
+    if (shape == sim::CarShape::kPickup) {
+      EXPECT_NEAR(edge, 0.72 * h, 1e-6) << name;
+      EXPECT_NEAR(middle, 0.55 * h, 1e-6) << name;
+    } else if (shape == sim::CarShape::kSedan) {
+      EXPECT_NEAR(edge, middle, 1e-6) << name;
+    }
+  }
+  // The SUV stands higher than the sedan: a horizontal ray through the middle at 18 % of the
+  // height passes under the SUV's body.
+  for (const auto& [shape, hits] : {std::pair{sim::CarShape::kSedan, true}, std::pair{sim::CarShape::kSuv, false}}) {
+    const Car car = make_car(shape, 0.0);
+    sim::Vec3 at;
+    EXPECT_EQ(first_hit(car.parts, car.world(0, -3, 0.18 * car.box[5]), {0, 1, 0}, at), hits)
+        << sim::car_shape_name(shape);
+  }
+}
+
+// A preset's mix gives each body type its share of the cars; without a mix every car is classic
+// and the scene is the one the preset always made (the same random stream).
+TEST(SimCarShapes, ScenesDrawBodyTypesByTheirWeights) {
+  sim::DomainConfig c = preset("kitti_like");
+  for (auto& cls : c.classes)
+    if (cls.name == "Car") cls.shapes = {{sim::CarShape::kSedan, 1}, {sim::CarShape::kVan, 3}, {sim::CarShape::kSuv, 0}};
+  std::map<sim::CarShape, int> count;
+  int cars = 0;
+  for (std::uint64_t seed = 0; seed < 80; ++seed) {
+    std::mt19937_64 rng(seed);
+    for (const auto& o : sim::generate_scene(c, rng).objects) {
+      if (o.cls != "Car") {
+        EXPECT_EQ(o.shape, sim::CarShape::kClassic);
+        continue;
+      }
+      ++count[o.shape];
+      ++cars;
+    }
+  }
+  ASSERT_GT(cars, 400);
+  EXPECT_EQ(count[sim::CarShape::kSuv], 0);
+  EXPECT_EQ(count[sim::CarShape::kClassic], 0);
+  // Binomial share 0.75: 4 standard deviations at 400 cars is 0.087.
+  EXPECT_NEAR(static_cast<double>(count[sim::CarShape::kVan]) / cars, 0.75, 4 * std::sqrt(0.75 * 0.25 / cars));
+
+  const sim::DomainConfig plain = preset("kitti_like");
+  std::mt19937_64 r1(9), r2(9);
+  const sim::Scene a = sim::generate_scene(plain, r1);
+  for (const auto& o : a.objects) EXPECT_EQ(o.shape, sim::CarShape::kClassic);
+  sim::DomainConfig one = plain;
+  for (auto& cls : one.classes)
+    if (cls.name == "Car") cls.shapes = {{sim::CarShape::kClassic, 1}};
+  const sim::Scene b = sim::generate_scene(one, r2);
+  // With a mix the scene draws one more number per car, so the streams part.
+  EXPECT_NE(r1(), r2());
+  ASSERT_FALSE(a.objects.empty());
+  EXPECT_EQ(a.objects[0].box, b.objects[0].box);
 }
 
 }  // namespace stal3d::test
