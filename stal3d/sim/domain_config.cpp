@@ -43,6 +43,17 @@ void read_ray_drop(JsonObject r, RayDropOptions& o) {
   r.finish();
 }
 
+// An optional [min, max] pair inside [lo, hi] (min > lo instead when `min_above_lo`).
+void read_interval(JsonObject& r, const char* key, double lo, double hi, bool min_above_lo, const char* unit,
+                   std::array<double, 2>& out) {
+  if (!r.has(key)) return;
+  const auto v = r.require<std::vector<double>>(key);
+  const bool min_ok = v.size() == 2 && (min_above_lo ? v[0] > lo : v[0] >= lo);
+  TORCH_CHECK(min_ok && v[0] <= v[1] && v[1] <= hi, r.where(key), ": expected [min, max]", unit, " with ", lo,
+              min_above_lo ? " < " : " <= ", "min <= max <= ", hi);
+  out = {v[0], v[1]};
+}
+
 void read_sensor(JsonObject r, SensorOptions& s) {
   std::vector<JsonObject> blocks = r.objects("beam_blocks");
   TORCH_CHECK(!blocks.empty(), r.where("beam_blocks"), ": expected a non-empty array of {beams, top_deg, bottom_deg}");
@@ -69,18 +80,11 @@ void read_sensor(JsonObject r, SensorOptions& s) {
   if (r.has("intensity_range")) s.intensity_range = read_curve(r, "intensity_range", 1);
   if (r.has("beam_dropout")) s.beam_dropout = read_curve(r, "beam_dropout", 1, "beam index");
   if (r.has("ray_drop")) read_ray_drop(r.object("ray_drop"), s.ray_drop);
+  read_interval(r, "ego_speed", 0, 60, false, " in m/s", s.ego_speed);
+  s.sweep_period = r.number_in("sweep_period", s.sweep_period, 0.01, 1);
+  // Above ~0.2 degrees a firing could leave the azimuth bin the caster culled it for.
+  s.azimuth_jitter_deg = r.number_in("azimuth_jitter_deg", s.azimuth_jitter_deg, 0, 0.2);
   r.finish();
-}
-
-// An optional [min, max] pair inside [lo, hi] (min > lo instead when `min_above_lo`).
-void read_interval(JsonObject& r, const char* key, double lo, double hi, bool min_above_lo, const char* unit,
-                   std::array<double, 2>& out) {
-  if (!r.has(key)) return;
-  const auto v = r.require<std::vector<double>>(key);
-  const bool min_ok = v.size() == 2 && (min_above_lo ? v[0] > lo : v[0] >= lo);
-  TORCH_CHECK(min_ok && v[0] <= v[1] && v[1] <= hi, r.where(key), ": expected [min, max]", unit, " with ", lo,
-              min_above_lo ? " < " : " <= ", "min <= max <= ", hi);
-  out = {v[0], v[1]};
 }
 
 void read_clutter(JsonObject r, ClutterOptions& c) {

@@ -55,6 +55,15 @@ struct SensorOptions {
   // LiDARs lose more returns on some beams than on others.
   PiecewiseLinear beam_dropout;
   RayDropOptions ray_drop;
+  // A sweep is not an instant: each frame draws the ego speed (m/s, straight ahead) from this
+  // range, the head turns once per `sweep_period` (clockwise seen from above, as Velodyne heads
+  // do), and the points are reported uncompensated in the frame of the forward-facing moment
+  // (where the labels are). [0, 0] = a standing sensor.
+  std::array<double, 2> ego_speed{0, 0};
+  double sweep_period = 0.1;  // s
+  // Gaussian error of each firing's azimuth (degrees; the encoder's and the firing timing's).
+  double azimuth_jitter_deg = 0;
+  bool moves() const { return ego_speed[1] > 0; }
   // Elevations in degrees, beam 0 first (the highest).
   std::vector<double> elevations_deg() const;
 };

@@ -25,7 +25,8 @@ int bin_of(double azimuth) {
 // Every shape kind keeps its vertical half extent in half.z.
 double z_extent(const Primitive& p) { return p.half.z; }
 
-Culling build_culling(const Scene& scene) {
+// `margin`: how far a firing's origin may lie from the nominal sensor (a moving sweep).
+Culling build_culling(const Scene& scene, double margin) {
   Culling c;
   c.bins.resize(kAzimuthBins);
   const auto n = scene.primitives.size();
@@ -35,8 +36,8 @@ Culling build_culling(const Scene& scene) {
   for (size_t i = 0; i < n; ++i) {
     const Primitive& p = scene.primitives[i];
     const double dx = p.centre.x - s.x, dy = p.centre.y - s.y;
-    const double dist = std::hypot(dx, dy), r = p.footprint_radius() + 1e-3;
-    const double zlo = p.centre.z - z_extent(p) - s.z, zhi = p.centre.z + z_extent(p) - s.z;
+    const double dist = std::hypot(dx, dy), r = p.footprint_radius() + 1e-3 + margin;
+    const double zlo = p.centre.z - z_extent(p) - s.z - margin, zhi = p.centre.z + z_extent(p) - s.z + margin;
     if (dist <= r) {
       c.everywhere.push_back(static_cast<int>(i));
       c.elev_lo[i] = -10, c.elev_hi[i] = 10;
@@ -57,11 +58,14 @@ Culling build_culling(const Scene& scene) {
 
 Vec3 CastResult::direction(int beam, int step) const {
   const double e = elevation_rad[beam];
-  const double a = -kPi + 2 * kPi * (step + 0.5) / azimuth_steps;
+  const double a = azimuth_rad.empty() ? -kPi + 2 * kPi * (step + 0.5) / azimuth_steps
+                                       : azimuth_rad[static_cast<size_t>(beam) * azimuth_steps + step];
   return {std::cos(e) * std::cos(a), std::cos(e) * std::sin(a), std::sin(e)};
 }
 
-CastResult cast_rays(const Scene& scene, const SensorOptions& sensor) {
+double firing_time(double az, double period) { return -az / (2 * kPi) * period; }
+
+CastResult cast_rays(const Scene& scene, const SensorOptions& sensor, const SweepMotion& motion) {
   CastResult out;
   const std::vector<double> elev_deg = sensor.elevations_deg();
   out.beams = static_cast<int>(elev_deg.size());
@@ -73,8 +77,10 @@ CastResult cast_rays(const Scene& scene, const SensorOptions& sensor) {
   out.visible_rays.assign(num_objects, 0);
   std::vector<std::int64_t> last_ray(num_objects, -1);
 
-  const Culling cull = build_culling(scene);
-  const Vec3 o = scene.sensor;
+  const double max_shift = std::abs(motion.ego_speed) * sensor.sweep_period / 2;
+  const Culling cull = build_culling(scene, max_shift);
+  const bool jitter = sensor.azimuth_jitter_deg > 0;
+  if (jitter) out.azimuth_rad.resize(out.hits.size());
   const Ground& g = scene.ground;
   const double t_min = 1e-3, t_max = sensor.max_range;
   std::vector<double> cos_az(out.azimuth_steps), sin_az(out.azimuth_steps);
@@ -88,7 +94,24 @@ CastResult cast_rays(const Scene& scene, const SensorOptions& sensor) {
     const double e = out.elevation_rad[b], ce = std::cos(e), se = std::sin(e);
     for (int a = 0; a < out.azimuth_steps; ++a) {
       const std::int64_t ray = static_cast<std::int64_t>(b) * out.azimuth_steps + a;
-      const Vec3 d{ce * cos_az[a], ce * sin_az[a], se};
+      double ca = cos_az[a], sa = sin_az[a];
+      int bin = az_bin[a];
+      double az = -kPi + 2 * kPi * (a + 0.5) / out.azimuth_steps;
+      if (jitter) {
+        // Box-Muller from two hashed uniforms: the scene's streams stay as they are.
+        const double u1 = hash_uniform(hash_key(motion.jitter_seed, static_cast<std::uint64_t>(ray), 1));
+        const double u2 = hash_uniform(hash_key(motion.jitter_seed, static_cast<std::uint64_t>(ray), 2));
+        az += sensor.azimuth_jitter_deg * kPi / 180 * std::sqrt(-2 * std::log(1 - u1)) * std::cos(2 * kPi * u2);
+        // Cast along exactly the direction direction() reports (from the stored float).
+        out.azimuth_rad[ray] = static_cast<float>(az);
+        az = out.azimuth_rad[ray];
+        ca = std::cos(az), sa = std::sin(az);
+        bin = bin_of(az);
+      }
+      const Vec3 d{ce * ca, ce * sa, se};
+      // Where the head is at this firing; its point is still reported from the nominal sensor.
+      Vec3 o = scene.sensor;
+      if (motion.ego_speed != 0) o.x += motion.ego_speed * firing_time(az, sensor.sweep_period);
       double best = t_max;
       RayHit hit;
       // Ground plane z = z0 + slope_x x, lowered/raised by the ripple along the ray.
@@ -134,7 +157,7 @@ CastResult cast_rays(const Scene& scene, const SensorOptions& sensor) {
         }
       };
       for (const int id : cull.everywhere) test(id);
-      for (const int id : cull.bins[az_bin[a]]) test(id);
+      for (const int id : cull.bins[bin]) test(id);
       if (hit.owner != kHitNone) {
         hit.range = static_cast<float>(best);
         if (hit.owner >= 0) ++out.visible_rays[hit.owner];

@@ -22,7 +22,17 @@
 namespace stal3d::sim {
 namespace {
 
-enum Stream : std::uint64_t { kScene = 1, kReturns = 2, kRain = 3, kSplit = 4 };
+enum Stream : std::uint64_t { kScene = 1, kReturns = 2, kRain = 3, kSplit = 4, kMotion = 5 };
+
+// The frame's ego speed and azimuth errors, from their own stream (the others stay as they were).
+SweepMotion sweep_motion(const SensorOptions& sensor, std::uint64_t seed, int frame_index) {
+  SweepMotion m;
+  if (!sensor.moves() && sensor.azimuth_jitter_deg == 0) return m;
+  std::mt19937_64 rng(stream_seed(seed, frame_index, kMotion));
+  m.ego_speed = std::uniform_real_distribution<double>(sensor.ego_speed[0], sensor.ego_speed[1])(rng);
+  m.jitter_seed = rng();
+  return m;
+}
 
 bool is_val(const DomainConfig& config, std::uint64_t seed, int index) {
   const double u = double(stream_seed(seed, index, kSplit) >> 11) * 0x1.0p-53;
@@ -74,7 +84,7 @@ SimFrame simulate_frame(const DomainConfig& config, std::uint64_t seed, int fram
   if (rain_rate < 0) rain_rate = random_rain_rate(seed, frame_index);
   f.rain_rate = rain_rate;
   f.fog_visibility = fog_visibility;
-  const CastResult cast = cast_rays(f.scene, config.sensor);
+  const CastResult cast = cast_rays(f.scene, config.sensor, sweep_motion(config.sensor, seed, frame_index));
   std::mt19937_64 returns_rng(stream_seed(seed, frame_index, kReturns));
   f.points = returns_from_hits(cast, f.scene.sensor, config.sensor, config.rain, config.fog,
                                {rain_rate, fog_visibility}, returns_rng);

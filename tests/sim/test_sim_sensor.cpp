@@ -10,6 +10,7 @@
 #include "stal3d/sim/ray_caster.h"
 #include "stal3d/sim/scene.h"
 #include "stal3d/sim/sensor_model.h"
+#include "support.h"
 
 namespace stal3d::test {
 
@@ -78,6 +79,109 @@ TEST(SimSensor, BeamTableAndAzimuthGrid) {
     steps.insert(std::lround(k));
   }
   EXPECT_EQ(steps.size(), 1084u);
+}
+
+// A sweep from a moving sensor: each firing is cast from where the head is at its time and
+// reported from the nominal sensor, so the world shifts by -speed * t in the points. Walls 15 m
+// ahead and behind: the forward-facing moment (the labels' time) leaves the front wall in place,
+// the rear wall splits at the seam behind the car by speed * period (clockwise head: its left
+// half was scanned half a period early, its right half half a period late).
+TEST(SimSweep, AMovingSensorShiftsItsPointsByTheirFiringTimes) {
+  sim::DomainConfig c = preset("kitti_like");
+  c.sensor.dropout = 0;
+  c.sensor.range_noise = 0;
+  sim::Scene scene = sim::empty_scene(c, true);
+  const double face = 14.9, z = scene.sensor.z;
+  for (const double sx : {-1.0, 1.0})
+    scene.primitives.push_back(sim::make_box({sx * (face + 0.1), 0, z}, {0.1, 10, 3}, 0, 0.5f, -1));
+  auto wall_x = [&](double speed, bool front, bool left) {
+    const sim::CastResult cast = sim::cast_rays(scene, c.sensor, {speed, 0});
+    double sum = 0;
+    int n = 0;
+    for (int b = 0; b < cast.beams; ++b)
+      for (int a = 0; a < cast.azimuth_steps; ++a) {
+        const sim::RayHit& h = cast.hits[static_cast<size_t>(b) * cast.azimuth_steps + a];
+        if (h.owner != sim::kHitStatic) continue;
+        const sim::Vec3 p = scene.sensor + static_cast<double>(h.range) * cast.direction(b, a);
+        if ((p.x > 0) != front || std::abs(p.y) > 2 || (p.y > 0) != left) continue;
+        sum += p.x;
+        ++n;
+      }
+    EXPECT_GT(n, 100);
+    return sum / n;
+  };
+  const double speed = 10, period = c.sensor.sweep_period;
+  ASSERT_DOUBLE_EQ(period, 0.1);
+  for (const bool left : {true, false}) {
+    EXPECT_NEAR(wall_x(0, true, left), face, 1e-4);
+    EXPECT_NEAR(wall_x(0, false, left), -face, 1e-4);
+    // Within |y| < 2 m of the axis the firing times are within 2.2 % of a period of the moment.
+    EXPECT_NEAR(wall_x(speed, true, left), face, 0.025 * speed * period);
+  }
+  const double rear_left = wall_x(speed, false, true), rear_right = wall_x(speed, false, false);
+  EXPECT_NEAR(rear_left, -face + speed * period / 2, 0.03 * speed * period);
+  EXPECT_NEAR(rear_right, -face - speed * period / 2, 0.03 * speed * period);
+  EXPECT_NEAR(sim::firing_time(0, period), 0, 1e-15);
+  EXPECT_NEAR(sim::firing_time(-kPi / 2, period), period / 4, 1e-15);  // the right side: later
+}
+
+// Azimuth errors: the firings' azimuths scatter around the grid with the configured spread, and
+// every point lies where the ray it reports was cast (the ground plane, for a flat scene).
+TEST(SimSweep, AzimuthJitterHasItsSpreadAndPointsFollowTheirRays) {
+  sim::DomainConfig c = preset("kitti_like");
+  c.sensor.dropout = 0;
+  c.sensor.range_noise = 0;
+  c.sensor.azimuth_jitter_deg = 0.1;
+  const sim::Scene scene = sim::empty_scene(c, true);
+  const sim::CastResult cast = sim::cast_rays(scene, c.sensor, {0, 77});
+  ASSERT_EQ(cast.azimuth_rad.size(), cast.hits.size());
+  double sum = 0, sq = 0;
+  int ground = 0;
+  for (int b = 0; b < cast.beams; ++b)
+    for (int a = 0; a < cast.azimuth_steps; ++a) {
+      const size_t ray = static_cast<size_t>(b) * cast.azimuth_steps + a;
+      const double grid = -kPi + 2 * kPi * (a + 0.5) / cast.azimuth_steps;
+      const double err = (cast.azimuth_rad[ray] - grid) * 180 / kPi;
+      sum += err, sq += err * err;
+      const sim::RayHit& h = cast.hits[ray];
+      if (h.owner != sim::kHitGround) continue;
+      const sim::Vec3 p = scene.sensor + static_cast<double>(h.range) * cast.direction(b, a);
+      ASSERT_NEAR(p.z, c.sensor.ground_z, 2e-4 * h.range) << "beam " << b << " step " << a;
+      ++ground;
+    }
+  const double n = static_cast<double>(cast.hits.size());
+  EXPECT_NEAR(sum / n, 0, 0.005);
+  EXPECT_NEAR(std::sqrt(sq / n - (sum / n) * (sum / n)), 0.1, 0.005);
+  EXPECT_GT(ground, 50000);
+  // The same seed gives the same azimuths, another seed others.
+  EXPECT_EQ(sim::cast_rays(scene, c.sensor, {0, 77}).azimuth_rad, cast.azimuth_rad);
+  EXPECT_NE(sim::cast_rays(scene, c.sensor, {0, 78}).azimuth_rad, cast.azimuth_rad);
+  c.sensor.azimuth_jitter_deg = 0;
+  EXPECT_TRUE(sim::cast_rays(scene, c.sensor, {0, 77}).azimuth_rad.empty());
+}
+
+// The sweep's keys: read with their ranges, named when wrong; off by default.
+TEST(SimSweep, SweepKeysAreReadAndCheckedByName) {
+  const std::string base = R"({"name": "t", "sensor": {"beam_blocks": [{"beams": 4, "top_deg": 0, "bottom_deg": -10}] SENSOR},
+    "classes": {"Car": {"per_frame": 1, "length": {"mean": 4, "std": 0.1}, "width": {"mean": 2, "std": 0.1},
+    "height": {"mean": 1.5, "std": 0.1}}}})";
+  auto with = [&](const std::string& extra) {
+    std::string s = base;
+    s.replace(s.find(" SENSOR"), 7, extra);
+    return sim::parse_domain_config(s, "t.json");
+  };
+  const sim::DomainConfig off = with("");
+  EXPECT_FALSE(off.sensor.moves());
+  EXPECT_EQ(off.sensor.azimuth_jitter_deg, 0);
+  const sim::DomainConfig on =
+      with(R"(, "ego_speed": [2, 12], "sweep_period": 0.05, "azimuth_jitter_deg": 0.02)");
+  EXPECT_TRUE(on.sensor.moves());
+  EXPECT_EQ(on.sensor.ego_speed, (std::array<double, 2>{2, 12}));
+  EXPECT_DOUBLE_EQ(on.sensor.sweep_period, 0.05);
+  EXPECT_DOUBLE_EQ(on.sensor.azimuth_jitter_deg, 0.02);
+  STAL3D_EXPECT_THROWS_WITH(with(R"(, "ego_speed": [5, 2])"), "sensor.ego_speed: expected [min, max] in m/s");
+  STAL3D_EXPECT_THROWS_WITH(with(R"(, "azimuth_jitter_deg": 1)"), "sensor.azimuth_jitter_deg: expected a number in [0, 0.2]");
+  STAL3D_EXPECT_THROWS_WITH(with(R"(, "sweep_period": 0)"), "sensor.sweep_period: expected a number in [0.01, 1]");
 }
 
 }  // namespace stal3d::test
