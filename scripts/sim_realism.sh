@@ -13,11 +13,14 @@
 #     frames as the unlabelled target, scored on them like the models above. The real frames are
 #     linked into data/real_kitti with an ImageSets split listing every frame for train and val
 #     (three frames cannot be split; the config says what that means).
+#  5. (also alone, with --sensors-only, in a minute) The other real sensors of ../shared/data/real
+#     (nuScenes HDL-32E, SUSTechPOINTS 40-beam, Argoverse 2 two VLP-32C, one frame each) beside the
+#     simulated presets of such sensors (nuscenes_like, lyft_like), into results/sim_realism_sensors.md.
 # Resumable: simulated frames and finished trainings are kept (output/realism, data/realism).
 #
 #   scripts/sim_realism.sh              about 30 minutes on 2 cores
 #   options: --frames N (400 per domain), --threads T (2), --score S (operating score, 0.5),
-#            --adapt-epochs N (STAL3D epochs on the real frames, 2)
+#            --adapt-epochs N (STAL3D epochs on the real frames, 2), --sensors-only (part 5 alone)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -25,13 +28,15 @@ frames=400
 threads=2
 score=0.5
 adapt_epochs=2
+sensors_only=0
 while (($#)); do
   case "$1" in
     --frames) frames="$2"; shift ;;
     --threads) threads="$2"; shift ;;
     --score) score="$2"; shift ;;
     --adapt-epochs) adapt_epochs="$2"; shift ;;
-    *) echo "usage: scripts/sim_realism.sh [--frames N] [--threads T] [--score S] [--adapt-epochs N]" >&2; exit 2 ;;
+    --sensors-only) sensors_only=1 ;;
+    *) echo "usage: scripts/sim_realism.sh [--frames N] [--threads T] [--score S] [--adapt-epochs N] [--sensors-only]" >&2; exit 2 ;;
   esac
   shift
 done
@@ -43,6 +48,57 @@ data=data/realism
 out=output/realism
 mkdir -p "$out" results
 domains=(kitti_like kitti_like_urban)
+
+# Part 5: each real frame in its sensor's frame with +x forward (nuScenes' LIDAR_TOP frame has +y
+# forward; Argoverse 2's points are in the ego frame, the upper LiDAR at x 1.35, z 1.64 m: the
+# folders' README.md), intensities 0..255 scaled to [0, 1].
+other_sensors() {
+  local r=${STAL3D_REAL_DATA:-../shared/data/real} av2 k
+  av2=$(ls -d "$r"/argoverse2_sensor/*/derived | head -n 1)
+  "$bin" dataset-stats --name "real nuScenes" --features 5 --intensity-scale 0.00392156862745098 --yaw-deg -90 \
+    --points "$r"/nuscenes_mini_demo/samples/LIDAR_TOP/*.pcd.bin --lidar-labels "$r/nuscenes_mini_demo/labels_lidar.txt" \
+    --json "$out/stats_real_nuscenes.json" > "$out/stats_real_nuscenes.txt"
+  "$bin" dataset-stats --name "real SUSTechPOINTS" --features 5 --intensity-scale 0.00392156862745098 \
+    --points "$r/sustechpoints_example/derived/velodyne/000965.bin" \
+    --lidar-labels "$r/sustechpoints_example/derived/label_lidar/000965.txt" \
+    --json "$out/stats_real_sustech.json" > "$out/stats_real_sustech.txt"
+  "$bin" dataset-stats --name "real Argoverse 2" --features 4 --intensity-scale 0.00392156862745098 --sensor-origin 1.35,0,1.64 \
+    --points "$av2"/velodyne/*.bin --lidar-labels "$av2"/label_ego/*.txt \
+    --json "$out/stats_real_av2.json" > "$out/stats_real_av2.txt"
+  for k in nuscenes_like lyft_like; do
+    echo "== $k: simulating $frames frames into $data/$k (frames already there are kept)"
+    "$bin" --threads "$threads" simulate --domain "configs/domains/$k.json" --frames "$frames" --seed 2 \
+      --out "$data/$k" --no-progress
+    "$bin" dataset-stats "$data/$k" --json "$out/stats_$k.json" > "$out/stats_$k.txt"
+  done
+  /usr/bin/python3 - "$out" "$frames" <<'PY'
+import json, os, sys, datetime
+sys.path.insert(0, "scripts/lib")
+from realism_tables import stats_table
+out, frames = sys.argv[1], int(sys.argv[2])
+names = {"real_nuscenes": "real nuScenes (HDL-32E, 1 frame)", "nuscenes_like": "simulated nuscenes_like",
+         "real_sustech": "real SUSTechPOINTS (40 beams, 1 frame)", "lyft_like": "simulated lyft_like (40 beams)",
+         "real_av2": "real Argoverse 2 (2 x VLP-32C, 1 frame)"}
+stats = {k: json.load(open(f"{out}/stats_{k}.json")) for k in names}
+L = ["# The other real sensors beside their simulated presets (issue 24)", "",
+     f"Written by `scripts/sim_realism.sh --sensors-only` on {datetime.date.today()}: one real frame per sensor from "
+     f"`../shared/data/real` (in its sensor's frame, +x forward, intensity scaled to [0, 1]) and {frames} simulated "
+     "frames per preset (seed 2); front view, |azimuth| <= 45 deg, as for KITTI in `results/sim_realism.md`. "
+     "Real classes count under KITTI's names where they mean the same (car, REGULAR_VEHICLE -> Car).", ""]
+L += stats_table(names, stats)
+if os.path.exists("results/sim_realism_sensors_reading.md"):
+    L += ["", open("results/sim_realism_sensors_reading.md").read().rstrip()]
+open("results/sim_realism_sensors.md.tmp", "w").write("\n".join(L) + "\n")
+json.dump({"stats": stats, "frames": frames}, open("results/sim_realism_sensors.json.tmp", "w"), indent=1)
+os.replace("results/sim_realism_sensors.md.tmp", "results/sim_realism_sensors.md")
+os.replace("results/sim_realism_sensors.json.tmp", "results/sim_realism_sensors.json")
+PY
+  echo "wrote results/sim_realism_sensors.md and results/sim_realism_sensors.json"
+}
+if [[ $sensors_only == 1 ]]; then
+  other_sensors
+  exit 0
+fi
 
 ls "$real/training/velodyne" | sed -n 's/\.bin$//p' > "$out/real_ids.txt"
 # A checkpoint on the real frames: detections, AP and counts, and real frame 000002 with them.
@@ -101,6 +157,8 @@ score_on_real sim_to_real_stal3d "$run/ckpt/adapt_final.pt"
 
 /usr/bin/python3 - "$out" "$score" "$frames" <<'PY'
 import json, os, sys, datetime
+sys.path.insert(0, "scripts/lib")
+from realism_tables import stats_table
 out, score, frames = sys.argv[1], float(sys.argv[2]), int(sys.argv[3])
 names = {"real_kitti": "real KITTI (3 frames)", "kitti_like": "simulated kitti_like", "kitti_like_urban": "simulated kitti_like_urban"}
 stats = {k: json.load(open(f"{out}/stats_{k}.json")) for k in names}
@@ -113,27 +171,8 @@ L = ["# The simulator judged on real LiDAR (issue 24)", "",
      f"Written by `scripts/sim_realism.sh` on {datetime.date.today()}: {frames} simulated frames per domain (seed 2), "
      "the real KITTI frames of `../shared/data/real/kitti_object`. Every number below comes from "
      f"`{out}/*.json` (copied into `results/sim_realism.json`).", "",
-     "## Realism statistics (front view, |azimuth| <= 45 deg)", "",
-     "| | " + " | ".join(names.values()) + " |", "|---|" + "---|" * len(names)]
-R = {k: s["realism"] for k, s in stats.items()}
-def row(label, f):
-    L.append(f"| {label} | " + " | ".join(f(k) for k in names) + " |")
-row("frames", lambda k: str(R[k]["frames"]))
-row("points per frame in view", lambda k: f"{R[k]['view_points_per_frame']:.0f}")
-row("ground share", lambda k: f"{100 * R[k]['ground_share']:.1f} %")
-row("background share (neither ground nor in a box)", lambda k: f"{100 * R[k]['background_share']:.1f} %")
-row("in labelled boxes", lambda k: f"{100 * R[k]['object_share']:.2f} %")
-edges = R["real_kitti"]["range_edges"]
-for i in range(len(edges) - 1):
-    row(f"ground points / m^2, {edges[i]:.0f}-{edges[i+1]:.0f} m", lambda k, i=i: f"{R[k]['ground_points_per_m2'][i]:.2f}")
-for i in range(10):
-    row(f"intensity {i/10:.1f}-{(i+1)/10:.1f}", lambda k, i=i: f"{100 * R[k]['intensity_share'][i]:.1f} %")
-def car_points(k):
-    c = stats[k].get("classes", {}).get("Car")
-    if not c: return "-"
-    e = stats[k]["distance_edges"]
-    return ", ".join(f"{e[i]:.0f}+ m: {b['mean']:.0f} (n={b['n']})" for i, b in enumerate(c["points_by_distance"]) if b["n"])
-row("Car points per box by distance", car_points)
+     "## Realism statistics (front view, |azimuth| <= 45 deg)", ""]
+L += stats_table(names, stats)
 L += ["", "## Models trained only on simulated frames, run on the real KITTI frames", "",
       "Lite SECOND-IoU (1.6 m BEV cells, front 51.2 m); the first two rows: the demo's oracle recipe on 160 labelled simulated frames of the domain. "
       "KITTI AP (R40, moderate) over the real frames, and the counts at operating scores within 51.2 m (Car, BEV IoU 0.5; "
@@ -159,3 +198,4 @@ os.replace("results/sim_realism.md.tmp", "results/sim_realism.md")
 os.replace("results/sim_realism.json.tmp", "results/sim_realism.json")
 PY
 echo "wrote results/sim_realism.md and results/sim_realism.json"
+other_sensors

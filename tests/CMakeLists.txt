@@ -165,6 +165,16 @@ set_tests_properties(cli.dataset_stats_sim PROPERTIES FIXTURES_REQUIRED cli_sim 
 add_test(NAME cli.dataset_stats_real COMMAND stal3d_cli dataset-stats "${STAL3D_SHARED_DATA}/real/kitti_object")
 set_tests_properties(cli.dataset_stats_real PROPERTIES PASS_REGULAR_EXPRESSION
   "3 frames, points/frame 120848")
+# The real nuScenes key frame (LIDAR_TOP frame: +y forward, 5 columns, intensity 0..255): its 8 cars.
+set(_nusc "${STAL3D_SHARED_DATA}/real/nuscenes_mini_demo")
+add_test(NAME cli.dataset_stats_nuscenes COMMAND stal3d_cli dataset-stats --name nuscenes
+         --points "${_nusc}/samples/LIDAR_TOP/n015-2018-07-24-11-22-45+0800__LIDAR_TOP__1532402927647951.pcd.bin"
+         --lidar-labels "${_nusc}/labels_lidar.txt" --features 5 --intensity-scale 0.00392156862745098 --yaw-deg -90)
+set_tests_properties(cli.dataset_stats_nuscenes PROPERTIES PASS_REGULAR_EXPRESSION
+  "nuscenes: 1 frames, points/frame 34688.*\nCar +8.00 objects/frame")
+add_test(NAME cli.dataset_stats_unpaired COMMAND stal3d_cli dataset-stats --points a.bin --points b.bin --lidar-labels a.txt)
+set_tests_properties(cli.dataset_stats_unpaired PROPERTIES PASS_REGULAR_EXPRESSION
+  "dataset-stats: 2 --points but 1 --lidar-labels")
 
 # train -> eval -> infer -> viz -> compare through the CLI on 4 simulated frames (2 train, 2 val),
 # from the repository root as a user runs them; a second train into the same folder refuses.
@@ -306,7 +316,8 @@ set_tests_properties(cli.viz_html PROPERTIES PASS_REGULAR_EXPRESSION
 
 # The CLI tests that read ../shared/data/real do not run (ctest shows them "Disabled") in a clone
 # without it; the GoogleTest cases skip themselves, naming the folder (STAL3D_REQUIRE_REAL_DATA).
-foreach(_real kitti_object:cli.ops_demo kitti_object:cli.dataset_stats_real kitti_object:cli.viz_html kitti_eval_sample:cli.eval_kitti_sample
+foreach(_real kitti_object:cli.ops_demo kitti_object:cli.dataset_stats_real nuscenes_mini_demo:cli.dataset_stats_nuscenes
+              kitti_object:cli.viz_html kitti_eval_sample:cli.eval_kitti_sample
               kitti_eval_sample:cli.eval_unknown_frame)
   string(REPLACE ":" ";" _real "${_real}")
   list(GET _real 0 _folder)

@@ -34,12 +34,31 @@ void run_simulate(const SimulateCliOptions& o) {
 }
 
 struct StatsCliOptions {
-  std::string root, json;
+  std::string root, json, name;
+  std::vector<std::string> points, labels;
+  sim::LidarFrameLayout layout;
+  std::vector<double> origin;
 };
 
 void run_dataset_stats(const StatsCliOptions& o) {
-  const sim::DatasetStats s = sim::compute_dataset_stats(o.root);
-  TORCH_CHECK(s.frames > 0, "dataset-stats: no complete frame (velodyne + label_2 + calib) under '", o.root, "'");
+  sim::DatasetStats s;
+  if (o.root.empty()) {
+    TORCH_CHECK(!o.points.empty(), "dataset-stats: give a KITTI root, or frames with --points and --lidar-labels");
+    TORCH_CHECK(o.points.size() == o.labels.size(), "dataset-stats: ", o.points.size(), " --points but ",
+                o.labels.size(), " --lidar-labels (one label file per point file)");
+    sim::LidarFrameLayout layout = o.layout;
+    if (!o.origin.empty()) {
+      TORCH_CHECK(o.origin.size() == 3, "dataset-stats: --sensor-origin expects x,y,z, got ", o.origin.size(), " values");
+      layout.sensor_origin = {o.origin[0], o.origin[1], o.origin[2]};
+    }
+    std::vector<sim::LidarFrameFiles> frames;
+    for (size_t k = 0; k < o.points.size(); ++k) frames.push_back({o.points[k], o.labels[k]});
+    s = sim::compute_frame_stats(o.name.empty() ? o.points.front() : o.name, frames, layout);
+  } else {
+    TORCH_CHECK(o.points.empty() && o.labels.empty(), "dataset-stats: a KITTI root or --points frames, not both");
+    s = sim::compute_dataset_stats(o.root);
+    TORCH_CHECK(s.frames > 0, "dataset-stats: no complete frame (velodyne + label_2 + calib) under '", o.root, "'");
+  }
   std::cout << sim::format_dataset_stats(s);
   if (!o.json.empty()) write_file_atomic(o.json, sim::dataset_stats_json(s).dump(2) + "\n");
 }
@@ -71,8 +90,20 @@ void register_simulate(CLI::App& app, Action* action) {
 void register_dataset_stats(CLI::App& app, Action* action) {
   auto o = std::make_shared<StatsCliOptions>();
   CLI::App* sub = app.add_subcommand("dataset-stats", "statistics of a KITTI-layout dataset (simulated or real)");
-  sub->add_option("root", o->root, "KITTI object root (holds training/) or its training/ folder")->required();
+  sub->add_option("root", o->root, "KITTI object root (holds training/) or its training/ folder");
   sub->add_option("--json", o->json, "also write the statistics as JSON");
+  // Frames of other layouts (nuScenes, Argoverse 2, SUSTechPOINTS samples).
+  sub->add_option("--points", o->points, "instead of a KITTI root: float32 point files, N x --features");
+  sub->add_option("--lidar-labels", o->labels,
+                  "one per --points: lines 'class x y z dx dy dz yaw ...' in the points' frame (box centre)");
+  sub->add_option("--features", o->layout.features, "float32 columns per point (x, y, z, intensity, ...)")
+      ->capture_default_str();
+  sub->add_option("--intensity-scale", o->layout.intensity_scale, "multiplies the intensity (1/255 for 0..255)")
+      ->capture_default_str();
+  sub->add_option("--sensor-origin", o->origin, "the LiDAR's x,y,z in the files' frame (subtracted)")->delimiter(',');
+  sub->add_option("--yaw-deg", o->layout.yaw_deg, "then turn points and boxes about z so that +x is forward")
+      ->capture_default_str();
+  sub->add_option("--name", o->name, "name of these frames in the output");
   sub->callback([o, action] { *action = [o] { run_dataset_stats(*o); }; });
 }
 

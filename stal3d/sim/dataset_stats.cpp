@@ -7,10 +7,14 @@
 #include <cstdarg>
 #include <cstdio>
 #include <cmath>
+#include <cctype>
 #include <filesystem>
+#include <fstream>
+#include <sstream>
 
 #include "stal3d/data/kitti_calib.h"
 #include "stal3d/data/kitti_label.h"
+#include "stal3d/io/input_limits.h"
 #include "stal3d/io/point_cloud_io.h"
 #include "stal3d/ops/points_in_boxes.h"
 
@@ -36,6 +40,88 @@ double RunningStats::std() const {
   return std::sqrt(std::max(0.0, sum_sq / n - m * m));
 }
 
+namespace {
+
+// One frame into the statistics: points [N, >= 4] float (x, y, z, intensity in [0, 1]) in the
+// sensor frame, every labelled box (what is inside a box is not background), and the boxes the
+// per-class figures count with their class names.
+void add_frame(DatasetStats& s, const at::Tensor& points, const std::vector<std::array<double, 7>>& all_boxes,
+               const std::vector<double>& flat, const std::vector<std::string>& names) {
+  ++s.frames;
+  s.points_per_frame.add(static_cast<double>(points.size(0)));
+  const at::Tensor xyzi = points.slice(1, 0, 4).to(at::kFloat).contiguous();
+  add_realism_frame(s.realism, xyzi.data_ptr<float>(), xyzi.size(0), all_boxes);
+  std::map<std::string, int> count;
+  for (auto& [name, c] : s.classes) count[name] = 0;
+  std::vector<long long> inside(names.size(), 0);
+  if (!names.empty() && points.size(0) > 0) {
+    const at::Tensor boxes = at::tensor(flat, at::kDouble).reshape({(int64_t)names.size(), 7}).to(at::kFloat);
+    const at::Tensor idx = ops::points_in_boxes_mask(xyzi.slice(1, 0, 3).contiguous(), boxes).sum(1);
+    for (size_t k = 0; k < names.size(); ++k) inside[k] = idx[k].item<int64_t>();
+  }
+  for (size_t k = 0; k < names.size(); ++k) {
+    ClassStats& c = s.classes[names[k]];
+    if (c.points_by_distance.empty()) c.points_by_distance.resize(s.distance_edges.size());
+    ++count[names[k]];
+    c.length.add(flat[k * 7 + 3]);
+    c.width.add(flat[k * 7 + 4]);
+    c.height.add(flat[k * 7 + 5]);
+    const double dist = std::hypot(flat[k * 7], flat[k * 7 + 1]);
+    size_t bin = 0;
+    while (bin + 1 < s.distance_edges.size() && dist >= s.distance_edges[bin + 1]) ++bin;
+    c.points_by_distance[bin].add(static_cast<double>(inside[k]));
+    if (inside[k] == 0) ++c.zero_point_boxes;
+  }
+  // A class first seen in this frame had none in the frames before.
+  for (auto& [name, n] : count) {
+    ClassStats& c = s.classes[name];
+    while (c.per_frame.n < s.frames - 1) c.per_frame.add(0);
+    c.per_frame.add(n);
+  }
+}
+
+DatasetStats empty_stats(const std::string& root) {
+  DatasetStats s;
+  s.root = root;
+  s.distance_edges = {0, 10, 20, 30, 40, 50, 60, 70};
+  return s;
+}
+
+void finish_stats(DatasetStats& s) {
+  for (auto& [name, c] : s.classes)
+    while (c.per_frame.n < s.frames) c.per_frame.add(0);
+}
+
+// "class x y z dx dy dz yaw ..." lines; errors name the file, the line and the field.
+void read_class_first_boxes(const std::string& path, std::vector<std::array<double, 7>>& boxes,
+                            std::vector<std::string>& names) {
+  std::ifstream in(path);
+  TORCH_CHECK(in.good(), "dataset-stats: cannot open label file '", path, "' (expected lines 'class x y z dx dy dz yaw ...')");
+  static const char* const kField[7] = {"x", "y", "z", "dx", "dy", "dz", "yaw"};
+  std::string line;
+  for (int line_no = 1; std::getline(in, line); ++line_no) {
+    const auto b = line.find_first_not_of(" \t\r");
+    if (b == std::string::npos || line[b] == '#') continue;
+    std::istringstream fields(line);
+    std::vector<std::string> tok;
+    for (std::string t; fields >> t;) tok.push_back(t);
+    TORCH_CHECK(tok.size() >= 8, path, ":", line_no, ": expected at least 8 fields 'class x y z dx dy dz yaw', got ",
+                tok.size());
+    std::array<double, 7> box{};
+    for (int k = 0; k < 7; ++k) {
+      char* end = nullptr;
+      box[k] = std::strtod(tok[k + 1].c_str(), &end);
+      TORCH_CHECK(end != tok[k + 1].c_str() && *end == '\0' && std::isfinite(box[k]), path, ":", line_no, ": field ",
+                  k + 2, " (", kField[k], ") must be a finite number, got '", tok[k + 1], "'");
+    }
+    io::check_box(box.data(), kField, path + ":" + std::to_string(line_no));
+    boxes.push_back(box);
+    names.push_back(tok[0]);
+  }
+}
+
+}  // namespace
+
 DatasetStats compute_dataset_stats(const std::string& root) {
   fs::path training = fs::path(root) / "training";
   if (!fs::is_directory(training / "velodyne")) training = fs::path(root);
@@ -43,9 +129,7 @@ DatasetStats compute_dataset_stats(const std::string& root) {
                   fs::is_directory(training / "calib"),
               "dataset-stats: '", root, "' is not a KITTI object root (expected training/velodyne, ",
               "training/label_2 and training/calib)");
-  DatasetStats s;
-  s.root = root;
-  s.distance_edges = {0, 10, 20, 30, 40, 50, 60, 70};
+  DatasetStats s = empty_stats(root);
   std::vector<std::string> ids;
   for (const auto& e : fs::directory_iterator(training / "velodyne"))
     if (e.path().extension() == ".bin") ids.push_back(e.path().stem().string());
@@ -60,12 +144,9 @@ DatasetStats compute_dataset_stats(const std::string& root) {
     const at::Tensor points = io::load_points_bin((training / "velodyne" / (id + ".bin")).string(), 4);
     const auto calib = data::load_kitti_calib(calib_path.string());
     const auto objects = data::load_kitti_objects(label.string());
-    ++s.frames;
-    s.points_per_frame.add(static_cast<double>(points.size(0)));
     std::vector<double> flat;
     std::vector<std::string> names;
-    // Every labelled box, DontCare and the classes nobody trains on included: what is inside a box
-    // is not background.
+    // Every labelled box, DontCare and the classes nobody trains on included.
     std::vector<std::array<double, 7>> all_boxes;
     for (const auto& o : objects) {
       const auto box = data::camera_box_to_lidar(o.camera_box(), calib);
@@ -74,34 +155,48 @@ DatasetStats compute_dataset_stats(const std::string& root) {
       flat.insert(flat.end(), box.begin(), box.end());
       names.push_back(o.type);
     }
-    const at::Tensor xyzi = points.to(at::kFloat).contiguous();
-    add_realism_frame(s.realism, xyzi.data_ptr<float>(), xyzi.size(0), all_boxes);
-    std::map<std::string, int> count;
-    for (auto& [name, c] : s.classes) count[name] = 0;
-    std::vector<long long> inside(names.size(), 0);
-    if (!names.empty() && points.size(0) > 0) {
-      const at::Tensor boxes = at::tensor(flat, at::kDouble).reshape({(int64_t)names.size(), 7}).to(at::kFloat);
-      const at::Tensor idx = ops::points_in_boxes_mask(points.slice(1, 0, 3).contiguous(), boxes).sum(1);
-      for (size_t k = 0; k < names.size(); ++k) inside[k] = idx[k].item<int64_t>();
-    }
-    for (size_t k = 0; k < names.size(); ++k) {
-      ClassStats& c = s.classes[names[k]];
-      if (c.points_by_distance.empty()) c.points_by_distance.resize(s.distance_edges.size());
-      ++count[names[k]];
-      c.length.add(flat[k * 7 + 3]);
-      c.width.add(flat[k * 7 + 4]);
-      c.height.add(flat[k * 7 + 5]);
-      const double dist = std::hypot(flat[k * 7], flat[k * 7 + 1]);
-      size_t bin = 0;
-      while (bin + 1 < s.distance_edges.size() && dist >= s.distance_edges[bin + 1]) ++bin;
-      c.points_by_distance[bin].add(static_cast<double>(inside[k]));
-      if (inside[k] == 0) ++c.zero_point_boxes;
-    }
-    for (auto& [name, n] : count) s.classes[name].per_frame.add(n);
+    add_frame(s, points, all_boxes, flat, names);
   }
-  // Classes first seen after some frames: the earlier frames had none of them.
-  for (auto& [name, c] : s.classes)
-    while (c.per_frame.n < s.frames) c.per_frame.add(0);
+  finish_stats(s);
+  return s;
+}
+
+std::string kitti_class_name(const std::string& name) {
+  std::string lower;
+  for (const char ch : name) lower += static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
+  if (lower == "car" || lower == "regular_vehicle") return "Car";
+  if (lower == "pedestrian") return "Pedestrian";
+  if (lower == "cyclist" || lower == "bicyclist") return "Cyclist";
+  return name;
+}
+
+DatasetStats compute_frame_stats(const std::string& name, const std::vector<LidarFrameFiles>& frames,
+                                 const LidarFrameLayout& layout) {
+  TORCH_CHECK(layout.features >= 4, "dataset-stats: --features must be >= 4 (x, y, z, intensity), got ",
+              layout.features);
+  TORCH_CHECK(layout.intensity_scale > 0, "dataset-stats: --intensity-scale must be > 0, got ", layout.intensity_scale);
+  DatasetStats s = empty_stats(name);
+  const double yaw = layout.yaw_deg * 3.14159265358979323846 / 180, c = std::cos(yaw), sn = std::sin(yaw);
+  const auto& o = layout.sensor_origin;
+  for (const LidarFrameFiles& f : frames) {
+    at::Tensor raw = io::load_points_bin(f.points, layout.features).to(at::kDouble);
+    const at::Tensor x = raw.select(1, 0) - o[0], y = raw.select(1, 1) - o[1];
+    const at::Tensor points = at::stack({c * x - sn * y, sn * x + c * y, raw.select(1, 2) - o[2],
+                                         raw.select(1, 3) * layout.intensity_scale},
+                                        1);
+    std::vector<std::array<double, 7>> boxes;
+    std::vector<std::string> names;
+    read_class_first_boxes(f.labels, boxes, names);
+    std::vector<double> flat;
+    for (auto& b : boxes) {
+      const double bx = b[0] - o[0], by = b[1] - o[1];
+      b = {c * bx - sn * by, sn * bx + c * by, b[2] - o[2], b[3], b[4], b[5], b[6] + yaw};
+      flat.insert(flat.end(), b.begin(), b.end());
+    }
+    for (auto& n : names) n = kitti_class_name(n);
+    add_frame(s, points, boxes, flat, names);
+  }
+  finish_stats(s);
   return s;
 }
 

@@ -3,6 +3,7 @@
 // side by side: points per frame, labelled objects per frame and class, mean/std box sizes,
 // LiDAR points per object in BEV distance bins, and the realism statistics (realism_stats.h).
 
+#include <array>
 #include <map>
 #include <string>
 #include <vector>
@@ -40,6 +41,27 @@ struct DatasetStats {
 // ROOT is a KITTI object root (holding training/) or its training/ folder itself. Frames are the
 // velodyne files that have a label and calib file; DontCare labels are ignored.
 DatasetStats compute_dataset_stats(const std::string& root);
+
+// Frames of other layouts (nuScenes, Argoverse 2, SUSTechPOINTS as ../shared/data/real keeps
+// them): an N x `features` float32 point file and label lines "class x y z dx dy dz yaw ..." in
+// the points' frame (box centre, yaw counter-clockwise from +x; more fields may follow; '#'
+// starts a comment). The statistics are taken in the sensor's frame with +x forward, as KITTI's:
+// points and boxes are moved by -sensor_origin and turned by yaw_deg about z.
+struct LidarFrameFiles {
+  std::string points, labels;
+};
+struct LidarFrameLayout {
+  int features = 4;
+  double intensity_scale = 1;                   // multiplies column 3 (1/255 for 0..255 files)
+  std::array<double, 3> sensor_origin{0, 0, 0};  // the LiDAR in the files' frame
+  double yaw_deg = 0;
+};
+DatasetStats compute_frame_stats(const std::string& name, const std::vector<LidarFrameFiles>& frames,
+                                 const LidarFrameLayout& layout);
+
+// Other datasets' class names as KITTI's where they mean the same (car, REGULAR_VEHICLE -> Car;
+// pedestrian -> Pedestrian; cyclist, BICYCLIST -> Cyclist); any other name is kept as it is.
+std::string kitti_class_name(const std::string& name);
 
 std::string format_dataset_stats(const DatasetStats& s);
 nlohmann::json dataset_stats_json(const DatasetStats& s);

@@ -135,4 +135,88 @@ TEST(DatasetStats, AFrameWithoutItsCalibOrLabelIsAnErrorNamingTheFile) {
   fs::remove_all(root);
 }
 
+// Frames of other layouts: a hand-made frame in the sensor frame (+x forward) and the same frame
+// written the way nuScenes-like files hold it (the sensor 1.5 m up and 2 m back in the files'
+// frame, turned by 90 degrees, intensity 0..255, a fifth column, class names of another dataset)
+// give the same statistics; the counts inside the car's box are the hand-placed ones.
+TEST(DatasetStats, OtherLayoutsAreMovedIntoTheSensorFrame) {
+  namespace fs = std::filesystem;
+  const fs::path dir = fs::temp_directory_path() / ("stal3d_stats_layout_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  // Sensor frame: ground points ahead, 12 points in a car 15 m ahead, a pedestrian's 3 points 8 m left.
+  std::vector<std::array<float, 4>> pts;
+  for (int k = 0; k < 200; ++k) pts.push_back({3.0f + 0.1f * k, 0.5f * (k % 7 - 3), -1.7f, 0.3f});
+  for (int k = 0; k < 12; ++k) pts.push_back({14.0f + 0.15f * k, -0.5f + 0.08f * k, -1.0f, 0.6f});
+  for (int k = 0; k < 3; ++k) pts.push_back({2.0f, 8.0f, -1.2f + 0.3f * k, 0.2f});
+  const std::array<double, 7> car{15, 0, -0.95, 4.2, 1.8, 1.5, 0.1}, ped{2, 8, -0.9, 0.6, 0.6, 1.7, 0};
+  const double yaw = -3.14159265358979323846 / 2, ox = -2, oy = 0, oz = 1.5;  // files' frame -> sensor frame
+  auto write_frame = [&](const std::string& tag, bool foreign) {
+    std::ofstream bin(dir / (tag + ".bin"), std::ios::binary);
+    std::ofstream txt(dir / (tag + ".txt"));
+    txt << "# class x y z dx dy dz yaw extra\n";
+    // The inverse of the layout's move: rotate by -yaw, then add the origin.
+    auto to_files = [&](double x, double y) {
+      const double c = std::cos(-yaw), sn = std::sin(-yaw);
+      return std::array<double, 2>{c * x - sn * y + ox, sn * x + c * y + oy};
+    };
+    for (const auto& p : pts) {
+      std::vector<float> row;
+      if (foreign) {
+        const auto xy = to_files(p[0], p[1]);
+        row = {static_cast<float>(xy[0]), static_cast<float>(xy[1]), static_cast<float>(p[2] + oz), p[3] * 255, 7};
+      } else {
+        row = {p[0], p[1], p[2], p[3]};
+      }
+      bin.write(reinterpret_cast<const char*>(row.data()), static_cast<std::streamsize>(row.size() * sizeof(float)));
+    }
+    for (const auto& [name, b] : {std::pair{std::string(foreign ? "REGULAR_VEHICLE" : "Car"), car},
+                                  std::pair{std::string(foreign ? "pedestrian" : "Pedestrian"), ped}}) {
+      const auto xy = foreign ? to_files(b[0], b[1]) : std::array<double, 2>{b[0], b[1]};
+      txt << name << " " << xy[0] << " " << xy[1] << " " << b[2] + (foreign ? oz : 0) << " " << b[3] << " " << b[4]
+          << " " << b[5] << " " << b[6] - (foreign ? yaw : 0) << " 42\n";
+    }
+  };
+  write_frame("plain", false);
+  write_frame("foreign", true);
+  const sim::DatasetStats plain = sim::compute_frame_stats("plain", {{(dir / "plain.bin").string(), (dir / "plain.txt").string()}}, {});
+  sim::LidarFrameLayout layout;
+  layout.features = 5;
+  layout.intensity_scale = 1.0 / 255;
+  layout.sensor_origin = {ox, oy, oz};
+  layout.yaw_deg = yaw * 180 / 3.14159265358979323846;
+  const sim::DatasetStats foreign =
+      sim::compute_frame_stats("foreign", {{(dir / "foreign.bin").string(), (dir / "foreign.txt").string()}}, layout);
+  for (const sim::DatasetStats* s : {&plain, &foreign}) {
+    ASSERT_EQ(s->frames, 1);
+    ASSERT_EQ(s->classes.count("Car"), 1u);
+    ASSERT_EQ(s->classes.count("Pedestrian"), 1u);
+    const sim::ClassStats& c = s->classes.at("Car");
+    // 15 m away: the [10, 20) bin, all 12 points inside.
+    EXPECT_EQ(c.points_by_distance[1].n, 1);
+    EXPECT_DOUBLE_EQ(c.points_by_distance[1].mean(), 12);
+    EXPECT_NEAR(c.length.mean(), 4.2, 1e-9);
+    EXPECT_DOUBLE_EQ(s->classes.at("Pedestrian").points_by_distance[0].mean(), 3);
+  }
+  EXPECT_EQ(foreign.realism.points, plain.realism.points);
+  EXPECT_EQ(foreign.realism.ground, plain.realism.ground);
+  EXPECT_EQ(foreign.realism.in_boxes, plain.realism.in_boxes);
+  EXPECT_EQ(foreign.realism.background, plain.realism.background);
+  EXPECT_EQ(foreign.realism.intensity, plain.realism.intensity);
+  EXPECT_GT(plain.realism.ground, 100);  // the ground points ahead are in the front view
+
+  // Bad label lines name the file, the line and the field.
+  std::ofstream(dir / "bad.txt") << "# header\nCar 1 2 x 4 2 1.5 0\n";
+  STAL3D_EXPECT_THROWS_WITH(
+      sim::compute_frame_stats("bad", {{(dir / "plain.bin").string(), (dir / "bad.txt").string()}}, {}),
+      "bad.txt:2: field 4 (z) must be a finite number, got 'x'");
+  std::ofstream(dir / "short.txt") << "Car 1 2 3\n";
+  STAL3D_EXPECT_THROWS_WITH(
+      sim::compute_frame_stats("short", {{(dir / "plain.bin").string(), (dir / "short.txt").string()}}, {}),
+      "short.txt:1: expected at least 8 fields");
+  EXPECT_EQ(sim::kitti_class_name("BICYCLIST"), "Cyclist");
+  EXPECT_EQ(sim::kitti_class_name("Truck"), "Truck");
+  fs::remove_all(dir);
+}
+
 }  // namespace stal3d::test

@@ -1,0 +1,33 @@
+"""The realism statistics of `stal3d dataset-stats --json` as Markdown table rows (scripts/sim_realism.sh)."""
+
+
+def stats_table(names, stats):
+    """names: {key: column title}, stats: {key: dataset-stats JSON}. Returns the table's lines."""
+    lines = ["| | " + " | ".join(names.values()) + " |", "|---|" + "---|" * len(names)]
+    R = {k: stats[k]["realism"] for k in names}
+
+    def row(label, f):
+        lines.append(f"| {label} | " + " | ".join(f(k) for k in names) + " |")
+
+    row("frames", lambda k: str(R[k]["frames"]))
+    row("points per frame in view", lambda k: f"{R[k]['view_points_per_frame']:.0f}")
+    row("ground share", lambda k: f"{100 * R[k]['ground_share']:.1f} %")
+    row("background share (neither ground nor in a box)", lambda k: f"{100 * R[k]['background_share']:.1f} %")
+    row("in labelled boxes", lambda k: f"{100 * R[k]['object_share']:.2f} %")
+    edges = R[next(iter(names))]["range_edges"]
+    for i in range(len(edges) - 1):
+        row(f"ground points / m^2, {edges[i]:.0f}-{edges[i+1]:.0f} m",
+            lambda k, i=i: f"{R[k]['ground_points_per_m2'][i]:.2f}")
+    for i in range(10):
+        row(f"intensity {i/10:.1f}-{(i+1)/10:.1f}", lambda k, i=i: f"{100 * R[k]['intensity_share'][i]:.1f} %")
+
+    def car_points(k):
+        c = stats[k].get("classes", {}).get("Car")
+        if not c:
+            return "-"
+        e = stats[k]["distance_edges"]
+        return ", ".join(f"{e[i]:.0f}+ m: {b['mean']:.0f} (n={b['n']})"
+                         for i, b in enumerate(c["points_by_distance"]) if b["n"])
+
+    row("Car points per box by distance", car_points)
+    return lines
