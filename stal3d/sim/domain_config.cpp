@@ -115,6 +115,8 @@ void read_scene(JsonObject r, SceneOptions& s) {
   s.extent = r.number_in("extent", s.extent, 10, 300);
   s.ground_patch = r.number_in("ground_patch", s.ground_patch, 0, 100);
   read_interval(r, "ground_reflectivity", 0, 1, false, "", s.ground_reflectivity);
+  s.intersection_prob = r.number_in("intersection_prob", s.intersection_prob, 0, 1);
+  s.cross_traffic_share = r.number_in("cross_traffic_share", s.cross_traffic_share, 0, 1);
   if (r.has("clutter")) read_clutter(r.object("clutter"), s.clutter);
   r.finish();
   TORCH_CHECK(s.ego_lane < s.lanes, r.where("ego_lane"), ": expected < lanes");

@@ -100,6 +100,10 @@ struct SceneOptions {
   // (patched asphalt, dark repairs, verges); 0 = one asphalt everywhere.
   double ground_patch = 0;
   std::array<double, 2> ground_reflectivity{0.03, 0.18};
+  // Intersections: the chance that a frame has a cross street (same lanes and sidewalks, at right
+  // angles, within 60 % of the extent), and the share of its cars that then drive on it.
+  double intersection_prob = 0;
+  double cross_traffic_share = 0.3;
   ClutterOptions clutter;
 };
 

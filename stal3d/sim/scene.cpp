@@ -2,7 +2,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <optional>
 
+#include "stal3d/sim/cross_street.h"
 #include "stal3d/sim/object_models.h"
 #include "stal3d/sim/street_clutter.h"
 #include "stal3d/sim/street_layout.h"
@@ -13,7 +15,8 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
-void add_static_clutter(const DomainConfig& cfg, const Street& st, const Ground& g,
+// `cross`: an intersection, where the main street's sidewalks and facades stop (cross_street.h).
+void add_static_clutter(const DomainConfig& cfg, const Street& st, const Ground& g, const CrossStreet* cross,
                         std::mt19937_64& rng, Scene& scene, Occupancy& occ) {
   const SceneOptions& s = cfg.scene;
   const double E = s.extent;
@@ -22,6 +25,14 @@ void add_static_clutter(const DomainConfig& cfg, const Street& st, const Ground&
   for (double x = -E; x < E; x += 10) {
     for (const int side : {-1, 1}) {
       const double y = side < 0 ? st.road_right - st.walk_width / 2 : st.road_left + st.walk_width / 2;
+      if (cross) {
+        for (const auto& [lo, hi] : cut_interval(x, x + 10, cross->road_lo(), cross->road_hi())) {
+          const double top = g.height((lo + hi) / 2, y) + s.kerb_height;
+          scene.primitives.push_back(make_box({(lo + hi) / 2, y, top - 0.25}, {(hi - lo) / 2, st.walk_width / 2, 0.25},
+                                              0, 0.25f, -1));
+        }
+        continue;
+      }
       const double top = g.height(x + 5, y) + s.kerb_height;
       scene.primitives.push_back(make_box({x + 5, y, top - 0.25}, {5, st.walk_width / 2, 0.25}, 0,
                                           0.25f, -1));
@@ -39,14 +50,26 @@ void add_static_clutter(const DomainConfig& cfg, const Street& st, const Ground&
                                       : st.road_left + st.walk_width + setback;
         const double yc = inner + side * depth / 2, xc = x + len / 2;
         const double bottom = g.height(xc, yc) - 1.0;
-        scene.primitives.push_back(make_box({xc, yc, bottom + height / 2}, {len / 2, depth / 2, height / 2},
-                                            0, static_cast<float>(uniform(rng, 0.15, 0.6)), -1));
-        add_facade_windows(s.clutter.window_fraction, x, len, inner, side, bottom, height, rng, scene.primitives);
+        const float reflectivity = static_cast<float>(uniform(rng, 0.15, 0.6));
+        if (!cross) {
+          scene.primitives.push_back(make_box({xc, yc, bottom + height / 2}, {len / 2, depth / 2, height / 2}, 0,
+                                              reflectivity, -1));
+          add_facade_windows(s.clutter.window_fraction, x, len, inner, side, bottom, height, rng, scene.primitives);
+        } else {
+          // The block ends at the cross street's sidewalk (a corner building).
+          for (const auto& [lo, hi] : cut_interval(x, x + len, cross->block_lo(), cross->block_hi())) {
+            scene.primitives.push_back(make_box({(lo + hi) / 2, yc, bottom + height / 2},
+                                                {(hi - lo) / 2, depth / 2, height / 2}, 0, reflectivity, -1));
+            add_facade_windows(s.clutter.window_fraction, lo, hi - lo, inner, side, bottom, height, rng,
+                               scene.primitives);
+          }
+        }
       }
       x += len + uniform(rng, 0, 4);
     }
   }
   // Poles close to the kerb, trees a little further in.
+  const size_t first_clutter = scene.primitives.size();
   const double along = 2 * E / 100;
   const int poles = poisson(rng, s.poles_per_100m * along);
   for (int i = 0; i < poles; ++i) {
@@ -76,6 +99,7 @@ void add_static_clutter(const DomainConfig& cfg, const Street& st, const Ground&
     occ.add({x, y, bottom + trunk / 2, 2 * r + 0.2, 2 * r + 0.2, trunk, 0});
   }
   add_street_clutter(s, st, g, rng, scene, occ);
+  if (cross) clear_cross_street(st, *cross, scene.primitives, first_clutter);
 }
 
 // Where an object of the class goes: (x, y, heading, on_sidewalk).
@@ -186,14 +210,29 @@ Scene generate_scene(const DomainConfig& config, std::mt19937_64& rng) {
   Occupancy occ;
   // The ego vehicle under the sensor.
   occ.add({0, 0, g.z0 + 0.8, 4.6, 2.0, 1.6, 0});
-  add_static_clutter(config, st, g, rng, scene, occ);
+  const std::optional<CrossStreet> cross = draw_cross_street(config.scene, rng);
+  add_static_clutter(config, st, g, cross ? &*cross : nullptr, rng, scene, occ);
+  // The cross street's buildings reach as far as the labels do across the main street.
+  const double reach = std::min(config.scene.extent, 45.0);
+  if (cross) {
+    add_cross_street(config.scene, st, g, *cross, reach, rng, scene, occ);
+    scene.cross_street_x = cross->x0;
+  }
 
   for (const ClassOptions& c : config.classes) {
     const int count = poisson(rng, c.per_frame);
     for (int i = 0; i < count; ++i) {
       const auto size = sample_size(c, rng);
       for (int attempt = 0; attempt < 20; ++attempt) {
-        const Pose pose = propose_pose(c.name, size, st, config.scene.extent, rng);
+        Pose pose;
+        if (cross && c.name == "Car" && uniform(rng, 0, 1) < config.scene.cross_traffic_share) {
+          const auto [x, y, heading] = cross_street_car_pose(st, *cross, reach, rng);
+          pose = {x, y, heading, false};
+        } else {
+          pose = propose_pose(c.name, size, st, config.scene.extent, rng);
+        }
+        // No sidewalk where the cross street runs.
+        if (cross && pose.raised && pose.x > cross->block_lo() && pose.x < cross->block_hi()) continue;
         const double bottom = g.height(pose.x, pose.y) + (pose.raised ? config.scene.kerb_height : 0.0);
         const std::array<double, 7> box{pose.x, pose.y, bottom + size[2] / 2, size[0], size[1], size[2],
                                         wrap_angle(pose.heading)};

@@ -5,6 +5,7 @@
 // on road and sidewalks without overlapping each other or the clutter.
 
 #include <array>
+#include <cmath>
 #include <cstdint>
 #include <random>
 #include <string>
@@ -42,6 +43,7 @@ struct Scene {
   std::vector<Primitive> primitives; // static clutter and object parts (owner = object index)
   std::vector<SceneObject> objects;
   std::uint64_t volume_seed = 0;     // the scattering volumes' draws (volume_scatter.h)
+  double cross_street_x = std::nan("");  // the axis of the cross street, when the scene has one
 };
 
 // A scene with the ground only (flat when `flat`), for sensor tests.

@@ -9,6 +9,7 @@
 #include <random>
 
 #include "sim_support.h"
+#include "stal3d/sim/cross_street.h"
 #include "stal3d/sim/ray_caster.h"
 #include "stal3d/sim/realism_stats.h"
 #include "stal3d/sim/scene.h"
@@ -339,6 +340,84 @@ TEST(SimClutter, BadClutterAndRayDropValuesAreNamed) {
   STAL3D_EXPECT_THROWS_WITH(
       sim::parse_domain_config(head + R"(}, "scene": {"clutter": {"hedge_per_100m": 3}})" + classes, "d.json"),
       "d.json: scene.clutter.hedge_per_100m: unknown key");
+}
+
+
+namespace cross_street {
+
+// The first static surface (owner < 0) along a ray, or -1.
+double first_static(const sim::Scene& scene, sim::Vec3 o, sim::Vec3 d, double t_max) {
+  double best = t_max;
+  bool hit = false;
+  for (const auto& p : scene.primitives) {
+    if (p.owner >= 0) continue;
+    double t;
+    sim::Vec3 n;
+    if (sim::intersect(p, o, d, 1e-6, best, t, n)) best = t, hit = true;
+  }
+  return hit ? best : -1;
+}
+
+}  // namespace cross_street
+
+// An intersection: the cross street's road is open beside the main street (no kerb, pole, tree,
+// hedge or facade on it), its own facades stand beside it, the main street's facades and
+// sidewalks stop at it, and a share of the cars drive on it crosswise.
+TEST(SimCrossStreet, ACrossStreetIsOpenAndLinedAndCarsDriveOnIt) {
+  using cross_street::first_static;
+  sim::DomainConfig c = preset("kitti_like_urban");
+  c.scene.intersection_prob = 1;
+  c.scene.cross_traffic_share = 0.5;
+  const sim::Street st = sim::street_of(c.scene);
+  int crossing_cars = 0, cars = 0;
+  for (std::uint64_t seed = 1; seed <= 6; ++seed) {
+    std::mt19937_64 rng(seed);
+    const sim::Scene s = sim::generate_scene(c, rng);
+    ASSERT_FALSE(std::isnan(s.cross_street_x));
+    const double x0 = s.cross_street_x, half = c.scene.lanes * c.scene.lane_width / 2;
+    const double z = c.sensor.ground_z;
+    for (const int side : {-1, 1}) {
+      // Down onto the cross road beside the main street: only ground (and objects) below.
+      for (double y = 2; y < 40; y += 1.5) {
+        const double yy = side < 0 ? st.road_right - y : st.road_left + y;
+        for (const double dx : {-half + 0.3, 0.0, half - 0.3})
+          EXPECT_LT(first_static(s, {x0 + dx, yy, z + 30}, {0, 0, -1}, 40), 0)
+              << "seed " << seed << ": something static stands on the cross road at " << x0 + dx << ", " << yy;
+      }
+      // Along the cross street's axis, out of the main road: open for 30 m (a straight street would
+      // meet the facade within its sidewalk and setback, under 10 m).
+      const double y_edge = side < 0 ? st.road_right : st.road_left;
+      const double open = first_static(s, {x0, y_edge, z + 2}, {0, static_cast<double>(side), 0}, 30);
+      EXPECT_LT(open, 0) << "seed " << seed << " side " << side;
+    }
+    // Beside the cross street, 20 m out: its sidewalk at road's edge, a facade (or a gap) behind.
+    int facades = 0;
+    for (double y = 10; y < 40; y += 2)
+      for (const double sx : {-1.0, 1.0}) {
+        const double t = first_static(s, {x0, st.road_left + y, z + 3}, {sx, 0, 0}, 20);
+        facades += t > half + c.scene.sidewalk_width - 1e-6 && t < half + c.scene.sidewalk_width + 3 + 8;
+      }
+    EXPECT_GT(facades, 10) << "seed " << seed;
+    for (const auto& o : s.objects) {
+      if (o.cls != "Car") continue;
+      ++cars;
+      const bool crosswise = std::abs(std::abs(o.box[6]) - 3.14159265358979 / 2) < 0.2;
+      if (crosswise) {
+        ++crossing_cars;
+        EXPECT_LT(std::abs(o.box[0] - x0), half) << "a crosswise car off the cross street";
+        EXPECT_TRUE(o.box[1] > st.road_left || o.box[1] < st.road_right);
+      }
+    }
+  }
+  ASSERT_GT(cars, 30);
+  EXPECT_GT(crossing_cars, cars / 5);
+  // No intersection unless a preset asks: the scene stays the straight street.
+  std::mt19937_64 rng(1);
+  EXPECT_TRUE(std::isnan(sim::generate_scene(preset("kitti_like"), rng).cross_street_x));
+  EXPECT_EQ(sim::cut_interval(0, 10, 3, 4), (std::vector<std::array<double, 2>>{{0, 3}, {4, 10}}));
+  EXPECT_EQ(sim::cut_interval(0, 10, -5, 4), (std::vector<std::array<double, 2>>{{4, 10}}));
+  EXPECT_EQ(sim::cut_interval(0, 10, 12, 14), (std::vector<std::array<double, 2>>{{0, 10}}));
+  EXPECT_TRUE(sim::cut_interval(0, 10, -1, 11).empty());
 }
 
 }  // namespace stal3d::test
