@@ -15,7 +15,8 @@
 #     (three frames cannot be split; the config says what that means).
 #  5. (also alone, with --sensors-only, in a minute) The other real sensors of ../shared/data/real
 #     (nuScenes HDL-32E, SUSTechPOINTS 40-beam, Argoverse 2 two VLP-32C, one frame each) beside the
-#     simulated presets of such sensors (nuscenes_like, lyft_like), into results/sim_realism_sensors.md.
+#     simulated presets of such sensors (nuscenes_like, nuscenes_like_urban, lyft_like), into
+#     results/sim_realism_sensors.md.
 # Resumable: simulated frames and finished trainings are kept (output/realism, data/realism).
 #
 #   scripts/sim_realism.sh              about 30 minutes on 2 cores
@@ -65,7 +66,7 @@ other_sensors() {
   "$bin" dataset-stats --name "real Argoverse 2" --features 4 --intensity-scale 0.00392156862745098 --sensor-origin 1.35,0,1.64 \
     --points "$av2"/velodyne/*.bin --lidar-labels "$av2"/label_ego/*.txt \
     --json "$out/stats_real_av2.json" > "$out/stats_real_av2.txt"
-  for k in nuscenes_like lyft_like; do
+  for k in nuscenes_like nuscenes_like_urban lyft_like; do
     echo "== $k: simulating $frames frames into $data/$k (frames already there are kept)"
     "$bin" --threads "$threads" simulate --domain "configs/domains/$k.json" --frames "$frames" --seed 2 \
       --out "$data/$k" --no-progress
@@ -77,6 +78,7 @@ sys.path.insert(0, "scripts/lib")
 from realism_tables import stats_table
 out, frames = sys.argv[1], int(sys.argv[2])
 names = {"real_nuscenes": "real nuScenes (HDL-32E, 1 frame)", "nuscenes_like": "simulated nuscenes_like",
+         "nuscenes_like_urban": "simulated nuscenes_like_urban",
          "real_sustech": "real SUSTechPOINTS (40 beams, 1 frame)", "lyft_like": "simulated lyft_like (40 beams)",
          "real_av2": "real Argoverse 2 (2 x VLP-32C, 1 frame)"}
 stats = {k: json.load(open(f"{out}/stats_{k}.json")) for k in names}

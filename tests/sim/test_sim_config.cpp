@@ -7,10 +7,17 @@
 namespace stal3d::test {
 
 TEST(SimConfig, PresetsLoad) {
-  for (const char* name : {"kitti_like", "waymo_like", "nuscenes_like", "lyft_like"}) {
+  for (const char* name : {"kitti_like", "waymo_like", "nuscenes_like", "lyft_like", "kitti_like_urban",
+                           "nuscenes_like_urban"}) {
     const sim::DomainConfig c = preset(name);
     EXPECT_EQ(c.name, name);
     EXPECT_EQ(c.classes.size(), 3u) << name;
+  }
+  // The urban variants keep their base's sensor and add the clutter.
+  for (const auto& [urban, base] : {std::pair{"kitti_like_urban", "kitti_like"}, std::pair{"nuscenes_like_urban", "nuscenes_like"}}) {
+    EXPECT_EQ(preset(urban).sensor.elevations_deg(), preset(base).sensor.elevations_deg()) << urban;
+    EXPECT_TRUE(preset(urban).scene.clutter.any()) << urban;
+    EXPECT_FALSE(preset(base).scene.clutter.any()) << base;
   }
   const auto kitti = preset("kitti_like");
   const auto e = kitti.sensor.elevations_deg();
