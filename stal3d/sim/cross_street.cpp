@@ -60,16 +60,14 @@ void add_cross_street(const SceneOptions& s, const Street& st, const Ground& g, 
       // Facade blocks along y behind the cross street's sidewalk, with gaps as on the main street.
       const double setback = s.building_setback + uniform(rng, 0, 3), depth = 8;
       const double face = c.x0 + sx * (c.road_half + c.walk + setback), xb = face + sx * depth / 2;
+      // (No window panes: the facade windows are laid out along x.)
       for (double y = y_in; (y_out - y) * side > 0;) {
-        const double len = std::min(uniform(rng, 8, 30), std::abs(y_out - y));
-        const double height = uniform(rng, 4, 20);
-        const bool built = uniform(rng, 0, 1) >= s.building_gap_prob;
-        const double yc = y + side * len / 2;
-        if (built) {
-          const double bottom = g.height(xb, yc) - 1.0;
-          prims.push_back(make_box({xb, yc, bottom + height / 2}, {depth / 2, len / 2, height / 2}, 0,
-                                   static_cast<float>(uniform(rng, 0.15, 0.6)), -1));
-          occ.add({xb, yc, bottom + height / 2, depth, len, height, 0});
+        const FacadeBlock block = draw_facade_block(s, rng);
+        const double len = std::min(block.length, std::abs(y_out - y)), yc = y + side * len / 2;
+        if (block.built) {
+          const double bottom = g.height(xb, yc) - 1.0, h = block.height;
+          prims.push_back(make_box({xb, yc, bottom + h / 2}, {depth / 2, len / 2, h / 2}, 0, block.reflectivity, -1));
+          occ.add({xb, yc, bottom + h / 2, depth, len, h, 0});
         }
         y += side * (len + uniform(rng, 0, 4));
       }

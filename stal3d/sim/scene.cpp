@@ -43,14 +43,15 @@ void add_static_clutter(const DomainConfig& cfg, const Street& st, const Ground&
     const double setback = s.building_setback + uniform(rng, 0, 3);
     double x = -E;
     while (x < E) {
-      const double len = uniform(rng, 8, 30);
-      if (uniform(rng, 0, 1) >= s.building_gap_prob) {
-        const double depth = 8, height = uniform(rng, 4, 20);
+      const FacadeBlock block = draw_facade_block(s, rng);
+      const double len = block.length;
+      if (block.built) {
+        const double depth = 8, height = block.height;
         const double inner = side < 0 ? st.road_right - st.walk_width - setback
                                       : st.road_left + st.walk_width + setback;
         const double yc = inner + side * depth / 2, xc = x + len / 2;
         const double bottom = g.height(xc, yc) - 1.0;
-        const float reflectivity = static_cast<float>(uniform(rng, 0.15, 0.6));
+        const float reflectivity = block.reflectivity;
         if (!cross) {
           scene.primitives.push_back(make_box({xc, yc, bottom + height / 2}, {len / 2, depth / 2, height / 2}, 0,
                                               reflectivity, -1));

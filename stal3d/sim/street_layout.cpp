@@ -16,6 +16,17 @@ Street street_of(const SceneOptions& s) {
   return st;
 }
 
+FacadeBlock draw_facade_block(const SceneOptions& s, std::mt19937_64& rng) {
+  FacadeBlock b;
+  b.length = uniform(rng, 8, 30);
+  b.built = uniform(rng, 0, 1) >= s.building_gap_prob;
+  if (b.built) {
+    b.height = uniform(rng, 4, 20);
+    b.reflectivity = static_cast<float>(uniform(rng, 0.15, 0.6));
+  }
+  return b;
+}
+
 bool Occupancy::free(std::array<double, 7> b, double margin) const {
   if (boxes_.empty()) return true;
   b[3] += margin, b[4] += margin;

@@ -32,6 +32,16 @@ class Occupancy {
   std::vector<double> boxes_;
 };
 
+// One block of a street's facade row: 8-30 m long, left open with the preset's gap chance, else
+// 4-20 m high with its paint; the caller draws the gap to the next block after the block's windows.
+struct FacadeBlock {
+  double length = 0;
+  bool built = false;
+  double height = 0;
+  float reflectivity = 0;
+};
+FacadeBlock draw_facade_block(const SceneOptions& s, std::mt19937_64& rng);
+
 inline double uniform(std::mt19937_64& rng, double lo, double hi) {
   return std::uniform_real_distribution<double>(lo, hi)(rng);
 }
