@@ -117,6 +117,9 @@ void read_scene(JsonObject r, SceneOptions& s) {
   read_interval(r, "ground_reflectivity", 0, 1, false, "", s.ground_reflectivity);
   s.intersection_prob = r.number_in("intersection_prob", s.intersection_prob, 0, 1);
   s.cross_traffic_share = r.number_in("cross_traffic_share", s.cross_traffic_share, 0, 1);
+  s.curve_prob = r.number_in("curve_prob", s.curve_prob, 0, 1);
+  // Tighter than 150 m the lanes' inner side shrinks by more than the objects' placement margin.
+  read_interval(r, "curve_radius", 150, 1e5, false, " in m", s.curve_radius);
   if (r.has("clutter")) read_clutter(r.object("clutter"), s.clutter);
   r.finish();
   TORCH_CHECK(s.ego_lane < s.lanes, r.where("ego_lane"), ": expected < lanes");

@@ -104,6 +104,10 @@ struct SceneOptions {
   // angles, within 60 % of the extent), and the share of its cars that then drive on it.
   double intersection_prob = 0;
   double cross_traffic_share = 0.3;
+  // Curved streets: the chance that a frame's street bends, onto an arc of a radius drawn from
+  // this range (m; either way), through the sensor.
+  double curve_prob = 0;
+  std::array<double, 2> curve_radius{200, 800};
   ClutterOptions clutter;
 };
 

@@ -6,6 +6,7 @@
 
 #include "stal3d/sim/cross_street.h"
 #include "stal3d/sim/object_models.h"
+#include "stal3d/sim/road_curve.h"
 #include "stal3d/sim/street_clutter.h"
 #include "stal3d/sim/street_layout.h"
 #include "stal3d/sim/volume_scatter.h"
@@ -246,6 +247,10 @@ Scene generate_scene(const DomainConfig& config, std::mt19937_64& rng) {
         break;
       }
     }
+  }
+  if (const std::optional<RoadCurve> curve = draw_road_curve(config.scene, rng)) {
+    bend_scene(*curve, scene);
+    scene.curve_radius = curve->radius;
   }
   // Only scenes with scattering volumes or ground materials draw their seeds: the other presets
   // keep their stream.

@@ -43,7 +43,9 @@ struct Scene {
   std::vector<Primitive> primitives; // static clutter and object parts (owner = object index)
   std::vector<SceneObject> objects;
   std::uint64_t volume_seed = 0;     // the scattering volumes' draws (volume_scatter.h)
-  double cross_street_x = std::nan("");  // the axis of the cross street, when the scene has one
+  // The axis of the cross street (on the straight street, before a bend), when the scene has one.
+  double cross_street_x = std::nan("");
+  double curve_radius = 0;  // the street's bend (road_curve.h); 0 = straight
 };
 
 // A scene with the ground only (flat when `flat`), for sensor tests.

@@ -5,13 +5,17 @@
 // count what a hand-made frame holds.
 #include <gtest/gtest.h>
 
+#include <ATen/ATen.h>
+
 #include <cmath>
 #include <random>
 
 #include "sim_support.h"
+#include "stal3d/ops/iou3d.h"
 #include "stal3d/sim/cross_street.h"
 #include "stal3d/sim/ray_caster.h"
 #include "stal3d/sim/realism_stats.h"
+#include "stal3d/sim/road_curve.h"
 #include "stal3d/sim/scene.h"
 #include "stal3d/sim/sensor_model.h"
 #include "stal3d/sim/street_clutter.h"
@@ -418,6 +422,84 @@ TEST(SimCrossStreet, ACrossStreetIsOpenAndLinedAndCarsDriveOnIt) {
   EXPECT_EQ(sim::cut_interval(0, 10, -5, 4), (std::vector<std::array<double, 2>>{{4, 10}}));
   EXPECT_EQ(sim::cut_interval(0, 10, 12, 14), (std::vector<std::array<double, 2>>{{0, 10}}));
   EXPECT_TRUE(sim::cut_interval(0, 10, -1, 11).empty());
+}
+
+// The arc itself: the sensor's point and direction stay, the centre line keeps its length, and a
+// lateral offset y lies at |R - y| from the centre of curvature (left and right bends).
+TEST(SimRoadCurve, TheArcKeepsTheSensorLengthsAndOffsets) {
+  for (const double r : {250.0, -400.0}) {
+    const sim::RoadCurve c{r};
+    const auto o = c.point(0, 0);
+    EXPECT_NEAR(o[0], 0, 1e-12);
+    EXPECT_NEAR(o[1], 0, 1e-12);
+    EXPECT_NEAR(c.point(0, 3)[1], 3, 1e-12);
+    double length = 0;
+    for (int k = 0; k < 1000; ++k) {
+      const auto a = c.point(k * 0.08, 0), b = c.point((k + 1) * 0.08, 0);
+      length += std::hypot(b[0] - a[0], b[1] - a[1]);
+    }
+    EXPECT_NEAR(length, 80, 1e-3) << r;
+    for (const double y : {-4.0, 6.5}) {
+      const auto p = c.point(37, y);
+      EXPECT_NEAR(std::hypot(p[0], p[1] - r), std::abs(r - y), 1e-9) << r << " " << y;
+    }
+    EXPECT_NEAR(c.turn(r * 0.1), 0.1, 1e-12);
+  }
+}
+
+// A bent street: its cars stay in its lanes and point along it, no two objects overlap, every
+// object's parts stay inside its label box, and the road along the arc is open.
+TEST(SimRoadCurve, ABentStreetKeepsItsLanesObjectsAndOpenRoad) {
+  sim::DomainConfig c = preset("kitti_like_urban");
+  c.scene.curve_prob = 1;
+  c.scene.curve_radius = {150, 160};
+  c.scene.intersection_prob = 0;
+  const sim::Street st = sim::street_of(c.scene);
+  int lane_cars = 0;
+  bool left = false, right = false;
+  for (std::uint64_t seed = 1; seed <= 6; ++seed) {
+    std::mt19937_64 rng(seed);
+    const sim::Scene s = sim::generate_scene(c, rng);
+    const double r = s.curve_radius;
+    ASSERT_GE(std::abs(r), 150);
+    (r > 0 ? left : right) = true;
+    for (const auto& o : s.objects) {
+      const double y = r - std::copysign(std::hypot(o.box[0], o.box[1] - r), r);  // lateral offset on the arc
+      if (o.cls != "Car") continue;
+      EXPECT_GT(y, st.road_right - 0.5) << "seed " << seed;
+      EXPECT_LT(y, st.road_left + 0.5) << "seed " << seed;
+      // Along the street: the tangent there, either way.
+      const double sg = r > 0 ? 1 : -1, tangent = std::atan2(sg * o.box[0], sg * (r - o.box[1]));
+      const double d = std::remainder(o.box[6] - tangent, 3.14159265358979);
+      EXPECT_LT(std::abs(d), 0.25) << "seed " << seed << " heading " << o.box[6] << " tangent " << tangent;
+      ++lane_cars;
+    }
+    std::vector<double> flat;
+    for (const auto& o : s.objects) flat.insert(flat.end(), o.box.begin(), o.box.end());
+    const auto n = static_cast<int64_t>(s.objects.size());
+    const at::Tensor boxes = at::tensor(flat, at::kDouble).reshape({n, 7});
+    EXPECT_LE((ops::boxes_iou_bev(boxes, boxes) - at::eye(n, at::kDouble)).max().item<double>(), 1e-9) << seed;
+    for (const auto& p : s.primitives) {
+      if (p.owner < 0) continue;
+      const auto& b = s.objects[static_cast<size_t>(p.owner)].box;
+      const double dx = p.centre.x - b[0], dy = p.centre.y - b[1];
+      EXPECT_LE(std::abs(std::cos(b[6]) * dx + std::sin(b[6]) * dy), b[3] / 2 + 1e-9);
+      EXPECT_LE(std::abs(-std::sin(b[6]) * dx + std::cos(b[6]) * dy), b[4] / 2 + 1e-9);
+    }
+    const sim::RoadCurve curve{r};
+    for (double x = -80; x <= 80; x += 4) {
+      const auto p = curve.point(x, (st.road_left + st.road_right) / 2);
+      EXPECT_LT(cross_street::first_static(s, {p[0], p[1], c.sensor.ground_z + 30}, {0, 0, -1}, 40), 0)
+          << "seed " << seed << ": something static on the road at " << x << " m";
+    }
+  }
+  EXPECT_GT(lane_cars, 20);
+  EXPECT_TRUE(left && right);
+  STAL3D_EXPECT_THROWS_WITH(sim::parse_domain_config(R"({"name": "t", "sensor": {"beam_blocks": [{"beams": 4, "top_deg": 0,
+      "bottom_deg": -10}]}, "scene": {"curve_radius": [100, 300]}, "classes": {"Car": {"per_frame": 1,
+      "length": {"mean": 4, "std": 0.1}, "width": {"mean": 2, "std": 0.1}, "height": {"mean": 1.5, "std": 0.1}}}})",
+                                                        "t.json"),
+                            "scene.curve_radius: expected [min, max] in m with 150 <= min");
 }
 
 }  // namespace stal3d::test
