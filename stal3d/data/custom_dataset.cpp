@@ -28,20 +28,14 @@ std::vector<CustomLabel> load_custom_labels(const std::string& path) {
   for (int line_no = 1; std::getline(in, line); ++line_no) {
     const auto b = line.find_first_not_of(" \t\r");
     if (b == std::string::npos || line[b] == '#') continue;
-    std::istringstream s(line);
-    std::vector<std::string> tok;
-    for (std::string t; s >> t;) tok.push_back(t);
+    const std::vector<std::string> tok = io::split_fields(line);
     TORCH_CHECK(tok.size() == 8, path, ":", line_no, ": expected 8 fields 'x y z dx dy dz heading class', got ",
                 tok.size());
     CustomLabel l;
     static const char* const kField[7] = {"x", "y", "z", "dx", "dy", "dz", "heading"};
-    for (int k = 0; k < 7; ++k) {
-      char* end = nullptr;
-      l.box[k] = std::strtod(tok[k].c_str(), &end);
-      TORCH_CHECK(end != tok[k].c_str() && *end == '\0' && std::isfinite(l.box[k]), path, ":", line_no,
-                  ": field ", k + 1, " (", kField[k], ") must be a finite number, got '", tok[k], "'");
-    }
-    io::check_box(l.box.data(), kField, path + ":" + std::to_string(line_no));
+    const std::string where = path + ":" + std::to_string(line_no);
+    for (int k = 0; k < 7; ++k) l.box[k] = io::finite_field(tok, k, kField[k], where);
+    io::check_box(l.box.data(), kField, where);
     l.name = tok[7];
     out.push_back(std::move(l));
   }

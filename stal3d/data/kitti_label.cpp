@@ -4,7 +4,6 @@
 
 #include <cmath>
 #include <fstream>
-#include <sstream>
 
 #include "stal3d/io/input_limits.h"
 
@@ -18,19 +17,12 @@ const char* const kFieldNames[16] = {"type", "truncated", "occluded", "alpha", "
 }  // namespace
 
 KittiObject parse_kitti_object(const std::string& line, const std::string& file, int line_no) {
-  std::istringstream in(line);
-  std::vector<std::string> tokens;
-  for (std::string t; in >> t;) tokens.push_back(t);
+  const std::vector<std::string> tokens = io::split_fields(line);
   TORCH_CHECK(tokens.size() == 15 || tokens.size() == 16, file, ":", line_no,
               ": a KITTI object line has 15 fields (16 with a score), got ", tokens.size());
   double v[16] = {};
-  for (size_t i = 1; i < tokens.size(); ++i) {
-    char* end = nullptr;
-    v[i] = std::strtod(tokens[i].c_str(), &end);
-    TORCH_CHECK(end != tokens[i].c_str() && *end == '\0' && std::isfinite(v[i]), file, ":", line_no,
-                ": field ", i + 1, " (", kFieldNames[i], ") must be a finite number, got '",
-                tokens[i], "'");
-  }
+  const std::string where = file + ":" + std::to_string(line_no);
+  for (size_t i = 1; i < tokens.size(); ++i) v[i] = io::finite_field(tokens, i, kFieldNames[i], where);
   KittiObject o;
   o.type = tokens[0];
   o.truncated = v[1];

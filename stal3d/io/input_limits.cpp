@@ -4,6 +4,8 @@
 #include <c10/util/Exception.h>
 
 #include <cmath>
+#include <cstdlib>
+#include <sstream>
 
 namespace stal3d::io {
 
@@ -29,6 +31,22 @@ void check_box(const double box[7], const char* const names[7], const std::strin
   for (int k = 3; k < 6; ++k)
     TORCH_CHECK(box[k] > 0 && box[k] <= kMaxBoxSizeMetres, where, ": field ", names[k], " is ", box[k],
                 ", expected a size in (0, ", kMaxBoxSizeMetres, "] m");
+}
+
+std::vector<std::string> split_fields(const std::string& line) {
+  std::istringstream in(line);
+  std::vector<std::string> fields;
+  for (std::string t; in >> t;) fields.push_back(t);
+  return fields;
+}
+
+double finite_field(const std::vector<std::string>& fields, size_t index, const char* name, const std::string& where) {
+  const std::string& text = fields.at(index);
+  char* end = nullptr;
+  const double v = std::strtod(text.c_str(), &end);
+  TORCH_CHECK(end != text.c_str() && *end == '\0' && std::isfinite(v), where, ": field ", index + 1, " (", name,
+              ") must be a finite number, got '", text, "'");
+  return v;
 }
 
 }  // namespace stal3d::io

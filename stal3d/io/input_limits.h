@@ -6,6 +6,7 @@
 #include <ATen/core/Tensor.h>
 
 #include <string>
+#include <vector>
 
 namespace stal3d::io {
 
@@ -21,5 +22,12 @@ void check_points(const at::Tensor& points, const std::string& file);
 // A box's centre within +-kMaxCoordinateMetres and its three sizes in (0, kMaxBoxSizeMetres];
 // errors read "<where>: field <name> ...". `names` are the seven fields' names in box order.
 void check_box(const double box[7], const char* const names[7], const std::string& where);
+
+// The whitespace-separated fields of a text line.
+std::vector<std::string> split_fields(const std::string& line);
+
+// Field `index` (0-based) of a text line as a finite number; errors read "<where>: field
+// <index + 1> (<name>) must be a finite number, got '<text>'" (where = "file:line").
+double finite_field(const std::vector<std::string>& fields, size_t index, const char* name, const std::string& where);
 
 }  // namespace stal3d::io

@@ -10,7 +10,6 @@
 #include <cctype>
 #include <filesystem>
 #include <fstream>
-#include <sstream>
 
 #include "stal3d/data/kitti_calib.h"
 #include "stal3d/data/kitti_label.h"
@@ -102,19 +101,13 @@ void read_class_first_boxes(const std::string& path, std::vector<std::array<doub
   for (int line_no = 1; std::getline(in, line); ++line_no) {
     const auto b = line.find_first_not_of(" \t\r");
     if (b == std::string::npos || line[b] == '#') continue;
-    std::istringstream fields(line);
-    std::vector<std::string> tok;
-    for (std::string t; fields >> t;) tok.push_back(t);
+    const std::vector<std::string> tok = io::split_fields(line);
     TORCH_CHECK(tok.size() >= 8, path, ":", line_no, ": expected at least 8 fields 'class x y z dx dy dz yaw', got ",
                 tok.size());
     std::array<double, 7> box{};
-    for (int k = 0; k < 7; ++k) {
-      char* end = nullptr;
-      box[k] = std::strtod(tok[k + 1].c_str(), &end);
-      TORCH_CHECK(end != tok[k + 1].c_str() && *end == '\0' && std::isfinite(box[k]), path, ":", line_no, ": field ",
-                  k + 2, " (", kField[k], ") must be a finite number, got '", tok[k + 1], "'");
-    }
-    io::check_box(box.data(), kField, path + ":" + std::to_string(line_no));
+    const std::string where = path + ":" + std::to_string(line_no);
+    for (int k = 0; k < 7; ++k) box[k] = io::finite_field(tok, k + 1, kField[k], where);
+    io::check_box(box.data(), kField, where);
     boxes.push_back(box);
     names.push_back(tok[0]);
   }

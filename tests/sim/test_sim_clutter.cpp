@@ -372,6 +372,7 @@ TEST(SimCrossStreet, ACrossStreetIsOpenAndLinedAndCarsDriveOnIt) {
   sim::DomainConfig c = preset("kitti_like_urban");
   c.scene.intersection_prob = 1;
   c.scene.cross_traffic_share = 0.5;
+  c.scene.curve_prob = 0;  // the checks below are in the straight street's coordinates
   const sim::Street st = sim::street_of(c.scene);
   int crossing_cars = 0, cars = 0;
   for (std::uint64_t seed = 1; seed <= 6; ++seed) {
