@@ -210,6 +210,10 @@ DomainConfig parse_domain_config(const std::string& text, const std::string& fil
   } catch (const nlohmann::json::parse_error& e) {
     TORCH_CHECK(false, file, ": invalid JSON: ", e.what());
   }
+  // Inheritance is resolved from the preset's folder (load_domain_config): as text, a _base_ would
+  // be skipped like a comment and the preset read without its base.
+  TORCH_CHECK(!(j.is_object() && j.contains("_base_")), file,
+              ": _base_ can only be resolved from a preset file (load_domain_config / --domain PATH), not from text");
   DomainConfig c;
   c.source_file = file;
   JsonObject r(j, file + ":");

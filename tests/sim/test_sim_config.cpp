@@ -52,6 +52,8 @@ TEST(SimConfig, Errors) {
                             "t.json: rain.noise_k: expected a number in [0, 1], got -1");
   STAL3D_EXPECT_THROWS_WITH(sim::parse_domain_config("{\"name\": \"t\"", "t.json"), "t.json: invalid JSON");
   STAL3D_EXPECT_THROWS_WITH(sim::load_domain_config("/nonexistent/d.json"), "cannot open domain preset");
+  STAL3D_EXPECT_THROWS_WITH(sim::parse_domain_config(with(", \"_base_\": \"kitti_like.json\""), "t.json"),
+                            "t.json: _base_ can only be resolved from a preset file");
 }
 
 // Body types: read by name with their weights for Car; refused for other classes, unknown names
