@@ -346,7 +346,7 @@ run_one() {  # task row config init seed [fixed]
   mapfile -t args < <(task_args "$t")
   args+=(--set "seed=$seed" "${quick_set[@]}")
   [[ -n $pre_epochs ]] && args+=(--set "pretrain.epochs=$pre_epochs")
-  [[ -n $adapt_epochs ]] && args+=(--set "adapt.epochs=$adapt_epochs")
+  [[ -n $adapt_epochs && $init != - ]] && args+=(--set "adapt.epochs=$adapt_epochs")  # Stage II rows only
   if [[ $row == source_ros ]]; then
     args+=(--set "source.set.augmentations[0].scale=$(ros_of "$t")")
   fi
