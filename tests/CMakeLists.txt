@@ -3,6 +3,13 @@
 set(STAL3D_SHARED_DATA "${CMAKE_SOURCE_DIR}/../shared/data" CACHE PATH "shared fixture data (../shared/data)")
 
 include(GoogleTest)
+# Sanitizer builds (scripts/test.sh --sanitize) run 3-10x slower: a test's time limit is scaled
+# there, so that a timeout stays a finding about time, not an artefact of the instrumentation.
+if(STAL3D_SANITIZE)
+  set(STAL3D_TEST_TIMEOUT 1800)
+else()
+  set(STAL3D_TEST_TIMEOUT 300)
+endif()
 # One GoogleTest executable per area (so a half-written area does not block the others' builds),
 # each test registered with ctest.
 function(stal3d_add_test_suite name)
@@ -13,7 +20,7 @@ function(stal3d_add_test_suite name)
   target_compile_definitions(${name} PRIVATE STAL3D_SHARED_DATA="${STAL3D_SHARED_DATA}"
                                              STAL3D_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
   target_link_libraries(${name} PRIVATE stal3d GTest::gtest)
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT ${STAL3D_TEST_TIMEOUT})
 endfunction()
 
 # Ops, sparse convolution, detector modules, trainers, configs.
