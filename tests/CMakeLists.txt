@@ -279,6 +279,7 @@ add_test(NAME install.consumer
            -DCONSUMER_SOURCE=${CMAKE_CURRENT_SOURCE_DIR}/consumer
            -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/consumer_check
            -DSHARED_DATA=${STAL3D_SHARED_DATA}
+           -DSANITIZED=${STAL3D_SANITIZE}
            -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/check_consumer.cmake)
 set_tests_properties(install.consumer PROPERTIES LABELS slow TIMEOUT 900 RUN_SERIAL TRUE)
 
@@ -305,7 +306,9 @@ set_tests_properties(scripts.paper_tables PROPERTIES LABELS slow TIMEOUT 600)
 
 # Python sees the same ops through torch.ops.load_library (Debian's python3-torch, same 1.13).
 find_program(STAL3D_SYSTEM_PYTHON python3 PATHS /usr/bin NO_DEFAULT_PATH)
-if(STAL3D_SYSTEM_PYTHON)
+# Not in sanitizer builds: an uninstrumented python3 cannot load an ASan-instrumented library
+# ("ASan runtime does not come first"), which says nothing about the library.
+if(STAL3D_SYSTEM_PYTHON AND NOT STAL3D_SANITIZE)
   add_test(NAME python.load_library
            COMMAND ${STAL3D_SYSTEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/python/test_load_library.py
                    $<TARGET_FILE:stal3d_ops>)

@@ -1,7 +1,7 @@
 # Installs the build tree into a scratch prefix, runs the installed CLI (--version, eval on the real
 # KITTI sample) and loads the installed ops library from Python, all with LD_LIBRARY_PATH unset, then
 # configures, builds and runs tests/consumer against the prefix.
-# Run as: cmake -DBUILD_DIR=... -DCONSUMER_SOURCE=... -DWORK_DIR=... -DSHARED_DATA=... -P check_consumer.cmake
+# Run as: cmake -DBUILD_DIR=... -DCONSUMER_SOURCE=... -DWORK_DIR=... -DSHARED_DATA=... [-DSANITIZED=...] -P check_consumer.cmake
 file(REMOVE_RECURSE "${WORK_DIR}")
 set(prefix "${WORK_DIR}/prefix")
 execute_process(COMMAND ${CMAKE_COMMAND} --install "${BUILD_DIR}" --prefix "${prefix}"
@@ -20,7 +20,8 @@ stal3d_check_installed_cli("${prefix}/bin/stal3d" installed "^stal3d [0-9]" "Car
 set(no_path ${CMAKE_COMMAND} -E env --unset=LD_LIBRARY_PATH)
 file(GLOB ops_lib "${prefix}/lib*/libstal3d_ops.so" "${prefix}/lib*/*/libstal3d_ops.so")
 find_program(system_python python3 PATHS /usr/bin NO_DEFAULT_PATH)
-if(system_python AND ops_lib)
+# (Not in sanitizer builds: an uninstrumented python3 cannot load an instrumented library.)
+if(system_python AND ops_lib AND NOT SANITIZED)
   execute_process(COMMAND ${no_path} ${system_python} -c
                           "import sys\ntry:\n import torch\nexcept ImportError:\n sys.exit(77)\ntorch.ops.load_library(sys.argv[1])\nprint(torch.ops.stal3d.version())"
                           ${ops_lib} RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
