@@ -71,12 +71,7 @@ void add_frame(DatasetStats& s, const at::Tensor& points, const std::vector<std:
     c.points_by_distance[bin].add(static_cast<double>(inside[k]));
     if (inside[k] == 0) ++c.zero_point_boxes;
   }
-  // A class first seen in this frame had none in the frames before.
-  for (auto& [name, n] : count) {
-    ClassStats& c = s.classes[name];
-    while (c.per_frame.n < s.frames - 1) c.per_frame.add(0);
-    c.per_frame.add(n);
-  }
+  for (auto& [name, n] : count) s.classes[name].per_frame.add(n);
 }
 
 DatasetStats empty_stats(const std::string& root) {
@@ -86,6 +81,7 @@ DatasetStats empty_stats(const std::string& root) {
   return s;
 }
 
+// Classes first seen after some frames: the earlier frames had none of them.
 void finish_stats(DatasetStats& s) {
   for (auto& [name, c] : s.classes)
     while (c.per_frame.n < s.frames) c.per_frame.add(0);

@@ -8,13 +8,6 @@
 #include "stal3d/data/camera_view.h"
 
 namespace stal3d::sim {
-namespace {
-
-constexpr double kPi = 3.14159265358979323846;
-
-double wrap_angle(double a) { return a - 2 * kPi * std::floor((a + kPi) / (2 * kPi)); }
-
-}  // namespace
 
 data::KittiCalib synthetic_calib(const DomainConfig& config) {
   data::KittiCalib c;

@@ -18,6 +18,12 @@ inline Vec3 operator*(double s, Vec3 a) { return {s * a.x, s * a.y, s * a.z}; }
 inline double dot(Vec3 a, Vec3 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
 inline double norm(Vec3 a) { return std::sqrt(dot(a, a)); }
 
+// An angle in [-pi, pi): the headings of boxes and shapes.
+inline double wrap_angle(double a) {
+  constexpr double kPi = 3.14159265358979323846;
+  return a - 2 * kPi * std::floor((a + kPi) / (2 * kPi));
+}
+
 enum class Shape : std::uint8_t { Box, Cylinder, Ellipsoid };
 
 struct Primitive {

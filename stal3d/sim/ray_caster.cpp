@@ -83,10 +83,11 @@ CastResult cast_rays(const Scene& scene, const SensorOptions& sensor, const Swee
   if (jitter) out.azimuth_rad.resize(out.hits.size());
   const Ground& g = scene.ground;
   const double t_min = 1e-3, t_max = sensor.max_range;
-  std::vector<double> cos_az(out.azimuth_steps), sin_az(out.azimuth_steps);
+  std::vector<double> grid_az(out.azimuth_steps), cos_az(out.azimuth_steps), sin_az(out.azimuth_steps);
   std::vector<int> az_bin(out.azimuth_steps);
   for (int a = 0; a < out.azimuth_steps; ++a) {
     const double az = -kPi + 2 * kPi * (a + 0.5) / out.azimuth_steps;
+    grid_az[a] = az;
     cos_az[a] = std::cos(az), sin_az[a] = std::sin(az);
     az_bin[a] = bin_of(az);
   }
@@ -96,7 +97,7 @@ CastResult cast_rays(const Scene& scene, const SensorOptions& sensor, const Swee
       const std::int64_t ray = static_cast<std::int64_t>(b) * out.azimuth_steps + a;
       double ca = cos_az[a], sa = sin_az[a];
       int bin = az_bin[a];
-      double az = -kPi + 2 * kPi * (a + 0.5) / out.azimuth_steps;
+      double az = grid_az[a];
       if (jitter) {
         // Box-Muller from two hashed uniforms: the scene's streams stay as they are.
         const double u1 = hash_uniform(hash_key(motion.jitter_seed, static_cast<std::uint64_t>(ray), 1));

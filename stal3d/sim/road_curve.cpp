@@ -8,13 +8,10 @@
 namespace stal3d::sim {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
 constexpr double kMaxPiece = 10.0;  // m: a 10 m chord of a 150 m arc misses it by 8 cm
 
-double wrap(double a) { return a - 2 * kPi * std::floor((a + kPi) / (2 * kPi)); }
-
 void set_yaw(Primitive& p, double yaw) {
-  p.yaw = wrap(yaw);
+  p.yaw = wrap_angle(yaw);
   p.cos_yaw = std::cos(p.yaw);
   p.sin_yaw = std::sin(p.yaw);
 }
@@ -74,7 +71,7 @@ void bend_scene(const RoadCurve& curve, Scene& scene) {
   for (size_t k = 0; k < scene.objects.size(); ++k) {
     auto& box = scene.objects[k].box;
     box[0] = moves[k][0], box[1] = moves[k][1];
-    box[6] = wrap(box[6] + moves[k][2]);
+    box[6] = wrap_angle(box[6] + moves[k][2]);
   }
   scene.primitives = std::move(bent);
 }

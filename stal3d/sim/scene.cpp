@@ -148,8 +148,6 @@ Pose propose_pose(const std::string& cls, const std::array<double, 3>& size, con
   return {x, right ? st.road_right - off : st.road_left + off, uniform(rng, 0, 1) < 0.5 ? 0.0 : kPi, true};
 }
 
-double wrap_angle(double a) { return a - 2 * kPi * std::floor((a + kPi) / (2 * kPi)); }
-
 CarShape draw_shape(const std::vector<std::pair<CarShape, double>>& shapes, std::mt19937_64& rng) {
   double total = 0;
   for (const auto& [shape, weight] : shapes) total += weight;
