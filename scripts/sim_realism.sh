@@ -15,8 +15,9 @@
 #     (three frames cannot be split; the config says what that means).
 #  5. (also alone, with --sensors-only, in a minute) The other real sensors of ../shared/data/real
 #     (nuScenes HDL-32E, SUSTechPOINTS 40-beam, Argoverse 2 two VLP-32C, one frame each) beside the
-#     simulated presets of such sensors (nuscenes_like, nuscenes_like_urban, lyft_like), into
-#     results/sim_realism_sensors.md.
+#     simulated presets of such sensors (nuscenes_like, nuscenes_like_urban, lyft_like), and the
+#     real KITTI frames beam by beam (rings from the point order) beside kitti_like and
+#     kitti_like_urban, with the beam-dropout fits, into results/sim_realism_sensors.md.
 # Resumable: simulated frames and finished trainings are kept (output/realism, data/realism).
 #
 #   scripts/sim_realism.sh              about 30 minutes on 2 cores
@@ -74,12 +75,26 @@ other_sensors() {
       --out "$data/$k" --no-progress
     "$bin" dataset-stats "$data/$k" --beams-of "configs/domains/$k.json" --json "$out/stats_$k.json" > "$out/stats_$k.txt"
   done
-  # The per-beam returns left to fit (nuscenes_like_urban's beam_dropout was fitted this way; with the
+  # KITTI's files carry no ring column but store their points ring by ring: the rings come from the
+  # point order. The simulated KITTI presets' frames are the ones parts 1-2 use.
+  "$bin" dataset-stats "$real" --rings-from-order --json "$out/stats_real_kitti_rings.json" > "$out/stats_real_kitti_rings.txt"
+  for k in "${domains[@]}"; do
+    echo "== $k: simulating $frames frames into $data/$k (frames already there are kept)"
+    "$bin" --threads "$threads" simulate --domain "configs/domains/$k.json" --frames "$frames" --seed 2 \
+      --out "$data/$k" --no-progress
+    "$bin" dataset-stats "$data/$k" --beams-of "configs/domains/$k.json" --json "$out/stats_${k}_beams.json" \
+      > "$out/stats_${k}_beams.txt"
+  done
+  # The per-beam returns left to fit (the urban presets' beam_dropout was fitted this way; with the
   # curve in place the fit is the residual).
-  "$bin" beam-dropout "$out/stats_real_nuscenes.json" "$out/stats_nuscenes_like.json" \
-    --json "$out/beam_fit_nuscenes_like.json" > "$out/beam_fit_nuscenes_like.txt"
-  "$bin" beam-dropout "$out/stats_real_nuscenes.json" "$out/stats_nuscenes_like_urban.json" \
-    --json "$out/beam_fit_nuscenes_like_urban.json" > "$out/beam_fit_nuscenes_like_urban.txt"
+  for k in nuscenes_like nuscenes_like_urban; do
+    "$bin" beam-dropout "$out/stats_real_nuscenes.json" "$out/stats_$k.json" \
+      --json "$out/beam_fit_$k.json" > "$out/beam_fit_$k.txt"
+  done
+  for k in "${domains[@]}"; do
+    "$bin" beam-dropout "$out/stats_real_kitti_rings.json" "$out/stats_${k}_beams.json" \
+      --json "$out/beam_fit_$k.json" > "$out/beam_fit_$k.txt"
+  done
   /usr/bin/python3 - "$out" "$frames" <<'PY'
 import json, os, sys, datetime
 sys.path.insert(0, "scripts/lib")
@@ -102,13 +117,29 @@ L += ["", "## Returns per firing, beam by beam", "",
       "returns assigned to the nearest configured beam. Beams that look up miss into the sky; beams that look at "
       "the ground return unless the sensor loses them.", ""]
 L += beams_table(names, stats)
-fits = {k: json.load(open(f"{out}/beam_fit_{k}.json")) for k in ("nuscenes_like", "nuscenes_like_urban")}
-L += ["", "Beam dropout left to fit against the real nuScenes frame (`stal3d beam-dropout`, beams at or below -3 deg; "
-      "nuscenes_like_urban carries the fitted curve, so its column is the residual):", "",
-      "| beam | real elevation | " + " | ".join(fits) + " |", "|---|---|" + "---|" * len(fits)]
-for b, e in enumerate(fits["nuscenes_like_urban"]["real_elevation_deg"]):
-    cells = [f"{f['beam_dropout'][b][1]:.3f}" if f["measured"][b] else "-" for f in fits.values()]
-    L.append(f"| {b} | {e:+.2f} | " + " | ".join(cells) + " |")
+def fit_table(real, keys):
+    fits = {k: json.load(open(f"{out}/beam_fit_{k}.json")) for k in keys}
+    rows = ["", f"Beam dropout left to fit against the {real} (`stal3d beam-dropout`, beams at or below -3 deg; "
+            f"{keys[-1]} carries the fitted curve, so its column is the residual):", "",
+            "| beam | real elevation | " + " | ".join(fits) + " |", "|---|---|" + "---|" * len(fits)]
+    for b, e in enumerate(fits[keys[-1]]["real_elevation_deg"]):
+        cells = [f"{f['beam_dropout'][b][1]:.3f}" if f["measured"][b] else "-" for f in fits.values()]
+        rows.append(f"| {b} | {e:+.2f} | " + " | ".join(cells) + " |")
+    return rows, fits
+rows, fits = fit_table("real nuScenes frame", ("nuscenes_like", "nuscenes_like_urban"))
+L += rows
+kitti_names = {"real_kitti_rings": "real KITTI (HDL-64E, 3 frames; rings from the point order)",
+               "kitti_like_beams": "simulated kitti_like", "kitti_like_urban_beams": "simulated kitti_like_urban"}
+kitti = {k: json.load(open(f"{out}/stats_{k}.json")) for k in kitti_names}
+L += ["", "### KITTI beam by beam", "",
+      "The real KITTI files have no ring column; `dataset-stats --rings-from-order` recovers each point's ring "
+      "from the order the files store them in (laser after laser, one revolution each from +x round to +x).", ""]
+L += beams_table(kitti_names, kitti)
+rows, kitti_fits = fit_table("real KITTI frames", ("kitti_like", "kitti_like_urban"))
+L += rows
+fits.update(kitti_fits)
+for k, v in kitti.items():
+    stats[k] = {"beams": v["beams"]}
 stats["beam_fits"] = fits
 for v in stats.values():  # the per-frame gaps are the JSON's raw material, not a figure
     v.get("beams", {}).pop("azimuth_gaps", None)

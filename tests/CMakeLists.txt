@@ -189,6 +189,16 @@ add_test(NAME cli.dataset_stats_nuscenes_beams COMMAND stal3d_cli dataset-stats 
          --min-range 2 --ring-column 4 --json "${CMAKE_CURRENT_BINARY_DIR}/cli_nuscenes_beams.json")
 set_tests_properties(cli.dataset_stats_nuscenes_beams PROPERTIES FIXTURES_SETUP cli_nuscenes_beams
   PASS_REGULAR_EXPRESSION "points/frame 26182.*beams: 32 with returns[^\n]*\n[^\n]*\n +0 +31 +10\\.[67][0-9]")
+# Real KITTI files carry no ring column: the rings come from their point order, 64 of them, the
+# highest at about +3 deg seen from the sensor's origin; one way of telling beams apart at a time.
+add_test(NAME cli.dataset_stats_kitti_rings COMMAND stal3d_cli dataset-stats "${STAL3D_SHARED_DATA}/real/kitti_object"
+         --rings-from-order)
+set_tests_properties(cli.dataset_stats_kitti_rings PROPERTIES
+  PASS_REGULAR_EXPRESSION "beams: 64 with returns, firing step 0\\.16[0-9] deg[^\n]*\n[^\n]*\n +0 +0 +3\\.[0-9]")
+add_test(NAME cli.dataset_stats_two_beam_sources COMMAND stal3d_cli dataset-stats "${STAL3D_SHARED_DATA}/real/kitti_object"
+         --rings-from-order --beams-of "${CMAKE_SOURCE_DIR}/configs/domains/kitti_like.json")
+set_tests_properties(cli.dataset_stats_two_beam_sources PROPERTIES
+  PASS_REGULAR_EXPRESSION "one of --ring-column, --rings-from-order and --beams-of, not more")
 # A simulated sensor fitted against itself needs no dropout; a real file's ring ids are not the
 # simulator's beam index, and a file without beams is refused by name.
 add_test(NAME cli.dataset_stats_sim_beams

@@ -43,14 +43,17 @@ struct StatsCliOptions {
   sim::LidarFrameLayout layout;
   std::vector<double> origin;
   int ring_column = -1;
+  bool rings_from_order = false;
   std::string beams_of;  // a domain preset whose beams the frames come from
 };
 
 sim::BeamSource beam_source(const StatsCliOptions& o) {
+  TORCH_CHECK(int(o.ring_column >= 0) + int(o.rings_from_order) + int(!o.beams_of.empty()) <= 1,
+              "dataset-stats: one of --ring-column, --rings-from-order and --beams-of, not more");
   sim::BeamSource b;
   b.ring_column = o.ring_column;
+  b.rings_from_order = o.rings_from_order;
   if (!o.beams_of.empty()) {
-    TORCH_CHECK(o.ring_column < 0, "dataset-stats: --ring-column or --beams-of, not both");
     const sim::DomainConfig d = sim::load_domain_config(o.beams_of);
     b.elevations_deg = d.sensor.elevations_deg();
     b.sensor_z = d.sensor.ground_z + d.sensor.mount_height;
@@ -105,7 +108,7 @@ nlohmann::json read_stats_json(const std::string& path, const char* command) {
 sim::BeamStats read_beam_stats(const std::string& path) {
   const nlohmann::json j = read_stats_json(path, "beam-dropout");
   TORCH_CHECK(j.is_object() && j.contains("beams"), "beam-dropout: ", path, " has no \"beams\" (run dataset-stats ",
-              "with --ring-column or --beams-of)");
+              "with --ring-column, --rings-from-order or --beams-of)");
   return sim::beam_stats_from_json(j.at("beams"), path);
 }
 
@@ -197,6 +200,8 @@ void register_dataset_stats(CLI::App& app, Action* action) {
   // Per-beam statistics (returns per firing, measured elevations).
   sub->add_option("--ring-column", o->ring_column, "with --points: the column (0-based) holding each point's ring id")
       ->check(CLI::NonNegativeNumber);
+  sub->add_flag("--rings-from-order", o->rings_from_order,
+               "rings recovered from the point order: files stored ring by ring, one revolution each (real KITTI)");
   sub->add_option("--beams-of", o->beams_of, "the domain preset whose sensor took the frames: beams by elevation");
   sub->callback([o, action] { *action = [o] { run_dataset_stats(*o); }; });
 }

@@ -70,7 +70,14 @@ void add_beam_frame(BeamStats& s, const double* xyz, std::int64_t n, std::int64_
       if (a[k] - a[k - 1] > 1e-6) gaps.push_back(a[k] - a[k - 1]);
   }
   ++s.frames;
-  if (!gaps.empty()) s.azimuth_gaps.push_back(median(std::move(gaps)));
+  if (!gaps.empty()) {
+    const double widest = 1.5 * median(gaps);
+    double sum = 0;
+    int count = 0;
+    for (const double g : gaps)
+      if (g < widest) sum += g, ++count;
+    s.azimuth_gaps.push_back(sum / count);
+  }
 }
 
 std::vector<int> beams_by_elevation(const double* xyz, std::int64_t n, std::int64_t stride,
@@ -87,6 +94,33 @@ std::vector<int> beams_by_elevation(const double* xyz, std::int64_t n, std::int6
     out[static_cast<size_t>(k)] = best;
   }
   return out;
+}
+
+std::vector<int> rings_from_scan_order(const double* xyz, std::int64_t n, std::int64_t stride) {
+  std::vector<int> ring(static_cast<size_t>(n), 0);
+  // Out-of-order firings step back by a fraction of a degree; a step back by more is the laser's
+  // silent stretch (sky, the ego's shadow) continuing forward round the revolution.
+  constexpr double kLargestBackStep = 30;
+  // The azimuth turned since +x, unwrapped over the revolutions; ring k is the k-th revolution.
+  double turned = 0, previous = 0;
+  int id = 0;
+  for (std::int64_t k = 0; k < n; ++k) {
+    const double* p = xyz + k * stride;
+    const double az = std::atan2(p[1], p[0]) * kDeg;
+    if (k == 0) {
+      turned = az < -1 ? az + 360 : az;  // a first firing just before +x is jitter of ring 0's start
+    } else {
+      double step = az - previous;
+      step = std::remainder(step, 360.0);  // across the +-180 deg wrap, either way
+      if (step < -kLargestBackStep) step += 360;
+      turned += step;
+    }
+    previous = az;
+    // Never back: a firing out of order at the crossing stays in the ring its neighbours reached.
+    id = std::max(id, static_cast<int>(std::floor(turned / 360)));
+    ring[static_cast<size_t>(k)] = id;
+  }
+  return ring;
 }
 
 nlohmann::json beam_stats_json(const BeamStats& s) {

@@ -23,10 +23,12 @@ struct BeamStats {
   int frames = 0;
   std::vector<long long> returns;       // per beam id as given (ring id or nearest configured beam); grows with the ids
   std::vector<double> elevation_sum;    // degrees, summed over the beam's returns
-  std::vector<double> azimuth_gaps;     // per frame: median azimuth step between a beam's neighbours (deg)
+  std::vector<double> azimuth_gaps;     // per frame: the firing step measured from a beam's neighbours (deg)
   bool empty() const { return frames == 0; }
-  // The firing step: the median over frames of each frame's median gap (a dropped firing makes one
-  // gap twice as wide, so the median holds while most firings return).
+  // The firing step: the median over frames of each frame's mean gap between a beam's neighbouring
+  // returns, gaps of dropped firings (1.5 times the median gap and wider) left out. The mean, not
+  // the median: real KITTI files space their firings unevenly (about one gap in ten is half the
+  // usual 0.179 deg), and only the mean counts the firings such a beam makes per revolution.
   double azimuth_step_deg() const;
   double firings_per_revolution() const { return 360.0 / azimuth_step_deg(); }
   // Beams that returned anything, highest first: measured elevation and returns per firing.
@@ -47,6 +49,15 @@ void add_beam_frame(BeamStats& s, const double* xyz, std::int64_t n, std::int64_
 // whose elevation is nearest to the point's, seen from the sensor.
 std::vector<int> beams_by_elevation(const double* xyz, std::int64_t n, std::int64_t stride,
                                     const std::vector<double>& elevations_deg);
+
+// Ring ids for files that store their points ring by ring in firing order but carry no ring
+// column (KITTI's .bin files: laser after laser, each one revolution counter-clockwise from +x
+// round to +x). The azimuth is unwrapped along the file (a step back by more than 30 deg is a
+// laser's silent stretch carrying on forward, not a firing out of order) and ring k is its k-th
+// revolution past +x; ids never step back, so firings out of order at the crossing cannot start
+// a ring twice. A laser without a single return is not seen. The ids follow the storage order
+// (ring 0 first), not the elevation.
+std::vector<int> rings_from_scan_order(const double* xyz, std::int64_t n, std::int64_t stride);
 
 nlohmann::json beam_stats_json(const BeamStats& s);
 // Reads what beam_stats_json wrote; `where` names the file in errors.

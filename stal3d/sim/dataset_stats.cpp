@@ -61,9 +61,10 @@ void add_frame(DatasetStats& s, const at::Tensor& points, const std::vector<std:
 }
 
 // The frame's points (x, y, z in the sensor frame, up to sensor_z) into the per-beam statistics;
-// `ring` holds the ring column's values when the files carry one. `file` names the file in errors.
+// `ring` holds the ring column's values when the files carry one, `file_xyz` the points as the file
+// orders and orients them round the sensor (for rings_from_order). `file` names the file in errors.
 void add_beams(DatasetStats& s, const at::Tensor& points, const BeamSource& source, const at::Tensor& ring,
-               const std::string& file) {
+               const at::Tensor& file_xyz, const std::string& file) {
   const at::Tensor xyz =
       (points.slice(1, 0, 3).to(at::kDouble) - at::tensor({0.0, 0.0, source.sensor_z}, at::kDouble)).contiguous();
   const double* p = xyz.data_ptr<double>();
@@ -78,6 +79,12 @@ void add_beams(DatasetStats& s, const at::Tensor& points, const BeamSource& sour
                   ": the ring column (", source.ring_column, ") holds ", v[k], ", expected a beam id 0-511");
       beam[static_cast<size_t>(k)] = static_cast<int>(v[k]);
     }
+  } else if (source.rings_from_order) {
+    const at::Tensor f = file_xyz.to(at::kDouble).contiguous();
+    beam = rings_from_scan_order(f.data_ptr<double>(), n, 3);
+    TORCH_CHECK(beam.empty() || beam.back() < 512, "dataset-stats: ", file, ": the point order turns ", beam.back() + 1,
+                " times round the sensor, expected one revolution per ring (at most 512): the file does not store ",
+                "its points ring by ring");
   } else {
     beam = beams_by_elevation(p, n, 3, source.elevations_deg);
   }
@@ -123,7 +130,8 @@ void read_class_first_boxes(const std::string& path, std::vector<std::array<doub
 
 DatasetStats compute_dataset_stats(const std::string& root, const BeamSource& beams) {
   TORCH_CHECK(beams.ring_column < 0, "dataset-stats: KITTI point files hold x, y, z, intensity and no ring column: ",
-              "tell the beams apart by the simulated sensor's elevations instead");
+              "tell real KITTI files' beams apart by their point order (--rings-from-order), simulated frames' by ",
+              "the preset's elevations (--beams-of)");
   fs::path training = fs::path(root) / "training";
   if (!fs::is_directory(training / "velodyne")) training = fs::path(root);
   TORCH_CHECK(fs::is_directory(training / "velodyne") && fs::is_directory(training / "label_2") &&
@@ -159,7 +167,7 @@ DatasetStats compute_dataset_stats(const std::string& root, const BeamSource& be
       names.push_back(o.type);
     }
     add_frame(s, points, all_boxes, flat, names);
-    if (beams.any()) add_beams(s, points, beams, at::Tensor(), points_file);
+    if (beams.any()) add_beams(s, points, beams, at::Tensor(), points.slice(1, 0, 3), points_file);
   }
   finish_stats(s);
   return s;
@@ -209,7 +217,8 @@ DatasetStats compute_frame_stats(const std::string& name, const std::vector<Lida
     for (auto& n : names) n = kitti_class_name(n);
     add_frame(s, points, boxes, flat, names);
     if (beams.any())
-      add_beams(s, points, beams, beams.ring_column >= 0 ? raw.select(1, beams.ring_column) : at::Tensor(), f.points);
+      add_beams(s, points, beams, beams.ring_column >= 0 ? raw.select(1, beams.ring_column) : at::Tensor(),
+                raw.slice(1, 0, 3) - at::tensor({o[0], o[1], o[2]}, at::kDouble), f.points);
   }
   finish_stats(s);
   return s;

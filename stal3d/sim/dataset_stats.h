@@ -41,13 +41,15 @@ struct DatasetStats {
 };
 
 // How to tell the beams apart, if at all: a column of the point files that holds each point's ring
-// id (real nuScenes / SUSTechPOINTS files), or the elevations of a simulated sensor's beams
-// (simulated frames, KITTI files: the nearest configured beam).
+// id (real nuScenes / SUSTechPOINTS files), the files' point order (real KITTI files store their
+// points ring by ring: rings_from_scan_order), or the elevations of a simulated sensor's beams
+// (simulated frames: the nearest configured beam).
 struct BeamSource {
   int ring_column = -1;
+  bool rings_from_order = false;
   std::vector<double> elevations_deg;
   double sensor_z = 0;  // the sensor's height in the point frame, for the elevations
-  bool any() const { return ring_column >= 0 || !elevations_deg.empty(); }
+  bool any() const { return ring_column >= 0 || rings_from_order || !elevations_deg.empty(); }
 };
 
 // ROOT is a KITTI object root (holding training/) or its training/ folder itself. Frames are the

@@ -4,10 +4,12 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <vector>
 
 #include "sim_support.h"
+#include "stal3d/io/point_cloud_io.h"
 #include "stal3d/sim/beam_stats.h"
 #include "stal3d/sim/simulator.h"
 #include "support.h"
@@ -155,6 +157,74 @@ TEST(SimBeamStats, FitRecoversTheDropoutTheSimulatorWasGiven) {
     EXPECT_NEAR(fit.dropout[b], p, 5 * std::sqrt(p * (1 - p) / n) + 0.02) << "beam " << b;
   }
   EXPECT_GE(measured, 20);  // HDL-32E-like: most beams look down
+}
+
+TEST(SimBeamStats, RingsFromTheScanOrderOfAFileStoredRingByRing) {
+  // Eight lasers stored one after the other, each one revolution counter-clockwise from +x round to
+  // +x (as KITTI's files hold them), 0.5 deg per firing, with the gaps real lasers have.
+  std::vector<double> xyz;
+  std::vector<int> truth;
+  for (int ring = 0; ring < 8; ++ring) {
+    std::vector<double> az;
+    for (int a = 0; a < 720; ++a) {
+      const double d = a * 0.5;  // turned from +x
+      const bool keep = ring == 1   ? d >= 25                // sky first
+                        : ring == 2 ? d < 100 || d > 260     // nothing behind
+                        : ring == 3 ? d < 40 || d > 320      // returns only ahead
+                        : ring == 6 ? d > 60 && d < 300      // nothing ahead
+                                    : a % 7 != 3;            // dropped firings
+      if (keep) az.push_back(d + 0.01);
+    }
+    if (ring == 0) az[0] = -0.3;  // the file's first firing a little before +x (jitter)
+    // Firings out of order at the +x crossing and at the +-180 deg wrap.
+    if (ring == 5) {
+      std::swap(az[0], az[1]);
+      std::swap(az[az.size() - 1], az[az.size() - 2]);
+      for (size_t k = 1; k < az.size(); ++k)
+        if (az[k - 1] < 180 && az[k] > 180) {
+          std::swap(az[k - 1], az[k]);
+          break;
+        }
+    }
+    for (const double d : az) {
+      const double r = d * kPi / 180;
+      xyz.insert(xyz.end(), {10 * std::cos(r), 10 * std::sin(r), -1.0 - ring});
+      truth.push_back(ring);
+    }
+  }
+  const auto n = static_cast<std::int64_t>(truth.size());
+  EXPECT_EQ(sim::rings_from_scan_order(xyz.data(), n, 3), truth);
+}
+
+TEST(SimBeamStats, RealKittiFilesHoldSixtyFourRingsInElevationOrder) {
+  STAL3D_REQUIRE_REAL_DATA("kitti_object/training/velodyne");
+  for (const char* id : {"000000", "000001", "000002"}) {
+    const at::Tensor points =
+        io::load_points_bin(real_data("kitti_object/training/velodyne/") + id + ".bin", 4).to(at::kDouble).contiguous();
+    const at::Tensor xyz = points.slice(1, 0, 3).contiguous();
+    const auto n = xyz.size(0);
+    const std::vector<int> ring = sim::rings_from_scan_order(xyz.data_ptr<double>(), n, 3);
+    ASSERT_EQ(ring.back(), 63) << id;  // the HDL-64E's 64 lasers
+    sim::BeamStats s;
+    sim::add_beam_frame(s, xyz.data_ptr<double>(), n, 3, ring);
+    const auto beams = s.by_elevation();
+    ASSERT_EQ(beams.size(), 64u) << id;
+    // Independent of the order: lasers look between the datasheet's +2 and -24.8 deg (seen from
+    // the sensor's origin, a laser's own offset in height bends that by up to a degree or two),
+    // each lower than the one stored before it except where the two blocks' lasers interleave.
+    EXPECT_GT(beams.front().elevation_deg, 0) << id;
+    EXPECT_LT(beams.back().elevation_deg, -20) << id;
+    int in_order = 0;
+    for (size_t k = 1; k < beams.size(); ++k) in_order += beams[k].id > beams[k - 1].id;
+    EXPECT_GE(in_order, 56) << id;
+    // The firing step counts the firings a laser makes per revolution although KITTI spaces them
+    // unevenly: no laser returns more often than it fires, and the ones that look at the near
+    // ground return on nearly every firing.
+    double best = 0;
+    for (const auto& b : beams) best = std::max(best, b.return_fraction);
+    EXPECT_LE(best, 1.01) << id;
+    EXPECT_GE(best, 0.95) << id;
+  }
 }
 
 }  // namespace
