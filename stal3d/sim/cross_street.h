@@ -1,8 +1,10 @@
 #pragma once
-// An intersection: a cross street meeting the main street at right angles at x = x0, with the same
-// lanes and sidewalks. The main street's sidewalks and facades stop at it, its own sidewalks and
-// facades run along y, and some of the cars drive on it (heading +-90 degrees).
+// An intersection: a cross street meeting the main street at x = x0, at right angles or at an
+// angle, with the same lanes and sidewalks. The main street's sidewalks and facades stop at it, its
+// own sidewalks and facades run along its axis, and some of the cars drive on it.
 
+#include <array>
+#include <cmath>
 #include <optional>
 #include <random>
 #include <vector>
@@ -14,18 +16,32 @@
 namespace stal3d::sim {
 
 struct CrossStreet {
-  double x0 = 0;         // the cross street's axis
+  double x0 = 0;         // where the cross street's axis crosses y = 0
   double road_half = 0;  // half its road width
   double walk = 0;       // its sidewalks' width
-  // The x intervals the main street's sidewalks (road) and facades (road + sidewalks) leave open.
-  double road_lo() const { return x0 - road_half; }
-  double road_hi() const { return x0 + road_half; }
-  double block_lo() const { return x0 - road_half - walk; }
-  double block_hi() const { return x0 + road_half + walk; }
+  // The axis direction, (cos, sin) of its angle from +x; exactly (0, 1) at right angles, so those
+  // scenes stay what they were.
+  double cos_a = 0, sin_a = 1;
+  // Signed distance of (x, y) from the axis, positive on its +x side at right angles.
+  double across(double x, double y) const { return (x - x0) * sin_a - y * cos_a; }
+  // The point `along` metres up the axis (towards +y) and `lateral` metres across it.
+  Vec3 at(double along, double lateral, double z = 0) const {
+    return {x0 + along * cos_a + lateral * sin_a, along * sin_a - lateral * cos_a, z};
+  }
+  // Along the axis, where a line `lateral` metres across it meets y.
+  double along_at_y(double y, double lateral) const { return (y + lateral * cos_a) / sin_a; }
+  double heading() const { return std::atan2(sin_a, cos_a); }
+  // The x interval over which a band of the main street (y in [y_lo, y_hi]) meets the cross
+  // street's road (`half` = road_half) or its road and sidewalks (road_half + walk).
+  std::array<double, 2> x_cut(double y_lo, double y_hi, double half) const {
+    const double a = y_lo * cos_a, b = y_hi * cos_a;
+    return {x0 + (std::min(a, b) - half) / sin_a, x0 + (std::max(a, b) + half) / sin_a};
+  }
 };
 
-// Whether this frame has a cross street, and where (within 60 % of the scene's half-length). No
-// draw when the preset's intersection_prob is 0, so such presets keep their scenes.
+// Whether this frame has a cross street, where (within 60 % of the scene's half-length) and at which
+// angle. No draw when the preset's intersection_prob is 0, so such presets keep their scenes, and no
+// angle drawn when its range is [90, 90].
 std::optional<CrossStreet> draw_cross_street(const SceneOptions& s, std::mt19937_64& rng);
 
 // [lo, hi) without (cut_lo, cut_hi): the pieces that remain (0, 1 or 2).
@@ -35,8 +51,8 @@ std::vector<std::array<double, 2>> cut_interval(double lo, double hi, double cut
 // off the cross street's road and sidewalks, beside the main road.
 void clear_cross_street(const Street& st, const CrossStreet& c, std::vector<Primitive>& prims, size_t from);
 
-// Builds the cross street's sidewalks and facade blocks along y, beyond the main street's
-// sidewalks, out to `reach` metres on both sides.
+// Builds the cross street's sidewalks and facade blocks along its axis, beyond the main street's
+// sidewalks, out to `reach` metres (in y) on both sides.
 void add_cross_street(const SceneOptions& s, const Street& st, const Ground& g, const CrossStreet& c,
                       double reach, std::mt19937_64& rng, Scene& scene, Occupancy& occ);
 

@@ -121,6 +121,8 @@ void read_scene(JsonObject r, SceneOptions& s) {
   read_interval(r, "ground_reflectivity", 0, 1, false, "", s.ground_reflectivity);
   s.intersection_prob = r.number_in("intersection_prob", s.intersection_prob, 0, 1);
   s.cross_traffic_share = r.number_in("cross_traffic_share", s.cross_traffic_share, 0, 1);
+  // Flatter than 30 degrees the corners reach beyond the placement margins of the scene.
+  read_interval(r, "intersection_angle_deg", 30, 150, false, " in degrees", s.intersection_angle_deg);
   s.curve_prob = r.number_in("curve_prob", s.curve_prob, 0, 1);
   // Tighter than 150 m the lanes' inner side shrinks by more than the objects' placement margin.
   read_interval(r, "curve_radius", 150, 1e5, false, " in m", s.curve_radius);
@@ -276,6 +278,7 @@ DomainConfig parse_domain_config(const std::string& text, const std::string& fil
       TORCH_CHECK(name == "Car", cr.where("open_door_prob"), ": open doors are for Car only");
       co.open_door_prob = cr.number_in("open_door_prob", 0, 0, 1);
     }
+    read_interval(cr, "speed", 0, 60, false, " in m/s", co.speed);
     cr.finish();
     c.classes.push_back(co);
   }

@@ -108,10 +108,12 @@ struct SceneOptions {
   // (patched asphalt, dark repairs, verges); 0 = one asphalt everywhere.
   double ground_patch = 0;
   std::array<double, 2> ground_reflectivity{0.03, 0.18};
-  // Intersections: the chance that a frame has a cross street (same lanes and sidewalks, at right
-  // angles, within 60 % of the extent), and the share of its cars that then drive on it.
+  // Intersections: the chance that a frame has a cross street (same lanes and sidewalks, within
+  // 60 % of the extent), the share of its cars that then drive on it, and the angle between the two
+  // streets (degrees, drawn per intersection from this range; [90, 90] = right angles, no draw).
   double intersection_prob = 0;
   double cross_traffic_share = 0.3;
+  std::array<double, 2> intersection_angle_deg{90, 90};
   // Curved streets: the chance that a frame's street bends, onto an arc of a radius drawn from
   // this range (m; either way), through the sensor.
   double curve_prob = 0;
@@ -134,6 +136,13 @@ struct ClassOptions {
   // 25-65 degrees; the label box stays the body's, the door sticks out of it (annotation guides fit
   // the cuboid to the body). 0 = no door drawn (and no draw: the scenes stay as they were).
   double open_door_prob = 0;
+  // Speed (m/s) along the heading of the class's objects on the roadway that are not parked (cars in
+  // the lanes or on the cross street, cyclists at the kerb, pedestrians crossing), drawn per object:
+  // a spinning sensor sees each such object where it is at the firing's moment, so the parts seen
+  // away from the forward-facing moment (the labels' time) are shifted by speed x time. [0, 0] =
+  // standing (and no draw: the scenes stay as they were).
+  std::array<double, 2> speed{0, 0};
+  bool travels() const { return speed[1] > 0; }
 };
 
 struct RainOptions {

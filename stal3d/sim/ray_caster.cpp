@@ -25,8 +25,9 @@ int bin_of(double azimuth) {
 // Every shape kind keeps its vertical half extent in half.z.
 double z_extent(const Primitive& p) { return p.half.z; }
 
-// `margin`: how far a firing's origin may lie from the nominal sensor (a moving sweep).
-Culling build_culling(const Scene& scene, double margin) {
+// `margin`: how far a firing's origin may lie from the nominal sensor (a moving sweep);
+// `object_margin`: how far each object moves away from its labelled place within the sweep.
+Culling build_culling(const Scene& scene, double margin, const std::vector<double>& object_margin) {
   Culling c;
   c.bins.resize(kAzimuthBins);
   const auto n = scene.primitives.size();
@@ -35,9 +36,10 @@ Culling build_culling(const Scene& scene, double margin) {
   const Vec3 s = scene.sensor;
   for (size_t i = 0; i < n; ++i) {
     const Primitive& p = scene.primitives[i];
+    const double m = margin + (p.owner >= 0 ? object_margin[static_cast<size_t>(p.owner)] : 0.0);
     const double dx = p.centre.x - s.x, dy = p.centre.y - s.y;
-    const double dist = std::hypot(dx, dy), r = p.footprint_radius() + 1e-3 + margin;
-    const double zlo = p.centre.z - z_extent(p) - s.z - margin, zhi = p.centre.z + z_extent(p) - s.z + margin;
+    const double dist = std::hypot(dx, dy), r = p.footprint_radius() + 1e-3 + m;
+    const double zlo = p.centre.z - z_extent(p) - s.z - m, zhi = p.centre.z + z_extent(p) - s.z + m;
     if (dist <= r) {
       c.everywhere.push_back(static_cast<int>(i));
       c.elev_lo[i] = -10, c.elev_hi[i] = 10;
@@ -78,7 +80,20 @@ CastResult cast_rays(const Scene& scene, const SensorOptions& sensor, const Swee
   std::vector<std::int64_t> last_ray(num_objects, -1);
 
   const double max_shift = std::abs(motion.ego_speed) * sensor.sweep_period / 2;
-  const Culling cull = build_culling(scene, max_shift);
+  // Travelling objects: each firing meets an object where it is at the firing's moment, so the
+  // ray is tested from the origin moved back by the object's own displacement since the labels'
+  // moment (the same as moving the object).
+  std::vector<Vec3> velocity(num_objects, Vec3{0, 0, 0});
+  std::vector<double> object_margin(num_objects, 0.0);
+  bool objects_move = false;
+  for (size_t i = 0; i < num_objects; ++i) {
+    const SceneObject& obj = scene.objects[i];
+    if (obj.speed == 0) continue;
+    velocity[i] = {obj.speed * std::cos(obj.box[6]), obj.speed * std::sin(obj.box[6]), 0};
+    object_margin[i] = std::abs(obj.speed) * sensor.sweep_period / 2;
+    objects_move = true;
+  }
+  const Culling cull = build_culling(scene, max_shift, object_margin);
   const bool jitter = sensor.azimuth_jitter_deg > 0;
   if (jitter) out.azimuth_rad.resize(out.hits.size());
   const Ground& g = scene.ground;
@@ -124,6 +139,7 @@ CastResult cast_rays(const Scene& scene, const SensorOptions& sensor, const Swee
       } else if (motion.ego_speed != 0) {
         o.x += motion.ego_speed * firing_time(az, sensor.sweep_period);
       }
+      const double t_fire = objects_move ? firing_time(az, sensor.sweep_period) : 0.0;
       double best = t_max;
       RayHit hit;
       // Ground plane z = z0 + slope_x x, lowered/raised by the ripple along the ray.
@@ -149,12 +165,13 @@ CastResult cast_rays(const Scene& scene, const SensorOptions& sensor, const Swee
         float cos_incidence;
         // Objects behind the first surface still count as "expected" for the occlusion level.
         const double limit = p.owner >= 0 ? t_max : best;
+        const Vec3 from = p.owner >= 0 && objects_move ? o - t_fire * velocity[static_cast<size_t>(p.owner)] : o;
         if (p.density > 0) {
           const auto key = hash_key(scene.volume_seed, static_cast<std::uint64_t>(ray), static_cast<std::uint64_t>(id));
-          if (!scatter_in_volume(p, o, d, t_min, limit, key, t, cos_incidence)) return;
+          if (!scatter_in_volume(p, from, d, t_min, limit, key, t, cos_incidence)) return;
         } else {
           Vec3 n;
-          if (!intersect(p, o, d, t_min, limit, t, n)) return;
+          if (!intersect(p, from, d, t_min, limit, t, n)) return;
           cos_incidence = static_cast<float>(std::abs(dot(n, d)));
         }
         if (p.owner >= 0 && last_ray[p.owner] != ray) {

@@ -27,7 +27,8 @@ void add_static_clutter(const DomainConfig& cfg, const Street& st, const Ground&
     for (const int side : {-1, 1}) {
       const double y = side < 0 ? st.road_right - st.walk_width / 2 : st.road_left + st.walk_width / 2;
       if (cross) {
-        for (const auto& [lo, hi] : cut_interval(x, x + 10, cross->road_lo(), cross->road_hi())) {
+        const auto road = cross->x_cut(y - st.walk_width / 2, y + st.walk_width / 2, cross->road_half);
+        for (const auto& [lo, hi] : cut_interval(x, x + 10, road[0], road[1])) {
           const double top = g.height((lo + hi) / 2, y) + s.kerb_height;
           scene.primitives.push_back(make_box({(lo + hi) / 2, y, top - 0.25}, {(hi - lo) / 2, st.walk_width / 2, 0.25},
                                               0, 0.25f, -1));
@@ -59,7 +60,9 @@ void add_static_clutter(const DomainConfig& cfg, const Street& st, const Ground&
           add_facade_windows(s.clutter.window_fraction, x, len, inner, side, bottom, height, rng, scene.primitives);
         } else {
           // The block ends at the cross street's sidewalk (a corner building).
-          for (const auto& [lo, hi] : cut_interval(x, x + len, cross->block_lo(), cross->block_hi())) {
+          const auto block = cross->x_cut(std::min(inner, inner + side * depth), std::max(inner, inner + side * depth),
+                                          cross->road_half + cross->walk);
+          for (const auto& [lo, hi] : cut_interval(x, x + len, block[0], block[1])) {
             scene.primitives.push_back(make_box({(lo + hi) / 2, yc, bottom + height / 2},
                                                 {(hi - lo) / 2, depth / 2, height / 2}, 0, reflectivity, -1));
             add_facade_windows(s.clutter.window_fraction, lo, hi - lo, inner, side, bottom, height, rng,
@@ -218,8 +221,11 @@ Scene generate_scene(const DomainConfig& config, std::mt19937_64& rng) {
   if (cross) {
     add_cross_street(config.scene, st, g, *cross, reach, rng, scene, occ);
     scene.cross_street_x = cross->x0;
+    scene.cross_street_angle = cross->heading();
   }
 
+  // Per object: its class when it travels (on the roadway, not parked), else null.
+  std::vector<const ClassOptions*> travelling;
   for (const ClassOptions& c : config.classes) {
     const int count = poisson(rng, c.per_frame);
     for (int i = 0; i < count; ++i) {
@@ -233,7 +239,7 @@ Scene generate_scene(const DomainConfig& config, std::mt19937_64& rng) {
           pose = propose_pose(c.name, size, st, config.scene.extent, rng);
         }
         // No sidewalk where the cross street runs.
-        if (cross && pose.raised && pose.x > cross->block_lo() && pose.x < cross->block_hi()) continue;
+        if (cross && pose.raised && std::abs(cross->across(pose.x, pose.y)) < cross->road_half + cross->walk) continue;
         const double bottom = g.height(pose.x, pose.y) + (pose.raised ? config.scene.kerb_height : 0.0);
         const std::array<double, 7> box{pose.x, pose.y, bottom + size[2] / 2, size[0], size[1], size[2],
                                         wrap_angle(pose.heading)};
@@ -253,6 +259,7 @@ Scene generate_scene(const DomainConfig& config, std::mt19937_64& rng) {
         const int id = static_cast<int>(scene.objects.size());
         const CarShape shape = c.shapes.empty() ? CarShape::kClassic : draw_shape(c.shapes, rng);
         scene.objects.push_back({c.name, box, shape, door ? door->side : 0});
+        travelling.push_back(c.travels() && !pose.raised && !pose.parked ? &c : nullptr);
         append_object_parts(c.name, box, id, rng, scene.primitives, shape, door ? &*door : nullptr);
         break;
       }
@@ -272,6 +279,16 @@ Scene generate_scene(const DomainConfig& config, std::mt19937_64& rng) {
     g.reflectivity_lo = static_cast<float>(s.ground_reflectivity[0]);
     g.reflectivity_hi = static_cast<float>(s.ground_reflectivity[1]);
     g.seed = rng();
+  }
+  // Drawn last, from their own seed, and only when a class travels: the scenes themselves are the
+  // same with and without the objects' motion.
+  if (std::any_of(travelling.begin(), travelling.end(), [](const ClassOptions* c) { return c != nullptr; })) {
+    const std::uint64_t motion_seed = rng();
+    for (size_t i = 0; i < travelling.size(); ++i) {
+      if (travelling[i] == nullptr) continue;
+      const auto& v = travelling[i]->speed;
+      scene.objects[i].speed = v[0] + hash_uniform(hash_key(motion_seed, i, 0)) * (v[1] - v[0]);
+    }
   }
   return scene;
 }

@@ -36,6 +36,7 @@ struct SceneObject {
   std::array<double, 7> box{};  // x, y, z centre, dx, dy, dz, heading (LiDAR frame)
   CarShape shape = CarShape::kClassic;  // a car's body type
   int open_door = 0;                     // a car's open front door: +1 left, -1 right, 0 none
+  double speed = 0;                      // m/s along the heading (box[6]) during the sweep
 };
 
 struct Scene {
@@ -44,8 +45,10 @@ struct Scene {
   std::vector<Primitive> primitives; // static clutter and object parts (owner = object index)
   std::vector<SceneObject> objects;
   std::uint64_t volume_seed = 0;     // the scattering volumes' draws (volume_scatter.h)
-  // The axis of the cross street (on the straight street, before a bend), when the scene has one.
+  // The axis of the cross street (on the straight street, before a bend), when the scene has one:
+  // where it crosses y = 0, and its direction (radians from +x; pi / 2 = at right angles).
   double cross_street_x = std::nan("");
+  double cross_street_angle = std::nan("");
   double curve_radius = 0;  // the street's bend (road_curve.h); 0 = straight
 };
 

@@ -25,6 +25,8 @@
 namespace stal3d::test {
 namespace {
 
+constexpr double kPi = 3.14159265358979323846;
+
 // Share of rays along +x, from the origin, that a volume answers, with the mean depth of the hits.
 struct Answer {
   double share = 0, mean_depth = 0;
@@ -364,9 +366,11 @@ double first_static(const sim::Scene& scene, sim::Vec3 o, sim::Vec3 d, double t_
 
 }  // namespace cross_street
 
-// An intersection: the cross street's road is open beside the main street (no kerb, pole, tree,
-// hedge or facade on it), its own facades stand beside it, the main street's facades and
-// sidewalks stop at it, and a share of the cars drive on it crosswise.
+// An intersection, at right angles or at an angle: the cross street's road is open beside the main
+// street (no kerb, pole, tree, hedge or facade on it), its own facades stand beside it, the main
+// street's facades and sidewalks stop at it, and a share of the cars drive on it along its axis.
+// The checks work in the cross street's own frame: `along` its axis from where it crosses y = 0,
+// `lateral` metres across it.
 TEST(SimCrossStreet, ACrossStreetIsOpenAndLinedAndCarsDriveOnIt) {
   using cross_street::first_static;
   sim::DomainConfig c = preset("kitti_like_urban");
@@ -374,48 +378,65 @@ TEST(SimCrossStreet, ACrossStreetIsOpenAndLinedAndCarsDriveOnIt) {
   c.scene.cross_traffic_share = 0.5;
   c.scene.curve_prob = 0;  // the checks below are in the straight street's coordinates
   const sim::Street st = sim::street_of(c.scene);
-  int crossing_cars = 0, cars = 0;
-  for (std::uint64_t seed = 1; seed <= 6; ++seed) {
-    std::mt19937_64 rng(seed);
-    const sim::Scene s = sim::generate_scene(c, rng);
-    ASSERT_FALSE(std::isnan(s.cross_street_x));
-    const double x0 = s.cross_street_x, half = c.scene.lanes * c.scene.lane_width / 2;
-    const double z = c.sensor.ground_z;
-    for (const int side : {-1, 1}) {
-      // Down onto the cross road beside the main street: only ground (and objects) below.
-      for (double y = 2; y < 40; y += 1.5) {
-        const double yy = side < 0 ? st.road_right - y : st.road_left + y;
-        for (const double dx : {-half + 0.3, 0.0, half - 0.3})
-          EXPECT_LT(first_static(s, {x0 + dx, yy, z + 30}, {0, 0, -1}, 40), 0)
-              << "seed " << seed << ": something static stands on the cross road at " << x0 + dx << ", " << yy;
+  int oblique = 0;
+  for (const std::array<double, 2> angles : {std::array<double, 2>{90, 90}, std::array<double, 2>{50, 130}}) {
+    c.scene.intersection_angle_deg = angles;
+    int crossing_cars = 0, cars = 0;
+    for (std::uint64_t seed = 1; seed <= 6; ++seed) {
+      std::mt19937_64 rng(seed);
+      const sim::Scene s = sim::generate_scene(c, rng);
+      ASSERT_FALSE(std::isnan(s.cross_street_x));
+      const double x0 = s.cross_street_x, theta = s.cross_street_angle, half = c.scene.lanes * c.scene.lane_width / 2;
+      ASSERT_GE(theta, angles[0] * kPi / 180 - 1e-12);
+      ASSERT_LE(theta, angles[1] * kPi / 180 + 1e-12);
+      oblique += std::abs(theta - kPi / 2) > 0.2;
+      const sim::Vec3 u{std::cos(theta), std::sin(theta), 0}, w{std::sin(theta), -std::cos(theta), 0};
+      auto at = [&](double along, double lateral, double z) {
+        return sim::Vec3{x0 + along * u.x + lateral * w.x, along * u.y + lateral * w.y, z};
+      };
+      auto along_at_y = [&](double y, double lateral) { return (y - lateral * w.y) / u.y; };
+      const double z = c.sensor.ground_z;
+      for (const int side : {-1, 1}) {
+        // Down onto the cross road beside the main street: only ground (and objects) below.
+        for (double y = 2; y < 40; y += 1.5) {
+          const double yy = side < 0 ? st.road_right - y : st.road_left + y;
+          for (const double l : {-half + 0.3, 0.0, half - 0.3})
+            EXPECT_LT(first_static(s, at(along_at_y(yy, l), l, z + 30), {0, 0, -1}, 40), 0)
+                << "seed " << seed << ": something static stands on the cross road at lateral " << l << ", y " << yy;
+        }
+        // Along the cross street's axis, out of the main road: open for 30 m (a straight street would
+        // meet the facade within its sidewalk and setback, under 10 m).
+        const double y_edge = side < 0 ? st.road_right : st.road_left;
+        const double open = first_static(s, at(along_at_y(y_edge, 0), 0, z + 2), side * u, 30);
+        EXPECT_LT(open, 0) << "seed " << seed << " side " << side << " angle " << theta;
       }
-      // Along the cross street's axis, out of the main road: open for 30 m (a straight street would
-      // meet the facade within its sidewalk and setback, under 10 m).
-      const double y_edge = side < 0 ? st.road_right : st.road_left;
-      const double open = first_static(s, {x0, y_edge, z + 2}, {0, static_cast<double>(side), 0}, 30);
-      EXPECT_LT(open, 0) << "seed " << seed << " side " << side;
+      // Beside the cross street, 10-40 m out: its sidewalk at the road's edge, a facade (or a gap) behind.
+      int facades = 0;
+      for (double y = 10; y < 40; y += 2)
+        for (const double sx : {-1.0, 1.0}) {
+          const double t = first_static(s, at(along_at_y(st.road_left + y, 0), 0, z + 3), sx * w, 20);
+          facades += t > half + c.scene.sidewalk_width - 1e-6 && t < half + c.scene.sidewalk_width + 3 + 8;
+        }
+      EXPECT_GT(facades, 10) << "seed " << seed;
+      for (const auto& o : s.objects) {
+        if (o.cls != "Car") continue;
+        ++cars;
+        const bool on_axis = std::abs(sim::wrap_angle(o.box[6] - theta)) < 0.2 ||
+                             std::abs(sim::wrap_angle(o.box[6] - theta + kPi)) < 0.2;
+        if (on_axis) {
+          ++crossing_cars;
+          const double lateral = (o.box[0] - x0) * w.x + o.box[1] * w.y;
+          EXPECT_LT(std::abs(lateral), half) << "a car along the cross street off its road";
+          // Driving on the right: up the axis on its +lateral side.
+          EXPECT_EQ(lateral > 0, std::abs(sim::wrap_angle(o.box[6] - theta)) < 0.2);
+          EXPECT_TRUE(o.box[1] > st.road_left || o.box[1] < st.road_right);
+        }
+      }
     }
-    // Beside the cross street, 20 m out: its sidewalk at road's edge, a facade (or a gap) behind.
-    int facades = 0;
-    for (double y = 10; y < 40; y += 2)
-      for (const double sx : {-1.0, 1.0}) {
-        const double t = first_static(s, {x0, st.road_left + y, z + 3}, {sx, 0, 0}, 20);
-        facades += t > half + c.scene.sidewalk_width - 1e-6 && t < half + c.scene.sidewalk_width + 3 + 8;
-      }
-    EXPECT_GT(facades, 10) << "seed " << seed;
-    for (const auto& o : s.objects) {
-      if (o.cls != "Car") continue;
-      ++cars;
-      const bool crosswise = std::abs(std::abs(o.box[6]) - 3.14159265358979 / 2) < 0.2;
-      if (crosswise) {
-        ++crossing_cars;
-        EXPECT_LT(std::abs(o.box[0] - x0), half) << "a crosswise car off the cross street";
-        EXPECT_TRUE(o.box[1] > st.road_left || o.box[1] < st.road_right);
-      }
-    }
+    ASSERT_GT(cars, 30);
+    EXPECT_GT(crossing_cars, cars / 5);
   }
-  ASSERT_GT(cars, 30);
-  EXPECT_GT(crossing_cars, cars / 5);
+  EXPECT_GE(oblique, 3);  // most of the six drawn angles are well off a right angle
   // No intersection unless a preset asks: the scene stays the straight street.
   std::mt19937_64 rng(1);
   EXPECT_TRUE(std::isnan(sim::generate_scene(preset("kitti_like"), rng).cross_street_x));

@@ -51,6 +51,11 @@ TEST(SimConfig, Errors) {
                             "scene.lane_widht: unknown key");
   STAL3D_EXPECT_THROWS_WITH(sim::parse_domain_config(with(", \"label_range\": \"far\""), "t.json"),
                             "label_range: expected a number");
+  STAL3D_EXPECT_THROWS_WITH(sim::parse_domain_config(with(", \"scene\": {\"intersection_angle_deg\": [20, 90]}"), "t.json"),
+                            "t.json: scene.intersection_angle_deg: expected [min, max] in degrees with 30 <= min <= max <= 150");
+  EXPECT_EQ(sim::parse_domain_config(with(", \"scene\": {\"intersection_angle_deg\": [60, 120]}"), "t.json")
+                .scene.intersection_angle_deg[1],
+            120);
   STAL3D_EXPECT_THROWS_WITH(sim::parse_domain_config(with(", \"rain\": {\"noise_k\": -1}"), "t.json"),
                             "t.json: rain.noise_k: expected a number in [0, 1], got -1");
   STAL3D_EXPECT_THROWS_WITH(sim::parse_domain_config("{\"name\": \"t\"", "t.json"), "t.json: invalid JSON");
@@ -93,13 +98,26 @@ TEST(SimConfig, CarBodyTypes) {
   ped_door.replace(ped_door.find("\"shapes\": {\"van\": 1}"), 20, "\"open_door_prob\": 0.1");
   STAL3D_EXPECT_THROWS_WITH(sim::parse_domain_config(ped_door, "t.json"),
                             "classes.Pedestrian.open_door_prob: open doors are for Car only");
+  const auto speed = sim::parse_domain_config(car_with(", \"speed\": [2, 14]"), "t.json").classes[0].speed;
+  EXPECT_EQ(speed[0], 2);
+  EXPECT_EQ(speed[1], 14);
+  EXPECT_FALSE(sim::parse_domain_config(with(""), "t.json").classes[0].travels());
+  STAL3D_EXPECT_THROWS_WITH(sim::parse_domain_config(car_with(", \"speed\": [14, 2]"), "t.json"),
+                            "classes.Car.speed: expected [min, max] in m/s with 0 <= min <= max <= 60");
   const sim::DomainConfig urban = preset("kitti_like_urban");
+  for (const auto& cls : urban.classes) {
+    EXPECT_TRUE(cls.travels()) << cls.name;
+    EXPECT_GT(cls.per_frame, 0) << cls.name << ": _base_ keeps the class's other keys beside its speed";
+  }
   for (const auto& cls : urban.classes)
     if (cls.name == "Car") {
       EXPECT_GE(cls.shapes.size(), 4u);
       EXPECT_GT(cls.length.mean, 3) << "_base_ keeps the size statistics";
     }
-  for (const auto& cls : preset("kitti_like").classes) EXPECT_TRUE(cls.shapes.empty()) << cls.name;
+  for (const auto& cls : preset("kitti_like").classes) {
+    EXPECT_TRUE(cls.shapes.empty()) << cls.name;
+    EXPECT_FALSE(cls.travels()) << cls.name;
+  }
 }
 
 }  // namespace stal3d::test

@@ -288,6 +288,44 @@ TEST(SimCarDoors, AnOpenDoorSticksOutOfItsSideOnly) {
   }
 }
 
+// Speeds go to the objects on the roadway that are not parked, inside the class's range, and
+// change nothing else in the scene: the same boxes and parts as without them.
+TEST(SimObjectMotion, OnlyObjectsOnTheRoadwayTravelAndTheSceneStaysAsItWas) {
+  sim::DomainConfig plain = preset("kitti_like");
+  // Every parked car opens a door: a car with a door is a parked one.
+  for (auto& cls : plain.classes)
+    if (cls.name == "Car") cls.open_door_prob = 1;
+  sim::DomainConfig moving = plain;
+  for (auto& cls : moving.classes)
+    if (cls.name == "Car") cls.speed = {3, 12};
+  int travelling = 0, parked = 0;
+  for (std::uint64_t seed = 0; seed < 30; ++seed) {
+    std::mt19937_64 r1(seed), r2(seed);
+    const sim::Scene a = sim::generate_scene(plain, r1), b = sim::generate_scene(moving, r2);
+    ASSERT_EQ(a.objects.size(), b.objects.size());
+    ASSERT_EQ(a.primitives.size(), b.primitives.size());
+    for (size_t k = 0; k < a.objects.size(); ++k) {
+      EXPECT_EQ(a.objects[k].box, b.objects[k].box) << "seed " << seed << " object " << k;
+      EXPECT_EQ(a.objects[k].speed, 0);
+      const auto& o = b.objects[k];
+      if (o.cls != "Car") {
+        EXPECT_EQ(o.speed, 0) << "only the class with a speed range travels";
+        continue;
+      }
+      if (o.open_door != 0) {
+        ++parked;
+        EXPECT_EQ(o.speed, 0) << "seed " << seed << ": a parked car travels";
+      } else {
+        ++travelling;
+        EXPECT_GE(o.speed, 3) << "seed " << seed << ": a car in a lane stands";
+        EXPECT_LE(o.speed, 12);
+      }
+    }
+  }
+  EXPECT_GT(travelling, 30);
+  EXPECT_GT(parked, 15);  // the 40 % at a kerb
+}
+
 TEST(SimCarDoors, OnlyParkedCarsOpenTheirDoorsAndTheDoorsHaveRoom) {
   sim::DomainConfig c = preset("kitti_like");
   for (auto& cls : c.classes)

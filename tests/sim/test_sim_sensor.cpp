@@ -182,6 +182,59 @@ TEST(SimSweep, ATurningSensorRotatesItsPointsByTheirFiringTimes) {
   EXPECT_GT(compared, 10000);
 }
 
+// Travelling objects: a firing at time t meets an object moved by speed x t from its labelled
+// place. A car beside the sensor (firings about a quarter period before the forward-facing moment)
+// shows up a quarter period's travel behind its box. One straight ahead, crossing against the
+// head's clockwise turn, is where its box is but shorter: the beams cross it at the head's speed
+// there plus its own. One behind the sensor is cut at the seam where the sweep starts and ends,
+// its two halves a whole period apart in time: crossing towards +y they overlap by a period's
+// travel, towards -y they part by as much.
+TEST(SimSweep, TravellingObjectsAreSeenWhereTheyAreAtEachFiring) {
+  sim::DomainConfig c = preset("kitti_like");
+  c.sensor.dropout = 0;
+  c.sensor.range_noise = 0;
+  const double period = c.sensor.sweep_period, speed = 10, z = -1.73 + 0.8;
+  auto car_points = [&](double x, double y, double heading, double v) {
+    sim::Scene scene = sim::empty_scene(c, true);
+    scene.objects.push_back({"Car", {x, y, z, 4.0, 1.8, 1.5, heading}});
+    scene.objects.back().speed = v;
+    scene.primitives.push_back(sim::make_box({x, y, z}, {2.0, 0.9, 0.75}, heading, 0.5f, 0));
+    const sim::CastResult cast = sim::cast_rays(scene, c.sensor, {});
+    std::vector<sim::Vec3> pts;
+    for (int b = 0; b < cast.beams; ++b)
+      for (int a = 0; a < cast.azimuth_steps; ++a) {
+        const sim::RayHit& h = cast.hits[static_cast<size_t>(b) * cast.azimuth_steps + a];
+        if (h.owner == 0) pts.push_back(scene.sensor + static_cast<double>(h.range) * cast.direction(b, a));
+      }
+    EXPECT_GT(pts.size(), 100u);
+    return pts;
+  };
+  auto mean_x = [](const std::vector<sim::Vec3>& p) {
+    double s = 0;
+    for (const auto& q : p) s += q.x;
+    return s / static_cast<double>(p.size());
+  };
+  auto extent_y = [](const std::vector<sim::Vec3>& p) {
+    double lo = 1e9, hi = -1e9;
+    for (const auto& q : p) lo = std::min(lo, q.y), hi = std::max(hi, q.y);
+    return hi - lo;
+  };
+  // Beside (left, azimuth 90 deg: firings at -period / 4), driving along +x.
+  const double side_shift = mean_x(car_points(0, 10, 0, speed)) - mean_x(car_points(0, 10, 0, 0));
+  EXPECT_NEAR(side_shift, -speed * period / 4, 0.03 * speed * period);
+  // Straight ahead, crossing along +y: the firings that see it are within 1.5 % of a period.
+  EXPECT_NEAR(mean_x(car_points(12, 0, kPi / 2, speed)), mean_x(car_points(12, 0, kPi / 2, 0)), 1e-3);
+  const double ahead = extent_y(car_points(12, 0, kPi / 2, 0)), head_speed = 2 * kPi / period * 12;
+  EXPECT_NEAR(extent_y(car_points(12, 0, kPi / 2, speed)), ahead * head_speed / (head_speed + speed), 0.03);
+  // Behind: the half at +y is seen half a period early, the other half half a period late.
+  const double behind = extent_y(car_points(-12, 0, kPi / 2, 0));
+  // (There the beams cross towards +y: with a car that travels that way each half is longer.)
+  EXPECT_NEAR(extent_y(car_points(-12, 0, kPi / 2, speed)),
+              behind * head_speed / (head_speed - speed) - speed * period, 0.06 * speed * period);
+  EXPECT_NEAR(extent_y(car_points(-12, 0, -kPi / 2, speed)),
+              behind * head_speed / (head_speed + speed) + speed * period, 0.06 * speed * period);
+}
+
 // Azimuth errors: the firings' azimuths scatter around the grid with the configured spread, and
 // every point lies where the ray it reports was cast (the ground plane, for a flat scene).
 TEST(SimSweep, AzimuthJitterHasItsSpreadAndPointsFollowTheirRays) {
