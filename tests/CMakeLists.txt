@@ -31,6 +31,7 @@ stal3d_add_test_suite(stal3d_tests
   ops/test_points_in_boxes.cpp
   ops/test_batch_norm_relu.cpp
   ops/test_point_ops.cpp
+  ops/test_thread_count_independence.cpp
   data/test_kitti_io.cpp
   sparse/test_sparse_conv.cpp
   sparse/test_sparse_conv_bf16.cpp
