@@ -7,6 +7,8 @@
 #     160 labelled frames), run on the real frames and scored there: KITTI AP (BEV / 3-D at the
 #     strict and loose overlaps) and, since three frames give no stable AP, the Car ground truth it
 #     finds and its false positives per frame at the operating score, within the lite model's 51.2 m.
+#     Beside them the ceiling: the labels themselves scored as detections (a perfect detector; with
+#     few labelled cars the devkit's sampled precision keeps even its AP far below 100).
 #  3. BEV pictures of a real frame with each model's detections and of a simulated frame.
 #  4. The sim -> real task (configs/experiments/tasks/waymo_to_real_kitti.json): STAL3D from the
 #     model zoo's lite ROS weights (models/lite/source_ros.pt, simulated waymo_like) with the real
@@ -212,6 +214,17 @@ fi
 score_on_real zoo_source_ros models/lite/source_ros.pt
 score_on_real sim_to_real_stal3d "$run/ckpt/adapt_final.pt"
 
+# The ceiling: the labels themselves as detections (score 1). The devkit samples its precision at
+# the recall of each detection's score, so with few labelled cars even a perfect detector's AP is
+# far below 100 (one moderate car: R40 0, R11 100 / 11).
+echo "== the labels as detections: the AP a perfect detector gets on these frames"
+rm -rf "$out/real_pred_labels" && mkdir -p "$out/real_pred_labels"
+for f in "$real"/training/label_2/*.txt; do
+  awk '$1 != "DontCare" { print $0, 1.0 }' "$f" > "$out/real_pred_labels/$(basename "$f")"
+done
+"$bin" eval --gt "$real" --frames "$out/real_ids.txt" --pred "$out/real_pred_labels" --classes Car \
+  --counts-at 0.3 "$score" 0.7 --counts-max-distance 51.2 --json "$out/real_eval_labels.json" > "$out/real_eval_labels.txt"
+
 /usr/bin/python3 - "$out" "$score" "$frames" <<'PY'
 import json, os, sys, datetime
 sys.path.insert(0, "scripts/lib")
@@ -222,7 +235,8 @@ stats = {k: json.load(open(f"{out}/stats_{k}.json")) for k in names}
 models = {"kitti_like": "simulated kitti_like (160 labelled frames)",
           "kitti_like_urban": "simulated kitti_like_urban (160 labelled frames)",
           "zoo_source_ros": "model zoo source_ros (simulated waymo_like, ROS)",
-          "sim_to_real_stal3d": "the same + STAL3D on the real frames as target (sim -> real task)"}
+          "sim_to_real_stal3d": "the same + STAL3D on the real frames as target (sim -> real task)",
+          "labels": "the labels themselves (a perfect detector: the ceiling on these frames)"}
 evals = {k: json.load(open(f"{out}/real_eval_{k}.json")) for k in models}
 L = ["# The simulator judged on real LiDAR (issue 24)", "",
      f"Written by `scripts/sim_realism.sh` on {datetime.date.today()}: {frames} simulated frames per domain (seed 2), "
