@@ -88,6 +88,9 @@ struct ClutterOptions {
   double signs_per_100m = 0;    // a pole with a retro-reflective plate facing the road
   double parked_bicycles_per_100m = 0;  // unlabelled (KITTI labels riders, not parked bicycles)
   double window_fraction = 0;   // share of facade bays with a dark glass pane
+  // Terrain behind the sidewalks: grass verges and embankments, low wide mounds rising from the
+  // ground between the sidewalk and the facades (and in the gaps between them).
+  double verges_per_100m = 0;
   bool any() const;
 };
 

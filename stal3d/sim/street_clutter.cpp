@@ -140,6 +140,28 @@ void add_facade_windows(double window_fraction, double x0, double length, double
   }
 }
 
+namespace {
+
+// Grass verges and embankments: the cap of a buried ellipsoid, 0.3-1.5 m high, 4-16 m long and
+// 2-7 m wide at the ground, rising from just behind the sidewalk. Terrain, not furniture: nothing
+// is kept off it, and a facade may stand in it.
+void verges(const SceneOptions& s, const Street& st, const Ground& g, std::mt19937_64& rng, Scene& scene, int count) {
+  // The cap of an ellipsoid whose centre lies `c - h` below the ground is h high and its footprint
+  // is sqrt(1 - ((c - h) / c)^2) of the ellipsoid's: with c = 2 h, 0.866.
+  constexpr double kFootprint = 0.8660254037844386;
+  for (int i = 0; i < count; ++i) {
+    const double h = uniform(rng, 0.3, 1.5), len = uniform(rng, 4, 16), width = uniform(rng, 2, 7);
+    const double a = len / 2 / kFootprint, b = width / 2 / kFootprint, c = 2 * h;
+    const int side = random_side(rng);
+    const double x = uniform(rng, -s.extent, s.extent);
+    const double y = st.behind_kerb(side, st.walk_width + width / 2 + 0.05);
+    const double ground = g.height(x, y);
+    scene.primitives.push_back(make_ellipsoid({x, y, ground + h - c}, {a, b, c}, 0, kFoliage, -1));
+  }
+}
+
+}  // namespace
+
 void add_street_clutter(const SceneOptions& s, const Street& st, const Ground& g, std::mt19937_64& rng,
                         Scene& scene, Occupancy& occ) {
   const ClutterOptions& c = s.clutter;
@@ -150,6 +172,7 @@ void add_street_clutter(const SceneOptions& s, const Street& st, const Ground& g
   bins(s, st, g, rng, scene, occ, poisson(rng, c.bins_per_100m * per));
   signs(s, st, g, rng, scene, occ, poisson(rng, c.signs_per_100m * per));
   parked_bicycles(s, st, g, rng, scene, occ, poisson(rng, c.parked_bicycles_per_100m * per));
+  verges(s, st, g, rng, scene, poisson(rng, c.verges_per_100m * per));
 }
 
 }  // namespace stal3d::sim

@@ -231,6 +231,48 @@ TEST(SimClutter, AnUrbanSceneHasItsClutterAndObjectsStayClearOfIt) {
   EXPECT_GT(glass, 10 * scenes);
 }
 
+// Verges: grass mounds 0.3-1.5 m high behind the sidewalks. Seen from above, each rises from the
+// ground to its top within that range, nothing of it stands over the sidewalk or the road, and
+// the draws only happen when a preset asks (PresetsWithoutClutterKeepTheirScenes).
+TEST(SimClutter, VergesRiseBehindTheSidewalks) {
+  sim::DomainConfig c = preset("kitti_like");
+  c.scene.clutter.verges_per_100m = 8;
+  const sim::Street st = sim::street_of(c.scene);
+  int verges = 0;
+  for (std::uint64_t seed = 0; seed < 4; ++seed) {
+    std::mt19937_64 rng(seed);
+    const sim::Scene scene = sim::generate_scene(c, rng);
+    const sim::Ground& g = scene.ground;
+    for (const sim::Primitive& p : scene.primitives) {
+      // A verge: a solid grass ellipsoid whose centre lies below the ground (crowns sit above it).
+      if (p.shape != sim::Shape::Ellipsoid || p.owner >= 0 || p.density > 0 ||
+          p.centre.z >= g.height(p.centre.x, p.centre.y))
+        continue;
+      ++verges;
+      EXPECT_FLOAT_EQ(p.reflectivity, sim::kFoliageReflectivity);
+      auto top_above_ground = [&](double x, double y) {
+        double t;
+        sim::Vec3 n;
+        const sim::Vec3 from{x, y, g.height(x, y) + 10};
+        return sim::intersect(p, from, {0, 0, -1}, 1e-6, 20, t, n) ? 10 - t : -1.0;
+      };
+      const double top = top_above_ground(p.centre.x, p.centre.y);
+      EXPECT_GE(top, 0.3 - 1e-6);
+      EXPECT_LE(top, 1.5 + 0.02);  // the ground's slope under the cap
+      const int side = p.centre.y > 0 ? 1 : -1;
+      const double walk_edge = st.behind_kerb(side, st.walk_width);
+      EXPECT_GT(side * (p.centre.y - walk_edge), 0) << "a verge's centre on the street";
+      for (double dx = -p.half.x; dx <= p.half.x; dx += 0.25) {
+        const double x = p.centre.x + dx;
+        for (const double y : {walk_edge - side * 0.01, st.behind_kerb(side, 0.5 * st.walk_width), 0.0})
+          EXPECT_LT(top_above_ground(x, y), 0.0) << "seed " << seed << ": a verge over the sidewalk or road at "
+                                                 << x << ", " << y;
+      }
+    }
+  }
+  EXPECT_GE(verges, 20);  // 8 per 100 m over 180 m, four scenes
+}
+
 TEST(SimClutter, GroundMaterialsArePatchesInTheirRange) {
   sim::Ground g;
   EXPECT_EQ(g.reflectivity_at(3.2, -1.0, 0.15f), 0.15f) << "no patches: the asphalt everywhere";
@@ -346,6 +388,9 @@ TEST(SimClutter, BadClutterAndRayDropValuesAreNamed) {
   STAL3D_EXPECT_THROWS_WITH(
       sim::parse_domain_config(head + R"(}, "scene": {"clutter": {"hedge_per_100m": 3}})" + classes, "d.json"),
       "d.json: scene.clutter.hedge_per_100m: unknown key");
+  STAL3D_EXPECT_THROWS_WITH(
+      sim::parse_domain_config(head + R"(}, "scene": {"clutter": {"verges_per_100m": -1}})" + classes, "d.json"),
+      "d.json: scene.clutter.verges_per_100m: expected a number in [0, 100], got -1");
 }
 
 
