@@ -17,7 +17,8 @@
 #     (three frames cannot be split; the config says what that means).
 #  5. (also alone, with --sensors-only, in a minute) The other real sensors of ../shared/data/real
 #     (nuScenes HDL-32E, SUSTechPOINTS 40-beam, Argoverse 2 two VLP-32C, one frame each) beside the
-#     simulated presets of such sensors (nuscenes_like, nuscenes_like_urban, lyft_like), and the
+#     simulated presets of such sensors (nuscenes_like, nuscenes_like_urban, lyft_like,
+#     sustech_like_urban), and the
 #     real KITTI frames beam by beam (rings from the point order) beside kitti_like and
 #     kitti_like_urban, with the beam-dropout fits, into results/sim_realism_sensors.md.
 # Resumable: simulated frames and finished trainings are kept (output/realism, data/realism).
@@ -71,7 +72,7 @@ other_sensors() {
   "$bin" dataset-stats --name "real Argoverse 2" --features 4 --intensity-scale 0.00392156862745098 --sensor-origin 1.35,0,1.64 \
     --points "$av2"/velodyne/*.bin --lidar-labels "$av2"/label_ego/*.txt \
     --json "$out/stats_real_av2.json" > "$out/stats_real_av2.txt"
-  for k in nuscenes_like nuscenes_like_urban lyft_like; do
+  for k in nuscenes_like nuscenes_like_urban lyft_like sustech_like_urban; do
     echo "== $k: simulating $frames frames into $data/$k (frames already there are kept)"
     "$bin" --threads "$threads" simulate --domain "configs/domains/$k.json" --frames "$frames" --seed 2 \
       --out "$data/$k" --no-progress
@@ -93,6 +94,10 @@ other_sensors() {
     "$bin" beam-dropout "$out/stats_real_nuscenes.json" "$out/stats_$k.json" \
       --json "$out/beam_fit_$k.json" > "$out/beam_fit_$k.txt"
   done
+  for k in lyft_like sustech_like_urban; do
+    "$bin" beam-dropout "$out/stats_real_sustech.json" "$out/stats_$k.json" \
+      --json "$out/beam_fit_$k.json" > "$out/beam_fit_$k.txt"
+  done
   for k in "${domains[@]}"; do
     "$bin" beam-dropout "$out/stats_real_kitti_rings.json" "$out/stats_${k}_beams.json" \
       --json "$out/beam_fit_$k.json" > "$out/beam_fit_$k.txt"
@@ -105,6 +110,7 @@ out, frames = sys.argv[1], int(sys.argv[2])
 names = {"real_nuscenes": "real nuScenes (HDL-32E, 1 frame)", "nuscenes_like": "simulated nuscenes_like",
          "nuscenes_like_urban": "simulated nuscenes_like_urban",
          "real_sustech": "real SUSTechPOINTS (40 beams, 1 frame)", "lyft_like": "simulated lyft_like (40 beams)",
+         "sustech_like_urban": "simulated sustech_like_urban (40 beams)",
          "real_av2": "real Argoverse 2 (2 x VLP-32C, 1 frame)"}
 stats = {k: json.load(open(f"{out}/stats_{k}.json")) for k in names}
 L = ["# The other real sensors beside their simulated presets (issue 24)", "",
@@ -119,10 +125,11 @@ L += ["", "## Returns per firing, beam by beam", "",
       "returns assigned to the nearest configured beam. Beams that look up miss into the sky; beams that look at "
       "the ground return unless the sensor loses them.", ""]
 L += beams_table(names, stats)
-def fit_table(real, keys):
+def fit_table(real, keys, note=None):
     fits = {k: json.load(open(f"{out}/beam_fit_{k}.json")) for k in keys}
+    note = note or f"{keys[-1]} carries the fitted curve, so its column is the residual"
     rows = ["", f"Beam dropout left to fit against the {real} (`stal3d beam-dropout`, beams at or below -3 deg; "
-            f"{keys[-1]} carries the fitted curve, so its column is the residual):", "",
+            f"{note}):", "",
             "| beam | real elevation | " + " | ".join(fits) + " |", "|---|---|" + "---|" * len(fits)]
     for b, e in enumerate(fits[keys[-1]]["real_elevation_deg"]):
         cells = [f"{f['beam_dropout'][b][1]:.3f}" if f["measured"][b] else "-" for f in fits.values()]
@@ -130,6 +137,10 @@ def fit_table(real, keys):
     return rows, fits
 rows, fits = fit_table("real nuScenes frame", ("nuscenes_like", "nuscenes_like_urban"))
 L += rows
+rows, sustech_fits = fit_table("real SUSTechPOINTS frame", ("lyft_like", "sustech_like_urban"),
+                               "sustech_like_urban has the measured beam table and no curve: the fit is at most 0.06, on one beam")
+L += rows
+fits.update(sustech_fits)
 kitti_names = {"real_kitti_rings": "real KITTI (HDL-64E, 3 frames; rings from the point order)",
                "kitti_like_beams": "simulated kitti_like", "kitti_like_urban_beams": "simulated kitti_like_urban"}
 kitti = {k: json.load(open(f"{out}/stats_{k}.json")) for k in kitti_names}

@@ -11,6 +11,7 @@
 #include "sim_support.h"
 #include "stal3d/io/point_cloud_io.h"
 #include "stal3d/sim/beam_stats.h"
+#include "stal3d/sim/dataset_stats.h"
 #include "stal3d/sim/simulator.h"
 #include "support.h"
 
@@ -225,6 +226,34 @@ TEST(SimBeamStats, RealKittiFilesHoldSixtyFourRingsInElevationOrder) {
     EXPECT_LE(best, 1.01) << id;
     EXPECT_GE(best, 0.95) << id;
   }
+}
+
+// The preset whose beam table was measured on a real frame looks where that frame's rings look:
+// each configured beam within 0.15 deg of the real ring of the same rank (SUSTechPOINTS' 40-beam
+// frame). The other calibrated presets take their datasheets' tables: nuscenes_like_urban's low
+// rings differ from the means measured on the nuScenes frame by up to 0.5 deg, kitti_like_urban's by
+// about 1 deg (results/sim_realism_sensors.md says why).
+TEST(SimBeamStats, TheSustechPresetLooksWhereTheRealSensorLooks) {
+  STAL3D_REQUIRE_REAL_DATA("sustechpoints_example");
+  sim::LidarFrameLayout layout;
+  layout.features = 5;
+  sim::BeamSource rings;
+  rings.ring_column = 4;
+  const sim::DatasetStats real = sim::compute_frame_stats(
+      "sustech",
+      {{real_data("sustechpoints_example/derived/velodyne/000965.bin"),
+        real_data("sustechpoints_example/derived/label_lidar/000965.txt")}},
+      layout, rings);
+  const auto measured = real.beams.by_elevation();
+  const std::vector<double> configured = preset("sustech_like_urban").sensor.elevations_deg();
+  ASSERT_EQ(measured.size(), configured.size());
+  for (size_t k = 0; k < configured.size(); ++k)
+    EXPECT_NEAR(configured[k], measured[k].elevation_deg, 0.15) << "beam " << k;
+  // lyft_like's assumed even table is not this sensor's: it misses by degrees.
+  const std::vector<double> assumed = preset("lyft_like").sensor.elevations_deg();
+  double worst = 0;
+  for (size_t k = 0; k < assumed.size(); ++k) worst = std::max(worst, std::abs(assumed[k] - measured[k].elevation_deg));
+  EXPECT_GT(worst, 2.0);
 }
 
 }  // namespace

@@ -8,14 +8,15 @@ namespace stal3d::test {
 
 TEST(SimConfig, PresetsLoad) {
   for (const char* name : {"kitti_like", "waymo_like", "nuscenes_like", "lyft_like", "kitti_like_urban",
-                           "nuscenes_like_urban"}) {
+                           "nuscenes_like_urban", "sustech_like_urban"}) {
     const sim::DomainConfig c = preset(name);
     EXPECT_EQ(c.name, name);
     EXPECT_EQ(c.classes.size(), 3u) << name;
   }
   // The urban variants add the clutter; kitti_like_urban keeps its base's beams, nuscenes_like_urban
   // takes the HDL-32E's measured ones (32 beams still).
-  for (const auto& [urban, base] : {std::pair{"kitti_like_urban", "kitti_like"}, std::pair{"nuscenes_like_urban", "nuscenes_like"}}) {
+  for (const auto& [urban, base] : {std::pair{"kitti_like_urban", "kitti_like"}, std::pair{"nuscenes_like_urban", "nuscenes_like"},
+                                    std::pair{"sustech_like_urban", "lyft_like"}}) {
     EXPECT_EQ(preset(urban).sensor.elevations_deg().size(), preset(base).sensor.elevations_deg().size()) << urban;
     EXPECT_TRUE(preset(urban).scene.clutter.any()) << urban;
     EXPECT_FALSE(preset(base).scene.clutter.any()) << base;
