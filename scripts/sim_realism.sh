@@ -205,6 +205,17 @@ for d in "${domains[@]}"; do
     --calib "$data/$d/training/calib/000000.txt" --range 0,60,-30,30 --out "results/sim_realism_sim_$d.png" > /dev/null
 done
 
+# A picture of the urban street's newer geometry: a cross street at 60 degrees (one frame of
+# kitti_like_urban with an intersection forced; its moving cars are cast where each firing meets them).
+cat > "$out/oblique_crossing.json" <<'JSON'
+{"_base_": "../../configs/domains/kitti_like_urban.json",
+ "scene": {"intersection_prob": 1.0, "intersection_angle_deg": [60, 60], "curve_prob": 0.0}}
+JSON
+rm -rf "$data/oblique_crossing"
+"$bin" --threads "$threads" simulate --domain "$out/oblique_crossing.json" --frames 1 --seed 4 --out "$data/oblique_crossing" --no-progress > /dev/null
+"$bin" viz --points "$data/oblique_crossing/training/velodyne/000000.bin" --labels "$data/oblique_crossing/training/label_2/000000.txt" \
+  --calib "$data/oblique_crossing/training/calib/000000.txt" --range -40,40,-40,40 --out results/sim_realism_oblique_crossing.png > /dev/null
+
 echo "== the sim -> real task: STAL3D from models/lite/source_ros.pt with the real frames as the target"
 target=data/real_kitti
 mkdir -p "$target/ImageSets"
@@ -270,7 +281,8 @@ for k, e in evals.items():
     fp = " / ".join(f"{c['false_positives_per_frame']:.1f}" for c in counts)
     L.append(f"| {models[k]} | {ap('')} | {ap('_loose')} | {found} | {fp} |")
 L += ["", "Pictures: `results/sim_realism_real_000002_<domain>.png` (real frame 000002, labels green, the model's detections red), "
-      "`results/sim_realism_sim_<domain>.png` (a simulated frame of the domain with its labels).", ""]
+      "`results/sim_realism_sim_<domain>.png` (a simulated frame of the domain with its labels), "
+      "`results/sim_realism_oblique_crossing.png` (kitti_like_urban with a cross street at 60 degrees, 80 x 80 m).", ""]
 # The written reading (results/sim_realism_reading.md) follows the tables.
 if os.path.exists("results/sim_realism_reading.md"):
     L += [open("results/sim_realism_reading.md").read().rstrip(), ""]
