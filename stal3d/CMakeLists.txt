@@ -70,6 +70,7 @@ stal3d_add_layer(stal3d_eval EXPORT_NAME eval
     eval/closed_gap.cpp
     eval/box_errors.cpp
     eval/detection_counts.cpp
+    eval/ap_ceiling.cpp
   PUBLIC stal3d_data)
 
 # The LiDAR simulator.

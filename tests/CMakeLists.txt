@@ -58,6 +58,7 @@ stal3d_add_test_suite(stal3d_eval_tests
   eval/test_kitti_eval_real.cpp
   eval/test_eval_io_export.cpp
   eval/test_detection_counts.cpp
+  eval/test_ap_ceiling.cpp
   report/test_paper_tables.cpp)
 
 # The LiDAR domain simulator.
@@ -151,6 +152,17 @@ add_test(NAME cli.eval_kitti_sample
                  --json "${CMAKE_CURRENT_BINARY_DIR}/cli_eval_sample.json")
 set_tests_properties(cli.eval_kitti_sample PROPERTIES PASS_REGULAR_EXPRESSION
   "Car AP_R40@0.70, 0.70, 0.70:\nbbox AP:94\\.5082, 89\\.6264, 87\\.6322\nbev  AP:[0-9.]+, [0-9.]+, [0-9.]+\n3d   AP:80\\.0643, 73\\.9723, 68\\.8555")
+# Two of those frames hold one valid moderate Car: even the labels themselves would score R40 0
+# there, and eval says so (a 100-frame set prints no ceiling: the sample's above holds enough cars).
+file(MAKE_DIRECTORY "${CMAKE_CURRENT_BINARY_DIR}/cli_eval_two")
+add_test(NAME cli.eval_ceiling_setup COMMAND ${CMAKE_COMMAND} -E copy "${_eval_sample}/det/data/000001.txt"
+         "${_eval_sample}/det/data/000002.txt" "${CMAKE_CURRENT_BINARY_DIR}/cli_eval_two/")
+set_tests_properties(cli.eval_ceiling_setup PROPERTIES FIXTURES_SETUP cli_eval_two)
+add_test(NAME cli.eval_ceiling COMMAND stal3d_cli --threads 1 eval --gt "${_eval_sample}/gt"
+         --frames "${CMAKE_CURRENT_SOURCE_DIR}/eval/two_frame_ids.txt" --pred "${CMAKE_CURRENT_BINARY_DIR}/cli_eval_two" --classes Car)
+set_tests_properties(cli.eval_ceiling PROPERTIES FIXTURES_REQUIRED cli_eval_two PASS_REGULAR_EXPRESSION
+  "Car: AP ceiling on this ground truth \\(its labels as detections\\): moderate R40 BEV 0\\.00 / 3D 0\\.00, R11 BEV 9\\.09, from 1 valid moderate object")
+set_tests_properties(cli.eval_kitti_sample PROPERTIES FAIL_REGULAR_EXPRESSION "AP ceiling")
 add_test(NAME cli.eval_unknown_frame COMMAND stal3d_cli eval --gt "${_eval_sample}/gt"
          --frames "${CMAKE_CURRENT_SOURCE_DIR}/eval/two_frame_ids.txt" --pred "${_eval_sample}/det/data")
 set_tests_properties(cli.eval_unknown_frame PROPERTIES PASS_REGULAR_EXPRESSION "not in the ground truth")

@@ -13,6 +13,7 @@
 #include "stal3d/cli/commands.h"
 #include "stal3d/cli/precision_option.h"
 #include "stal3d/common/atomic_file.h"
+#include "stal3d/eval/ap_ceiling.h"
 #include "stal3d/eval/detection_counts.h"
 #include "stal3d/eval/eval_io.h"
 #include "stal3d/eval/eval_table.h"
@@ -89,6 +90,24 @@ void run_eval(const EvalCommandOptions& o) {
   for (const auto& [id, d] : pred) num_det += d.size();
   std::cout << fmt::format("evaluated {} frames, {} detections in {:.2f} s\n", gt.size(), num_det,
                            seconds);
+  // On a small test set even a perfect detector's AP is far below 100: say what the ceiling is.
+  nlohmann::json ceiling = nlohmann::json::object();
+  if (eval::ceiling_may_fall_short(result)) {
+    const eval::EvalResult best = eval::ap_ceiling(gt, options);
+    for (const std::string& cls : options.classes) {
+      for (const int set : {eval::kStrict, eval::kLoose}) {
+        const eval::ClassResult& c = best.get(cls, set);
+        const double bev = c.ap_r40[eval::kMetricBev][1], box3d = c.ap_r40[eval::kMetric3d][1];
+        ceiling[cls][set == eval::kStrict ? "strict" : "loose"] = {
+            {"moderate_r40_bev", bev}, {"moderate_r40_3d", box3d}, {"moderate_r11_bev", c.ap_r11[eval::kMetricBev][1]},
+            {"num_gt_moderate", c.num_gt[1]}};
+        if (set == eval::kStrict && bev < 100)
+          std::cout << fmt::format("{}: AP ceiling on this ground truth (its labels as detections): moderate R40 BEV "
+                                   "{:.2f} / 3D {:.2f}, R11 BEV {:.2f}, from {} valid moderate object(s)\n",
+                                   cls, bev, box3d, c.ap_r11[eval::kMetricBev][1], c.num_gt[1]);
+      }
+    }
+  }
   nlohmann::json counts = nlohmann::json::array();
   for (const double score : o.counts_at) {
     for (const std::string& cls : options.classes) {
@@ -103,6 +122,7 @@ void run_eval(const EvalCommandOptions& o) {
   if (!o.json_path.empty()) {
     nlohmann::json j = eval::eval_result_to_json(result);
     if (!counts.empty()) j["counts"] = counts;
+    if (!ceiling.empty()) j["ap_ceiling"] = ceiling;
     write_file_atomic(o.json_path, j.dump(2) + "\n");
     std::cout << "wrote " << o.json_path << "\n";
   }
