@@ -21,6 +21,8 @@ if [[ ! -f $build/build.ninja ]]; then
 fi
 cmake --build "$build" --target stal3d_fuzz_readers -j "${STAL3D_JOBS:-$(nproc)}"
 fuzzer="$build/tests/fuzz/stal3d_fuzz_readers"
+# The revision the fuzzer was built from (commits made while it runs do not change it).
+revision="$(git rev-parse --short HEAD 2>/dev/null || echo unknown)$(git status --porcelain 2>/dev/null | grep -q . && echo ' with uncommitted changes')"
 
 out=output/fuzz
 real=../shared/data/real
@@ -71,6 +73,8 @@ json="["
 md="| target | seconds | executions | exec/s | coverage (edges) | features | corpus | peak RSS (MB) | findings |\n|---|---|---|---|---|---|---|---|---|\n"
 for t in "${targets[@]}"; do
   mkdir -p "$out/corpus/$t" "$out/findings/$t"
+  # Findings of earlier runs stay (each one is a regression test by now); count this run's only.
+  touch "$out/logs/$t.start"
   echo "== $t (${seconds} s)"
   set +e
   STAL3D_FUZZ_TARGET="$t" "$fuzzer" "$out/corpus/$t" "$out/seeds/$t" -max_total_time="$seconds" -timeout=10 \
@@ -84,7 +88,7 @@ for t in "${targets[@]}"; do
   ft=$(grep -o 'ft: [0-9]*' "$out/logs/$t.log" | tail -n 1 | grep -o '[0-9]*')
   rss=$(grep -o 'stat::peak_rss_mb: *[0-9]*' "$out/logs/$t.log" | grep -o '[0-9]*$' | tail -n 1)
   corpus=$(find "$out/corpus/$t" -type f | wc -l)
-  findings=$(find "$out/findings/$t" -type f | wc -l)
+  findings=$(find "$out/findings/$t" -type f -newer "$out/logs/$t.start" | wc -l)
   echo "   rc $rc, ${execs:-0} executions, cov ${cov:-0}, ${findings} findings (log $out/logs/$t.log)"
   md+="| $t | $seconds | ${execs:-0} | ${rate:-0} | ${cov:-0} | ${ft:-0} | $corpus | ${rss:-0} | $findings |\n"
   json+="{\"target\": \"$t\", \"seconds\": $seconds, \"executions\": ${execs:-0}, \"exec_per_s\": ${rate:-0},"
@@ -96,7 +100,7 @@ mkdir -p results
 {
   echo "# Fuzzing the readers (scripts/fuzz.sh $seconds)"
   echo
-  echo "libFuzzer + ASan + UBSan (clang $(clang++ --version | head -n 1 | grep -o '[0-9][0-9.]*' | head -n 1)), $(date -u +%Y-%m-%d), revision $(git rev-parse --short HEAD 2>/dev/null || echo unknown)$(git status --porcelain 2>/dev/null | grep -q . && echo ' with uncommitted changes'); a finding is a crash, a sanitizer report, a leak, a hang over 10 s, one allocation over 256 MB or more than 2 GB resident."
+  echo "libFuzzer + ASan + UBSan (clang $(clang++ --version | head -n 1 | grep -o '[0-9][0-9.]*' | head -n 1)), $(date -u +%Y-%m-%d), revision $revision; a finding is a crash, a sanitizer report, a leak, a hang over 10 s, one allocation over 256 MB or more than 2 GB resident."
   echo
   printf "%b" "$md"
 } > results/reliability_fuzz.md.tmp

@@ -4,6 +4,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
+#include <string>
 
 #include "stal3d/common/string_printf.h"
 
@@ -143,10 +145,23 @@ BeamStats beam_stats_from_json(const nlohmann::json& j, const std::string& where
                 "' (as `stal3d dataset-stats --json` writes them under \"beams\")");
     return j.at(key);
   };
+  // Counts must be JSON integers: nlohmann converts a number with a fraction or an exponent by a
+  // plain cast, which for one beyond the integer's range is undefined behaviour (found by fuzzing:
+  // a "returns" entry of 3e27).
+  auto count = [&](const nlohmann::json& v, const std::string& what, long long max) {
+    const bool whole = v.is_number_unsigned() ? v.get<unsigned long long>() <= static_cast<unsigned long long>(max)
+                                              : v.is_number_integer() && v.get<long long>() >= 0;
+    TORCH_CHECK(whole, where, ": beam statistics: ", what, " must be a whole count from 0 to ", max, ", got ",
+                v.dump());
+    return v.get<long long>();
+  };
   BeamStats s;
   try {
-    s.frames = field("frames").get<int>();
-    s.returns = field("returns").get<std::vector<long long>>();
+    s.frames = static_cast<int>(count(field("frames"), "frames", std::numeric_limits<int>::max()));
+    const nlohmann::json& returns = field("returns");
+    TORCH_CHECK(returns.is_array(), where, ": beam statistics: 'returns' must be an array of counts");
+    for (size_t b = 0; b < returns.size(); ++b)
+      s.returns.push_back(count(returns[b], "returns[" + std::to_string(b) + "]", std::numeric_limits<long long>::max()));
     s.elevation_sum = field("elevation_sum").get<std::vector<double>>();
     s.azimuth_gaps = field("azimuth_gaps").get<std::vector<double>>();
   } catch (const nlohmann::json::exception& e) {
@@ -155,8 +170,6 @@ BeamStats beam_stats_from_json(const nlohmann::json& j, const std::string& where
   TORCH_CHECK(s.frames > 0 && !s.returns.empty() && s.returns.size() == s.elevation_sum.size() &&
                   !s.azimuth_gaps.empty(),
               where, ": beam statistics: expected frames > 0 and one 'returns' and 'elevation_sum' entry per beam");
-  for (size_t b = 0; b < s.returns.size(); ++b)
-    TORCH_CHECK(s.returns[b] >= 0, where, ": beam statistics: returns[", b, "] is negative");
   for (const double g : s.azimuth_gaps)
     TORCH_CHECK(std::isfinite(g) && g > 0, where, ": beam statistics: azimuth_gaps must be positive");
   return s;

@@ -90,6 +90,21 @@ TEST(SimBeamStats, JsonRoundTripAndItsErrors) {
   j = sim::beam_stats_json(s);
   j["azimuth_gaps"] = {0.0};
   STAL3D_EXPECT_THROWS_WITH(sim::beam_stats_from_json(j, "stats.json"), "azimuth_gaps must be positive");
+  // Counts are JSON integers: the fuzzer's "returns" entry 2999999999999999999999999999 (a number
+  // beyond any integer, read as 3e27) was converted by a plain cast, undefined behaviour.
+  j = nlohmann::json::parse(R"({"azimuth_gaps": [0.57], "elevation_sum": [11.4, 7], "frames": 1,
+                                "returns": [2, 2999999999999999999999999999]})");
+  STAL3D_EXPECT_THROWS_WITH(sim::beam_stats_from_json(j, "stats.json"),
+                            "stats.json: beam statistics: returns[1] must be a whole count");
+  j["returns"] = {2, -1};
+  STAL3D_EXPECT_THROWS_WITH(sim::beam_stats_from_json(j, "stats.json"), "returns[1] must be a whole count");
+  j["returns"] = {2, 3};
+  j["frames"] = 1.5;
+  STAL3D_EXPECT_THROWS_WITH(sim::beam_stats_from_json(j, "stats.json"), "frames must be a whole count from 0 to");
+  j["frames"] = 4294967296.0 * 4294967296.0;
+  STAL3D_EXPECT_THROWS_WITH(sim::beam_stats_from_json(j, "stats.json"), "frames must be a whole count");
+  j["frames"] = 1;
+  EXPECT_EQ(sim::beam_stats_from_json(j, "stats.json").returns, (std::vector<long long>{2, 3}));
 }
 
 TEST(SimBeamStats, FitMeasuresGroundBeamsOnly) {
