@@ -3,6 +3,7 @@
 // angle, with the same lanes and sidewalks. The main street's sidewalks and facades stop at it, its
 // own sidewalks and facades run along its axis, and some of the cars drive on it.
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <optional>
