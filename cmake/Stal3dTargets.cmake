@@ -36,7 +36,7 @@ function(stal3d_use_torch_pch target)
 endfunction()
 
 # One layer of the framework as its own shared library. A layer links only the layers below it
-# (ops -> core -> nn -> data -> eval, sim -> config -> train -> report), and --no-undefined makes
+# (ops -> core -> data_files -> nn -> data -> eval, sim -> config -> train -> report), and --no-undefined makes
 # a call into a layer it does not link a link error; tests/layers/check_layers.cmake does the same
 # for includes. `EXPORT_NAME` is the name consumers see (stal3d::<name>); the layers share the
 # precompiled header of stal3d_core, so they must keep its compile flags and definitions (a

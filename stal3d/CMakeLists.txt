@@ -29,12 +29,19 @@ stal3d_add_layer(stal3d_core EXPORT_NAME core
   PRIVATE ${STAL3D_STB_LIBRARY})
 target_include_directories(stal3d_core PRIVATE ${STAL3D_STB_INCLUDE_DIR})
 
-# KITTI files, datasets, augmentation, collation into the detector's batch.
-stal3d_add_layer(stal3d_data EXPORT_NAME data
+# The files of the KITTI layout (labels, calibrations, split lists): readers of outside data that
+# need nothing above core, a layer of their own so that CI's sanitizer pass over the readers
+# (scripts/test.sh) builds in minutes instead of instrumenting the whole framework.
+stal3d_add_layer(stal3d_data_files EXPORT_NAME data_files
   SOURCES
     data/kitti_calib.cpp
     data/kitti_label.cpp
     data/frame_ids.cpp
+  PUBLIC stal3d_core)
+
+# Datasets, augmentation, collation into the detector's batch.
+stal3d_add_layer(stal3d_data EXPORT_NAME data
+  SOURCES
     data/camera_view.cpp
     data/frame.cpp
     data/dataset_config.cpp
@@ -56,7 +63,7 @@ stal3d_add_layer(stal3d_data EXPORT_NAME data
     data/augment/gt_sampling.cpp
     data/augment/augmentation_config.cpp
     data/augment/pipeline.cpp
-  PUBLIC stal3d_core stal3d_nn stal3d_ops)
+  PUBLIC stal3d_data_files stal3d_core stal3d_nn stal3d_ops)
 
 # The KITTI evaluation and the prediction export.
 stal3d_add_layer(stal3d_eval EXPORT_NAME eval
@@ -118,7 +125,7 @@ set_source_files_properties(report/paper_tables.cpp PROPERTIES SKIP_PRECOMPILE_H
 add_library(stal3d INTERFACE)
 add_library(stal3d::stal3d ALIAS stal3d)
 set_target_properties(stal3d PROPERTIES EXPORT_NAME stal3d)
-target_link_libraries(stal3d INTERFACE stal3d_ops stal3d_core stal3d_nn stal3d_data stal3d_eval stal3d_sim
+target_link_libraries(stal3d INTERFACE stal3d_ops stal3d_core stal3d_data_files stal3d_nn stal3d_data stal3d_eval stal3d_sim
                                        stal3d_config stal3d_train stal3d_report)
 
 add_executable(stal3d_cli

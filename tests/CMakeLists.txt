@@ -11,15 +11,19 @@ else()
   set(STAL3D_TEST_TIMEOUT 300)
 endif()
 # One GoogleTest executable per area (so a half-written area does not block the others' builds),
-# each test registered with ctest.
+# each test registered with ctest. `LINK libs...` links those layers instead of all of stal3d.
 function(stal3d_add_test_suite name)
-  add_executable(${name} test_main.cpp ${ARGN})
+  cmake_parse_arguments(S "" "" "LINK" ${ARGN})
+  if(NOT S_LINK)
+    set(S_LINK stal3d)
+  endif()
+  add_executable(${name} test_main.cpp ${S_UNPARSED_ARGUMENTS})
   stal3d_configure_target(${name})
   stal3d_use_torch_pch(${name})
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   target_compile_definitions(${name} PRIVATE STAL3D_SHARED_DATA="${STAL3D_SHARED_DATA}"
                                              STAL3D_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
-  target_link_libraries(${name} PRIVATE stal3d GTest::gtest)
+  target_link_libraries(${name} PRIVATE ${S_LINK} GTest::gtest)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT ${STAL3D_TEST_TIMEOUT})
 endfunction()
 
@@ -32,7 +36,6 @@ stal3d_add_test_suite(stal3d_tests
   ops/test_batch_norm_relu.cpp
   ops/test_point_ops.cpp
   ops/test_thread_count_independence.cpp
-  data/test_kitti_io.cpp
   sparse/test_sparse_conv.cpp
   sparse/test_sparse_conv_bf16.cpp
   sparse/test_sparse_modules.cpp
@@ -51,6 +54,14 @@ stal3d_add_test_suite(stal3d_tests
   trainers/test_one_cycle.cpp
   config/test_model_config.cpp
   config/test_experiment_config.cpp)
+
+# The readers of outside data on the two bottom layers alone: scripts/test.sh builds this suite a
+# second time under AddressSanitizer + UndefinedBehaviorSanitizer (build-sanitize-readers/), which
+# takes minutes where the whole framework takes the better part of an hour.
+stal3d_add_test_suite(stal3d_reader_tests
+  data/test_kitti_io.cpp
+  io/test_reader_mutations.cpp
+  LINK stal3d_core stal3d_data_files)
 
 # The KITTI evaluation layer.
 stal3d_add_test_suite(stal3d_eval_tests
@@ -419,3 +430,9 @@ add_test(NAME layers.upward_include_is_named
                  -P ${CMAKE_CURRENT_SOURCE_DIR}/layers/check_layers.cmake)
 set_tests_properties(layers.upward_include_is_named PROPERTIES PASS_REGULAR_EXPRESSION
   "stal3d/data/reads_the_trainer.h \\(data\\) includes stal3d/trainers/trainer.h \\(train\\)")
+# The KITTI file readers live in stal3d/data/ but form the layer below it (data_files).
+add_test(NAME layers.reader_including_the_data_layer_is_named
+         COMMAND ${CMAKE_COMMAND} -DROOT=${CMAKE_CURRENT_SOURCE_DIR}/layers/upward_fixture
+                 -P ${CMAKE_CURRENT_SOURCE_DIR}/layers/check_layers.cmake)
+set_tests_properties(layers.reader_including_the_data_layer_is_named PROPERTIES PASS_REGULAR_EXPRESSION
+  "stal3d/data/frame_ids.h \\(data_files\\) includes stal3d/data/dataset.h \\(data\\)")

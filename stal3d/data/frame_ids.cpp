@@ -2,6 +2,7 @@
 
 #include <c10/util/Exception.h>
 
+#include <algorithm>
 #include <fstream>
 
 namespace stal3d::data {
@@ -18,6 +19,12 @@ std::vector<std::string> read_frame_ids(const std::string& path) {
     const std::string id = line.substr(b, e - b + 1);
     TORCH_CHECK(id.find_first_of(" \t/") == std::string::npos, path, ":", line_no,
                 ": expected one frame id per line, got '", id, "'");
+    // An id names files (<id>.bin, <id>.txt): a control character inside it (a stray carriage
+    // return, a NUL) would only fail later, naming a file the user cannot see.
+    const auto bad = std::find_if(id.begin(), id.end(), [](char c) { return static_cast<unsigned char>(c) < 0x20 || c == 0x7f; });
+    TORCH_CHECK(bad == id.end(), path, ":", line_no, ": frame id holds the control character 0x",
+                "0123456789abcdef"[static_cast<unsigned char>(*bad) >> 4], "0123456789abcdef"[*bad & 15],
+                " at position ", bad - id.begin() + 1);
     ids.push_back(id);
   }
   return ids;

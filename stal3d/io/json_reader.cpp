@@ -144,6 +144,9 @@ nlohmann::json load_json_file(const std::string& path) {
     return nlohmann::json::parse(in);
   } catch (const nlohmann::json::parse_error& e) {
     TORCH_CHECK(false, path, ": invalid JSON at byte ", e.byte, ": ", e.what());
+  } catch (const nlohmann::json::exception& e) {
+    // A number beyond double's range ("1e400") is an out_of_range error, not a parse_error.
+    TORCH_CHECK(false, path, ": invalid JSON: ", e.what());
   }
 }
 

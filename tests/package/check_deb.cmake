@@ -39,7 +39,7 @@ endforeach()
 
 execute_process(COMMAND dpkg-deb -c "${deb}" OUTPUT_VARIABLE contents)
 set(libs)
-foreach(layer ops core nn data eval sim config train report)
+foreach(layer ops core data_files nn data eval sim config train report)
   list(APPEND libs ./usr/lib/libstal3d_${layer}.so.0)
 endforeach()
 foreach(f ./usr/bin/stal3d ${libs} ./usr/include/stal3d/version.h
