@@ -100,7 +100,11 @@ void read_clutter(JsonObject r, ClutterOptions& c) {
   c.bins_per_100m = r.number_in("bins_per_100m", c.bins_per_100m, 0, 100);
   c.signs_per_100m = r.number_in("signs_per_100m", c.signs_per_100m, 0, 100);
   c.parked_bicycles_per_100m = r.number_in("parked_bicycles_per_100m", c.parked_bicycles_per_100m, 0, 100);
+  c.parked_mopeds_per_100m = r.number_in("parked_mopeds_per_100m", c.parked_mopeds_per_100m, 0, 100);
+  c.parked_kick_scooters_per_100m =
+      r.number_in("parked_kick_scooters_per_100m", c.parked_kick_scooters_per_100m, 0, 100);
   c.window_fraction = r.number_in("window_fraction", c.window_fraction, 0, 1);
+  c.door_fraction = r.number_in("door_fraction", c.door_fraction, 0, 1);
   c.verges_per_100m = r.number_in("verges_per_100m", c.verges_per_100m, 0, 100);
   r.finish();
 }
@@ -197,7 +201,7 @@ double ray_drop_probability(const RayDropOptions& o, double reflectivity, double
 bool ClutterOptions::any() const {
   return hedges_per_100m > 0 || bushes_per_100m > 0 || volumetric_crowns || fences_per_100m > 0 ||
          bins_per_100m > 0 || signs_per_100m > 0 || parked_bicycles_per_100m > 0 || window_fraction > 0 ||
-         verges_per_100m > 0;
+         verges_per_100m > 0 || parked_mopeds_per_100m > 0 || parked_kick_scooters_per_100m > 0 || door_fraction > 0;
 }
 
 std::vector<double> SensorOptions::elevations_deg() const {

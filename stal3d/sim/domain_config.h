@@ -87,7 +87,13 @@ struct ClutterOptions {
   double bins_per_100m = 0;
   double signs_per_100m = 0;    // a pole with a retro-reflective plate facing the road
   double parked_bicycles_per_100m = 0;  // unlabelled (KITTI labels riders, not parked bicycles)
+  // Parked motor scooters / mopeds and stand-up kick scooters, unlabelled like parked bicycles
+  // (KITTI's Cyclist class is a rider on a bicycle; parked two-wheelers are background).
+  double parked_mopeds_per_100m = 0;
+  double parked_kick_scooters_per_100m = 0;
   double window_fraction = 0;   // share of facade bays with a dark glass pane
+  // Share of the ground floor's bays with a door instead (wood, metal or glass, from the ground up).
+  double door_fraction = 0;
   // Terrain behind the sidewalks: grass verges and embankments, low wide mounds rising from the
   // ground between the sidewalk and the facades (and in the gaps between them).
   double verges_per_100m = 0;

@@ -118,24 +118,79 @@ void parked_bicycles(const SceneOptions& s, const Street& st, const Ground& g, s
   }
 }
 
+// A place on the sidewalk at least `margin` metres from its kerb and from its back, so that a
+// vehicle reaching that far from its centre stands wholly on it.
+Spot two_wheeler_spot(const Street& st, const Ground& g, const SceneOptions& s, double margin, std::mt19937_64& rng) {
+  const double lo = std::min(margin, st.walk_width / 2), hi = std::max(lo, st.walk_width - margin);
+  return sidewalk_spot(st, g, s.kerb_height, s.extent, lo / st.walk_width, hi / st.walk_width, rng);
+}
+
+// A motor scooter (moped): two small wheels, the body and leg shield, a seat and the handlebar,
+// 1.7-1.9 m long. Parked on the sidewalk along the kerb or across it, as bicycles are.
+void parked_mopeds(const SceneOptions& s, const Street& st, const Ground& g, std::mt19937_64& rng, Scene& scene,
+                   Occupancy& occ, int count) {
+  for (int i = 0; i < count; ++i) {
+    const bool across = uniform(rng, 0, 1) < 0.5;
+    const double yaw = (across ? 0.5 * kPi : 0.0) + normal(rng, 0, 0.1);
+    const double len = uniform(rng, 1.7, 1.9), r = 0.23, paint = uniform(rng, 0.1, 0.6);
+    const Spot at = two_wheeler_spot(st, g, s, across ? len / 2 + 0.15 : 0.5, rng);
+    const double c = std::cos(yaw), sn = std::sin(yaw);
+    auto at_along = [&](double u, double z) { return Vec3{at.x + u * c, at.y + u * sn, at.z + z}; };
+    const double axle = len / 2 - r;
+    for (const double u : {-axle, axle})
+      scene.primitives.push_back(make_ellipsoid(at_along(u, r), {r, 0.06, r}, yaw, kPlastic, -1));
+    scene.primitives.push_back(make_box(at_along(-0.15, 0.48), {0.5, 0.18, 0.22}, yaw, static_cast<float>(paint), -1));
+    scene.primitives.push_back(make_box(at_along(-0.3, 0.8), {0.32, 0.14, 0.06}, yaw, kPlastic, -1));
+    scene.primitives.push_back(make_box(at_along(axle - 0.12, 0.7), {0.05, 0.22, 0.3}, yaw, static_cast<float>(paint), -1));
+    scene.primitives.push_back(make_box(at_along(axle - 0.15, 1.05), {0.03, 0.33, 0.03}, yaw, kMetal, -1));
+    occ.add({at.x, at.y, at.z + 0.55, len + 0.1, 0.8, 1.1, yaw});
+  }
+}
+
+// A stand-up kick scooter: a low deck on two small wheels and a 1.1 m stem with its handlebar.
+void parked_kick_scooters(const SceneOptions& s, const Street& st, const Ground& g, std::mt19937_64& rng,
+                          Scene& scene, Occupancy& occ, int count) {
+  for (int i = 0; i < count; ++i) {
+    const Spot at = two_wheeler_spot(st, g, s, 0.7, rng);
+    const double yaw = uniform(rng, -kPi, kPi), r = 0.1;
+    const double c = std::cos(yaw), sn = std::sin(yaw);
+    auto at_along = [&](double u, double z) { return Vec3{at.x + u * c, at.y + u * sn, at.z + z}; };
+    for (const double u : {-0.48, 0.48})
+      scene.primitives.push_back(make_ellipsoid(at_along(u, r), {r, 0.03, r}, yaw, kPlastic, -1));
+    scene.primitives.push_back(make_box(at_along(0, 0.14), {0.42, 0.08, 0.03}, yaw, kMetal, -1));
+    scene.primitives.push_back(make_box(at_along(0.46, 0.68), {0.02, 0.02, 0.52}, yaw, kMetal, -1));
+    scene.primitives.push_back(make_box(at_along(0.46, 1.2), {0.02, 0.24, 0.015}, yaw, kMetal, -1));
+    occ.add({at.x, at.y, at.z + 0.6, 1.3, 0.6, 1.2, yaw});
+  }
+}
+
 }  // namespace
 
 float foliage_density(const ClutterOptions& c, std::mt19937_64& rng) {
   return static_cast<float>(uniform(rng, c.foliage_density[0], c.foliage_density[1]));
 }
 
-void add_facade_windows(double window_fraction, double x0, double length, double face_y, int side,
-                        double bottom, double height, std::mt19937_64& rng, std::vector<Primitive>& out) {
-  if (window_fraction <= 0) return;
+void add_facade_windows(double window_fraction, double door_fraction, double x0, double length, double face_y,
+                        int side, double bottom, double height, std::mt19937_64& rng, std::vector<Primitive>& out) {
+  if (window_fraction <= 0 && door_fraction <= 0) return;
   constexpr double kBay = 2.4, kFloor = 3.0;
   const int bays = static_cast<int>(length / kBay);
   const double first = x0 + (length - bays * kBay) / 2 + kBay / 2;
   // Just in front of the face (1 cm gap), so the pane is what a ray meets.
   const double y = face_y - side * 0.03;
-  for (double z = bottom + 1.0 + 1.2; z + 0.75 < std::min(bottom + height, bottom + 10.0); z += kFloor) {
+  const double ground = bottom + 1.0;
+  int floor = 0;
+  for (double z = ground + 1.2; z + 0.75 < std::min(bottom + height, bottom + 10.0); z += kFloor, ++floor) {
     for (int b = 0; b < bays; ++b) {
-      if (uniform(rng, 0, 1) >= window_fraction) continue;
-      out.push_back(make_box({first + b * kBay, y, z}, {0.6, 0.02, 0.75}, 0, kGlass, -1));
+      const double x = first + b * kBay;
+      if (floor == 0 && door_fraction > 0 && uniform(rng, 0, 1) < door_fraction) {
+        const double w = uniform(rng, 0.9, 1.3), h = uniform(rng, 2.0, 2.4);
+        const auto paint = static_cast<float>(uniform(rng, kGlass, 0.3));
+        out.push_back(make_box({x, y, ground + h / 2}, {w / 2, 0.02, h / 2}, 0, paint, -1));
+        continue;
+      }
+      if (window_fraction <= 0 || uniform(rng, 0, 1) >= window_fraction) continue;
+      out.push_back(make_box({x, y, z}, {0.6, 0.02, 0.75}, 0, kGlass, -1));
     }
   }
 }
@@ -172,6 +227,8 @@ void add_street_clutter(const SceneOptions& s, const Street& st, const Ground& g
   bins(s, st, g, rng, scene, occ, poisson(rng, c.bins_per_100m * per));
   signs(s, st, g, rng, scene, occ, poisson(rng, c.signs_per_100m * per));
   parked_bicycles(s, st, g, rng, scene, occ, poisson(rng, c.parked_bicycles_per_100m * per));
+  parked_mopeds(s, st, g, rng, scene, occ, poisson(rng, c.parked_mopeds_per_100m * per));
+  parked_kick_scooters(s, st, g, rng, scene, occ, poisson(rng, c.parked_kick_scooters_per_100m * per));
   verges(s, st, g, rng, scene, poisson(rng, c.verges_per_100m * per));
 }
 

@@ -1,7 +1,7 @@
 #pragma once
 // The clutter real streets have and that detectors mistake for objects (ClutterOptions):
-// vegetation as scattering volumes (hedges, bushes), railings, bins, signs, parked bicycles, and
-// dark glass panes on facades. Everything is static scene (owner -1) and unlabelled.
+// vegetation as scattering volumes (hedges, bushes), railings, bins, signs, parked bicycles,
+// mopeds and kick scooters, and dark glass panes and doors on facades. Everything is static scene (owner -1) and unlabelled.
 
 #include <random>
 #include <vector>
@@ -21,11 +21,14 @@ constexpr float kFoliageReflectivity = 0.15f;
 void add_street_clutter(const SceneOptions& s, const Street& st, const Ground& g, std::mt19937_64& rng,
                         Scene& scene, Occupancy& occ);
 
-// Glass panes for the road-facing side of one facade block: bays of 2.4 m on the floors below
-// 10 m, each glazed with probability window_fraction. face_y is the y of the road-facing face,
-// `side` -1 for the right side of the street (the face looks towards +y), +1 for the left.
-void add_facade_windows(double window_fraction, double x0, double length, double face_y, int side,
-                        double bottom, double height, std::mt19937_64& rng, std::vector<Primitive>& out);
+// Glass panes and doors for the road-facing side of one facade block: bays of 2.4 m on the floors
+// below 10 m. A ground-floor bay holds a door with probability door_fraction (0.9-1.3 m wide,
+// 2.0-2.4 m high, standing on the ground, wood / metal / glass); every other bay is glazed with
+// probability window_fraction. face_y is the y of the road-facing face, `side` -1 for the right
+// side of the street (the face looks towards +y), +1 for the left; `bottom` is the block's foot,
+// 1 m below the ground. No draw for a fraction of 0, so presets without doors keep their scenes.
+void add_facade_windows(double window_fraction, double door_fraction, double x0, double length, double face_y,
+                        int side, double bottom, double height, std::mt19937_64& rng, std::vector<Primitive>& out);
 
 // A foliage extinction coefficient drawn from the preset's range.
 float foliage_density(const ClutterOptions& c, std::mt19937_64& rng);

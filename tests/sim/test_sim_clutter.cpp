@@ -7,6 +7,7 @@
 
 #include <ATen/ATen.h>
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 
@@ -305,7 +306,7 @@ TEST(SimClutter, FacadeWindowsFillTheirBays) {
   std::mt19937_64 rng(1);
   std::vector<sim::Primitive> panes;
   // 24 m block, 12 m high: 10 bays on the 3 floors whose panes end below 10 m.
-  sim::add_facade_windows(1.0, 0, 24, -7, -1, -1.73, 12, rng, panes);
+  sim::add_facade_windows(1.0, 0.0, 0, 24, -7, -1, -1.73, 12, rng, panes);
   EXPECT_EQ(panes.size(), 30u);
   for (const auto& p : panes) {
     EXPECT_GT(p.centre.y, -7.0) << "in front of a right-side face (the road is at +y)";
@@ -314,8 +315,94 @@ TEST(SimClutter, FacadeWindowsFillTheirBays) {
     EXPECT_LE(p.centre.x + p.half.x, 24.0);
   }
   panes.clear();
-  sim::add_facade_windows(0.0, 0, 24, -7, -1, -1.73, 12, rng, panes);
+  sim::add_facade_windows(0.0, 0.0, 0, 24, -7, -1, -1.73, 12, rng, panes);
   EXPECT_TRUE(panes.empty());
+}
+
+// Doors take ground-floor bays: each stands on the ground (the block's foot is 1 m below it), is
+// 0.9-1.3 m wide and 2.0-2.4 m high, in front of the face; the bays above keep their panes.
+TEST(SimClutter, FacadeDoorsStandOnTheGroundInTheGroundFloorBays) {
+  std::mt19937_64 rng(3);
+  std::vector<sim::Primitive> parts;
+  const double bottom = -1.73, ground = bottom + 1.0;
+  sim::add_facade_windows(1.0, 1.0, 0, 24, -7, -1, bottom, 12, rng, parts);
+  ASSERT_EQ(parts.size(), 30u) << "10 doors below 20 panes";
+  int doors = 0;
+  for (const auto& p : parts) {
+    EXPECT_GT(p.centre.y, -7.0);
+    EXPECT_LT(p.centre.y - p.half.y, -7.0 + 0.05);
+    if (p.centre.z - p.half.z > ground + 1e-9) continue;  // a pane
+    ++doors;
+    EXPECT_NEAR(p.centre.z - p.half.z, ground, 1e-9) << "a door stands on the ground";
+    EXPECT_GE(2 * p.half.x, 0.9 - 1e-9);
+    EXPECT_LE(2 * p.half.x, 1.3 + 1e-9);
+    EXPECT_GE(2 * p.half.z, 2.0 - 1e-9);
+    EXPECT_LE(2 * p.half.z, 2.4 + 1e-9);
+    EXPECT_GE(p.reflectivity, 0.03f - 1e-6f);
+    EXPECT_LE(p.reflectivity, 0.3f + 1e-6f);
+  }
+  EXPECT_EQ(doors, 10);
+  // Doors without windows: the ground floor only.
+  parts.clear();
+  sim::add_facade_windows(0.0, 1.0, 0, 24, -7, -1, bottom, 12, rng, parts);
+  EXPECT_EQ(parts.size(), 10u);
+  // A share of the bays: about door_fraction of many ground floors, the rest glazed.
+  parts.clear();
+  for (int k = 0; k < 100; ++k) sim::add_facade_windows(1.0, 0.25, 0, 24, -7, -1, bottom, 3.6, rng, parts);
+  ASSERT_EQ(parts.size(), 1000u) << "one floor of 10 bays, each a door or a pane";
+  const long n_doors = std::count_if(parts.begin(), parts.end(), [&](const sim::Primitive& p) {
+    return std::abs(p.centre.z - p.half.z - ground) < 1e-9;
+  });
+  EXPECT_NEAR(n_doors / 1000.0, 0.25, 0.045);  // 3.3 standard deviations of a binomial share
+  // Without doors, the panes are drawn as before: same count and places from the same stream.
+  std::mt19937_64 r1(9), r2(9);
+  std::vector<sim::Primitive> a, b;
+  sim::add_facade_windows(0.5, 0.0, 0, 24, -7, -1, bottom, 12, r1, a);
+  sim::add_facade_windows(0.5, 0.0, 0, 24, -7, -1, bottom, 12, r2, b);
+  ASSERT_EQ(a.size(), b.size());
+  EXPECT_EQ(r1(), r2());
+}
+
+// Parked mopeds and kick scooters: unlabelled parts standing on the sidewalk (their wheels touch
+// its top), inside the footprint each reserves, and no labelled object placed into it.
+TEST(SimClutter, ParkedMopedsAndKickScootersStandOnTheSidewalk) {
+  for (const bool moped : {true, false}) {
+    sim::DomainConfig c = preset("kitti_like");
+    (moped ? c.scene.clutter.parked_mopeds_per_100m : c.scene.clutter.parked_kick_scooters_per_100m) = 10;
+    const sim::Street st = sim::street_of(c.scene);
+    sim::DomainConfig plain = preset("kitti_like");
+    int wheels = 0;
+    for (std::uint64_t seed = 0; seed < 3; ++seed) {
+      std::mt19937_64 rng(seed), rng_plain(seed);
+      const sim::Scene scene = sim::generate_scene(c, rng);
+      const sim::Scene before = sim::generate_scene(plain, rng_plain);
+      const sim::Ground& g = scene.ground;
+      // The two-wheelers' parts are the primitives the plain scene lacks: ellipsoid wheels of the
+      // kind's radius, thin across their axis.
+      const double r = moped ? 0.23 : 0.1;
+      std::vector<sim::Primitive> wheel;
+      for (const auto& p : scene.primitives)
+        if (p.shape == sim::Shape::Ellipsoid && p.owner < 0 && std::abs(p.half.x - r) < 1e-9 && std::abs(p.half.z - r) < 1e-9)
+          wheel.push_back(p);
+      EXPECT_GT(scene.primitives.size(), before.primitives.size());
+      for (const auto& w : wheel) {
+        ++wheels;
+        const int side = w.centre.y > 0 ? 1 : -1;
+        // The wheel's ends along its own axis (yaw), seen across the street.
+        const double reach = std::abs(std::sin(w.yaw)) * w.half.x + std::abs(std::cos(w.yaw)) * w.half.y;
+        EXPECT_GT(side * (w.centre.y - st.behind_kerb(side, 0)) - reach, 0) << "a wheel over the road";
+        EXPECT_LT(side * (w.centre.y - st.behind_kerb(side, st.walk_width)) + reach, 0) << "a wheel behind the sidewalk";
+        const double top = g.height(w.centre.x, w.centre.y) + c.scene.kerb_height;
+        EXPECT_NEAR(w.centre.z - w.half.z, top, 0.03) << "a wheel off the sidewalk's top";
+      }
+      // No labelled object shares a wheel's place.
+      for (const auto& o : scene.objects)
+        for (const auto& w : wheel)
+          EXPECT_GT(std::hypot(o.box[0] - w.centre.x, o.box[1] - w.centre.y), 0.5) << o.cls;
+    }
+    // 10 per 100 m over 180 m, two wheels each, three scenes.
+    EXPECT_GE(wheels, 2 * 30) << (moped ? "mopeds" : "kick scooters");
+  }
 }
 
 TEST(SimClutter, RealismStatisticsCountAHandMadeFrame) {
@@ -391,6 +478,17 @@ TEST(SimClutter, BadClutterAndRayDropValuesAreNamed) {
   STAL3D_EXPECT_THROWS_WITH(
       sim::parse_domain_config(head + R"(}, "scene": {"clutter": {"verges_per_100m": -1}})" + classes, "d.json"),
       "d.json: scene.clutter.verges_per_100m: expected a number in [0, 100], got -1");
+  STAL3D_EXPECT_THROWS_WITH(
+      sim::parse_domain_config(head + R"(}, "scene": {"clutter": {"door_fraction": 1.5}})" + classes, "d.json"),
+      "d.json: scene.clutter.door_fraction: expected a number in [0, 1], got 1.5");
+  STAL3D_EXPECT_THROWS_WITH(
+      sim::parse_domain_config(head + R"(}, "scene": {"clutter": {"parked_mopeds_per_100m": 200}})" + classes, "d.json"),
+      "d.json: scene.clutter.parked_mopeds_per_100m: expected a number in [0, 100], got 200");
+  const sim::DomainConfig two_wheelers = sim::parse_domain_config(
+      head + R"(}, "scene": {"clutter": {"parked_kick_scooters_per_100m": 3, "door_fraction": 0.2}})" + classes, "d.json");
+  EXPECT_EQ(two_wheelers.scene.clutter.parked_kick_scooters_per_100m, 3);
+  EXPECT_EQ(two_wheelers.scene.clutter.door_fraction, 0.2);
+  EXPECT_TRUE(two_wheelers.scene.clutter.any());
 }
 
 
