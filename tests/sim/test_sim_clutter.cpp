@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <cmath>
 #include <random>
+#include <utility>
 
 #include "sim_support.h"
 #include "stal3d/ops/iou3d.h"
@@ -463,27 +464,18 @@ TEST(SimClutter, ClutterRaisesTheBackgroundShareOfSimulatedFrames) {
 TEST(SimClutter, BadClutterAndRayDropValuesAreNamed) {
   const std::string head = R"({"name": "d", "sensor": {"beam_blocks": [{"beams": 4, "top_deg": 2, "bottom_deg": -20}])";
   const std::string classes = R"(, "classes": {"Car": {"per_frame": 1, "length": {"mean": 4, "std": 0.2}, "width": {"mean": 1.8, "std": 0.1}, "height": {"mean": 1.5, "std": 0.1}}}})";
-  STAL3D_EXPECT_THROWS_WITH(
-      sim::parse_domain_config(head + R"(, "ray_drop": {"range_curve": [[50, 0.1], [40, 0.2]]}})" + classes, "d.json"),
-      "d.json: sensor.ray_drop.range_curve: expected increasing range m values");
-  STAL3D_EXPECT_THROWS_WITH(
-      sim::parse_domain_config(head + R"(, "ray_drop": {"range_curve": [[50, 1.5]]}})" + classes, "d.json"),
-      "d.json: sensor.ray_drop.range_curve: expected [range m, value in [0, 1]] pairs");
-  STAL3D_EXPECT_THROWS_WITH(
-      sim::parse_domain_config(head + R"(}, "scene": {"clutter": {"foliage_density": [3, 1]}})" + classes, "d.json"),
-      "d.json: scene.clutter.foliage_density: expected [min, max]");
-  STAL3D_EXPECT_THROWS_WITH(
-      sim::parse_domain_config(head + R"(}, "scene": {"clutter": {"hedge_per_100m": 3}})" + classes, "d.json"),
-      "d.json: scene.clutter.hedge_per_100m: unknown key");
-  STAL3D_EXPECT_THROWS_WITH(
-      sim::parse_domain_config(head + R"(}, "scene": {"clutter": {"verges_per_100m": -1}})" + classes, "d.json"),
-      "d.json: scene.clutter.verges_per_100m: expected a number in [0, 100], got -1");
-  STAL3D_EXPECT_THROWS_WITH(
-      sim::parse_domain_config(head + R"(}, "scene": {"clutter": {"door_fraction": 1.5}})" + classes, "d.json"),
-      "d.json: scene.clutter.door_fraction: expected a number in [0, 1], got 1.5");
-  STAL3D_EXPECT_THROWS_WITH(
-      sim::parse_domain_config(head + R"(}, "scene": {"clutter": {"parked_mopeds_per_100m": 200}})" + classes, "d.json"),
-      "d.json: scene.clutter.parked_mopeds_per_100m: expected a number in [0, 100], got 200");
+  // (what follows the sensor's beams, the error it must give)
+  const std::pair<const char*, const char*> cases[] = {
+      {R"(, "ray_drop": {"range_curve": [[50, 0.1], [40, 0.2]]}})", "d.json: sensor.ray_drop.range_curve: expected increasing range m values"},
+      {R"(, "ray_drop": {"range_curve": [[50, 1.5]]}})", "d.json: sensor.ray_drop.range_curve: expected [range m, value in [0, 1]] pairs"},
+      {R"(}, "scene": {"clutter": {"foliage_density": [3, 1]}})", "d.json: scene.clutter.foliage_density: expected [min, max]"},
+      {R"(}, "scene": {"clutter": {"hedge_per_100m": 3}})", "d.json: scene.clutter.hedge_per_100m: unknown key"},
+      {R"(}, "scene": {"clutter": {"verges_per_100m": -1}})", "d.json: scene.clutter.verges_per_100m: expected a number in [0, 100], got -1"},
+      {R"(}, "scene": {"clutter": {"door_fraction": 1.5}})", "d.json: scene.clutter.door_fraction: expected a number in [0, 1], got 1.5"},
+      {R"(}, "scene": {"clutter": {"parked_mopeds_per_100m": 200}})",
+       "d.json: scene.clutter.parked_mopeds_per_100m: expected a number in [0, 100], got 200"},
+  };
+  for (const auto& [body, message] : cases) STAL3D_EXPECT_THROWS_WITH(sim::parse_domain_config(head + body + classes, "d.json"), message);
   const sim::DomainConfig two_wheelers = sim::parse_domain_config(
       head + R"(}, "scene": {"clutter": {"parked_kick_scooters_per_100m": 3, "door_fraction": 0.2}})" + classes, "d.json");
   EXPECT_EQ(two_wheelers.scene.clutter.parked_kick_scooters_per_100m, 3);
