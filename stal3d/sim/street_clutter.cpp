@@ -101,14 +101,22 @@ void signs(const SceneOptions& s, const Street& st, const Ground& g, std::mt1993
   }
 }
 
+// A point of a parked two-wheeler at `at` with heading (c, s): u metres along it, z above the
+// sidewalk's top.
+struct AlongHeading {
+  Spot at;
+  double c, s;
+  Vec3 operator()(double u, double z) const { return {at.x + u * c, at.y + u * s, at.z + z}; }
+};
+
 // Two wheels, a frame and a saddle, standing along the kerb or against a wall.
 void parked_bicycles(const SceneOptions& s, const Street& st, const Ground& g, std::mt19937_64& rng,
                      Scene& scene, Occupancy& occ, int count) {
   for (int i = 0; i < count; ++i) {
     const Spot at = sidewalk_spot(st, g, s.kerb_height, s.extent, 0.1, 0.9, rng);
     const double yaw = (uniform(rng, 0, 1) < 0.5 ? 0.0 : 0.5 * kPi) + normal(rng, 0, 0.1);
-    const double c = std::cos(yaw), sn = std::sin(yaw), r = 0.33;
-    auto at_along = [&](double u, double z) { return Vec3{at.x + u * c, at.y + u * sn, at.z + z}; };
+    const double r = 0.33;
+    const AlongHeading at_along{at, std::cos(yaw), std::sin(yaw)};
     for (const double u : {-0.52, 0.52})
       scene.primitives.push_back(make_ellipsoid(at_along(u, r), {r, 0.02, r}, yaw, kMetal, -1));
     scene.primitives.push_back(make_box(at_along(0, 0.62), {0.45, 0.02, 0.03}, yaw, kMetal, -1));
@@ -134,8 +142,7 @@ void parked_mopeds(const SceneOptions& s, const Street& st, const Ground& g, std
     const double yaw = (across ? 0.5 * kPi : 0.0) + normal(rng, 0, 0.1);
     const double len = uniform(rng, 1.7, 1.9), r = 0.23, paint = uniform(rng, 0.1, 0.6);
     const Spot at = two_wheeler_spot(st, g, s, across ? len / 2 + 0.15 : 0.5, rng);
-    const double c = std::cos(yaw), sn = std::sin(yaw);
-    auto at_along = [&](double u, double z) { return Vec3{at.x + u * c, at.y + u * sn, at.z + z}; };
+    const AlongHeading at_along{at, std::cos(yaw), std::sin(yaw)};
     const double axle = len / 2 - r;
     for (const double u : {-axle, axle})
       scene.primitives.push_back(make_ellipsoid(at_along(u, r), {r, 0.06, r}, yaw, kPlastic, -1));
@@ -153,8 +160,7 @@ void parked_kick_scooters(const SceneOptions& s, const Street& st, const Ground&
   for (int i = 0; i < count; ++i) {
     const Spot at = two_wheeler_spot(st, g, s, 0.7, rng);
     const double yaw = uniform(rng, -kPi, kPi), r = 0.1;
-    const double c = std::cos(yaw), sn = std::sin(yaw);
-    auto at_along = [&](double u, double z) { return Vec3{at.x + u * c, at.y + u * sn, at.z + z}; };
+    const AlongHeading at_along{at, std::cos(yaw), std::sin(yaw)};
     for (const double u : {-0.48, 0.48})
       scene.primitives.push_back(make_ellipsoid(at_along(u, r), {r, 0.03, r}, yaw, kPlastic, -1));
     scene.primitives.push_back(make_box(at_along(0, 0.14), {0.42, 0.08, 0.03}, yaw, kMetal, -1));
