@@ -75,7 +75,6 @@ void add_cross_street(const SceneOptions& s, const Street& st, const Ground& g, 
       const double setback = s.building_setback + uniform(rng, 0, 3), depth = 8;
       const double block_line = sx * (c.road_half + c.walk + setback + depth / 2);
       const double b_in = c.along_at_y(y_in, block_line), b_out = c.along_at_y(y_out, block_line);
-      // (No window panes: the facade windows are laid out along x.)
       for (double a = b_in; (b_out - a) * side > 0;) {
         const FacadeBlock block = draw_facade_block(s, rng);
         const double len = std::min(block.length, std::abs(b_out - a));
@@ -85,6 +84,11 @@ void add_cross_street(const SceneOptions& s, const Street& st, const Ground& g, 
           centre.z = bottom + h / 2;
           prims.push_back(make_box(centre, {depth / 2, len / 2, h / 2}, yaw, block.reflectivity, -1));
           occ.add({centre.x, centre.y, centre.z, depth, len, h, yaw});
+          // Its panes and doors on the face towards the cross street, bay by bay up the axis.
+          const double face_line = sx * (c.road_half + c.walk + setback);
+          const Vec3 start = c.at(std::min(a, a + side * len), face_line);
+          const FacadeFace face{start.x, start.y, c.cos_a, c.sin_a, -sx * c.sin_a, sx * c.cos_a, len, bottom, h};
+          add_facade_windows(s.clutter.window_fraction, s.clutter.door_fraction, face, rng, prims);
         }
         a += side * (len + uniform(rng, 0, 4));
       }

@@ -53,7 +53,8 @@ std::vector<std::array<double, 2>> cut_interval(double lo, double hi, double cut
 void clear_cross_street(const Street& st, const CrossStreet& c, std::vector<Primitive>& prims, size_t from);
 
 // Builds the cross street's sidewalks and facade blocks along its axis, beyond the main street's
-// sidewalks, out to `reach` metres (in y) on both sides.
+// sidewalks, out to `reach` metres (in y) on both sides; the blocks' faces towards it get the
+// preset's panes and doors as the main street's do.
 void add_cross_street(const SceneOptions& s, const Street& st, const Ground& g, const CrossStreet& c,
                       double reach, std::mt19937_64& rng, Scene& scene, Occupancy& occ);
 

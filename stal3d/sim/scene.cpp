@@ -57,8 +57,8 @@ void add_static_clutter(const DomainConfig& cfg, const Street& st, const Ground&
         if (!cross) {
           scene.primitives.push_back(make_box({xc, yc, bottom + height / 2}, {len / 2, depth / 2, height / 2}, 0,
                                               reflectivity, -1));
-          add_facade_windows(s.clutter.window_fraction, s.clutter.door_fraction, x, len, inner, side, bottom, height,
-                             rng, scene.primitives);
+          add_facade_windows(s.clutter.window_fraction, s.clutter.door_fraction,
+                             FacadeFace::along_x(x, len, inner, side, bottom, height), rng, scene.primitives);
         } else {
           // The block ends at the cross street's sidewalk (a corner building).
           const auto block = cross->x_cut(std::min(inner, inner + side * depth), std::max(inner, inner + side * depth),
@@ -66,8 +66,8 @@ void add_static_clutter(const DomainConfig& cfg, const Street& st, const Ground&
           for (const auto& [lo, hi] : cut_interval(x, x + len, block[0], block[1])) {
             scene.primitives.push_back(make_box({(lo + hi) / 2, yc, bottom + height / 2},
                                                 {(hi - lo) / 2, depth / 2, height / 2}, 0, reflectivity, -1));
-            add_facade_windows(s.clutter.window_fraction, s.clutter.door_fraction, lo, hi - lo, inner, side, bottom,
-                               height, rng, scene.primitives);
+            add_facade_windows(s.clutter.window_fraction, s.clutter.door_fraction,
+                               FacadeFace::along_x(lo, hi - lo, inner, side, bottom, height), rng, scene.primitives);
           }
         }
       }

@@ -176,27 +176,32 @@ float foliage_density(const ClutterOptions& c, std::mt19937_64& rng) {
   return static_cast<float>(uniform(rng, c.foliage_density[0], c.foliage_density[1]));
 }
 
-void add_facade_windows(double window_fraction, double door_fraction, double x0, double length, double face_y,
-                        int side, double bottom, double height, std::mt19937_64& rng, std::vector<Primitive>& out) {
+void add_facade_windows(double window_fraction, double door_fraction, const FacadeFace& face, std::mt19937_64& rng,
+                        std::vector<Primitive>& out) {
   if (window_fraction <= 0 && door_fraction <= 0) return;
   constexpr double kBay = 2.4, kFloor = 3.0;
-  const int bays = static_cast<int>(length / kBay);
-  const double first = x0 + (length - bays * kBay) / 2 + kBay / 2;
+  const int bays = static_cast<int>(face.length / kBay);
+  // The first bay's centre on the face, then bay by bay. Summed in this order so that a face along
+  // x gives the coordinates the main street has always had, to the last bit.
+  const double first_x = face.x0 + face.ux * ((face.length - bays * kBay) / 2) + face.ux * (kBay / 2);
+  const double first_y = face.y0 + face.uy * ((face.length - bays * kBay) / 2) + face.uy * (kBay / 2);
   // Just in front of the face (1 cm gap), so the pane is what a ray meets.
-  const double y = face_y - side * 0.03;
-  const double ground = bottom + 1.0;
+  const double off_x = face.nx * 0.03, off_y = face.ny * 0.03;
+  const double yaw = std::atan2(face.uy, face.ux);
+  const double ground = face.bottom + 1.0;
   int floor = 0;
-  for (double z = ground + 1.2; z + 0.75 < std::min(bottom + height, bottom + 10.0); z += kFloor, ++floor) {
+  for (double z = ground + 1.2; z + 0.75 < std::min(face.bottom + face.height, face.bottom + 10.0);
+       z += kFloor, ++floor) {
     for (int b = 0; b < bays; ++b) {
-      const double x = first + b * kBay;
+      const Vec3 at{first_x + face.ux * (b * kBay) + off_x, first_y + face.uy * (b * kBay) + off_y, 0};
       if (floor == 0 && door_fraction > 0 && uniform(rng, 0, 1) < door_fraction) {
         const double w = uniform(rng, 0.9, 1.3), h = uniform(rng, 2.0, 2.4);
         const auto paint = static_cast<float>(uniform(rng, kGlass, 0.3));
-        out.push_back(make_box({x, y, ground + h / 2}, {w / 2, 0.02, h / 2}, 0, paint, -1));
+        out.push_back(make_box({at.x, at.y, ground + h / 2}, {w / 2, 0.02, h / 2}, yaw, paint, -1));
         continue;
       }
       if (window_fraction <= 0 || uniform(rng, 0, 1) >= window_fraction) continue;
-      out.push_back(make_box({x, y, z}, {0.6, 0.02, 0.75}, 0, kGlass, -1));
+      out.push_back(make_box({at.x, at.y, z}, {0.6, 0.02, 0.75}, yaw, kGlass, -1));
     }
   }
 }

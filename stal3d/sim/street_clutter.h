@@ -21,14 +21,26 @@ constexpr float kFoliageReflectivity = 0.15f;
 void add_street_clutter(const SceneOptions& s, const Street& st, const Ground& g, std::mt19937_64& rng,
                         Scene& scene, Occupancy& occ);
 
-// Glass panes and doors for the road-facing side of one facade block: bays of 2.4 m on the floors
-// below 10 m. A ground-floor bay holds a door with probability door_fraction (0.9-1.3 m wide,
-// 2.0-2.4 m high, standing on the ground, wood / metal / glass); every other bay is glazed with
-// probability window_fraction. face_y is the y of the road-facing face, `side` -1 for the right
-// side of the street (the face looks towards +y), +1 for the left; `bottom` is the block's foot,
-// 1 m below the ground. No draw for a fraction of 0, so presets without doors keep their scenes.
-void add_facade_windows(double window_fraction, double door_fraction, double x0, double length, double face_y,
-                        int side, double bottom, double height, std::mt19937_64& rng, std::vector<Primitive>& out);
+// The road-facing side of one facade block, as a segment on the ground plan: it runs `length`
+// metres from (x0, y0) along the unit vector (ux, uy), and (nx, ny) is its unit normal, pointing
+// out of the building towards the street. `bottom` is the block's foot (1 m below the ground) and
+// `height` its height. The main street's faces run along x; a cross street's along its axis.
+struct FacadeFace {
+  double x0 = 0, y0 = 0, ux = 1, uy = 0, nx = 0, ny = 1;
+  double length = 0, bottom = 0, height = 0;
+  // A main-street face at y = face_y, from x0 on: `side` -1 for the street's right side (the face
+  // looks towards +y), +1 for its left.
+  static FacadeFace along_x(double x0, double length, double face_y, int side, double bottom, double height) {
+    return {x0, face_y, 1, 0, 0, static_cast<double>(-side), length, bottom, height};
+  }
+};
+
+// Glass panes and doors for one facade face: bays of 2.4 m on the floors below 10 m. A
+// ground-floor bay holds a door with probability door_fraction (0.9-1.3 m wide, 2.0-2.4 m high,
+// standing on the ground, wood / metal / glass); every other bay is glazed with probability
+// window_fraction. No draw for a fraction of 0, so presets without doors keep their scenes.
+void add_facade_windows(double window_fraction, double door_fraction, const FacadeFace& face, std::mt19937_64& rng,
+                        std::vector<Primitive>& out);
 
 // A foliage extinction coefficient drawn from the preset's range.
 float foliage_density(const ClutterOptions& c, std::mt19937_64& rng);

@@ -307,7 +307,7 @@ TEST(SimClutter, FacadeWindowsFillTheirBays) {
   std::mt19937_64 rng(1);
   std::vector<sim::Primitive> panes;
   // 24 m block, 12 m high: 10 bays on the 3 floors whose panes end below 10 m.
-  sim::add_facade_windows(1.0, 0.0, 0, 24, -7, -1, -1.73, 12, rng, panes);
+  sim::add_facade_windows(1.0, 0.0, sim::FacadeFace::along_x(0, 24, -7, -1, -1.73, 12), rng, panes);
   EXPECT_EQ(panes.size(), 30u);
   for (const auto& p : panes) {
     EXPECT_GT(p.centre.y, -7.0) << "in front of a right-side face (the road is at +y)";
@@ -316,7 +316,7 @@ TEST(SimClutter, FacadeWindowsFillTheirBays) {
     EXPECT_LE(p.centre.x + p.half.x, 24.0);
   }
   panes.clear();
-  sim::add_facade_windows(0.0, 0.0, 0, 24, -7, -1, -1.73, 12, rng, panes);
+  sim::add_facade_windows(0.0, 0.0, sim::FacadeFace::along_x(0, 24, -7, -1, -1.73, 12), rng, panes);
   EXPECT_TRUE(panes.empty());
 }
 
@@ -326,7 +326,7 @@ TEST(SimClutter, FacadeDoorsStandOnTheGroundInTheGroundFloorBays) {
   std::mt19937_64 rng(3);
   std::vector<sim::Primitive> parts;
   const double bottom = -1.73, ground = bottom + 1.0;
-  sim::add_facade_windows(1.0, 1.0, 0, 24, -7, -1, bottom, 12, rng, parts);
+  sim::add_facade_windows(1.0, 1.0, sim::FacadeFace::along_x(0, 24, -7, -1, bottom, 12), rng, parts);
   ASSERT_EQ(parts.size(), 30u) << "10 doors below 20 panes";
   int doors = 0;
   for (const auto& p : parts) {
@@ -345,11 +345,12 @@ TEST(SimClutter, FacadeDoorsStandOnTheGroundInTheGroundFloorBays) {
   EXPECT_EQ(doors, 10);
   // Doors without windows: the ground floor only.
   parts.clear();
-  sim::add_facade_windows(0.0, 1.0, 0, 24, -7, -1, bottom, 12, rng, parts);
+  sim::add_facade_windows(0.0, 1.0, sim::FacadeFace::along_x(0, 24, -7, -1, bottom, 12), rng, parts);
   EXPECT_EQ(parts.size(), 10u);
   // A share of the bays: about door_fraction of many ground floors, the rest glazed.
   parts.clear();
-  for (int k = 0; k < 100; ++k) sim::add_facade_windows(1.0, 0.25, 0, 24, -7, -1, bottom, 3.6, rng, parts);
+  for (int k = 0; k < 100; ++k)
+    sim::add_facade_windows(1.0, 0.25, sim::FacadeFace::along_x(0, 24, -7, -1, bottom, 3.6), rng, parts);
   ASSERT_EQ(parts.size(), 1000u) << "one floor of 10 bays, each a door or a pane";
   const long n_doors = std::count_if(parts.begin(), parts.end(), [&](const sim::Primitive& p) {
     return std::abs(p.centre.z - p.half.z - ground) < 1e-9;
@@ -358,10 +359,112 @@ TEST(SimClutter, FacadeDoorsStandOnTheGroundInTheGroundFloorBays) {
   // Without doors, the panes are drawn as before: same count and places from the same stream.
   std::mt19937_64 r1(9), r2(9);
   std::vector<sim::Primitive> a, b;
-  sim::add_facade_windows(0.5, 0.0, 0, 24, -7, -1, bottom, 12, r1, a);
-  sim::add_facade_windows(0.5, 0.0, 0, 24, -7, -1, bottom, 12, r2, b);
+  sim::add_facade_windows(0.5, 0.0, sim::FacadeFace::along_x(0, 24, -7, -1, bottom, 12), r1, a);
+  sim::add_facade_windows(0.5, 0.0, sim::FacadeFace::along_x(0, 24, -7, -1, bottom, 12), r2, b);
   ASSERT_EQ(a.size(), b.size());
   EXPECT_EQ(r1(), r2());
+}
+
+// A face in any direction gets the bays a face along x gets, turned with it: from the same draws,
+// each part sits at the same place along the face, 3 cm out along its normal, at the same height
+// and size, and turned to the face's direction.
+TEST(SimClutter, FacadeWindowsFollowAFaceOfAnyDirection) {
+  const double bottom = -1.73, angle = 0.52;
+  const double ux = std::cos(angle), uy = std::sin(angle);
+  for (const double normal : {1.0, -1.0}) {  // the street on the face's left, then on its right
+    const sim::FacadeFace turned{3.0, -2.0, ux, uy, -normal * uy, normal * ux, 24, bottom, 12};
+    std::mt19937_64 r1(5), r2(5);
+    std::vector<sim::Primitive> straight, parts;
+    // Along x from 0, facing +y: along and out are then x and y - face_y.
+    sim::add_facade_windows(0.7, 0.3, sim::FacadeFace::along_x(0, 24, 0, -1, bottom, 12), r1, straight);
+    sim::add_facade_windows(0.7, 0.3, turned, r2, parts);
+    ASSERT_EQ(parts.size(), straight.size());
+    ASSERT_GT(parts.size(), 10u);
+    for (size_t i = 0; i < parts.size(); ++i) {
+      const sim::Primitive &p = parts[i], &q = straight[i];
+      const double dx = p.centre.x - turned.x0, dy = p.centre.y - turned.y0;
+      EXPECT_NEAR(dx * ux + dy * uy, q.centre.x, 1e-9) << "along the face";
+      EXPECT_NEAR(dx * turned.nx + dy * turned.ny, 0.03, 1e-9) << "just in front of it";
+      EXPECT_NEAR(q.centre.y, 0.03, 1e-12);
+      EXPECT_EQ(p.centre.z, q.centre.z);
+      EXPECT_EQ(p.half.x, q.half.x);
+      EXPECT_EQ(p.half.z, q.half.z);
+      EXPECT_EQ(p.reflectivity, q.reflectivity);
+      EXPECT_NEAR(p.yaw, angle, 1e-12) << "its width along the face";
+      EXPECT_GE(q.centre.x - q.half.x, 0.0);
+      EXPECT_LE(q.centre.x + q.half.x, 24.0);
+    }
+    EXPECT_EQ(r1(), r2()) << "the same draws";
+  }
+}
+
+// The cross street's facades are glazed as the main street's are: a ray from its axis across to
+// either side, at a floor's pane height, meets a glass pane a few centimetres before the block face
+// behind the sidewalk; with the preset's windows off, the face itself.
+TEST(SimCrossStreet, CrossStreetFacadesHavePanesAndDoors) {
+  sim::DomainConfig c = preset("kitti_like_urban");
+  c.scene.intersection_prob = 1;
+  c.scene.curve_prob = 0;
+  c.scene.intersection_angle_deg = {60, 60};
+  const sim::Street st = sim::street_of(c.scene);
+  const double half = c.scene.lanes * c.scene.lane_width / 2, walk = c.scene.sidewalk_width;
+  int panes = 0, faces = 0, doors = 0;
+  for (std::uint64_t seed = 1; seed <= 4; ++seed) {
+    for (const double window : {1.0, 0.0}) {
+      c.scene.clutter.window_fraction = window;
+      c.scene.clutter.door_fraction = window;
+      std::mt19937_64 rng(seed);
+      const sim::Scene s = sim::generate_scene(c, rng);
+      ASSERT_FALSE(std::isnan(s.cross_street_x));
+      const double theta = s.cross_street_angle;
+      const sim::Vec3 u{std::cos(theta), std::sin(theta), 0}, w{std::sin(theta), -std::cos(theta), 0};
+      for (double y = 12; y < 40; y += 3)
+        for (const double sx : {-1.0, 1.0}) {
+          const double along = (st.road_left + y) / u.y;  // on the axis, where it is y metres past the road
+          const sim::Vec3 o{s.cross_street_x + along * u.x, along * u.y, 0};
+          const double ground = s.ground.height(o.x, o.y);
+          // The first floor above the ground floor: pane centres 4.2 m above the blocks' ground.
+          const sim::Vec3 from{o.x, o.y, ground + 4.2}, dir{sx * w.x, sx * w.y, 0};
+          auto first_hit = [&](sim::Vec3 start, double t_max, double& dist) {
+            double best = t_max, t;
+            sim::Vec3 n;
+            const sim::Primitive* first = nullptr;
+            for (const auto& p : s.primitives)
+              if (p.owner < 0 && sim::intersect(p, start, dir, 1e-6, best, t, n)) best = t, first = &p;
+            dist = best;
+            return first;
+          };
+          double dist;
+          const sim::Primitive* first = first_hit(from, 30, dist);
+          if (!first || dist < half + walk) continue;  // a gap in the row, a tree or a sign
+          const bool pane = first->reflectivity == 0.03f && first->half.y < 0.05;
+          if (window == 1) {
+            panes += pane;
+            if (!pane) continue;  // the wall between two panes
+            EXPECT_NEAR(first->yaw, theta, 1e-9) << "seed " << seed << ": a pane across the street's axis";
+            // Behind it, within 6 cm, the block's face.
+            const sim::Vec3 behind{from.x + dir.x * (dist + 0.041), from.y + dir.y * (dist + 0.041), from.z};
+            double gap;
+            const sim::Primitive* wall = first_hit(behind, 1, gap);
+            ASSERT_NE(wall, nullptr);
+            EXPECT_LT(gap, 0.03) << "seed " << seed << ": a pane standing off its face";
+            EXPECT_GT(wall->half.x, 3.0) << "the block (8 m deep) behind the pane";
+          } else {
+            faces += !pane;
+            EXPECT_FALSE(pane) << "seed " << seed << ": no panes when the preset has none";
+          }
+        }
+      if (window == 1)
+        for (const auto& p : s.primitives)  // doors: standing on the ground, turned to the axis
+          if (p.owner < 0 && std::abs(p.yaw - theta) < 1e-9 && p.half.y < 0.05 && p.half.z > 0.99) {
+            ++doors;
+            EXPECT_NEAR(p.centre.z - p.half.z, s.ground.height(p.centre.x, p.centre.y), 0.35);
+          }
+    }
+  }
+  EXPECT_GT(panes, 20);
+  EXPECT_GT(faces, 20);
+  EXPECT_GT(doors, 20);
 }
 
 // Parked mopeds and kick scooters: unlabelled parts standing on the sidewalk (their wheels touch
