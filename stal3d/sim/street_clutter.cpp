@@ -109,12 +109,21 @@ struct AlongHeading {
   Vec3 operator()(double u, double z) const { return {at.x + u * c, at.y + u * s, at.z + z}; }
 };
 
-// Two wheels, a frame and a saddle, standing along the kerb or against a wall.
+// A place on the sidewalk at least `margin` metres from its kerb and from its back, so that a
+// vehicle reaching that far from its centre stands wholly on it.
+Spot two_wheeler_spot(const Street& st, const Ground& g, const SceneOptions& s, double margin, std::mt19937_64& rng) {
+  const double lo = std::min(margin, st.walk_width / 2), hi = std::max(lo, st.walk_width - margin);
+  return sidewalk_spot(st, g, s.kerb_height, s.extent, lo / st.walk_width, hi / st.walk_width, rng);
+}
+
+// Two wheels, a frame and a saddle, standing along the kerb or against a wall, or across the
+// sidewalk (then its wheels reach 0.85 m either way from its centre).
 void parked_bicycles(const SceneOptions& s, const Street& st, const Ground& g, std::mt19937_64& rng,
                      Scene& scene, Occupancy& occ, int count) {
   for (int i = 0; i < count; ++i) {
-    const Spot at = sidewalk_spot(st, g, s.kerb_height, s.extent, 0.1, 0.9, rng);
-    const double yaw = (uniform(rng, 0, 1) < 0.5 ? 0.0 : 0.5 * kPi) + normal(rng, 0, 0.1);
+    const bool across = uniform(rng, 0, 1) >= 0.5;
+    const double yaw = (across ? 0.5 * kPi : 0.0) + normal(rng, 0, 0.1);
+    const Spot at = two_wheeler_spot(st, g, s, across ? 1.0 : 0.4, rng);
     const double r = 0.33;
     const AlongHeading at_along{at, std::cos(yaw), std::sin(yaw)};
     for (const double u : {-0.52, 0.52})
@@ -124,13 +133,6 @@ void parked_bicycles(const SceneOptions& s, const Street& st, const Ground& g, s
     scene.primitives.push_back(make_box(at_along(0.45, 0.95), {0.03, 0.25, 0.02}, yaw, kMetal, -1));
     occ.add({at.x, at.y, at.z + 0.5, 1.8, 0.6, 1.0, yaw});
   }
-}
-
-// A place on the sidewalk at least `margin` metres from its kerb and from its back, so that a
-// vehicle reaching that far from its centre stands wholly on it.
-Spot two_wheeler_spot(const Street& st, const Ground& g, const SceneOptions& s, double margin, std::mt19937_64& rng) {
-  const double lo = std::min(margin, st.walk_width / 2), hi = std::max(lo, st.walk_width - margin);
-  return sidewalk_spot(st, g, s.kerb_height, s.extent, lo / st.walk_width, hi / st.walk_width, rng);
 }
 
 // A motor scooter (moped): two small wheels, the body and leg shield, a seat and the handlebar,

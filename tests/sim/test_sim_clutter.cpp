@@ -467,12 +467,15 @@ TEST(SimCrossStreet, CrossStreetFacadesHavePanesAndDoors) {
   EXPECT_GT(doors, 20);
 }
 
-// Parked mopeds and kick scooters: unlabelled parts standing on the sidewalk (their wheels touch
+// Parked bicycles, mopeds and kick scooters: unlabelled parts standing on the sidewalk (their wheels touch
 // its top), inside the footprint each reserves, and no labelled object placed into it.
-TEST(SimClutter, ParkedMopedsAndKickScootersStandOnTheSidewalk) {
-  for (const bool moped : {true, false}) {
+TEST(SimClutter, ParkedTwoWheelersStandOnTheSidewalk) {
+  const char* const names[] = {"bicycles", "mopeds", "kick scooters"};
+  for (const int kind : {0, 1, 2}) {
     sim::DomainConfig c = preset("kitti_like");
-    (moped ? c.scene.clutter.parked_mopeds_per_100m : c.scene.clutter.parked_kick_scooters_per_100m) = 10;
+    auto& clutter = c.scene.clutter;
+    (kind == 0 ? clutter.parked_bicycles_per_100m
+               : kind == 1 ? clutter.parked_mopeds_per_100m : clutter.parked_kick_scooters_per_100m) = 10;
     const sim::Street st = sim::street_of(c.scene);
     sim::DomainConfig plain = preset("kitti_like");
     int wheels = 0;
@@ -483,7 +486,7 @@ TEST(SimClutter, ParkedMopedsAndKickScootersStandOnTheSidewalk) {
       const sim::Ground& g = scene.ground;
       // The two-wheelers' parts are the primitives the plain scene lacks: ellipsoid wheels of the
       // kind's radius, thin across their axis.
-      const double r = moped ? 0.23 : 0.1;
+      const double r = kind == 0 ? 0.33 : kind == 1 ? 0.23 : 0.1;
       std::vector<sim::Primitive> wheel;
       for (const auto& p : scene.primitives)
         if (p.shape == sim::Shape::Ellipsoid && p.owner < 0 && std::abs(p.half.x - r) < 1e-9 && std::abs(p.half.z - r) < 1e-9)
@@ -505,7 +508,7 @@ TEST(SimClutter, ParkedMopedsAndKickScootersStandOnTheSidewalk) {
           EXPECT_GT(std::hypot(o.box[0] - w.centre.x, o.box[1] - w.centre.y), 0.5) << o.cls;
     }
     // 10 per 100 m over 180 m, two wheels each, three scenes.
-    EXPECT_GE(wheels, 2 * 30) << (moped ? "mopeds" : "kick scooters");
+    EXPECT_GE(wheels, 2 * 30) << names[kind];
   }
 }
 
