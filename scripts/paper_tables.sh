@@ -168,7 +168,7 @@ adopt_stage1() {  # from to
 archive_run() {  # task row seed: copy a finished run into the archive (once; atomically)
   local d="$out/$1/$2/seed$3" a="$archive/$1/$2/seed$3"
   if [[ -f $a/report.json ]]; then
-    [[ -f $d/reproduced.txt ]] && cp "$d/reproduced.txt" "$a/"
+    [[ -s $d/reproduced.txt ]] && cp "$d/reproduced.txt" "$a/"
     # A run archived before it recorded its start (record_init below backfills it).
     if [[ -f $d/init_report.json && ! -f $a/init_report.json && ! -f $d/restored.txt ]]; then
       cp "$d/init_run.txt" "$a/" && cp "$d/init_report.json" "$a/"
@@ -214,9 +214,12 @@ restore_runs() {
   done < <(find "$archive" -name report.json -not -path '*.tmp/*' | sort)
   ((n == 0)) || echo "== restored $n finished runs from $archive"
 }
-# A Stage-I row trained again for its weights must give the evaluation the archive holds.
+# A Stage-I row trained again for its weights must give the evaluation the archive holds. Only a
+# retraining that finished is compared, and the verdict replaces the last one whole: a stopped
+# retraining once left an empty reproduced.txt, which the next start copied over the archive's.
 check_reproduced() {  # run folder
-  python3 - "$1/report.archived.json" "$1/report.json" > "$1/reproduced.txt" <<'PY' || true
+  [[ -f $1/report.json ]] || return 0
+  python3 - "$1/report.archived.json" "$1/report.json" > "$1/reproduced.txt.tmp" <<'PY' || { rm -f "$1/reproduced.txt.tmp"; return 0; }
 import json, sys
 old, new = (json.load(open(p))["final"]["ap"] for p in sys.argv[1:3])
 diff = [f"{c} {k}: archived {old[c][k]!r}, now {new.get(c, {}).get(k)!r}"
@@ -224,6 +227,7 @@ diff = [f"{c} {k}: archived {old[c][k]!r}, now {new.get(c, {}).get(k)!r}"
 print("trained again: the final evaluation equals the archived one exactly" if not diff
       else "trained again: the final evaluation differs from the archived one (the archived figure stays):\n" + "\n".join(diff))
 PY
+  mv "$1/reproduced.txt.tmp" "$1/reproduced.txt"
   echo "   $1: $(head -n 1 "$1/reproduced.txt")"
 }
 

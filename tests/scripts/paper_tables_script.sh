@@ -55,5 +55,23 @@ rm "$t/st/seed0/init_run.txt" "$t/st/seed0/init_report.json" "$a/st/seed0/init_r
 run --report-only
 cmp -s "$t/st/seed0/init_report.json" "$t/source_ros/seed0/report.json" || fail "no backfilled record"
 [[ -f $a/st/seed0/init_report.json && -f $a/st/seed0/init_run.txt ]] || fail "the archive did not get the backfilled record"
+
+# 4. A retraining that stops before its end (here: a binary whose training fails) writes no
+# verdict, and the archive's stays as it was, also through the next start (which archives what
+# the run folders hold).
+verdict=$(cat "$a/source_ros/seed0/reproduced.txt")
+[[ -n $verdict ]] || fail "no archived verdict to keep"
+rm -rf "$t/source_ros/seed0" "$t/st" "$a/st"
+mv "$work/out/bin/stal3d" "$work/out/bin/stal3d.real"
+printf '#!/usr/bin/env bash\n[[ " $* " == *" train "* ]] && exit 3\nexec "$(dirname "$0")/stal3d.real" "$@"\n' \
+  > "$work/out/bin/stal3d"
+chmod +x "$work/out/bin/stal3d"
+scripts/paper_tables.sh --quick --tables 3 --rows st --seeds 1 --jobs 1 > "$work/log" 2>&1 || true
+grep -q "source_ros/seed0: FAILED" "$work/log" || { cat "$work/log"; fail "the failing retraining did not run"; }
+[[ $(cat "$a/source_ros/seed0/reproduced.txt") == "$verdict" ]] || fail "a stopped retraining changed the archive's verdict"
+[[ ! -f $t/source_ros/seed0/reproduced.txt ]] || fail "a stopped retraining wrote a verdict"
+mv "$work/out/bin/stal3d.real" "$work/out/bin/stal3d"
+run --report-only
+[[ $(cat "$a/source_ros/seed0/reproduced.txt") == "$verdict" ]] || fail "the next start changed the archive's verdict"
 rm -rf "$work"
 echo "paper_tables.sh: init records, retraining, archive and pairing as expected"
