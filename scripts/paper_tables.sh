@@ -203,7 +203,10 @@ restore_runs() {
   while IFS= read -r r; do
     a=${r%/report.json}
     d="$out/${a#"$archive"/}"
-    [[ -f $d/report.json || -f $d/ckpt/latest.txt ]] && continue
+    # Left alone too: a Stage-I row being trained again (its report.archived.json, perhaps no checkpoint yet):
+    # restoring into it while another start of this script trains it would mix the archived step
+    # records into the new ones and mark a folder with weights as restored.
+    [[ -f $d/report.json || -f $d/ckpt/latest.txt || -f $d/report.archived.json ]] && continue
     mkdir -p "$d"
     [[ -f $a/metrics.jsonl.gz ]] && gunzip -c "$a/metrics.jsonl.gz" > "$d/metrics.jsonl"
     cp "$a/report.json" "$d/"

@@ -58,7 +58,7 @@ cmp -s "$t/st/seed0/init_report.json" "$t/source_ros/seed0/report.json" || fail 
 
 # 4. A retraining that stops before its end (here: a binary whose training fails) writes no
 # verdict, and the archive's stays as it was, also through the next start (which archives what
-# the run folders hold).
+# the run folders hold and restores the archive's runs into folders that lack them).
 verdict=$(cat "$a/source_ros/seed0/reproduced.txt")
 [[ -n $verdict ]] || fail "no archived verdict to keep"
 rm -rf "$t/source_ros/seed0" "$t/st" "$a/st"
@@ -73,5 +73,8 @@ grep -q "source_ros/seed0: FAILED" "$work/log" || { cat "$work/log"; fail "the f
 mv "$work/out/bin/stal3d.real" "$work/out/bin/stal3d"
 run --report-only
 [[ $(cat "$a/source_ros/seed0/reproduced.txt") == "$verdict" ]] || fail "the next start changed the archive's verdict"
+# A folder being trained again is not restored over (another start of the script may be training it).
+[[ ! -f $t/source_ros/seed0/restored.txt && ! -f $t/source_ros/seed0/report.json ]] ||
+  fail "the next start restored the archived run into a folder being trained again"
 rm -rf "$work"
 echo "paper_tables.sh: init records, retraining, archive and pairing as expected"
