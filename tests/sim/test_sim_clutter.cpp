@@ -365,6 +365,29 @@ TEST(SimClutter, FacadeDoorsStandOnTheGroundInTheGroundFloorBays) {
   EXPECT_EQ(r1(), r2());
 }
 
+namespace cross_street {
+
+// The first static surface (owner < 0) along a ray and its distance, or nullptr.
+const sim::Primitive* first_static_hit(const sim::Scene& scene, sim::Vec3 o, sim::Vec3 d, double t_max, double& dist) {
+  const sim::Primitive* first = nullptr;
+  dist = t_max;
+  for (const auto& p : scene.primitives) {
+    if (p.owner >= 0) continue;
+    double t;
+    sim::Vec3 n;
+    if (sim::intersect(p, o, d, 1e-6, dist, t, n)) dist = t, first = &p;
+  }
+  return first;
+}
+
+// The distance to the first static surface along a ray, or -1.
+double first_static(const sim::Scene& scene, sim::Vec3 o, sim::Vec3 d, double t_max) {
+  double dist;
+  return first_static_hit(scene, o, d, t_max, dist) ? dist : -1;
+}
+
+}  // namespace cross_street
+
 // A face in any direction gets the bays a face along x gets, turned with it: from the same draws,
 // each part sits at the same place along the face, 3 cm out along its normal, at the same height
 // and size, and turned to the face's direction.
@@ -425,17 +448,8 @@ TEST(SimCrossStreet, CrossStreetFacadesHavePanesAndDoors) {
           const double ground = s.ground.height(o.x, o.y);
           // The first floor above the ground floor: pane centres 4.2 m above the blocks' ground.
           const sim::Vec3 from{o.x, o.y, ground + 4.2}, dir{sx * w.x, sx * w.y, 0};
-          auto first_hit = [&](sim::Vec3 start, double t_max, double& dist) {
-            double best = t_max, t;
-            sim::Vec3 n;
-            const sim::Primitive* first = nullptr;
-            for (const auto& p : s.primitives)
-              if (p.owner < 0 && sim::intersect(p, start, dir, 1e-6, best, t, n)) best = t, first = &p;
-            dist = best;
-            return first;
-          };
           double dist;
-          const sim::Primitive* first = first_hit(from, 30, dist);
+          const sim::Primitive* first = cross_street::first_static_hit(s, from, dir, 30, dist);
           if (!first || dist < half + walk) continue;  // a gap in the row, a tree or a sign
           const bool pane = first->reflectivity == 0.03f && first->half.y < 0.05;
           if (window == 1) {
@@ -445,7 +459,7 @@ TEST(SimCrossStreet, CrossStreetFacadesHavePanesAndDoors) {
             // Behind it, within 6 cm, the block's face.
             const sim::Vec3 behind{from.x + dir.x * (dist + 0.041), from.y + dir.y * (dist + 0.041), from.z};
             double gap;
-            const sim::Primitive* wall = first_hit(behind, 1, gap);
+            const sim::Primitive* wall = cross_street::first_static_hit(s, behind, dir, 1, gap);
             ASSERT_NE(wall, nullptr);
             EXPECT_LT(gap, 0.03) << "seed " << seed << ": a pane standing off its face";
             EXPECT_GT(wall->half.x, 3.0) << "the block (8 m deep) behind the pane";
@@ -590,22 +604,6 @@ TEST(SimClutter, BadClutterAndRayDropValuesAreNamed) {
 }
 
 
-namespace cross_street {
-
-// The first static surface (owner < 0) along a ray, or -1.
-double first_static(const sim::Scene& scene, sim::Vec3 o, sim::Vec3 d, double t_max) {
-  double best = t_max;
-  bool hit = false;
-  for (const auto& p : scene.primitives) {
-    if (p.owner >= 0) continue;
-    double t;
-    sim::Vec3 n;
-    if (sim::intersect(p, o, d, 1e-6, best, t, n)) best = t, hit = true;
-  }
-  return hit ? best : -1;
-}
-
-}  // namespace cross_street
 
 // An intersection, at right angles or at an angle: the cross street's road is open beside the main
 // street (no kerb, pole, tree, hedge or facade on it), its own facades stand beside it, the main
