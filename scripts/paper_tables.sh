@@ -22,6 +22,9 @@
 #   scripts/paper_tables.sh --tables 3,5         only what Tables 3 and 5 need (and its Stage I rows)
 #   scripts/paper_tables.sh --report-only        only rewrite the report from the runs there are
 #   options: --seeds N (3), --jobs J (parallel runs, 2), --threads T (per run, 1),
+#            --seed-list 2,0 (these seeds of the main task and Waymo -> KITTI instead of 0..N-1: a
+#            way to add a row's runs on the seed whose Stage-I weights this machine has; the
+#            other tasks' one seed is seed 0 whatever the list),
 #            --tasks waymo_to_kitti,... (only these tasks' runs; default all),
 #            --no-fixed-thresholds (leave out the Table 3 rows with ST3D's fixed 0.6 / 0.2
 #            thresholds, which run by default right after Table 3's: the issue asks for both rules),
@@ -41,6 +44,7 @@ source "$lib/private_copy.sh"  # runs a private copy of this script (an edit mea
 tables="1,2,3,4,5,6"
 tasks=""
 seeds=3
+seed_list=""
 jobs=2
 threads=1
 fixed=1
@@ -53,6 +57,7 @@ while (($#)); do
     --tables) tables="$2"; shift ;;
     --tasks) tasks="$2"; shift ;;
     --seeds) seeds="$2"; shift ;;
+    --seed-list) seed_list="$2"; shift ;;
     --jobs) jobs="$2"; shift ;;
     --threads) threads="$2"; shift ;;
     --fixed-thresholds) fixed=1 ;;
@@ -61,11 +66,20 @@ while (($#)); do
     --quick) quick=1 ;;
     --refreeze) refreeze=1 ;;
     --rows) rows="$2"; shift ;;
-    *) echo "usage: scripts/paper_tables.sh [--tables 1,2,3,4,5,6] [--tasks t1,t2] [--seeds N] [--jobs J] [--threads T]" \
+    *) echo "usage: scripts/paper_tables.sh [--tables 1,2,3,4,5,6] [--tasks t1,t2] [--seeds N | --seed-list s1,s2] [--jobs J] [--threads T]" \
             "[--fixed-thresholds] [--rows r1,r2] [--report-only] [--quick] [--refreeze]" >&2; exit 2 ;;
   esac
   shift
 done
+[[ $seeds =~ ^[0-9]+$ ]] || { echo "paper_tables: --seeds expects a count of seeds, got '$seeds'" >&2; exit 2; }
+if [[ -n $seed_list ]]; then
+  [[ $seed_list =~ ^[0-9]+(,[0-9]+)*$ ]] ||
+    { echo "paper_tables: --seed-list expects seeds as numbers separated by commas (e.g. 2,0), got '$seed_list'" >&2; exit 2; }
+  IFS=, read -r -a seed_arr <<< "$seed_list"
+else
+  seed_arr=()
+  for ((seed = 0; seed < seeds; ++seed)); do seed_arr+=("$seed"); done
+fi
 want() { [[ ",$tables," == *",$1,"* ]]; }
 task_wanted() { [[ -z $tasks || ",$tasks," == *",$1,"* ]]; }
 
@@ -304,12 +318,12 @@ short_rows() {  # task: Source-only / ST3D++ / STAL3D / Oracle (+ the ROS weight
 # The fixed-threshold rows come with each seed of Table 3's: the first ST run (seed 0) showed the
 # quantile rule's labels at 10-20 % precision on the rain target (results/paper_tables_reading.md),
 # so the comparison of the two rules is needed early.
-for ((seed = 0; seed < seeds; ++seed)); do group table3 "$main" "$seed"; group fixed "$main" "$seed"; done
+for seed in "${seed_arr[@]}"; do group table3 "$main" "$seed"; group fixed "$main" "$seed"; done
 for g in table5 table12 table4 table6; do
-  for ((seed = 0; seed < seeds; ++seed)); do group "$g" "$main" "$seed"; done
+  for seed in "${seed_arr[@]}"; do group "$g" "$main" "$seed"; done
 done
 if want 1; then
-  for ((seed = 0; seed < seeds; ++seed)); do table1_rows waymo_to_kitti "$seed"; done
+  for seed in "${seed_arr[@]}"; do table1_rows waymo_to_kitti "$seed"; done
   for t in waymo_to_lyft waymo_to_nuscenes nuscenes_to_kitti lyft_to_kitti; do short_rows "$t"; done
 fi
 if want 2; then short_rows lyft_to_kitti_rain; fi

@@ -70,6 +70,15 @@ scripts/paper_tables.sh --quick --tables 3 --rows st --seeds 1 --jobs 1 > "$work
 grep -q "source_ros/seed0: FAILED" "$work/log" || { cat "$work/log"; fail "the failing retraining did not run"; }
 [[ $(cat "$a/source_ros/seed0/reproduced.txt") == "$verdict" ]] || fail "a stopped retraining changed the archive's verdict"
 [[ ! -f $t/source_ros/seed0/reproduced.txt ]] || fail "a stopped retraining wrote a verdict"
+# --seed-list takes the runs of the listed seeds only (here: seed 1, which fails the same way).
+scripts/paper_tables.sh --quick --tables 3 --rows st --seed-list 1 --jobs 1 > "$work/log" 2>&1 || true
+grep -q "waymo_to_kitti_rain/source_ros/seed1: FAILED" "$work/log" || { cat "$work/log"; fail "--seed-list 1 did not run seed 1"; }
+! grep -q "seed0:" "$work/log" || { cat "$work/log"; fail "--seed-list 1 ran a seed-0 run"; }
+for bad in 1,x ,1 -1; do
+  if scripts/paper_tables.sh --quick --seed-list "$bad" > "$work/log" 2>&1; then fail "--seed-list $bad was accepted"; fi
+  grep -q -- "--seed-list expects seeds as numbers separated by commas" "$work/log" || { cat "$work/log"; fail "--seed-list $bad: no clear error"; }
+done
+rm -rf "$t/source_ros/seed1" "$t/st/seed1"
 mv "$work/out/bin/stal3d.real" "$work/out/bin/stal3d"
 run --report-only
 [[ $(cat "$a/source_ros/seed0/reproduced.txt") == "$verdict" ]] || fail "the next start changed the archive's verdict"
