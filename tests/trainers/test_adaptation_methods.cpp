@@ -73,7 +73,8 @@ TEST(AdaptationMethods, TheAdversarialEntryTrainsWithTheDetectorButAlignsOnlyInS
   const trainers::MethodLoss l = adv.loss(pass);
   ASSERT_TRUE(l.loss.defined());
   EXPECT_TRUE(l.loss.requires_grad());
-  EXPECT_DOUBLE_EQ(l.logged.at("adv"), l.loss.item<double>());
+  EXPECT_EQ(l.loss_name, "adv") << "logged by the Trainer as weighed, beside the detection terms";
+  EXPECT_EQ(l.logged.count("adv"), 0u);
   EXPECT_GE(l.logged.at("domain_acc"), 0.0);
   EXPECT_LE(l.logged.at("domain_acc"), 1.0);
 }

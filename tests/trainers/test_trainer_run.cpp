@@ -291,8 +291,8 @@ TEST(TrainerRun, CallbacksSeeEveryPassAndStepAndCanStopTheRun) {
   EXPECT_EQ(logged, 3) << "the step the callback stopped was recorded before it threw";
 }
 
-// A method the embedding code brings: it trains one scalar towards 0 with its own loss, and counts
-// what the Trainer calls.
+// A method the embedding code brings: it trains one scalar towards 0 with its own loss (weighted
+// 0.5, logged as "probe_loss"), and counts what the Trainer calls.
 class ProbeMethod : public trainers::AdaptationMethod {
  public:
   std::string name() const override { return "probe"; }
@@ -304,7 +304,7 @@ class ProbeMethod : public trainers::AdaptationMethod {
   void on_round(int64_t round) override { rounds.push_back(round); }
   trainers::MethodLoss loss(const trainers::DomainPass& pass) override {
     ++(pass.target ? target_passes : source_passes);
-    return {p * p, {{"probe", p.item<double>()}}};
+    return {p * p, {{"probe", p.item<double>()}}, "probe_loss"};
   }
   at::Tensor p = at::full({}, 3.0).requires_grad_(true);
   int starts = 0, source_passes = 0, target_passes = 0;
@@ -333,6 +333,12 @@ TEST(TrainerRun, AMethodOfTheEmbeddingCodeJoinsStageTwo) {
     if (r["kind"] != "step" || r["stage"] != "adapt") continue;
     ++steps;
     logged += r.contains("loss/src/probe") && r.contains("loss/tgt/probe");
+    // The loss is logged as it enters the total: weighed by the method's 0.5, the value p^2 of the
+    // p logged beside it (p moves only at the optimizer step, after both passes).
+    for (const char* d : {"src", "tgt"}) {
+      const double p = r.value("loss/" + std::string(d) + "/probe", 0.0);
+      EXPECT_NEAR(r.value("loss/" + std::string(d) + "/probe_loss", -1.0), 0.5 * p * p, 1e-5 * (1 + p * p)) << d;
+    }
   }
   EXPECT_EQ(probe->rounds, rounds) << "every pseudo-label round, in order";
   EXPECT_FALSE(rounds.empty());

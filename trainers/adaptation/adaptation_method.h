@@ -31,10 +31,12 @@ struct DomainPass {
 
 // A method's contribution to a pass: an unweighted loss, which joins the detector's weighed by the
 // stage's loss composer (undefined: none), and values logged under the pass's prefix ("src/",
-// "tgt/"), as micro-batch means.
+// "tgt/"), as micro-batch means. The loss itself is logged as it enters the total, weighed, under
+// loss_name (empty: not logged), so that it reads on the same scale as the detection terms.
 struct MethodLoss {
   at::Tensor loss;
   std::map<std::string, double> logged;
+  std::string loss_name;
 };
 
 class AdaptationMethod {

@@ -15,7 +15,7 @@ MethodLoss AdversarialMethod::loss(const DomainPass& pass) {
   in.progress = pass.progress;
   const nn::AlignmentOutput adv = module_->forward(in);
   out.loss = adv.loss;
-  out.logged["adv"] = adv.loss.item<double>();
+  out.loss_name = "adv";
   if (adv.domain_accuracy.defined()) out.logged["domain_acc"] = adv.domain_accuracy.item<double>();
   if (adv.source_disparity.defined())
     out.logged["rg_disparity"] = (pass.target ? adv.target_disparity : adv.source_disparity).item<double>();

@@ -122,7 +122,10 @@ void domain_pass(TrainingRun& r, const nn::Batch& batch, const PassPlan& plan, S
     for (const auto& m : r.methods) {
       const MethodLoss added = m->loss(pass);
       for (const auto& [name, value] : added.logged) terms[plan.prefix + name] += value * plan.scale;
-      if (added.loss.defined()) loss = loss + r.losses.weigh_method(m->name(), added.loss);
+      if (!added.loss.defined()) continue;
+      const at::Tensor weighted = r.losses.weigh_method(m->name(), added.loss);
+      if (!added.loss_name.empty()) terms[plan.prefix + added.loss_name] += weighted.item<double>() * plan.scale;
+      loss = loss + weighted;
     }
   }
   for (const auto& [name, value] : terms) {
