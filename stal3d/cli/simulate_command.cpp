@@ -56,6 +56,8 @@ sim::BeamSource beam_source(const StatsCliOptions& o) {
   if (!o.beams_of.empty()) {
     const sim::DomainConfig d = sim::load_domain_config(o.beams_of);
     b.elevations_deg = d.sensor.elevations_deg();
+    if (!d.sensor.beam_origin_height.empty())
+      for (size_t k = 0; k < b.elevations_deg.size(); ++k) b.origin_heights.push_back(d.sensor.origin_height(static_cast<int>(k)));
     b.sensor_z = d.sensor.ground_z + d.sensor.mount_height;
   }
   return b;

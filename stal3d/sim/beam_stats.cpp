@@ -21,12 +21,29 @@ double median(std::vector<double> v) {
   return *mid;
 }
 
+// Least squares of u = tan e + h v over a beam's returns (BeamStats::cone_sums); NaN where the
+// returns' inverse ranges do not spread (one range only cannot tell a height from an elevation).
+void fit_cone(const std::array<double, 6>& s, BeamStats::Beam& b) {
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  b.own_elevation_deg = b.origin_height = b.cone_rms_deg = nan;
+  const double n = s[0];
+  if (n < 3) return;
+  const double svv = s[3] - s[1] * s[1] / n, suv = s[4] - s[2] * s[1] / n, suu = s[5] - s[2] * s[2] / n;
+  if (!(svv > 1e-12 * n)) return;
+  const double h = suv / svv, tan_e = (s[2] - h * s[1]) / n;
+  b.origin_height = h;
+  b.own_elevation_deg = std::atan(tan_e) * kDeg;
+  b.cone_rms_deg = std::sqrt(std::max(0.0, suu - h * suv) / n) * kDeg;
+}
+
 }  // namespace
 
 double BeamStats::azimuth_step_deg() const {
   TORCH_CHECK(!azimuth_gaps.empty(), "beam statistics: no beam had two returns, so the firing step is unknown");
   return median(azimuth_gaps);
 }
+
+bool BeamStats::Beam::has_cone() const { return std::isfinite(origin_height); }
 
 std::vector<BeamStats::Beam> BeamStats::by_elevation() const {
   std::vector<Beam> out;
@@ -35,6 +52,7 @@ std::vector<BeamStats::Beam> BeamStats::by_elevation() const {
     if (returns[b] == 0) continue;
     out.push_back({static_cast<int>(b), elevation_sum[b] / double(returns[b]), double(returns[b]) / firings,
                    returns[b]});
+    fit_cone(b < cone_sums.size() ? cone_sums[b] : std::array<double, 6>{}, out.back());
   }
   std::stable_sort(out.begin(), out.end(),
                    [](const Beam& a, const Beam& b) { return a.elevation_deg > b.elevation_deg; });
@@ -58,10 +76,17 @@ void add_beam_frame(BeamStats& s, const double* xyz, std::int64_t n, std::int64_
       s.returns.resize(static_cast<size_t>(b) + 1, 0);
       s.elevation_sum.resize(static_cast<size_t>(b) + 1, 0.0);
     }
+    if (static_cast<size_t>(b) >= s.cone_sums.size()) s.cone_sums.resize(static_cast<size_t>(b) + 1, {});
     if (static_cast<size_t>(b) >= azimuths.size()) azimuths.resize(static_cast<size_t>(b) + 1);
     const double* p = xyz + k * stride;
     s.returns[static_cast<size_t>(b)] += 1;
-    s.elevation_sum[static_cast<size_t>(b)] += std::atan2(p[2], std::hypot(p[0], p[1])) * kDeg;
+    const double rho = std::hypot(p[0], p[1]);
+    s.elevation_sum[static_cast<size_t>(b)] += std::atan2(p[2], rho) * kDeg;
+    if (rho > 1e-3) {
+      const double v = 1 / rho, u = p[2] / rho;
+      std::array<double, 6>& c = s.cone_sums[static_cast<size_t>(b)];
+      c[0] += 1, c[1] += v, c[2] += u, c[3] += v * v, c[4] += u * v, c[5] += u * u;
+    }
     azimuths[static_cast<size_t>(b)].push_back(std::atan2(p[1], p[0]) * kDeg);
   }
   std::vector<double> gaps;
@@ -83,17 +108,26 @@ void add_beam_frame(BeamStats& s, const double* xyz, std::int64_t n, std::int64_
 }
 
 std::vector<int> beams_by_elevation(const double* xyz, std::int64_t n, std::int64_t stride,
-                                    const std::vector<double>& elevations_deg) {
+                                    const std::vector<double>& elevations_deg,
+                                    const std::vector<double>& origin_heights) {
   TORCH_CHECK(!elevations_deg.empty(), "beam statistics: no configured beam elevations");
+  TORCH_CHECK(origin_heights.empty() || origin_heights.size() == elevations_deg.size(), "beam statistics: ",
+              origin_heights.size(), " laser origin heights for ", elevations_deg.size(), " beams");
   std::vector<int> out(static_cast<size_t>(n));
   for (std::int64_t k = 0; k < n; ++k) {
     const double* p = xyz + k * stride;
-    const double e = std::atan2(p[2], std::hypot(p[0], p[1])) * kDeg;
-    int best = 0;
-    for (size_t b = 1; b < elevations_deg.size(); ++b)
-      if (std::abs(elevations_deg[b] - e) < std::abs(elevations_deg[static_cast<size_t>(best)] - e))
-        best = static_cast<int>(b);
-    out[static_cast<size_t>(k)] = best;
+    const double rho = std::hypot(p[0], p[1]);
+    auto miss = [&](size_t b) {
+      const double z = origin_heights.empty() ? p[2] : p[2] - origin_heights[b];
+      return std::abs(elevations_deg[b] - std::atan2(z, rho) * kDeg);
+    };
+    size_t best = 0;
+    double best_miss = miss(0);
+    for (size_t b = 1; b < elevations_deg.size(); ++b) {
+      const double m = miss(b);
+      if (m < best_miss) best = b, best_miss = m;
+    }
+    out[static_cast<size_t>(k)] = static_cast<int>(best);
   }
   return out;
 }
@@ -129,12 +163,19 @@ nlohmann::json beam_stats_json(const BeamStats& s) {
   nlohmann::json j{{"frames", s.frames},
                    {"returns", s.returns},
                    {"elevation_sum", s.elevation_sum},
-                   {"azimuth_gaps", s.azimuth_gaps}};
+                   {"azimuth_gaps", s.azimuth_gaps},
+                   {"cone_sums", s.cone_sums}};
   if (s.azimuth_gaps.empty()) return j;
   j["azimuth_step_deg"] = s.azimuth_step_deg();
   nlohmann::json beams = nlohmann::json::array();
-  for (const auto& b : s.by_elevation())
+  for (const auto& b : s.by_elevation()) {
     beams.push_back({{"id", b.id}, {"elevation_deg", b.elevation_deg}, {"return_fraction", b.return_fraction}});
+    if (b.has_cone()) {
+      beams.back()["own_elevation_deg"] = b.own_elevation_deg;
+      beams.back()["origin_height_m"] = b.origin_height;
+      beams.back()["cone_rms_deg"] = b.cone_rms_deg;
+    }
+  }
   j["by_elevation"] = beams;
   return j;
 }
@@ -164,6 +205,7 @@ BeamStats beam_stats_from_json(const nlohmann::json& j, const std::string& where
       s.returns.push_back(count(returns[b], "returns[" + std::to_string(b) + "]", std::numeric_limits<long long>::max()));
     s.elevation_sum = field("elevation_sum").get<std::vector<double>>();
     s.azimuth_gaps = field("azimuth_gaps").get<std::vector<double>>();
+    if (j.contains("cone_sums")) s.cone_sums = j.at("cone_sums").get<std::vector<std::array<double, 6>>>();
   } catch (const nlohmann::json::exception& e) {
     TORCH_CHECK(false, where, ": beam statistics: ", e.what());
   }
@@ -172,6 +214,11 @@ BeamStats beam_stats_from_json(const nlohmann::json& j, const std::string& where
               where, ": beam statistics: expected frames > 0 and one 'returns' and 'elevation_sum' entry per beam");
   for (const double g : s.azimuth_gaps)
     TORCH_CHECK(std::isfinite(g) && g > 0, where, ": beam statistics: azimuth_gaps must be positive");
+  TORCH_CHECK(s.cone_sums.empty() || s.cone_sums.size() == s.returns.size(), where, ": beam statistics: ",
+              s.cone_sums.size(), " 'cone_sums' entries for ", s.returns.size(), " beams, expected one per beam");
+  for (size_t b = 0; b < s.cone_sums.size(); ++b)
+    for (const double v : s.cone_sums[b])
+      TORCH_CHECK(std::isfinite(v), where, ": beam statistics: cone_sums[", b, "] must be finite numbers");
   return s;
 }
 
@@ -180,11 +227,16 @@ std::string format_beam_stats(const BeamStats& s) {
   const std::vector<BeamStats::Beam> beams = s.by_elevation();
   std::string out = string_printf("beams: %zu with returns, firing step %.3f deg (%.0f firings/revolution)\n",
                                   beams.size(), s.azimuth_step_deg(), s.firings_per_revolution());
-  out += "  beam   id  elevation  returns/frame  returns/firing\n";
+  // The cone fit's columns: the laser's own elevation and origin height, and the rms of its
+  // returns' elevation about that cone (near 0 when one laser's returns lie on one cone).
+  out += "  beam   id  elevation  returns/frame  returns/firing  own elevation  origin dz  cone rms\n";
   int rank = 0;
-  for (const auto& b : beams)
-    out += string_printf("  %4d %4d %9.2f  %13.0f  %14.3f\n", rank++, b.id, b.elevation_deg,
+  for (const auto& b : beams) {
+    out += string_printf("  %4d %4d %9.2f  %13.0f  %14.3f", rank++, b.id, b.elevation_deg,
                          double(b.returns) / s.frames, b.return_fraction);
+    out += b.has_cone() ? string_printf("  %13.2f  %9.3f  %8.4f\n", b.own_elevation_deg, b.origin_height, b.cone_rms_deg)
+                        : std::string("              -          -         -\n");
+  }
   return out;
 }
 

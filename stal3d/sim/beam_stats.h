@@ -9,6 +9,7 @@
 // Beams are numbered by measured elevation, 0 the highest, as the simulator numbers them (a real
 // file's ring ids follow the firing order, which is not the elevation order on every sensor).
 
+#include <array>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -24,6 +25,11 @@ struct BeamStats {
   std::vector<long long> returns;       // per beam id as given (ring id or nearest configured beam); grows with the ids
   std::vector<double> elevation_sum;    // degrees, summed over the beam's returns
   std::vector<double> azimuth_gaps;     // per frame: the firing step measured from a beam's neighbours (deg)
+  // Per beam id, the sums a cone fit needs over its returns off the vertical axis: count, sum of
+  // v = 1 / rho, of u = z / rho, of v^2, u v and u^2 (rho the horizontal range). A laser at height
+  // h above the origin looking at elevation e puts every return on u = tan e + h v, whatever
+  // surface it meets and whatever its range error; empty in statistics written before the fit.
+  std::vector<std::array<double, 6>> cone_sums;
   bool empty() const { return frames == 0; }
   // The firing step: the median over frames of each frame's mean gap between a beam's neighbouring
   // returns, gaps of dropped firings (1.5 times the median gap and wider) left out. The mean, not
@@ -31,12 +37,17 @@ struct BeamStats {
   // usual 0.179 deg), and only the mean counts the firings such a beam makes per revolution.
   double azimuth_step_deg() const;
   double firings_per_revolution() const { return 360.0 / azimuth_step_deg(); }
-  // Beams that returned anything, highest first: measured elevation and returns per firing.
+  // Beams that returned anything, highest first: measured elevation (the mean seen from the
+  // origin) and returns per firing, and where the returns' ranges spread enough for it the cone
+  // fit: the laser's own elevation and origin height and the rms of the returns' elevation about
+  // the cone (NaN without a fit).
   struct Beam {
     int id = 0;
     double elevation_deg = 0;
     double return_fraction = 0;
     long long returns = 0;
+    double own_elevation_deg = 0, origin_height = 0, cone_rms_deg = 0;
+    bool has_cone() const;
   };
   std::vector<Beam> by_elevation() const;
 };
@@ -45,10 +56,12 @@ struct BeamStats {
 // point's beam id in [0, 512).
 void add_beam_frame(BeamStats& s, const double* xyz, std::int64_t n, std::int64_t stride, const std::vector<int>& beam);
 
-// Beam ids for frames that carry none (KITTI .bin files, simulated frames): the configured beam
-// whose elevation is nearest to the point's, seen from the sensor.
+// Beam ids for frames that carry none (simulated frames): the configured beam whose elevation is
+// nearest to the point's, each seen from the beam's own laser origin (`origin_heights` per beam,
+// metres above the sensor; empty = all at the sensor).
 std::vector<int> beams_by_elevation(const double* xyz, std::int64_t n, std::int64_t stride,
-                                    const std::vector<double>& elevations_deg);
+                                    const std::vector<double>& elevations_deg,
+                                    const std::vector<double>& origin_heights = {});
 
 // Ring ids for files that store their points ring by ring in firing order but carry no ring
 // column (KITTI's .bin files: laser after laser, each one revolution counter-clockwise from +x

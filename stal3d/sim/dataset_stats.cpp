@@ -86,7 +86,7 @@ void add_beams(DatasetStats& s, const at::Tensor& points, const BeamSource& sour
                 " times round the sensor, expected one revolution per ring (at most 512): the file does not store ",
                 "its points ring by ring");
   } else {
-    beam = beams_by_elevation(p, n, 3, source.elevations_deg);
+    beam = beams_by_elevation(p, n, 3, source.elevations_deg, source.origin_heights);
   }
   add_beam_frame(s.beams, p, n, 3, beam);
 }

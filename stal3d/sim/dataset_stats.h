@@ -48,6 +48,7 @@ struct BeamSource {
   int ring_column = -1;
   bool rings_from_order = false;
   std::vector<double> elevations_deg;
+  std::vector<double> origin_heights;  // per beam: its laser's origin above the sensor (m); empty = 0
   double sensor_z = 0;  // the sensor's height in the point frame, for the elevations
   bool any() const { return ring_column >= 0 || rings_from_order || !elevations_deg.empty(); }
 };

@@ -82,6 +82,7 @@ void read_sensor(JsonObject r, SensorOptions& s) {
   if (r.has("intensity_range")) s.intensity_range = read_curve(r, "intensity_range", 1);
   if (r.has("intensity_map")) s.intensity_map = read_curve(r, "intensity_map", 1, "intensity");
   if (r.has("beam_dropout")) s.beam_dropout = read_curve(r, "beam_dropout", 1, "beam index");
+  if (r.has("beam_origin_height")) s.beam_origin_height = read_curve(r, "beam_origin_height", 1, "beam index");
   if (r.has("ray_drop")) read_ray_drop(r.object("ray_drop"), s.ray_drop);
   read_interval(r, "ego_speed", 0, 60, false, " in m/s", s.ego_speed);
   read_interval(r, "yaw_rate_deg", -90, 90, false, " in deg/s", s.yaw_rate_deg);

@@ -70,6 +70,13 @@ struct SensorOptions {
   double sweep_period = 0.1;  // s
   // Gaussian error of each firing's azimuth (degrees; the encoder's and the firing timing's).
   double azimuth_jitter_deg = 0;
+  // Height of each laser's own origin above the sensor's (m), by beam index (0 = the highest): a
+  // real head's lasers sit up to ~0.2 m above the point frame's origin (KITTI's HDL-64E: two
+  // blocks, measured with `dataset-stats --rings-from-order`), so its points lie on cones from
+  // those origins and a ring seen from the frame's origin looks higher the nearer its returns.
+  // Each beam's elevation is then its own, seen from its origin. Empty = every laser at the origin.
+  PiecewiseLinear beam_origin_height;
+  double origin_height(int beam) const { return beam_origin_height.empty() ? 0.0 : beam_origin_height.at(beam); }
   bool turns() const { return yaw_rate_deg[0] != 0 || yaw_rate_deg[1] != 0; }
   bool moves() const { return ego_speed[1] > 0 || turns(); }
   // Elevations in degrees, beam 0 first (the highest).

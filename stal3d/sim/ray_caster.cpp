@@ -79,7 +79,11 @@ CastResult cast_rays(const Scene& scene, const SensorOptions& sensor, const Swee
   out.visible_rays.assign(num_objects, 0);
   std::vector<std::int64_t> last_ray(num_objects, -1);
 
-  const double max_shift = std::abs(motion.ego_speed) * sensor.sweep_period / 2;
+  // The culling margin covers both the sweep's travel and the lasers' own origins.
+  double max_shift = std::abs(motion.ego_speed) * sensor.sweep_period / 2;
+  double highest_origin = 0;
+  for (int b = 0; b < out.beams; ++b) highest_origin = std::max(highest_origin, sensor.origin_height(b));
+  max_shift += highest_origin;
   // Travelling objects: each firing meets an object where it is at the firing's moment, so the
   // ray is tested from the origin moved back by the object's own displacement since the labels'
   // moment (the same as moving the object).
@@ -108,6 +112,7 @@ CastResult cast_rays(const Scene& scene, const SensorOptions& sensor, const Swee
   }
   for (int b = 0; b < out.beams; ++b) {
     const double e = out.elevation_rad[b], ce = std::cos(e), se = std::sin(e);
+    const double laser_dz = sensor.origin_height(b);
     for (int a = 0; a < out.azimuth_steps; ++a) {
       const std::int64_t ray = static_cast<std::int64_t>(b) * out.azimuth_steps + a;
       double ca = cos_az[a], sa = sin_az[a];
@@ -128,6 +133,7 @@ CastResult cast_rays(const Scene& scene, const SensorOptions& sensor, const Swee
       // Where the head is at this firing; its point is still reported from the nominal sensor,
       // along the direction the head had in its own frame (direction()).
       Vec3 o = scene.sensor;
+      o.z += laser_dz;
       if (motion.yaw_rate != 0) {
         // Turned by psi since the forward-facing moment, along an arc of speed v.
         const double t = firing_time(az, sensor.sweep_period), psi = motion.yaw_rate * t;

@@ -39,8 +39,9 @@ struct CastResult {
   std::vector<RayHit> hits;          // beams * azimuth_steps, beam-major
   // Per object: rays that cross any of its parts within max range, and rays whose first hit it is.
   std::vector<int> expected_rays, visible_rays;
-  // The direction a ray was cast in. Its point is reported at sensor + range * direction, also
-  // when the sensor had moved at that firing (an uncompensated sweep).
+  // The direction a ray was cast in. Its point is reported at the beam's laser origin (the sensor
+  // raised by SensorOptions::origin_height) + range * direction, also when the sensor had moved at
+  // that firing (an uncompensated sweep).
   Vec3 direction(int beam, int step) const;
 };
 

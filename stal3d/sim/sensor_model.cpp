@@ -19,8 +19,9 @@ PointCloud returns_from_hits(const CastResult& cast, Vec3 o, const SensorOptions
       1 - (1 - droplet_probability(rain, rain_rate)) * (1 - fog_droplet_probability(fog, weather.fog_visibility));
   std::uniform_real_distribution<double> uni(0.0, 1.0);
   std::normal_distribution<double> gauss(0.0, 1.0);
+  Vec3 laser = o;  // the beam's own origin (SensorOptions::origin_height)
   auto emit = [&](const Vec3& d, double r, double intensity, std::int32_t owner) {
-    const Vec3 p = o + r * d;
+    const Vec3 p = laser + r * d;
     intensity = std::clamp(intensity, 0.0, 1.0);
     if (!sensor.intensity_map.empty()) intensity = sensor.intensity_map.at(intensity);
     pc.xyzi.insert(pc.xyzi.end(), {static_cast<float>(p.x), static_cast<float>(p.y),
@@ -28,6 +29,8 @@ PointCloud returns_from_hits(const CastResult& cast, Vec3 o, const SensorOptions
     pc.owner.push_back(owner);
   };
   for (int b = 0; b < cast.beams; ++b) {
+    laser = o;
+    laser.z += sensor.origin_height(b);
     for (int a = 0; a < cast.azimuth_steps; ++a) {
       const RayHit& h = cast.hits[static_cast<size_t>(b) * cast.azimuth_steps + a];
       // Fixed number of draws per firing (see the header).

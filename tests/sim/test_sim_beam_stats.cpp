@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <random>
 #include <vector>
 
 #include "sim_support.h"
@@ -105,6 +106,80 @@ TEST(SimBeamStats, JsonRoundTripAndItsErrors) {
   STAL3D_EXPECT_THROWS_WITH(sim::beam_stats_from_json(j, "stats.json"), "frames must be a whole count");
   j["frames"] = 1;
   EXPECT_EQ(sim::beam_stats_from_json(j, "stats.json").returns, (std::vector<long long>{2, 3}));
+}
+
+// Lasers that sit above the origin: each beam's returns lie on its own cone, z = h + rho tan e,
+// at ranges from 3 to 60 m with a range error along the ray. The fit recovers every laser's
+// elevation and height; a beam that returned at one range only cannot tell them apart.
+TEST(SimBeamStats, ConeFitRecoversEachLasersElevationAndOriginHeight) {
+  const std::vector<double> elev{1.9, -3.5, -9.0, -20.0}, height{0.21, 0.20, 0.125, 0.0};
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> range(3, 60), turn(-kPi, kPi);
+  std::normal_distribution<double> noise(0, 0.02);
+  std::vector<double> xyz;
+  std::vector<int> ids;
+  for (size_t k = 0; k < elev.size(); ++k) {
+    const double e = elev[k] * kPi / 180;
+    for (int a = 0; a < 400; ++a) {
+      const double r = range(rng) + noise(rng), az = turn(rng);
+      xyz.insert(xyz.end(), {r * std::cos(e) * std::cos(az), r * std::cos(e) * std::sin(az), height[k] + r * std::sin(e)});
+      ids.push_back(static_cast<int>(k));
+    }
+  }
+  // Beam 4 returns at 12 m only.
+  for (int a = 0; a < 50; ++a) {
+    const double az = -kPi + a * 0.1;
+    xyz.insert(xyz.end(), {12 * std::cos(az), 12 * std::sin(az), -1.0});
+    ids.push_back(4);
+  }
+  const auto n = static_cast<std::int64_t>(ids.size());
+  sim::BeamStats s;
+  sim::add_beam_frame(s, xyz.data(), n, 3, ids);
+  std::vector<sim::BeamStats::Beam> beams(5);
+  ASSERT_EQ(s.by_elevation().size(), 5u);
+  for (const auto& b : s.by_elevation()) beams[static_cast<size_t>(b.id)] = b;
+  for (size_t k = 0; k < elev.size(); ++k) {
+    const auto& b = beams[k];
+    ASSERT_TRUE(b.has_cone()) << "beam " << k;
+    EXPECT_NEAR(b.own_elevation_deg, elev[k], 1e-9) << "beam " << k;
+    EXPECT_NEAR(b.origin_height, height[k], 1e-9) << "beam " << k;
+    EXPECT_LT(b.cone_rms_deg, 1e-6) << "beam " << k;
+    // Seen from the origin a raised laser looks higher than it is.
+    if (height[k] > 0) {
+      EXPECT_GT(b.elevation_deg, elev[k] + 0.1) << "beam " << k;
+    }
+  }
+  EXPECT_FALSE(beams[4].has_cone());
+  EXPECT_NE(sim::format_beam_stats(s).find("0.210"), std::string::npos) << sim::format_beam_stats(s);
+
+  // The fit's sums travel in the JSON; statistics written before the fit still read, without it.
+  const sim::BeamStats back = sim::beam_stats_from_json(sim::beam_stats_json(s), "stats.json");
+  for (const auto& b : back.by_elevation()) {
+    if (b.id == 2) {
+      EXPECT_NEAR(b.origin_height, 0.125, 1e-9);
+    }
+  }
+  EXPECT_NEAR(sim::beam_stats_json(s)["by_elevation"][1]["origin_height_m"].get<double>(), 0.20, 1e-9);
+  nlohmann::json j = sim::beam_stats_json(s);
+  j.erase("cone_sums");
+  EXPECT_FALSE(sim::beam_stats_from_json(j, "old.json").by_elevation()[0].has_cone());
+  j = sim::beam_stats_json(s);
+  j["cone_sums"].erase(0);
+  STAL3D_EXPECT_THROWS_WITH(sim::beam_stats_from_json(j, "stats.json"), "4 'cone_sums' entries for 5 beams");
+
+  // Told the lasers' heights, the nearest-elevation ids find every beam; from the origin alone the
+  // near returns of the raised lasers land on a neighbour.
+  const std::vector<double> elev5{1.9, -3.5, -9.0, -20.0, -4.76};
+  const std::vector<int> told = sim::beams_by_elevation(xyz.data(), n - 50, 3, elev5, {0.21, 0.20, 0.125, 0.0, 0.0});
+  const std::vector<int> blind = sim::beams_by_elevation(xyz.data(), n - 50, 3, elev5);
+  int wrong_told = 0, wrong_blind = 0;
+  for (std::int64_t p = 0; p < n - 50; ++p) {
+    wrong_told += told[static_cast<size_t>(p)] != ids[static_cast<size_t>(p)];
+    wrong_blind += blind[static_cast<size_t>(p)] != ids[static_cast<size_t>(p)];
+  }
+  EXPECT_EQ(wrong_told, 0);
+  EXPECT_GT(wrong_blind, 5);
+  STAL3D_EXPECT_THROWS_WITH(sim::beams_by_elevation(xyz.data(), 3, 3, elev5, {0.2}), "1 laser origin heights for 5 beams");
 }
 
 TEST(SimBeamStats, FitMeasuresGroundBeamsOnly) {
@@ -241,6 +316,30 @@ TEST(SimBeamStats, RealKittiFilesHoldSixtyFourRingsInElevationOrder) {
     EXPECT_LE(best, 1.01) << id;
     EXPECT_GE(best, 0.95) << id;
   }
+}
+
+// KITTI's points lie on one cone per laser from a point above the frame's origin (the HDL-64E's
+// lasers sit in two blocks above its base), and kitti_like_urban casts from those points at those
+// lasers' own elevations: each configured beam within 0.01 deg and 3 mm of the real ring of the
+// same rank, fitted on the three real frames. kitti_like's datasheet table from one origin is not
+// this sensor's geometry.
+TEST(SimBeamStats, TheKittiUrbanPresetCastsFromTheRealLasersOrigins) {
+  STAL3D_REQUIRE_REAL_DATA("kitti_object/training/velodyne");
+  sim::BeamSource rings;
+  rings.rings_from_order = true;
+  const auto real = sim::compute_dataset_stats(real_data("kitti_object"), rings).beams.by_elevation();
+  ASSERT_EQ(real.size(), 64u);
+  const sim::SensorOptions urban = preset("kitti_like_urban").sensor;
+  const std::vector<double> configured = urban.elevations_deg();
+  ASSERT_EQ(configured.size(), 64u);
+  for (size_t k = 0; k < real.size(); ++k) {
+    ASSERT_TRUE(real[k].has_cone()) << "ring " << k;
+    EXPECT_LT(real[k].cone_rms_deg, 0.01) << "ring " << k << ": its points lie on one cone";
+    EXPECT_NEAR(configured[k], real[k].own_elevation_deg, 0.01) << "beam " << k;
+    EXPECT_NEAR(urban.origin_height(static_cast<int>(k)), real[k].origin_height, 0.003) << "beam " << k;
+  }
+  const sim::SensorOptions datasheet = preset("kitti_like").sensor;
+  for (size_t k = 0; k < real.size(); ++k) EXPECT_GT(real[k].origin_height - datasheet.origin_height(static_cast<int>(k)), 0.1);
 }
 
 // The preset whose beam table was measured on a real frame looks where that frame's rings look:

@@ -209,7 +209,10 @@ TEST(SimClutter, PresetsWithoutClutterKeepTheirScenes) {
 TEST(SimClutter, AnUrbanSceneHasItsClutterAndObjectsStayClearOfIt) {
   const sim::DomainConfig urban = preset("kitti_like_urban");
   ASSERT_TRUE(urban.scene.clutter.any());
-  EXPECT_EQ(urban.sensor.blocks.size(), preset("kitti_like").sensor.blocks.size()) << "_base_ brings the sensor";
+  const sim::SensorOptions base = preset("kitti_like").sensor;
+  EXPECT_EQ(urban.sensor.elevations_deg().size(), base.elevations_deg().size()) << "_base_ brings the sensor";
+  EXPECT_EQ(urban.sensor.mount_height, base.mount_height) << "_base_ brings the sensor";
+  EXPECT_EQ(urban.sensor.range_noise, base.range_noise) << "_base_ brings the sensor";
   int volumes = 0, glass = 0, scenes = 0;
   for (uint64_t seed = 1; seed <= 4; ++seed, ++scenes) {
     std::mt19937_64 rng(seed);

@@ -13,8 +13,9 @@ TEST(SimConfig, PresetsLoad) {
     EXPECT_EQ(c.name, name);
     EXPECT_EQ(c.classes.size(), 3u) << name;
   }
-  // The urban variants add the clutter; kitti_like_urban keeps its base's beams, nuscenes_like_urban
-  // takes the HDL-32E's measured ones (32 beams still).
+  // The urban variants add the clutter; kitti_like_urban takes the HDL-64E lasers' own elevations
+  // and origins measured on the real frames, nuscenes_like_urban the HDL-32E's measured beams (the
+  // same counts still).
   for (const auto& [urban, base] : {std::pair{"kitti_like_urban", "kitti_like"}, std::pair{"nuscenes_like_urban", "nuscenes_like"},
                                     std::pair{"sustech_like_urban", "lyft_like"}}) {
     EXPECT_EQ(preset(urban).sensor.elevations_deg().size(), preset(base).sensor.elevations_deg().size()) << urban;
@@ -28,7 +29,12 @@ TEST(SimConfig, PresetsLoad) {
   EXPECT_DOUBLE_EQ(e.back(), -24.8);
   EXPECT_EQ(kitti.label_fov, sim::LabelFov::FrontCamera);
   EXPECT_EQ(preset("nuscenes_like").sensor.elevations_deg().size(), 32u);
-  EXPECT_EQ(preset("kitti_like_urban").sensor.elevations_deg(), e);
+  const auto urban = preset("kitti_like_urban").sensor;
+  EXPECT_DOUBLE_EQ(urban.elevations_deg().front(), 1.94);
+  EXPECT_DOUBLE_EQ(urban.elevations_deg().back(), -25.0);
+  EXPECT_DOUBLE_EQ(urban.origin_height(0), 0.209);
+  EXPECT_DOUBLE_EQ(urban.origin_height(63), 0.116);
+  EXPECT_EQ(kitti.sensor.origin_height(0), 0.0);
   EXPECT_DOUBLE_EQ(preset("nuscenes_like_urban").sensor.elevations_deg().front(), 10.67);
 }
 

@@ -7,9 +7,11 @@
 #include <set>
 
 #include "sim_support.h"
+#include "stal3d/sim/beam_stats.h"
 #include "stal3d/sim/ray_caster.h"
 #include "stal3d/sim/scene.h"
 #include "stal3d/sim/sensor_model.h"
+#include "stal3d/sim/simulator.h"
 #include "support.h"
 
 namespace stal3d::test {
@@ -53,6 +55,62 @@ TEST(SimSensor, FlatGroundRangePerBeam) {
   }
   EXPECT_GT(reachable, 40);
   EXPECT_GE(static_cast<int>(beams_seen.size()), reachable);
+}
+
+// Lasers above the sensor's origin (SensorOptions::beam_origin_height): every return lies on its
+// beam's cone from that laser's own origin, the flat ground is met where the raised laser meets it,
+// and the per-beam cone fit of `dataset-stats` finds the heights the simulator was given.
+TEST(SimSensor, EachLaserCastsFromItsOwnOrigin) {
+  sim::DomainConfig c = preset("kitti_like");
+  c.sensor.dropout = 0;
+  c.sensor.beam_origin_height.points = {{0, 0.21}, {31, 0.198}, {32, 0.126}, {63, 0.116}};
+  const std::vector<double> elev = c.sensor.elevations_deg();
+  std::vector<double> height;
+  for (size_t b = 0; b < elev.size(); ++b) height.push_back(c.sensor.origin_height(static_cast<int>(b)));
+  const double sensor_z = c.sensor.ground_z + c.sensor.mount_height;
+
+  // Flat, empty ground: beam b at horizontal range (mount + h_b) / tan(-e_b).
+  const sim::Scene flat = sim::empty_scene(c, true);
+  const sim::CastResult cast = sim::cast_rays(flat, c.sensor);
+  std::mt19937_64 rng(1);
+  const sim::PointCloud ground = sim::returns_from_hits(cast, flat.sensor, c.sensor, c.rain, c.fog, {}, rng);
+  ASSERT_GT(ground.size(), 50000u);
+  std::vector<double> xyz;
+  for (size_t i = 0; i < ground.size(); ++i)
+    xyz.insert(xyz.end(), {ground.xyzi[4 * i], ground.xyzi[4 * i + 1], ground.xyzi[4 * i + 2] - flat.sensor.z});
+  const std::vector<int> beam = sim::beams_by_elevation(xyz.data(), static_cast<std::int64_t>(ground.size()), 3, elev, height);
+  for (size_t i = 0; i < ground.size(); ++i) {
+    const double rho = std::hypot(xyz[3 * i], xyz[3 * i + 1]);
+    const auto b = static_cast<size_t>(beam[i]);
+    const double e = elev[b] * kPi / 180;
+    ASSERT_NEAR(std::atan2(xyz[3 * i + 2] - height[b], rho), e, 1e-4) << "point " << i << ", beam " << b;
+    // The range error moves a point along its ray: allow 5 sigma of it, horizontally.
+    ASSERT_NEAR(rho, (c.sensor.mount_height + height[b]) / std::tan(-e), 5 * c.sensor.range_noise / std::sin(-e) + 1e-3)
+        << "beam " << b;
+  }
+
+  // A street frame: the fit over each beam's returns finds its laser's height and elevation.
+  const sim::SimFrame f = sim::simulate_frame(c, 3, 0);
+  xyz.clear();
+  for (size_t i = 0; i < f.points.size(); ++i)
+    xyz.insert(xyz.end(), {f.points.xyzi[4 * i], f.points.xyzi[4 * i + 1], f.points.xyzi[4 * i + 2] - sensor_z});
+  const auto n = static_cast<std::int64_t>(f.points.size());
+  sim::BeamStats s;
+  sim::add_beam_frame(s, xyz.data(), n, 3, sim::beams_by_elevation(xyz.data(), n, 3, elev, height));
+  int fitted = 0;
+  for (const auto& b : s.by_elevation()) {
+    if (!b.has_cone() || b.returns < 200) continue;
+    ++fitted;
+    EXPECT_NEAR(b.origin_height, height[static_cast<size_t>(b.id)], 2e-3) << "beam " << b.id;
+    EXPECT_NEAR(b.own_elevation_deg, elev[static_cast<size_t>(b.id)], 0.01) << "beam " << b.id;
+  }
+  EXPECT_GE(fitted, 50);
+
+  // Without origin heights nothing moves: the kitti_like frame is the one it always was.
+  const sim::SimFrame plain = sim::simulate_frame(preset("kitti_like"), 3, 0);
+  sim::DomainConfig zero = preset("kitti_like");
+  zero.sensor.beam_origin_height.points = {{0, 0.0}};
+  EXPECT_EQ(sim::simulate_frame(zero, 3, 0).points.xyzi, plain.points.xyzi);
 }
 
 TEST(SimSensor, BeamTableAndAzimuthGrid) {
@@ -298,6 +356,11 @@ TEST(SimSweep, SweepKeysAreReadAndCheckedByName) {
   EXPECT_EQ(turning.sensor.yaw_rate_deg, (std::array<double, 2>{-20, 30}));
   EXPECT_FALSE(on.sensor.turns());
   STAL3D_EXPECT_THROWS_WITH(with(R"(, "yaw_rate_deg": [-120, 0])"), "sensor.yaw_rate_deg: expected [min, max] in deg/s");
+  const sim::DomainConfig raised = with(R"(, "beam_origin_height": [[0, 0.2], [3, 0.1]])");
+  EXPECT_DOUBLE_EQ(raised.sensor.origin_height(0), 0.2);
+  EXPECT_DOUBLE_EQ(raised.sensor.origin_height(2), 0.2 - 2 * 0.1 / 3);
+  EXPECT_EQ(off.sensor.origin_height(2), 0.0);
+  STAL3D_EXPECT_THROWS_WITH(with(R"(, "beam_origin_height": [[0, -0.2]])"), "sensor.beam_origin_height: expected [beam index, value in [0, 1]] pairs");
 }
 
 }  // namespace stal3d::test
