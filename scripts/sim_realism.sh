@@ -105,7 +105,7 @@ other_sensors() {
   /usr/bin/python3 - "$out" "$frames" <<'PY'
 import json, os, sys, datetime
 sys.path.insert(0, "scripts/lib")
-from realism_tables import beams_table, stats_table
+from realism_tables import beams_table, cones_table, stats_table
 out, frames = sys.argv[1], int(sys.argv[2])
 names = {"real_nuscenes": "real nuScenes (HDL-32E, 1 frame)", "nuscenes_like": "simulated nuscenes_like",
          "nuscenes_like_urban": "simulated nuscenes_like_urban",
@@ -148,6 +148,11 @@ L += ["", "### KITTI beam by beam", "",
       "The real KITTI files have no ring column; `dataset-stats --rings-from-order` recovers each point's ring "
       "from the order the files store them in (laser after laser, one revolution each from +x round to +x).", ""]
 L += beams_table(kitti_names, kitti)
+L += ["", "Each ring's cone (`dataset-stats`' fit of z = h + rho tan e over the ring's returns): the laser's own "
+      "elevation e, the height h of its origin above the frame's and the rms of its returns' elevation about that "
+      "cone. The real rings lie on their cones to the files' float precision; kitti_like casts every beam from the "
+      "origin, kitti_like_urban from the measured origins (`sensor.beam_origin_height`).", ""]
+L += cones_table(kitti_names, kitti)
 rows, kitti_fits = fit_table("real KITTI frames", ("kitti_like", "kitti_like_urban"))
 L += rows
 fits.update(kitti_fits)

@@ -47,3 +47,18 @@ def beams_table(names, stats):
     lines.append("| firings per revolution | " + " | ".join(
         f"{360 / stats[k]['beams']['azimuth_step_deg']:.0f}" for k in cols) + " |")
     return lines
+
+
+def cones_table(names, stats):
+    """Each beam's cone fit, highest first, beside each other: a cell is "own elevation deg / origin
+    height m / rms deg" ("-" where the beam's ranges did not spread enough for a fit, or the
+    statistics predate it)."""
+    cols = {k: stats[k]["beams"]["by_elevation"] for k in names if "beams" in stats[k]}
+    if not cols:
+        return []
+    lines = ["| beam (highest first) | " + " | ".join(names[k] for k in cols) + " |", "|---|" + "---|" * len(cols)]
+    for b in range(max(len(v) for v in cols.values())):
+        cells = [f"{v[b]['own_elevation_deg']:+.2f} / {round(v[b]['origin_height_m'], 3) + 0.0:.3f} / {v[b]['cone_rms_deg']:.3f}"
+                 if b < len(v) and "origin_height_m" in v[b] else "-" for v in cols.values()]
+        lines.append(f"| {b} | " + " | ".join(cells) + " |")
+    return lines

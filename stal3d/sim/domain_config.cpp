@@ -41,6 +41,7 @@ PiecewiseLinear read_curve(JsonObject& r, const char* key, double hi, const char
 void read_ray_drop(JsonObject r, RayDropOptions& o) {
   o.dark_below = r.number_in("dark_below", o.dark_below, 0, 1);
   o.dark_probability = r.number_in("dark_probability", o.dark_probability, 0, 1);
+  o.dark_ground = r.get<bool>("dark_ground", o.dark_ground);
   if (r.has("range_curve")) o.range_curve = read_curve(r, "range_curve", 1);
   r.finish();
 }
@@ -191,9 +192,9 @@ double PiecewiseLinear::at(double x) const {
   return c[k - 1][1] + w * (c[k][1] - c[k - 1][1]);
 }
 
-double ray_drop_probability(const RayDropOptions& o, double reflectivity, double range) {
+double ray_drop_probability(const RayDropOptions& o, double reflectivity, double range, bool ground) {
   double dark = 0;
-  if (o.dark_below > 0 && reflectivity < o.dark_below)
+  if (o.dark_below > 0 && reflectivity < o.dark_below && (o.dark_ground || !ground))
     dark = o.dark_probability * (1 - reflectivity / o.dark_below);
   const double far = o.range_curve.empty() ? 0.0 : o.range_curve.at(range);
   return 1 - (1 - dark) * (1 - far);

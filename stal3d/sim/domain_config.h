@@ -27,13 +27,16 @@ struct PiecewiseLinear {
 
 // Returns lost beyond the plain dropout (on top of it, independently): dark surfaces (the
 // probability grows linearly from 0 at reflectivity `dark_below` to `dark_probability` at 0) and
-// range (`range_curve`: the probability by range).
+// range (`range_curve`: the probability by range). `dark_ground` false spares the ground the dark
+// loss: KITTI's HDL-64E answers every firing on its dark asphalt ahead within 10 m, where dark
+// paint and glass still lose returns (results/sim_realism_sensors.md).
 struct RayDropOptions {
   double dark_below = 0;
   double dark_probability = 0;
+  bool dark_ground = true;
   PiecewiseLinear range_curve;
 };
-double ray_drop_probability(const RayDropOptions& o, double reflectivity, double range);
+double ray_drop_probability(const RayDropOptions& o, double reflectivity, double range, bool ground = false);
 
 struct SensorOptions {
   std::vector<BeamBlock> blocks;  // beams spread uniformly inside each block

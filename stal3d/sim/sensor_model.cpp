@@ -49,7 +49,7 @@ PointCloud returns_from_hits(const CastResult& cast, Vec3 o, const SensorOptions
       const double r = h.range;
       // The extra ray drop (surface, range, beam) reuses the dropout draw (uniform again above the
       // dropout), so presets without it keep their random stream.
-      double p_drop = ray_drop_probability(sensor.ray_drop, h.reflectivity, r);
+      double p_drop = ray_drop_probability(sensor.ray_drop, h.reflectivity, r, h.owner == kHitGround);
       if (!sensor.beam_dropout.empty()) p_drop = 1 - (1 - p_drop) * (1 - sensor.beam_dropout.at(b));
       if (p_drop > 0 && (u_drop - sensor.dropout) < p_drop * (1 - sensor.dropout)) continue;
       const double attenuation = std::exp(-2 * alpha * r);

@@ -131,6 +131,14 @@ TEST(SimClutter, RayDropFollowsItsCurve) {
   EXPECT_NEAR(sim::ray_drop_probability(o, 0.1, 10), 0.4, 1e-12);  // half as dark as the limit
   EXPECT_NEAR(sim::ray_drop_probability(o, 0.0, 45), 1 - (1 - 0.8) * (1 - 0.1), 1e-12);
   EXPECT_DOUBLE_EQ(sim::ray_drop_probability(o, 0.3, 10), 0.0);
+  // Dark ground loses returns like any dark surface unless the preset spares it; the range loss
+  // stays.
+  EXPECT_NEAR(sim::ray_drop_probability(o, 0.1, 10, true), 0.4, 1e-12);
+  sim::RayDropOptions spared = o;
+  spared.dark_ground = false;
+  EXPECT_DOUBLE_EQ(sim::ray_drop_probability(spared, 0.1, 10, true), 0.0);
+  EXPECT_NEAR(sim::ray_drop_probability(spared, 0.1, 10, false), 0.4, 1e-12);
+  EXPECT_NEAR(sim::ray_drop_probability(spared, 0.0, 45, true), 0.1, 1e-12);
 
   // The sensor model drops returns at that rate (on top of the plain dropout).
   sim::SensorOptions sensor = preset("kitti_like").sensor;
@@ -147,6 +155,19 @@ TEST(SimClutter, RayDropFollowsItsCurve) {
       EXPECT_NEAR(got, kept, 5 * std::sqrt(kept * (1 - kept) / cast.azimuth_steps) + 1e-3)
           << "range " << range << " reflectivity " << rho;
     }
+  }
+  // Dark ground spared: the same dark hits as ground keep all but the plain dropout and the range
+  // loss, as static surfaces they still lose the dark share.
+  sensor.ray_drop.dark_ground = false;
+  for (const std::int32_t owner : {sim::kHitGround, sim::kHitStatic}) {
+    sim::CastResult cast;
+    cast.beams = 1, cast.azimuth_steps = 20000, cast.elevation_rad = {-0.1f};
+    cast.hits.assign(cast.azimuth_steps, sim::RayHit{20.0f, 0.05f, 1.0f, owner});
+    std::mt19937_64 rng(3);
+    const auto pc = sim::returns_from_hits(cast, {0, 0, 0}, sensor, {}, {}, {}, rng);
+    const double kept = (1 - sensor.dropout) * (owner == sim::kHitGround ? 1.0 : 1 - 0.8 * (1 - 0.05 / 0.2));
+    const double got = double(pc.size()) / cast.azimuth_steps;
+    EXPECT_NEAR(got, kept, 5 * std::sqrt(kept * (1 - kept) / cast.azimuth_steps) + 1e-3) << "owner " << owner;
   }
 }
 

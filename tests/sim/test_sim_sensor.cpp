@@ -361,6 +361,9 @@ TEST(SimSweep, SweepKeysAreReadAndCheckedByName) {
   EXPECT_DOUBLE_EQ(raised.sensor.origin_height(2), 0.2 - 2 * 0.1 / 3);
   EXPECT_EQ(off.sensor.origin_height(2), 0.0);
   STAL3D_EXPECT_THROWS_WITH(with(R"(, "beam_origin_height": [[0, -0.2]])"), "sensor.beam_origin_height: expected [beam index, value in [0, 1]] pairs");
+  EXPECT_TRUE(off.sensor.ray_drop.dark_ground);
+  EXPECT_FALSE(with(R"(, "ray_drop": {"dark_below": 0.1, "dark_ground": false})").sensor.ray_drop.dark_ground);
+  STAL3D_EXPECT_THROWS_WITH(with(R"(, "ray_drop": {"dark_ground": 1})"), "sensor.ray_drop.dark_ground");
 }
 
 }  // namespace stal3d::test
