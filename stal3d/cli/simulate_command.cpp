@@ -121,6 +121,9 @@ void run_beam_dropout(const BeamDropoutCliOptions& o) {
                            o.max_elevation_deg)
             << sim::format_beam_dropout(f) << "sensor.beam_dropout: " << sim::beam_dropout_json(f)["beam_dropout"].dump()
             << "\n";
+  // Where both sides counted returns by azimuth sector, the same loss placed by sector.
+  if (!f.sector_curves.empty())
+    std::cout << "sensor.beam_dropout_sectors: " << sim::beam_dropout_json(f)["beam_dropout_sectors"].dump() << "\n";
   if (!o.json.empty()) write_file_atomic(o.json, sim::beam_dropout_json(f).dump(1) + "\n");
 }
 

@@ -135,6 +135,7 @@ STAL3D_JSON_INSTANTIATE(std::vector<double>)
 STAL3D_JSON_INSTANTIATE(std::vector<std::string>)
 STAL3D_JSON_INSTANTIATE(std::vector<std::vector<double>>)
 STAL3D_JSON_INSTANTIATE(std::vector<std::vector<int64_t>>)
+STAL3D_JSON_INSTANTIATE(std::vector<std::vector<std::vector<double>>>)
 #undef STAL3D_JSON_INSTANTIATE
 
 nlohmann::json load_json_file(const std::string& path) {

@@ -53,6 +53,10 @@ std::vector<BeamStats::Beam> BeamStats::by_elevation() const {
     out.push_back({static_cast<int>(b), elevation_sum[b] / double(returns[b]), double(returns[b]) / firings,
                    returns[b]});
     fit_cone(b < cone_sums.size() ? cone_sums[b] : std::array<double, 6>{}, out.back());
+    if (b < sector_returns.size())
+      for (int k = 0; k < SensorOptions::kBeamSectors; ++k)
+        out.back().sector_fraction[static_cast<size_t>(k)] =
+            double(sector_returns[b][static_cast<size_t>(k)]) / (firings / SensorOptions::kBeamSectors);
   }
   std::stable_sort(out.begin(), out.end(),
                    [](const Beam& a, const Beam& b) { return a.elevation_deg > b.elevation_deg; });
@@ -77,6 +81,7 @@ void add_beam_frame(BeamStats& s, const double* xyz, std::int64_t n, std::int64_
       s.elevation_sum.resize(static_cast<size_t>(b) + 1, 0.0);
     }
     if (static_cast<size_t>(b) >= s.cone_sums.size()) s.cone_sums.resize(static_cast<size_t>(b) + 1, {});
+    if (static_cast<size_t>(b) >= s.sector_returns.size()) s.sector_returns.resize(static_cast<size_t>(b) + 1, {});
     if (static_cast<size_t>(b) >= azimuths.size()) azimuths.resize(static_cast<size_t>(b) + 1);
     const double* p = xyz + k * stride;
     s.returns[static_cast<size_t>(b)] += 1;
@@ -87,7 +92,9 @@ void add_beam_frame(BeamStats& s, const double* xyz, std::int64_t n, std::int64_
       std::array<double, 6>& c = s.cone_sums[static_cast<size_t>(b)];
       c[0] += 1, c[1] += v, c[2] += u, c[3] += v * v, c[4] += u * v, c[5] += u * u;
     }
-    azimuths[static_cast<size_t>(b)].push_back(std::atan2(p[1], p[0]) * kDeg);
+    const double az = std::atan2(p[1], p[0]);
+    azimuths[static_cast<size_t>(b)].push_back(az * kDeg);
+    s.sector_returns[static_cast<size_t>(b)][static_cast<size_t>(SensorOptions::sector_of(az))] += 1;
   }
   std::vector<double> gaps;
   for (auto& a : azimuths) {
@@ -164,7 +171,8 @@ nlohmann::json beam_stats_json(const BeamStats& s) {
                    {"returns", s.returns},
                    {"elevation_sum", s.elevation_sum},
                    {"azimuth_gaps", s.azimuth_gaps},
-                   {"cone_sums", s.cone_sums}};
+                   {"cone_sums", s.cone_sums},
+                   {"sector_returns", s.sector_returns}};
   if (s.azimuth_gaps.empty()) return j;
   j["azimuth_step_deg"] = s.azimuth_step_deg();
   nlohmann::json beams = nlohmann::json::array();
@@ -206,6 +214,19 @@ BeamStats beam_stats_from_json(const nlohmann::json& j, const std::string& where
     s.elevation_sum = field("elevation_sum").get<std::vector<double>>();
     s.azimuth_gaps = field("azimuth_gaps").get<std::vector<double>>();
     if (j.contains("cone_sums")) s.cone_sums = j.at("cone_sums").get<std::vector<std::array<double, 6>>>();
+    if (j.contains("sector_returns")) {
+      const nlohmann::json& sectors = j.at("sector_returns");
+      TORCH_CHECK(sectors.is_array(), where, ": beam statistics: 'sector_returns' must be an array");
+      for (size_t b = 0; b < sectors.size(); ++b) {
+        TORCH_CHECK(sectors[b].is_array() && sectors[b].size() == SensorOptions::kBeamSectors, where,
+                    ": beam statistics: sector_returns[", b, "] must hold ", SensorOptions::kBeamSectors, " counts");
+        std::array<long long, SensorOptions::kBeamSectors> row{};
+        for (size_t k = 0; k < row.size(); ++k)
+          row[k] = count(sectors[b][k], "sector_returns[" + std::to_string(b) + "][" + std::to_string(k) + "]",
+                         std::numeric_limits<long long>::max());
+        s.sector_returns.push_back(row);
+      }
+    }
   } catch (const nlohmann::json::exception& e) {
     TORCH_CHECK(false, where, ": beam statistics: ", e.what());
   }
@@ -219,6 +240,8 @@ BeamStats beam_stats_from_json(const nlohmann::json& j, const std::string& where
   for (size_t b = 0; b < s.cone_sums.size(); ++b)
     for (const double v : s.cone_sums[b])
       TORCH_CHECK(std::isfinite(v), where, ": beam statistics: cone_sums[", b, "] must be finite numbers");
+  TORCH_CHECK(s.sector_returns.empty() || s.sector_returns.size() == s.returns.size(), where, ": beam statistics: ",
+              s.sector_returns.size(), " 'sector_returns' entries for ", s.returns.size(), " beams, expected one per beam");
   return s;
 }
 
@@ -263,6 +286,17 @@ BeamDropoutFit fit_beam_dropout(const BeamStats& real, const BeamStats& sim, dou
     // The simulator's beam index: the configured beam these simulated returns came from.
     f.curve.points.push_back({double(m[k].id), p});
   }
+  if (!real.sector_returns.empty() && !sim.sector_returns.empty()) {
+    f.sector_curves.resize(SensorOptions::kBeamSectors);
+    for (size_t s = 0; s < f.sector_curves.size(); ++s) {
+      for (size_t k = 0; k < r.size(); ++k) {
+        const double real_f = r[k].sector_fraction[s], sim_f = m[k].sector_fraction[s];
+        const bool measured = f.measured[k] && sim_f > 0;
+        f.sector_curves[s].points.push_back(
+            {double(m[k].id), measured ? std::clamp(1 - real_f / sim_f, 0.0, 0.99) : 0.0});
+      }
+    }
+  }
   return f;
 }
 
@@ -278,7 +312,14 @@ std::string format_beam_dropout(const BeamDropoutFit& f) {
 nlohmann::json beam_dropout_json(const BeamDropoutFit& f) {
   nlohmann::json curve = nlohmann::json::array();
   for (const auto& p : f.curve.points) curve.push_back({p[0], p[1]});
+  nlohmann::json sectors = nlohmann::json::array();
+  for (const auto& c : f.sector_curves) {
+    nlohmann::json one = nlohmann::json::array();
+    for (const auto& p : c.points) one.push_back({p[0], p[1]});
+    sectors.push_back(one);
+  }
   return {{"beam_dropout", curve},
+          {"beam_dropout_sectors", sectors},
           {"real_fraction", f.real_fraction},
           {"sim_fraction", f.sim_fraction},
           {"real_elevation_deg", f.real_elevation_deg},

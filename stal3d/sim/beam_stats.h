@@ -30,6 +30,9 @@ struct BeamStats {
   // h above the origin looking at elevation e puts every return on u = tan e + h v, whatever
   // surface it meets and whatever its range error; empty in statistics written before the fit.
   std::vector<std::array<double, 6>> cone_sums;
+  // Per beam id, its returns in each azimuth sector (SensorOptions::sector_of, seen from above the
+  // sensor); empty in statistics written before them.
+  std::vector<std::array<long long, SensorOptions::kBeamSectors>> sector_returns;
   bool empty() const { return frames == 0; }
   // The firing step: the median over frames of each frame's mean gap between a beam's neighbouring
   // returns, gaps of dropped firings (1.5 times the median gap and wider) left out. The mean, not
@@ -47,6 +50,8 @@ struct BeamStats {
     double return_fraction = 0;
     long long returns = 0;
     double own_elevation_deg = 0, origin_height = 0, cone_rms_deg = 0;
+    // Returns per firing in each azimuth sector (all 0 without sector counts).
+    std::array<double, SensorOptions::kBeamSectors> sector_fraction{};
     bool has_cone() const;
   };
   std::vector<Beam> by_elevation() const;
@@ -83,10 +88,14 @@ std::string format_beam_stats(const BeamStats& s);
 // between scenes) and gets 0, as does a beam the simulation already loses more often than the
 // real sensor. The simulated side's beam ids must follow its elevations (as simulated frames'
 // nearest configured beams do): the curve is over the simulator's beam index.
+// The same per azimuth sector, where both sides counted them: `sector_curves` is
+// `sensor.beam_dropout_sectors` (a beam's loss placed where the real sensor loses it; the overall
+// curve then stays out of the preset). A sector where the simulated beam never returned gets 0.
 struct BeamDropoutFit {
   std::vector<double> real_fraction, sim_fraction, real_elevation_deg, sim_elevation_deg, dropout;
   std::vector<bool> measured;
   PiecewiseLinear curve;  // (beam index, dropout), every beam: `sensor.beam_dropout`
+  std::vector<PiecewiseLinear> sector_curves;  // kBeamSectors curves, or empty
 };
 BeamDropoutFit fit_beam_dropout(const BeamStats& real, const BeamStats& sim, double max_elevation_deg);
 std::string format_beam_dropout(const BeamDropoutFit& f);

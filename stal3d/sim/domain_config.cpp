@@ -4,6 +4,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <fstream>
 
@@ -36,6 +38,26 @@ PiecewiseLinear read_curve(JsonObject& r, const char* key, double hi, const char
     c.points.push_back({pt[0], pt[1]});
   }
   return c;
+}
+
+// One curve per azimuth sector (SensorOptions::kBeamSectors), each as read_curve's.
+std::vector<PiecewiseLinear> read_sector_curves(JsonObject& r, const char* key) {
+  const auto sectors = r.require<std::vector<std::vector<std::vector<double>>>>(key);
+  TORCH_CHECK(sectors.size() == SensorOptions::kBeamSectors, r.where(key), ": expected ", SensorOptions::kBeamSectors,
+              " curves (one per 45 deg azimuth sector from -180 deg), got ", sectors.size());
+  std::vector<PiecewiseLinear> out;
+  for (size_t k = 0; k < sectors.size(); ++k) {
+    PiecewiseLinear c;
+    for (const auto& pt : sectors[k]) {
+      TORCH_CHECK(pt.size() == 2 && pt[0] >= 0 && pt[1] >= 0 && pt[1] <= 1, r.where(key), "[", k,
+                  "]: expected [beam index, value in [0, 1]] pairs");
+      TORCH_CHECK(c.points.empty() || pt[0] > c.points.back()[0], r.where(key), "[", k,
+                  "]: expected increasing beam index values");
+      c.points.push_back({pt[0], pt[1]});
+    }
+    out.push_back(c);
+  }
+  return out;
 }
 
 void read_ray_drop(JsonObject r, RayDropOptions& o) {
@@ -84,6 +106,7 @@ void read_sensor(JsonObject r, SensorOptions& s) {
   if (r.has("intensity_map")) s.intensity_map = read_curve(r, "intensity_map", 1, "intensity");
   if (r.has("beam_dropout")) s.beam_dropout = read_curve(r, "beam_dropout", 1, "beam index");
   if (r.has("beam_origin_height")) s.beam_origin_height = read_curve(r, "beam_origin_height", 1, "beam index");
+  if (r.has("beam_dropout_sectors")) s.beam_dropout_sectors = read_sector_curves(r, "beam_dropout_sectors");
   if (r.has("ray_drop")) read_ray_drop(r.object("ray_drop"), s.ray_drop);
   read_interval(r, "ego_speed", 0, 60, false, " in m/s", s.ego_speed);
   read_interval(r, "yaw_rate_deg", -90, 90, false, " in deg/s", s.yaw_rate_deg);
@@ -204,6 +227,11 @@ bool ClutterOptions::any() const {
   return hedges_per_100m > 0 || bushes_per_100m > 0 || volumetric_crowns || fences_per_100m > 0 ||
          bins_per_100m > 0 || signs_per_100m > 0 || parked_bicycles_per_100m > 0 || window_fraction > 0 ||
          verges_per_100m > 0 || parked_mopeds_per_100m > 0 || parked_kick_scooters_per_100m > 0 || door_fraction > 0;
+}
+
+int SensorOptions::sector_of(double azimuth_rad) {
+  const int k = static_cast<int>(std::floor((azimuth_rad + 3.14159265358979323846) / (3.14159265358979323846 / 4)));
+  return std::clamp(k, 0, kBeamSectors - 1);
 }
 
 std::vector<double> SensorOptions::elevations_deg() const {

@@ -61,6 +61,13 @@ struct SensorOptions {
   // Drop probability by beam index (0 = the highest beam), on top of the dropout: real spinning
   // LiDARs lose more returns on some beams than on others.
   PiecewiseLinear beam_dropout;
+  // The same by beam and azimuth sector: kBeamSectors curves over the beam index, sector k for the
+  // firings at azimuth [-180 + 45 k, -135 + 45 k) deg (sectors 3 and 4 look ahead), on top of
+  // beam_dropout. A real car's own body hides its lowest beams ahead of and behind it, not all
+  // round. Empty = none.
+  static constexpr int kBeamSectors = 8;
+  std::vector<PiecewiseLinear> beam_dropout_sectors;
+  static int sector_of(double azimuth_rad);
   RayDropOptions ray_drop;
   // A sweep is not an instant: each frame draws the ego speed (m/s, straight ahead) from this
   // range, the head turns once per `sweep_period` (clockwise seen from above, as Velodyne heads

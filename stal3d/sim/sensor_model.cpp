@@ -51,6 +51,10 @@ PointCloud returns_from_hits(const CastResult& cast, Vec3 o, const SensorOptions
       // dropout), so presets without it keep their random stream.
       double p_drop = ray_drop_probability(sensor.ray_drop, h.reflectivity, r, h.owner == kHitGround);
       if (!sensor.beam_dropout.empty()) p_drop = 1 - (1 - p_drop) * (1 - sensor.beam_dropout.at(b));
+      if (!sensor.beam_dropout_sectors.empty()) {
+        const auto& curve = sensor.beam_dropout_sectors[static_cast<size_t>(SensorOptions::sector_of(std::atan2(d.y, d.x)))];
+        if (!curve.empty()) p_drop = 1 - (1 - p_drop) * (1 - curve.at(b));
+      }
       if (p_drop > 0 && (u_drop - sensor.dropout) < p_drop * (1 - sensor.dropout)) continue;
       const double attenuation = std::exp(-2 * alpha * r);
       const double power = h.reflectivity * h.cos_incidence / (r * r) * attenuation;

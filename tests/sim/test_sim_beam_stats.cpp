@@ -250,6 +250,71 @@ TEST(SimBeamStats, FitRecoversTheDropoutTheSimulatorWasGiven) {
   EXPECT_GE(measured, 20);  // HDL-32E-like: most beams look down
 }
 
+// Returns by azimuth sector: a beam that returns everywhere but in one sector, half of it in
+// another; the counts travel in the JSON.
+TEST(SimBeamStats, ReturnsPerFiringBySector) {
+  std::vector<int> ids;
+  // 800 firings per revolution, 100 per 45-deg sector: firing a lies in sector a / 100.
+  const auto xyz = sweep({-5, -10}, 800, [](int k, int a) { return k == 0 || (a / 100 != 4 && (a / 100 != 0 || a % 2)); },
+                         &ids, {0, 1});
+  sim::BeamStats s;
+  sim::add_beam_frame(s, xyz.data(), static_cast<std::int64_t>(ids.size()), 3, ids);
+  const auto beams = s.by_elevation();
+  ASSERT_EQ(beams.size(), 2u);
+  for (int k = 0; k < sim::SensorOptions::kBeamSectors; ++k) {
+    EXPECT_NEAR(beams[0].sector_fraction[static_cast<size_t>(k)], 1.0, 1e-9) << "sector " << k;
+    EXPECT_NEAR(beams[1].sector_fraction[static_cast<size_t>(k)], k == 4 ? 0.0 : k == 0 ? 0.5 : 1.0, 1e-9) << "sector " << k;
+  }
+  EXPECT_NEAR(beams[1].return_fraction, 6.5 / 8, 1e-9);
+  const sim::BeamStats back = sim::beam_stats_from_json(sim::beam_stats_json(s), "stats.json");
+  EXPECT_EQ(back.sector_returns, s.sector_returns);
+  nlohmann::json j = sim::beam_stats_json(s);
+  j["sector_returns"][1] = {1, 2, 3};
+  STAL3D_EXPECT_THROWS_WITH(sim::beam_stats_from_json(j, "stats.json"), "sector_returns[1] must hold 8 counts");
+  j["sector_returns"][1] = {1, 2, 3, 4, 5, 6, 7, -8};
+  STAL3D_EXPECT_THROWS_WITH(sim::beam_stats_from_json(j, "stats.json"), "sector_returns[1][7] must be a whole count");
+  j.erase("sector_returns");
+  EXPECT_TRUE(sim::beam_stats_from_json(j, "old.json").sector_returns.empty());
+}
+
+// The fit by sector finds a loss the simulator was given in two sectors only (ahead, behind).
+TEST(SimBeamStats, SectorFitRecoversWhereTheSimulatorLosesReturns) {
+  sim::DomainConfig plain = preset("nuscenes_like"), dropping = plain;
+  dropping.sensor.beam_dropout_sectors.assign(sim::SensorOptions::kBeamSectors, {});
+  dropping.sensor.beam_dropout_sectors[0].points = {{0, 0.5}};   // behind, -180 to -135 deg
+  dropping.sensor.beam_dropout_sectors[4].points = {{8, 0.0}, {31, 0.6}};  // ahead-left, 0 to 45 deg
+  const std::vector<double> elevations = plain.sensor.elevations_deg();
+  const double sensor_z = plain.sensor.ground_z + plain.sensor.mount_height;
+  sim::BeamStats with, without;
+  for (int frame = 0; frame < 3; ++frame) {
+    for (auto* c : {&dropping, &plain}) {
+      const sim::SimFrame f = sim::simulate_frame(*c, 11, frame);
+      std::vector<double> xyz;
+      for (size_t p = 0; p < f.points.size(); ++p)
+        xyz.insert(xyz.end(), {f.points.xyzi[4 * p], f.points.xyzi[4 * p + 1], f.points.xyzi[4 * p + 2] - sensor_z});
+      const auto n = static_cast<std::int64_t>(f.points.size());
+      sim::add_beam_frame(c == &plain ? without : with, xyz.data(), n, 3,
+                          sim::beams_by_elevation(xyz.data(), n, 3, elevations));
+    }
+  }
+  const sim::BeamDropoutFit fit = sim::fit_beam_dropout(with, without, -3);
+  ASSERT_EQ(fit.sector_curves.size(), static_cast<size_t>(sim::SensorOptions::kBeamSectors));
+  int measured = 0;
+  for (size_t b = 0; b < fit.dropout.size(); ++b) {
+    if (!fit.measured[b]) continue;
+    ++measured;
+    for (int k = 0; k < sim::SensorOptions::kBeamSectors; ++k) {
+      const auto& given = dropping.sensor.beam_dropout_sectors[static_cast<size_t>(k)];
+      const double p = given.empty() ? 0.0 : given.at(double(b));
+      // Binomial noise over a sector's firings of three frames (an eighth of the revolution).
+      const double n = 3 * fit.sim_fraction[b] * plain.sensor.azimuth_steps / 8;
+      EXPECT_NEAR(fit.sector_curves[static_cast<size_t>(k)].at(double(b)), p, 5 * std::sqrt(std::max(p, 0.02) / n) + 0.03)
+          << "beam " << b << ", sector " << k;
+    }
+  }
+  EXPECT_GE(measured, 20);
+}
+
 TEST(SimBeamStats, RingsFromTheScanOrderOfAFileStoredRingByRing) {
   // Eight lasers stored one after the other, each one revolution counter-clockwise from +x round to
   // +x (as KITTI's files hold them), 0.5 deg per firing, with the gaps real lasers have.

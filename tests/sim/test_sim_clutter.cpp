@@ -8,6 +8,7 @@
 #include <ATen/ATen.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <random>
 #include <utility>
@@ -169,6 +170,40 @@ TEST(SimClutter, RayDropFollowsItsCurve) {
     const double got = double(pc.size()) / cast.azimuth_steps;
     EXPECT_NEAR(got, kept, 5 * std::sqrt(kept * (1 - kept) / cast.azimuth_steps) + 1e-3) << "owner " << owner;
   }
+}
+
+// By sector: beam 0 loses 60 % of its returns ahead-left (sector 4) and nothing elsewhere, on top
+// of a 10 % loss all round from beam_dropout.
+TEST(SimClutter, SectorBeamDropoutLosesReturnsWhereItsCurveSays) {
+  sim::SensorOptions sensor = preset("kitti_like").sensor;
+  sensor.dropout = 0, sensor.range_noise = 0, sensor.min_power = 0;
+  sensor.beam_dropout.points = {{0, 0.1}};
+  sensor.beam_dropout_sectors.assign(sim::SensorOptions::kBeamSectors, {});
+  sensor.beam_dropout_sectors[4].points = {{0, 0.6}, {1, 0.0}};
+  sim::CastResult cast;
+  cast.beams = 2, cast.azimuth_steps = 16000, cast.elevation_rad = {0.0f, -0.02f};
+  cast.hits.assign(static_cast<size_t>(cast.beams) * cast.azimuth_steps, sim::RayHit{10, 0.5f, 1.0f, sim::kHitStatic});
+  std::mt19937_64 rng(4);
+  const auto pc = sim::returns_from_hits(cast, {0, 0, 0}, sensor, {}, {}, {}, rng);
+  std::vector<std::array<int, 8>> kept(2, std::array<int, 8>{});
+  for (size_t i = 0; i < pc.size(); ++i) {
+    const double x = pc.xyzi[4 * i], y = pc.xyzi[4 * i + 1], z = pc.xyzi[4 * i + 2];
+    const int beam = z < -0.1 ? 1 : 0;
+    ++kept[static_cast<size_t>(beam)][static_cast<size_t>(sim::SensorOptions::sector_of(std::atan2(y, x)))];
+  }
+  const double per_sector = cast.azimuth_steps / 8.0;
+  for (int b = 0; b < 2; ++b) {
+    for (int k = 0; k < 8; ++k) {
+      const double expected = 0.9 * (b == 0 && k == 4 ? 0.4 : 1.0);
+      const double got = kept[static_cast<size_t>(b)][static_cast<size_t>(k)] / per_sector;
+      EXPECT_NEAR(got, expected, 5 * std::sqrt(expected * (1 - expected) / per_sector) + 1e-3)
+          << "beam " << b << ", sector " << k;
+    }
+  }
+  EXPECT_EQ(sim::SensorOptions::sector_of(-3.14159265358979), 0);
+  EXPECT_EQ(sim::SensorOptions::sector_of(0.0), 4);
+  EXPECT_EQ(sim::SensorOptions::sector_of(-0.01), 3);
+  EXPECT_EQ(sim::SensorOptions::sector_of(3.14159265358979), 7);
 }
 
 TEST(SimClutter, BeamDropoutFollowsItsCurveOverTheBeams) {

@@ -362,6 +362,14 @@ TEST(SimSweep, SweepKeysAreReadAndCheckedByName) {
   EXPECT_EQ(off.sensor.origin_height(2), 0.0);
   STAL3D_EXPECT_THROWS_WITH(with(R"(, "beam_origin_height": [[0, -0.2]])"), "sensor.beam_origin_height: expected [beam index, value in [0, 1]] pairs");
   EXPECT_TRUE(off.sensor.ray_drop.dark_ground);
+  EXPECT_TRUE(off.sensor.beam_dropout_sectors.empty());
+  const sim::DomainConfig sectors = with(R"(, "beam_dropout_sectors": [[], [], [], [[0, 0.2], [3, 0.4]], [], [], [], [[1, 0.5]]])");
+  ASSERT_EQ(sectors.sensor.beam_dropout_sectors.size(), 8u);
+  EXPECT_DOUBLE_EQ(sectors.sensor.beam_dropout_sectors[3].at(1.5), 0.3);
+  EXPECT_TRUE(sectors.sensor.beam_dropout_sectors[0].empty());
+  STAL3D_EXPECT_THROWS_WITH(with(R"(, "beam_dropout_sectors": [[], []])"), "sensor.beam_dropout_sectors: expected 8 curves");
+  STAL3D_EXPECT_THROWS_WITH(with(R"(, "beam_dropout_sectors": [[], [], [[0, 1.5]], [], [], [], [], []])"),
+                            "sensor.beam_dropout_sectors[2]: expected [beam index, value in [0, 1]] pairs");
   EXPECT_FALSE(with(R"(, "ray_drop": {"dark_below": 0.1, "dark_ground": false})").sensor.ray_drop.dark_ground);
   STAL3D_EXPECT_THROWS_WITH(with(R"(, "ray_drop": {"dark_ground": 1})"), "sensor.ray_drop.dark_ground");
 }
