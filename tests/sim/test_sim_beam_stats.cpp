@@ -38,6 +38,23 @@ std::vector<double> sweep(const std::vector<double>& elevations_deg, int firings
   return xyz;
 }
 
+// Per-beam statistics of `frames` simulated frames of a preset (seed 11), each point's beam the
+// nearest configured one, as `dataset-stats --beams-of` takes them.
+sim::BeamStats simulated_beams(const sim::DomainConfig& c, int frames) {
+  const std::vector<double> elevations = c.sensor.elevations_deg();
+  const double sensor_z = c.sensor.ground_z + c.sensor.mount_height;
+  sim::BeamStats s;
+  for (int frame = 0; frame < frames; ++frame) {
+    const sim::SimFrame f = sim::simulate_frame(c, 11, frame);
+    std::vector<double> xyz;
+    for (size_t p = 0; p < f.points.size(); ++p)
+      xyz.insert(xyz.end(), {f.points.xyzi[4 * p], f.points.xyzi[4 * p + 1], f.points.xyzi[4 * p + 2] - sensor_z});
+    const auto n = static_cast<std::int64_t>(f.points.size());
+    sim::add_beam_frame(s, xyz.data(), n, 3, sim::beams_by_elevation(xyz.data(), n, 3, elevations));
+  }
+  return s;
+}
+
 TEST(SimBeamStats, ReturnsPerFiringAndElevationsOfAKnownSweep) {
   // Four beams; the ring ids are not in elevation order (as in real files); beam 2 returns on
   // every other firing, beam 3 on three of four.
@@ -220,19 +237,7 @@ TEST(SimBeamStats, FitRecoversTheDropoutTheSimulatorWasGiven) {
   sim::DomainConfig plain = preset("nuscenes_like"), dropping = plain;
   dropping.sensor.beam_dropout.points = {{8, 0.0}, {20, 0.4}, {31, 0.1}};
   const std::vector<double> elevations = plain.sensor.elevations_deg();
-  const double sensor_z = plain.sensor.ground_z + plain.sensor.mount_height;
-  sim::BeamStats with, without;
-  for (int frame = 0; frame < 3; ++frame) {
-    for (auto* c : {&dropping, &plain}) {
-      const sim::SimFrame f = sim::simulate_frame(*c, 11, frame);
-      std::vector<double> xyz;
-      for (size_t p = 0; p < f.points.size(); ++p)
-        xyz.insert(xyz.end(), {f.points.xyzi[4 * p], f.points.xyzi[4 * p + 1], f.points.xyzi[4 * p + 2] - sensor_z});
-      const auto n = static_cast<std::int64_t>(f.points.size());
-      sim::add_beam_frame(c == &plain ? without : with, xyz.data(), n, 3,
-                          sim::beams_by_elevation(xyz.data(), n, 3, elevations));
-    }
-  }
+  const sim::BeamStats with = simulated_beams(dropping, 3), without = simulated_beams(plain, 3);
   EXPECT_NEAR(without.firings_per_revolution(), plain.sensor.azimuth_steps, 0.02 * plain.sensor.azimuth_steps);
   const sim::BeamDropoutFit fit = sim::fit_beam_dropout(with, without, -3);
   ASSERT_EQ(fit.dropout.size(), elevations.size());
@@ -283,20 +288,7 @@ TEST(SimBeamStats, SectorFitRecoversWhereTheSimulatorLosesReturns) {
   dropping.sensor.beam_dropout_sectors.assign(sim::SensorOptions::kBeamSectors, {});
   dropping.sensor.beam_dropout_sectors[0].points = {{0, 0.5}};   // behind, -180 to -135 deg
   dropping.sensor.beam_dropout_sectors[4].points = {{8, 0.0}, {31, 0.6}};  // ahead-left, 0 to 45 deg
-  const std::vector<double> elevations = plain.sensor.elevations_deg();
-  const double sensor_z = plain.sensor.ground_z + plain.sensor.mount_height;
-  sim::BeamStats with, without;
-  for (int frame = 0; frame < 3; ++frame) {
-    for (auto* c : {&dropping, &plain}) {
-      const sim::SimFrame f = sim::simulate_frame(*c, 11, frame);
-      std::vector<double> xyz;
-      for (size_t p = 0; p < f.points.size(); ++p)
-        xyz.insert(xyz.end(), {f.points.xyzi[4 * p], f.points.xyzi[4 * p + 1], f.points.xyzi[4 * p + 2] - sensor_z});
-      const auto n = static_cast<std::int64_t>(f.points.size());
-      sim::add_beam_frame(c == &plain ? without : with, xyz.data(), n, 3,
-                          sim::beams_by_elevation(xyz.data(), n, 3, elevations));
-    }
-  }
+  const sim::BeamStats with = simulated_beams(dropping, 3), without = simulated_beams(plain, 3);
   const sim::BeamDropoutFit fit = sim::fit_beam_dropout(with, without, -3);
   ASSERT_EQ(fit.sector_curves.size(), static_cast<size_t>(sim::SensorOptions::kBeamSectors));
   int measured = 0;
