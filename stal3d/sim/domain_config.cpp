@@ -26,37 +26,32 @@ double required(JsonObject& o, const char* key, double lo, double hi) {
   return o.number_in(key, o.require<double>(key), lo, hi);
 }
 
-// [[x, value], ...] with increasing x >= 0 and values in [0, hi]; `x` names the variable
-// ("range m", "beam index") in the errors.
-PiecewiseLinear read_curve(JsonObject& r, const char* key, double hi, const char* x = "range m") {
+// [[x, value], ...] with increasing x >= 0 and values in [0, hi]; `where` names the field and `x`
+// the variable ("range m", "beam index") in the errors.
+PiecewiseLinear curve_from_points(const std::vector<std::vector<double>>& points, const std::string& where, double hi,
+                                  const char* x) {
   PiecewiseLinear c;
-  for (const auto& pt : r.require<std::vector<std::vector<double>>>(key)) {
-    TORCH_CHECK(pt.size() == 2 && pt[0] >= 0 && pt[1] >= 0 && pt[1] <= hi, r.where(key),
-                ": expected [", x, ", value in [0, ", hi, "]] pairs");
-    TORCH_CHECK(c.points.empty() || pt[0] > c.points.back()[0], r.where(key), ": expected increasing ", x,
-                " values");
+  for (const auto& pt : points) {
+    TORCH_CHECK(pt.size() == 2 && pt[0] >= 0 && pt[1] >= 0 && pt[1] <= hi, where, ": expected [", x,
+                ", value in [0, ", hi, "]] pairs");
+    TORCH_CHECK(c.points.empty() || pt[0] > c.points.back()[0], where, ": expected increasing ", x, " values");
     c.points.push_back({pt[0], pt[1]});
   }
   return c;
 }
 
-// One curve per azimuth sector (SensorOptions::kBeamSectors), each as read_curve's.
+PiecewiseLinear read_curve(JsonObject& r, const char* key, double hi, const char* x = "range m") {
+  return curve_from_points(r.require<std::vector<std::vector<double>>>(key), r.where(key), hi, x);
+}
+
+// One curve over the beam index per azimuth sector (SensorOptions::kBeamSectors).
 std::vector<PiecewiseLinear> read_sector_curves(JsonObject& r, const char* key) {
   const auto sectors = r.require<std::vector<std::vector<std::vector<double>>>>(key);
   TORCH_CHECK(sectors.size() == SensorOptions::kBeamSectors, r.where(key), ": expected ", SensorOptions::kBeamSectors,
               " curves (one per 45 deg azimuth sector from -180 deg), got ", sectors.size());
   std::vector<PiecewiseLinear> out;
-  for (size_t k = 0; k < sectors.size(); ++k) {
-    PiecewiseLinear c;
-    for (const auto& pt : sectors[k]) {
-      TORCH_CHECK(pt.size() == 2 && pt[0] >= 0 && pt[1] >= 0 && pt[1] <= 1, r.where(key), "[", k,
-                  "]: expected [beam index, value in [0, 1]] pairs");
-      TORCH_CHECK(c.points.empty() || pt[0] > c.points.back()[0], r.where(key), "[", k,
-                  "]: expected increasing beam index values");
-      c.points.push_back({pt[0], pt[1]});
-    }
-    out.push_back(c);
-  }
+  for (size_t k = 0; k < sectors.size(); ++k)
+    out.push_back(curve_from_points(sectors[k], r.where(key) + "[" + std::to_string(k) + "]", 1, "beam index"));
   return out;
 }
 
