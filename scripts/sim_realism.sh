@@ -74,10 +74,13 @@ other_sensors() {
     --points "$r/sustechpoints_example/derived/velodyne/000965.bin" \
     --lidar-labels "$r/sustechpoints_example/derived/label_lidar/000965.txt" \
     --json "$out/stats_real_sustech.json" > "$out/stats_real_sustech.txt"
+  # Its rings are the sweep's laser_number column, which the derived points dropped
+  # (tests/real_derived/README.md): lasers 0-31 the upper head, 32-63 the lower one.
   "$bin" dataset-stats --name "real Argoverse 2" --features 4 --intensity-scale 0.00392156862745098 --sensor-origin 1.35,0,1.64 \
-    --points "$av2"/velodyne/*.bin --lidar-labels "$av2"/label_ego/*.txt \
+    --points "$av2"/velodyne/315973157959879000.bin --lidar-labels "$av2"/label_ego/315973157959879000.txt \
+    --ring-files tests/real_derived/argoverse2_315973157959879000.rings.u8 \
     --json "$out/stats_real_av2.json" > "$out/stats_real_av2.txt"
-  for k in nuscenes_like nuscenes_like_urban lyft_like sustech_like_urban; do
+  for k in nuscenes_like nuscenes_like_urban lyft_like sustech_like_urban argoverse2_like_urban; do
     echo "== $k: simulating $frames frames into $data/$k (frames already there are kept)"
     simulate_cache "configs/domains/$k.json" "$data/$k" 2 "$frames"
     "$bin" dataset-stats "$data/$k" --beams-of "configs/domains/$k.json" --json "$out/stats_$k.json" > "$out/stats_$k.txt"
@@ -115,7 +118,8 @@ names = {"real_nuscenes": "real nuScenes (HDL-32E, 1 frame)", "nuscenes_like": "
          "nuscenes_like_urban": "simulated nuscenes_like_urban",
          "real_sustech": "real SUSTechPOINTS (40 beams, 1 frame)", "lyft_like": "simulated lyft_like (40 beams)",
          "sustech_like_urban": "simulated sustech_like_urban (40 beams)",
-         "real_av2": "real Argoverse 2 (2 x VLP-32C, 1 frame)"}
+         "real_av2": "real Argoverse 2 (2 x VLP-32C, 1 frame)",
+         "argoverse2_like_urban": "simulated argoverse2_like_urban (2 x 32 beams)"}
 stats = {k: json.load(open(f"{out}/stats_{k}.json")) for k in names}
 L = ["# The other real sensors beside their simulated presets (issue 24)", "",
      f"Written by `scripts/sim_realism.sh --sensors-only` on {datetime.date.today()}: one real frame per sensor from "
@@ -145,6 +149,16 @@ rows, sustech_fits = fit_table("real SUSTechPOINTS frame", ("lyft_like", "sustec
                                "sustech_like_urban has the measured beam table and no curve: the fit is at most 0.06, on one beam")
 L += rows
 fits.update(sustech_fits)
+# Argoverse 2's two heads: each beam's own elevation and origin from the cone fit, real lasers
+# against the preset's beams. No dropout fit: it pairs beams by the elevation seen from the frame's
+# origin, and the lower head's beams, looking lower from there, interleave with the upper head's.
+av2_names = {"real_av2": names["real_av2"], "argoverse2_like_urban": names["argoverse2_like_urban"]}
+L += ["", "### Argoverse 2 beam by beam", "",
+      "Each ring's cone, real and simulated: the real sweep's lasers 0-31 (the upper VLP-32C) lie on cones from "
+      "its origin, lasers 32-63 (the lower one, upside down) from 0.11 m below it; the preset casts its two heads "
+      "from there. Rows pair beams by their own elevation (the lower head's look lower from the frame's origin). No beam-dropout fit is made for this sensor: the fit pairs beams by the elevation seen from the "
+      "frame's origin, where the two heads' beams interleave.", ""]
+L += cones_table(av2_names, stats, by_own=True)
 kitti_names = {"real_kitti_rings": "real KITTI (HDL-64E, 3 frames; rings from the point order)",
                "kitti_like_beams": "simulated kitti_like", "kitti_like_urban_beams": "simulated kitti_like_urban"}
 kitti = {k: json.load(open(f"{out}/stats_{k}.json")) for k in kitti_names}

@@ -228,6 +228,21 @@ add_test(NAME cli.dataset_stats_nuscenes_beams COMMAND stal3d_cli dataset-stats 
          --min-range 2 --ring-column 4 --json "${CMAKE_CURRENT_BINARY_DIR}/cli_nuscenes_beams.json")
 set_tests_properties(cli.dataset_stats_nuscenes_beams PROPERTIES FIXTURES_SETUP cli_nuscenes_beams
   PASS_REGULAR_EXPRESSION "points/frame 26182.*beams: 32 with returns[^\n]*\n[^\n]*\n +0 +31 +10\\.[67][0-9]")
+# The real Argoverse 2 sweep in the upper head's frame, its rings from the laser_number column kept
+# apart (tests/real_derived): 64 rings, the highest the lower head's +25 deg beam (laser 63); a ring
+# file for another sweep is refused for its length.
+set(_av2 "${STAL3D_SHARED_DATA}/real/argoverse2_sensor/adcf7d18-0510-35b0-a2fa-b4cea13a6d76/derived")
+set(_av2_rings "${CMAKE_SOURCE_DIR}/tests/real_derived/argoverse2_315973157959879000.rings.u8")
+add_test(NAME cli.dataset_stats_av2_rings COMMAND stal3d_cli dataset-stats --name av2 --sensor-origin 1.35,0,1.64
+         --points "${_av2}/velodyne/315973157959879000.bin" --lidar-labels "${_av2}/label_ego/315973157959879000.txt"
+         --ring-files "${_av2_rings}")
+set_tests_properties(cli.dataset_stats_av2_rings PROPERTIES
+  PASS_REGULAR_EXPRESSION "beams: 64 with returns, firing step 0\\.19[0-9] deg[^\n]*\n[^\n]*\n +0 +63 +24\\.[0-9]+ [^\n]* 24\\.9[0-9] +-0\\.1[01]")
+add_test(NAME cli.dataset_stats_ring_file_of_another_sweep COMMAND stal3d_cli dataset-stats --name nuscenes
+         --points "${_nusc}/samples/LIDAR_TOP/n015-2018-07-24-11-22-45+0800__LIDAR_TOP__1532402927647951.pcd.bin"
+         --lidar-labels "${_nusc}/labels_lidar.txt" --features 5 --ring-files "${_av2_rings}")
+set_tests_properties(cli.dataset_stats_ring_file_of_another_sweep PROPERTIES PASS_REGULAR_EXPRESSION
+  "argoverse2_315973157959879000.rings.u8: 100660 ring ids for the 34688 points of .*LIDAR_TOP__1532402927647951.pcd.bin, expected one uint8 per point")
 # Real KITTI files carry no ring column: the rings come from their point order, 64 of them, the
 # highest at about +3 deg seen from the sensor's origin; one way of telling beams apart at a time.
 add_test(NAME cli.dataset_stats_kitti_rings COMMAND stal3d_cli dataset-stats "${STAL3D_SHARED_DATA}/real/kitti_object"
@@ -237,7 +252,7 @@ set_tests_properties(cli.dataset_stats_kitti_rings PROPERTIES
 add_test(NAME cli.dataset_stats_two_beam_sources COMMAND stal3d_cli dataset-stats "${STAL3D_SHARED_DATA}/real/kitti_object"
          --rings-from-order --beams-of "${CMAKE_SOURCE_DIR}/configs/domains/kitti_like.json")
 set_tests_properties(cli.dataset_stats_two_beam_sources PROPERTIES
-  PASS_REGULAR_EXPRESSION "one of --ring-column, --rings-from-order and --beams-of, not more")
+  PASS_REGULAR_EXPRESSION "one of --ring-column, --ring-files, --rings-from-order and --beams-of, not more")
 # A simulated sensor fitted against itself needs no dropout; a real file's ring ids are not the
 # simulator's beam index, and a file without beams is refused by name.
 add_test(NAME cli.dataset_stats_sim_beams

@@ -49,14 +49,19 @@ def beams_table(names, stats):
     return lines
 
 
-def cones_table(names, stats):
+def cones_table(names, stats, by_own=False):
     """Each beam's cone fit, highest first, beside each other: a cell is "own elevation deg / origin
     height m / rms deg" ("-" where the beam's ranges did not spread enough for a fit, or the
-    statistics predate it)."""
+    statistics predate it). Highest as seen from the frame's origin, or with `by_own` by the cone's
+    own elevation: beams of heads at different heights keep their order that way whatever ranges
+    their returns lie at."""
     cols = {k: stats[k]["beams"]["by_elevation"] for k in names if "beams" in stats[k]}
     if not cols:
         return []
-    lines = ["| beam (highest first) | " + " | ".join(names[k] for k in cols) + " |", "|---|" + "---|" * len(cols)]
+    if by_own:
+        cols = {k: sorted(v, key=lambda b: -b.get("own_elevation_deg", b["elevation_deg"])) for k, v in cols.items()}
+    order = "by own elevation" if by_own else "highest first"
+    lines = [f"| beam ({order}) | " + " | ".join(names[k] for k in cols) + " |", "|---|" + "---|" * len(cols)]
     for b in range(max(len(v) for v in cols.values())):
         cells = [f"{v[b]['own_elevation_deg']:+.2f} / {round(v[b]['origin_height_m'], 3) + 0.0:.3f} / {v[b]['cone_rms_deg']:.3f}"
                  if b < len(v) and "origin_height_m" in v[b] else "-" for v in cols.values()]

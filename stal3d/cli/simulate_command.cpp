@@ -42,7 +42,7 @@ void run_simulate(const SimulateCliOptions& o) {
 
 struct StatsCliOptions {
   std::string root, json, name;
-  std::vector<std::string> points, labels;
+  std::vector<std::string> points, labels, rings;
   sim::LidarFrameLayout layout;
   std::vector<double> origin;
   int ring_column = -1;
@@ -51,10 +51,11 @@ struct StatsCliOptions {
 };
 
 sim::BeamSource beam_source(const StatsCliOptions& o) {
-  TORCH_CHECK(int(o.ring_column >= 0) + int(o.rings_from_order) + int(!o.beams_of.empty()) <= 1,
-              "dataset-stats: one of --ring-column, --rings-from-order and --beams-of, not more");
+  TORCH_CHECK(int(o.ring_column >= 0) + int(!o.rings.empty()) + int(o.rings_from_order) + int(!o.beams_of.empty()) <= 1,
+              "dataset-stats: one of --ring-column, --ring-files, --rings-from-order and --beams-of, not more");
   sim::BeamSource b;
   b.ring_column = o.ring_column;
+  b.ring_files = !o.rings.empty();
   b.rings_from_order = o.rings_from_order;
   if (!o.beams_of.empty()) {
     const sim::DomainConfig d = sim::load_domain_config(o.beams_of);
@@ -78,10 +79,14 @@ void run_dataset_stats(const StatsCliOptions& o) {
       layout.sensor_origin = {o.origin[0], o.origin[1], o.origin[2]};
     }
     std::vector<sim::LidarFrameFiles> frames;
-    for (size_t k = 0; k < o.points.size(); ++k) frames.push_back({o.points[k], o.labels[k]});
+    TORCH_CHECK(o.rings.empty() || o.rings.size() == o.points.size(), "dataset-stats: ", o.points.size(),
+                " --points but ", o.rings.size(), " --ring-files (one ring file per point file)");
+    for (size_t k = 0; k < o.points.size(); ++k)
+      frames.push_back({o.points[k], o.labels[k], o.rings.empty() ? std::string() : o.rings[k]});
     s = sim::compute_frame_stats(o.name.empty() ? o.points.front() : o.name, frames, layout, beam_source(o));
   } else {
-    TORCH_CHECK(o.points.empty() && o.labels.empty(), "dataset-stats: a KITTI root or --points frames, not both");
+    TORCH_CHECK(o.points.empty() && o.labels.empty() && o.rings.empty(),
+                "dataset-stats: a KITTI root or --points frames, not both");
     s = sim::compute_dataset_stats(o.root, beam_source(o));
     TORCH_CHECK(s.frames > 0, "dataset-stats: no complete frame (velodyne + label_2 + calib) under '", o.root, "'");
   }
@@ -211,6 +216,8 @@ void register_dataset_stats(CLI::App& app, Action* action) {
   // Per-beam statistics (returns per firing, measured elevations).
   sub->add_option("--ring-column", o->ring_column, "with --points: the column (0-based) holding each point's ring id")
       ->check(CLI::NonNegativeNumber);
+  sub->add_option("--ring-files", o->rings,
+                  "one per --points: each point's ring id as one uint8, in the points' order (Argoverse 2)");
   sub->add_flag("--rings-from-order", o->rings_from_order,
                "rings recovered from the point order: files stored ring by ring, one revolution each (real KITTI)");
   sub->add_option("--beams-of", o->beams_of, "the domain preset whose sensor took the frames: beams by elevation");

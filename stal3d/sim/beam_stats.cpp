@@ -281,7 +281,8 @@ BeamDropoutFit fit_beam_dropout(const BeamStats& real, const BeamStats& sim, dou
   for (size_t k = 1; k < m.size(); ++k)
     TORCH_CHECK(m[k].id > m[k - 1].id, "beam dropout: the simulated side's beam ids do not follow the elevation (",
                 "beam ", m[k - 1].id, " at ", m[k - 1].elevation_deg, " deg above beam ", m[k].id, "): give the ",
-                "statistics of simulated frames taken with dataset-stats --beams-of");
+                "statistics of simulated frames taken with dataset-stats --beams-of, of a preset whose beam index ",
+                "follows the elevation (not one whose lasers sit at heights far apart, as two stacked heads)");
   BeamDropoutFit f;
   for (size_t k = 0; k < r.size(); ++k) {
     const bool measured = r[k].elevation_deg <= max_elevation_deg && m[k].return_fraction > 0;

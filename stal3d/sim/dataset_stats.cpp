@@ -61,8 +61,9 @@ void add_frame(DatasetStats& s, const at::Tensor& points, const std::vector<std:
 }
 
 // The frame's points (x, y, z in the sensor frame, up to sensor_z) into the per-beam statistics;
-// `ring` holds the ring column's values when the files carry one, `file_xyz` the points as the file
-// orders and orients them round the sensor (for rings_from_order). `file` names the file in errors.
+// `ring` holds the ring ids when the files carry them (a column, or a ring file), `file_xyz` the
+// points as the file orders and orients them round the sensor (for rings_from_order). `file` names
+// the file in errors.
 void add_beams(DatasetStats& s, const at::Tensor& points, const BeamSource& source, const at::Tensor& ring,
                const at::Tensor& file_xyz, const std::string& file) {
   const at::Tensor xyz =
@@ -70,13 +71,13 @@ void add_beams(DatasetStats& s, const at::Tensor& points, const BeamSource& sour
   const double* p = xyz.data_ptr<double>();
   const std::int64_t n = xyz.size(0);
   std::vector<int> beam;
-  if (source.ring_column >= 0) {
+  if (ring.defined()) {
     const at::Tensor r = ring.to(at::kDouble).contiguous();
     const double* v = r.data_ptr<double>();
     beam.resize(static_cast<size_t>(n));
     for (std::int64_t k = 0; k < n; ++k) {
       TORCH_CHECK(v[k] >= 0 && v[k] < 512 && v[k] == std::floor(v[k]), "dataset-stats: ", file, ": point ", k,
-                  ": the ring column (", source.ring_column, ") holds ", v[k], ", expected a beam id 0-511");
+                  ": the ring id holds ", v[k], ", expected a beam id 0-511");
       beam[static_cast<size_t>(k)] = static_cast<int>(v[k]);
     }
   } else if (source.rings_from_order) {
@@ -129,7 +130,7 @@ void read_class_first_boxes(const std::string& path, std::vector<std::array<doub
 }  // namespace
 
 DatasetStats compute_dataset_stats(const std::string& root, const BeamSource& beams) {
-  TORCH_CHECK(beams.ring_column < 0, "dataset-stats: KITTI point files hold x, y, z, intensity and no ring column: ",
+  TORCH_CHECK(beams.ring_column < 0 && !beams.ring_files, "dataset-stats: KITTI point files hold x, y, z, intensity and no ring column: ",
               "tell real KITTI files' beams apart by their point order (--rings-from-order), simulated frames' by ",
               "the preset's elevations (--beams-of)");
   fs::path training = fs::path(root) / "training";
@@ -182,6 +183,16 @@ std::string kitti_class_name(const std::string& name) {
   return name;
 }
 
+// One uint8 ring id per point of `points_file` (n points), as a column of doubles.
+at::Tensor read_ring_file(const std::string& file, std::int64_t n, const std::string& points_file) {
+  std::ifstream in(file, std::ios::binary);
+  TORCH_CHECK(in, "dataset-stats: cannot open the ring file '", file, "'");
+  std::vector<char> bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  TORCH_CHECK(static_cast<std::int64_t>(bytes.size()) == n, "dataset-stats: ", file, ": ", bytes.size(),
+              " ring ids for the ", n, " points of ", points_file, ", expected one uint8 per point");
+  return at::from_blob(bytes.data(), {n}, at::kByte).to(at::kDouble).unsqueeze(1);
+}
+
 DatasetStats compute_frame_stats(const std::string& name, const std::vector<LidarFrameFiles>& frames,
                                  const LidarFrameLayout& layout, const BeamSource& beams) {
   TORCH_CHECK(layout.features >= 4, "dataset-stats: --features must be >= 4 (x, y, z, intensity), got ",
@@ -197,6 +208,12 @@ DatasetStats compute_frame_stats(const std::string& name, const std::vector<Lida
     at::Tensor raw = io::load_points_bin(f.points, layout.features);
     io::check_points(raw.narrow(1, 0, 4), f.points);  // the intensity too: the statistics bin it
     raw = raw.to(at::kDouble);
+    int ring_column = beams.ring_column;
+    if (beams.ring_files) {
+      TORCH_CHECK(!f.rings.empty(), "dataset-stats: ", f.points, ": no ring file given for it");
+      raw = at::cat({raw, read_ring_file(f.rings, raw.size(0), f.points)}, 1);
+      ring_column = layout.features;
+    }
     if (layout.min_range > 0) {
       const at::Tensor rel = raw.slice(1, 0, 3) - at::tensor({o[0], o[1], o[2]}, at::kDouble);
       raw = raw.index_select(0, (rel.norm(2, 1) >= layout.min_range).nonzero().squeeze(1));
@@ -217,7 +234,7 @@ DatasetStats compute_frame_stats(const std::string& name, const std::vector<Lida
     for (auto& n : names) n = kitti_class_name(n);
     add_frame(s, points, boxes, flat, names);
     if (beams.any())
-      add_beams(s, points, beams, beams.ring_column >= 0 ? raw.select(1, beams.ring_column) : at::Tensor(),
+      add_beams(s, points, beams, ring_column >= 0 ? raw.select(1, ring_column) : at::Tensor(),
                 raw.slice(1, 0, 3) - at::tensor({o[0], o[1], o[2]}, at::kDouble), f.points);
   }
   finish_stats(s);

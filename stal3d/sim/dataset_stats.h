@@ -6,6 +6,7 @@
 #include <array>
 #include <map>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -46,11 +47,14 @@ struct DatasetStats {
 // (simulated frames: the nearest configured beam).
 struct BeamSource {
   int ring_column = -1;
+  // Each frame's ring ids in a file of their own (LidarFrameFiles::rings): Argoverse 2's sweeps
+  // keep theirs in a column the derived point files dropped (scripts/lib/av2_points.mjs).
+  bool ring_files = false;
   bool rings_from_order = false;
   std::vector<double> elevations_deg;
   std::vector<double> origin_heights;  // per beam: its laser's origin above the sensor (m); empty = 0
   double sensor_z = 0;  // the sensor's height in the point frame, for the elevations
-  bool any() const { return ring_column >= 0 || rings_from_order || !elevations_deg.empty(); }
+  bool any() const { return ring_column >= 0 || ring_files || rings_from_order || !elevations_deg.empty(); }
 };
 
 // ROOT is a KITTI object root (holding training/) or its training/ folder itself. Frames are the
@@ -63,7 +67,10 @@ DatasetStats compute_dataset_stats(const std::string& root, const BeamSource& be
 // starts a comment). The statistics are taken in the sensor's frame with +x forward, as KITTI's:
 // points and boxes are moved by -sensor_origin and turned by yaw_deg about z.
 struct LidarFrameFiles {
+  LidarFrameFiles(std::string points_file, std::string labels_file, std::string rings_file = {})
+      : points(std::move(points_file)), labels(std::move(labels_file)), rings(std::move(rings_file)) {}
   std::string points, labels;
+  std::string rings;  // with BeamSource::ring_files: one uint8 ring id per point, in the points' order
 };
 struct LidarFrameLayout {
   int features = 4;

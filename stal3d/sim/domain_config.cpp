@@ -26,22 +26,22 @@ double required(JsonObject& o, const char* key, double lo, double hi) {
   return o.number_in(key, o.require<double>(key), lo, hi);
 }
 
-// [[x, value], ...] with increasing x >= 0 and values in [0, hi]; `where` names the field and `x`
+// [[x, value], ...] with increasing x >= 0 and values in [lo, hi]; `where` names the field and `x`
 // the variable ("range m", "beam index") in the errors.
 PiecewiseLinear curve_from_points(const std::vector<std::vector<double>>& points, const std::string& where, double hi,
-                                  const char* x) {
+                                  const char* x, double lo = 0) {
   PiecewiseLinear c;
   for (const auto& pt : points) {
-    TORCH_CHECK(pt.size() == 2 && pt[0] >= 0 && pt[1] >= 0 && pt[1] <= hi, where, ": expected [", x,
-                ", value in [0, ", hi, "]] pairs");
+    TORCH_CHECK(pt.size() == 2 && pt[0] >= 0 && pt[1] >= lo && pt[1] <= hi, where, ": expected [", x,
+                ", value in [", lo, ", ", hi, "]] pairs");
     TORCH_CHECK(c.points.empty() || pt[0] > c.points.back()[0], where, ": expected increasing ", x, " values");
     c.points.push_back({pt[0], pt[1]});
   }
   return c;
 }
 
-PiecewiseLinear read_curve(JsonObject& r, const char* key, double hi, const char* x = "range m") {
-  return curve_from_points(r.require<std::vector<std::vector<double>>>(key), r.where(key), hi, x);
+PiecewiseLinear read_curve(JsonObject& r, const char* key, double hi, const char* x = "range m", double lo = 0) {
+  return curve_from_points(r.require<std::vector<std::vector<double>>>(key), r.where(key), hi, x, lo);
 }
 
 // One curve over the beam index per azimuth sector (SensorOptions::kBeamSectors).
@@ -100,7 +100,8 @@ void read_sensor(JsonObject r, SensorOptions& s) {
   if (r.has("intensity_range")) s.intensity_range = read_curve(r, "intensity_range", 1);
   if (r.has("intensity_map")) s.intensity_map = read_curve(r, "intensity_map", 1, "intensity");
   if (r.has("beam_dropout")) s.beam_dropout = read_curve(r, "beam_dropout", 1, "beam index");
-  if (r.has("beam_origin_height")) s.beam_origin_height = read_curve(r, "beam_origin_height", 1, "beam index");
+  // Negative: a head stacked below the one whose frame the points are in.
+  if (r.has("beam_origin_height")) s.beam_origin_height = read_curve(r, "beam_origin_height", 1, "beam index", -1);
   if (r.has("beam_dropout_sectors")) s.beam_dropout_sectors = read_sector_curves(r, "beam_dropout_sectors");
   if (r.has("ray_drop")) read_ray_drop(r.object("ray_drop"), s.ray_drop);
   read_interval(r, "ego_speed", 0, 60, false, " in m/s", s.ego_speed);
@@ -137,6 +138,7 @@ void read_scene(JsonObject r, SceneOptions& s) {
   s.sidewalk_width = r.number_in("sidewalk_width", s.sidewalk_width, 0.5, 10);
   s.building_gap_prob = r.number_in("building_gap_prob", s.building_gap_prob, 0, 1);
   s.building_setback = r.number_in("building_setback", s.building_setback, 0, 30);
+  read_interval(r, "building_height", 2, 200, true, " in m", s.building_height);
   s.poles_per_100m = r.number_in("poles_per_100m", s.poles_per_100m, 0, 100);
   s.trees_per_100m = r.number_in("trees_per_100m", s.trees_per_100m, 0, 100);
   s.ground_slope = r.number_in("ground_slope", s.ground_slope, 0, 0.1);

@@ -85,11 +85,14 @@ struct SensorOptions {
   // blocks, measured with `dataset-stats --rings-from-order`), so its points lie on cones from
   // those origins and a ring seen from the frame's origin looks higher the nearer its returns.
   // Each beam's elevation is then its own, seen from its origin. Empty = every laser at the origin.
+  // Below the origin (negative) for a second head stacked under the first (Argoverse 2's two
+  // VLP-32C): its beams then follow the first head's in the beam index, each head highest first.
   PiecewiseLinear beam_origin_height;
   double origin_height(int beam) const { return beam_origin_height.empty() ? 0.0 : beam_origin_height.at(beam); }
   bool turns() const { return yaw_rate_deg[0] != 0 || yaw_rate_deg[1] != 0; }
   bool moves() const { return ego_speed[1] > 0 || turns(); }
-  // Elevations in degrees, beam 0 first (the highest).
+  // Elevations in degrees in the beam index's order: the blocks' beams one after the other (one
+  // head's highest first).
   std::vector<double> elevations_deg() const;
 };
 
@@ -125,6 +128,7 @@ struct SceneOptions {
   double sidewalk_width = 3.0;
   double building_gap_prob = 0.25;  // chance that a facade segment is left open
   double building_setback = 1.0;    // extra distance of the facades behind the sidewalk
+  std::array<double, 2> building_height{4, 20};  // facade heights, drawn per block (m)
   double poles_per_100m = 4;
   double trees_per_100m = 6;
   double ground_slope = 0.01;     // max |slope| of the ground plane

@@ -81,9 +81,10 @@ CastResult cast_rays(const Scene& scene, const SensorOptions& sensor, const Swee
 
   // The culling margin covers both the sweep's travel and the lasers' own origins.
   double max_shift = std::abs(motion.ego_speed) * sensor.sweep_period / 2;
-  double highest_origin = 0;
-  for (int b = 0; b < out.beams; ++b) highest_origin = std::max(highest_origin, sensor.origin_height(b));
-  max_shift += highest_origin;
+  // A laser may sit below the frame's origin too (a second head stacked under the first).
+  double farthest_origin = 0;
+  for (int b = 0; b < out.beams; ++b) farthest_origin = std::max(farthest_origin, std::abs(sensor.origin_height(b)));
+  max_shift += farthest_origin;
   // Travelling objects: each firing meets an object where it is at the firing's moment, so the
   // ray is tested from the origin moved back by the object's own displacement since the labels'
   // moment (the same as moving the object).

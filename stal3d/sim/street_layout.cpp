@@ -21,7 +21,7 @@ FacadeBlock draw_facade_block(const SceneOptions& s, std::mt19937_64& rng) {
   b.length = uniform(rng, 8, 30);
   b.built = uniform(rng, 0, 1) >= s.building_gap_prob;
   if (b.built) {
-    b.height = uniform(rng, 4, 20);
+    b.height = uniform(rng, s.building_height[0], s.building_height[1]);
     b.reflectivity = static_cast<float>(uniform(rng, 0.15, 0.6));
   }
   return b;

@@ -34,7 +34,8 @@ class Occupancy {
 };
 
 // One block of a street's facade row: 8-30 m long, left open with the preset's gap chance, else
-// 4-20 m high with its paint; the caller draws the gap to the next block after the block's windows.
+// as high as the preset's building_height range allows, with its paint; the caller draws the gap to
+// the next block after the block's windows.
 struct FacadeBlock {
   double length = 0;
   bool built = false;

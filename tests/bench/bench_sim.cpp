@@ -1,5 +1,5 @@
 // The `sim` benchmark group: frames per second of `stal3d simulate` (two worker threads, files
-// written) for kitti_like, kitti_like_urban and waymo_like, and the points per frame of every
+// written) for kitti_like, waymo_like and the urban presets, and the points per frame of every
 // preset next to the real sensors' typical figures.
 
 #include <chrono>
@@ -29,8 +29,13 @@ void bench_sim(Report& report) {
   // reference figure for Lyft: its target is the number of firings.
   // kitti_like_urban: the same sensor with the clutter and ray drop of issue 24 (more primitives
   // per ray, scattering volumes), timed since clutter is what costs.
-  const Preset presets[] = {{"kitti_like", true, 120000}, {"kitti_like_urban", true, 120000},
-                            {"waymo_like", true, 150000}, {"nuscenes_like", false, 34000}, {"lyft_like", false, 0}};
+  // The other urban presets are timed too (issue 24: every preset at 5 frames/s or more); their
+  // typical figures are the real frames' in ../shared/data/real (SUSTechPOINTS 66,781, Argoverse 2's
+  // two heads 100,660 points).
+  const Preset presets[] = {{"kitti_like", true, 120000},        {"kitti_like_urban", true, 120000},
+                            {"waymo_like", true, 150000},        {"nuscenes_like", false, 34000},
+                            {"lyft_like", false, 0},             {"nuscenes_like_urban", true, 34000},
+                            {"sustech_like_urban", true, 66781}, {"argoverse2_like_urban", true, 100660}};
   for (const Preset& p : presets) {
     const sim::DomainConfig config = sim::load_domain_config(dir + "/" + p.name + ".json");
     const fs::path out = fs::temp_directory_path() / ("stal3d_bench_sim_" + std::string(p.name) + "_" +

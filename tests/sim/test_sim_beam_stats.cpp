@@ -39,9 +39,12 @@ std::vector<double> sweep(const std::vector<double>& elevations_deg, int firings
 }
 
 // Per-beam statistics of `frames` simulated frames of a preset (seed 11), each point's beam the
-// nearest configured one, as `dataset-stats --beams-of` takes them.
+// nearest configured one seen from its laser's origin, as `dataset-stats --beams-of` takes them.
 sim::BeamStats simulated_beams(const sim::DomainConfig& c, int frames) {
   const std::vector<double> elevations = c.sensor.elevations_deg();
+  std::vector<double> heights;
+  if (!c.sensor.beam_origin_height.empty())
+    for (size_t k = 0; k < elevations.size(); ++k) heights.push_back(c.sensor.origin_height(static_cast<int>(k)));
   const double sensor_z = c.sensor.ground_z + c.sensor.mount_height;
   sim::BeamStats s;
   for (int frame = 0; frame < frames; ++frame) {
@@ -50,7 +53,7 @@ sim::BeamStats simulated_beams(const sim::DomainConfig& c, int frames) {
     for (size_t p = 0; p < f.points.size(); ++p)
       xyz.insert(xyz.end(), {f.points.xyzi[4 * p], f.points.xyzi[4 * p + 1], f.points.xyzi[4 * p + 2] - sensor_z});
     const auto n = static_cast<std::int64_t>(f.points.size());
-    sim::add_beam_frame(s, xyz.data(), n, 3, sim::beams_by_elevation(xyz.data(), n, 3, elevations));
+    sim::add_beam_frame(s, xyz.data(), n, 3, sim::beams_by_elevation(xyz.data(), n, 3, elevations, heights));
   }
   return s;
 }
@@ -431,6 +434,72 @@ TEST(SimBeamStats, TheSustechPresetLooksWhereTheRealSensorLooks) {
   double worst = 0;
   for (size_t k = 0; k < assumed.size(); ++k) worst = std::max(worst, std::abs(assumed[k] - measured[k].elevation_deg));
   EXPECT_GT(worst, 2.0);
+}
+
+// Argoverse 2 stacks two VLP-32C, the lower one upside down: the real sweep's lasers 0-31 look at
+// the datasheet table from the upper head's origin, lasers 32-63 at the same table turned over from
+// 0.11 m below it. argoverse2_like_urban configures the heads one after the other (beams 0-31 and
+// 32-63, each highest first) with those elevations and origins. Its ring ids come from the sweep's
+// laser_number column, kept beside the real frame's derived points (tests/real_derived/README.md).
+TEST(SimBeamStats, TheArgoverse2PresetLooksWhereTheRealSensorLooks) {
+  STAL3D_REQUIRE_REAL_DATA("argoverse2_sensor");
+  const std::string sweep = "argoverse2_sensor/adcf7d18-0510-35b0-a2fa-b4cea13a6d76/derived/";
+  sim::LidarFrameLayout layout;
+  layout.sensor_origin = {1.35, 0, 1.64};  // the upper head in the ego frame (the folder's README.md)
+  sim::BeamSource rings;
+  rings.ring_files = true;
+  const sim::DatasetStats real = sim::compute_frame_stats(
+      "av2",
+      {{real_data(sweep + "velodyne/315973157959879000.bin"), real_data(sweep + "label_ego/315973157959879000.txt"),
+        std::string(STAL3D_SOURCE_DIR) + "/tests/real_derived/argoverse2_315973157959879000.rings.u8"}},
+      layout, rings);
+  std::vector<sim::BeamStats::Beam> up, down;
+  for (const auto& b : real.beams.by_elevation()) (b.id < 32 ? up : down).push_back(b);
+  ASSERT_EQ(up.size(), 32u);
+  ASSERT_EQ(down.size(), 32u);
+  for (auto* head : {&up, &down})
+    std::sort(head->begin(), head->end(), [](const auto& a, const auto& b) { return a.own_elevation_deg > b.own_elevation_deg; });
+  const sim::SensorOptions av2 = preset("argoverse2_like_urban").sensor;
+  const std::vector<double> configured = av2.elevations_deg();
+  ASSERT_EQ(configured.size(), 64u);
+  for (size_t k = 0; k < 32; ++k) {
+    ASSERT_TRUE(up[k].has_cone() && down[k].has_cone()) << "beam " << k;
+    EXPECT_NEAR(configured[k], up[k].own_elevation_deg, 0.05) << "upper head, beam " << k;
+    EXPECT_NEAR(av2.origin_height(static_cast<int>(k)), 0.0, 1e-12);
+    EXPECT_NEAR(up[k].origin_height, 0.0, 0.01) << "upper head, beam " << k;
+    // The lower head's two lowest beams meet the ground within 12 m only, where the fit trades
+    // elevation against origin height (-10.40 / -15.19 deg at -0.103 / -0.090 m).
+    EXPECT_NEAR(configured[32 + k], down[k].own_elevation_deg, k >= 30 ? 0.2 : 0.05) << "lower head, beam " << k;
+    EXPECT_NEAR(av2.origin_height(static_cast<int>(32 + k)), -0.11, 1e-12);
+    EXPECT_NEAR(down[k].origin_height, -0.11, 0.025) << "lower head, beam " << k;
+  }
+  // The lower head is the upper one turned over, not a copy: the upper head's table misses it by
+  // degrees, and its highest beam looks 10 deg above the upper head's.
+  double worst = 0;
+  for (size_t k = 0; k < 32; ++k) worst = std::max(worst, std::abs(configured[k] - down[k].own_elevation_deg));
+  EXPECT_GT(worst, 5.0);
+  EXPECT_GT(down[0].own_elevation_deg, up[0].own_elevation_deg + 9.0);
+}
+
+// Simulated argoverse2_like_urban frames come from both heads: each beam's returns lie on its cone
+// from its own origin, the lower head's 0.11 m below the frame's (a negative origin height), and
+// seen from the frame's origin the lower head's beams look lower than they are.
+TEST(SimBeamStats, TheArgoverse2PresetCastsFromTwoStackedHeads) {
+  const sim::DomainConfig c = preset("argoverse2_like_urban");
+  const std::vector<double> elevations = c.sensor.elevations_deg();
+  const sim::BeamStats s = simulated_beams(c, 1);
+  int fitted = 0;
+  for (const auto& b : s.by_elevation()) {
+    if (!b.has_cone() || b.returns < 200) continue;
+    ++fitted;
+    const double h = c.sensor.origin_height(b.id);
+    EXPECT_NEAR(b.origin_height, h, 0.01) << "beam " << b.id;
+    EXPECT_NEAR(b.own_elevation_deg, elevations[static_cast<size_t>(b.id)], 0.02) << "beam " << b.id;
+    if (h < 0) {
+      EXPECT_LT(b.elevation_deg, b.own_elevation_deg - 0.1) << "beam " << b.id;
+    }
+  }
+  EXPECT_GT(fitted, 56);
 }
 
 }  // namespace

@@ -21,7 +21,9 @@
 #include "stal3d/sim/road_curve.h"
 #include "stal3d/sim/scene.h"
 #include "stal3d/sim/sensor_model.h"
+#include "stal3d/sim/simulator.h"
 #include "stal3d/sim/street_clutter.h"
+#include "stal3d/sim/street_layout.h"
 #include "stal3d/sim/volume_scatter.h"
 #include "support.h"
 
@@ -821,6 +823,35 @@ TEST(SimRoadCurve, ABentStreetKeepsItsLanesObjectsAndOpenRoad) {
       "length": {"mean": 4, "std": 0.1}, "width": {"mean": 2, "std": 0.1}, "height": {"mean": 1.5, "std": 0.1}}}})",
                                                         "t.json"),
                             "scene.curve_radius: expected [min, max] in m with 150 <= min");
+}
+
+// Facades stand as high as the preset's building_height range says: every built block's height is
+// drawn inside it, and a frame of a street lined with 8-40 m blocks returns points far above any
+// the default 4-20 m blocks can give (their tops at most 19 m above the ground).
+TEST(SimFacades, BuildingsAreAsTallAsThePresetSays) {
+  sim::SceneOptions s;
+  s.building_gap_prob = 0;
+  s.building_height = {30, 35};
+  std::mt19937_64 rng(4);
+  double lo = 1e9, hi = 0;
+  for (int k = 0; k < 500; ++k) {
+    const sim::FacadeBlock b = sim::draw_facade_block(s, rng);
+    ASSERT_TRUE(b.built);
+    lo = std::min(lo, b.height), hi = std::max(hi, b.height);
+  }
+  EXPECT_GE(lo, 30);
+  EXPECT_LE(hi, 35);
+  EXPECT_GT(hi - lo, 4);  // drawn over the range, not pinned to one end
+  auto highest = [](const sim::DomainConfig& c) {
+    const sim::SimFrame f = sim::simulate_frame(c, 3, 0);
+    double z = -1e9;
+    for (size_t p = 0; p < f.points.size(); ++p) z = std::max(z, double(f.points.xyzi[4 * p + 2]));
+    return z - (c.sensor.ground_z + c.sensor.mount_height);
+  };
+  sim::DomainConfig tall = preset("argoverse2_like_urban"), low = tall;
+  low.scene.building_height = {4, 20};
+  EXPECT_GT(highest(tall), 20.0);
+  EXPECT_LT(highest(low), 19.0);
 }
 
 }  // namespace stal3d::test

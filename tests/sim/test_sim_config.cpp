@@ -8,7 +8,7 @@ namespace stal3d::test {
 
 TEST(SimConfig, PresetsLoad) {
   for (const char* name : {"kitti_like", "waymo_like", "nuscenes_like", "lyft_like", "kitti_like_urban",
-                           "nuscenes_like_urban", "sustech_like_urban"}) {
+                           "nuscenes_like_urban", "sustech_like_urban", "argoverse2_like_urban"}) {
     const sim::DomainConfig c = preset(name);
     EXPECT_EQ(c.name, name);
     EXPECT_EQ(c.classes.size(), 3u) << name;
@@ -36,6 +36,22 @@ TEST(SimConfig, PresetsLoad) {
   EXPECT_DOUBLE_EQ(urban.origin_height(63), 0.116);
   EXPECT_EQ(kitti.sensor.origin_height(0), 0.0);
   EXPECT_DOUBLE_EQ(preset("nuscenes_like_urban").sensor.elevations_deg().front(), 10.67);
+  // Argoverse 2's two heads one after the other, each highest first, the lower one 0.11 m down;
+  // its streets' facades taller than the default 4-20 m.
+  const auto av2 = preset("argoverse2_like_urban");
+  EXPECT_EQ(av2.name, "argoverse2_like_urban");
+  const auto heads = av2.sensor.elevations_deg();
+  ASSERT_EQ(heads.size(), 64u);
+  EXPECT_DOUBLE_EQ(heads[0], 15.0);
+  EXPECT_DOUBLE_EQ(heads[31], -25.0);
+  EXPECT_DOUBLE_EQ(heads[32], 24.98);
+  EXPECT_DOUBLE_EQ(heads[63], -15.02);
+  EXPECT_DOUBLE_EQ(av2.sensor.origin_height(31), 0.0);
+  EXPECT_DOUBLE_EQ(av2.sensor.origin_height(32), -0.11);
+  EXPECT_TRUE(av2.scene.clutter.any());
+  EXPECT_EQ(av2.scene.building_height[1], 40);
+  EXPECT_EQ(kitti.scene.building_height[0], 4);
+  EXPECT_EQ(kitti.scene.building_height[1], 20);
 }
 
 const char* kMinimal = R"({"name": "t", "sensor": {"beam_blocks": [{"beams": 4, "top_deg": 0, "bottom_deg": -10}]},
@@ -63,6 +79,8 @@ TEST(SimConfig, Errors) {
   EXPECT_EQ(sim::parse_domain_config(with(", \"scene\": {\"intersection_angle_deg\": [60, 120]}"), "t.json")
                 .scene.intersection_angle_deg[1],
             120);
+  STAL3D_EXPECT_THROWS_WITH(sim::parse_domain_config(with(", \"scene\": {\"building_height\": [2, 10]}"), "t.json"),
+                            "t.json: scene.building_height: expected [min, max] in m with 2 < min <= max <= 200");
   STAL3D_EXPECT_THROWS_WITH(sim::parse_domain_config(with(", \"rain\": {\"noise_k\": -1}"), "t.json"),
                             "t.json: rain.noise_k: expected a number in [0, 1], got -1");
   STAL3D_EXPECT_THROWS_WITH(sim::parse_domain_config("{\"name\": \"t\"", "t.json"), "t.json: invalid JSON");

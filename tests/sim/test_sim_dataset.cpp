@@ -295,4 +295,70 @@ TEST(DatasetStats, OtherLayoutsAreMovedIntoTheSensorFrame) {
   fs::remove_all(dir);
 }
 
+// A ring file (one uint8 per point, Argoverse 2's laser_number kept apart from the derived points)
+// counts as a ring column would, aligned with the points before --min-range drops some of them;
+// one of the wrong length, or a frame without one, is refused by name.
+TEST(DatasetStats, RingFilesCountAsTheirColumnWould) {
+  namespace fs = std::filesystem;
+  const fs::path dir = fs::temp_directory_path() / ("stal3d_stats_rings_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  // Three rings at 2, -5 and -12 deg, 300 firings each at 6-16 m, and 40 placeholders within 1 m.
+  const double deg = 3.14159265358979323846 / 180;
+  std::vector<std::array<float, 5>> pts;
+  for (int ring = 0; ring < 3; ++ring) {
+    const double e = std::array<double, 3>{2, -5, -12}[ring] * deg;
+    for (int a = 0; a < 300; ++a) {
+      const double az = (a * 1.2 - 180) * deg, r = 6 + (a % 11);
+      pts.push_back({static_cast<float>(r * std::cos(e) * std::cos(az)), static_cast<float>(r * std::cos(e) * std::sin(az)),
+                     static_cast<float>(r * std::sin(e)), 0.3f, static_cast<float>(2 - ring)});
+    }
+  }
+  for (int k = 0; k < 40; ++k) pts.push_back({0.5f, 0.01f * k, 0.0f, 0.0f, 9.0f});
+  {
+    std::ofstream five(dir / "five.bin", std::ios::binary), four(dir / "four.bin", std::ios::binary);
+    std::ofstream rings(dir / "four.rings.u8", std::ios::binary), shorter(dir / "short.rings.u8", std::ios::binary);
+    for (const auto& p : pts) {
+      five.write(reinterpret_cast<const char*>(p.data()), 5 * sizeof(float));
+      four.write(reinterpret_cast<const char*>(p.data()), 4 * sizeof(float));
+      rings.put(static_cast<char>(p[4]));
+    }
+    for (size_t k = 1; k < pts.size(); ++k) shorter.put(static_cast<char>(pts[k][4]));
+  }
+  std::ofstream(dir / "none.txt") << "# no boxes\n";
+  const std::string labels = (dir / "none.txt").string();
+  sim::LidarFrameLayout five_columns;
+  five_columns.features = 5;
+  five_columns.min_range = 2;
+  sim::BeamSource column;
+  column.ring_column = 4;
+  const sim::DatasetStats by_column =
+      sim::compute_frame_stats("column", {{(dir / "five.bin").string(), labels}}, five_columns, column);
+  sim::LidarFrameLayout four_columns;
+  four_columns.min_range = 2;
+  sim::BeamSource files;
+  files.ring_files = true;
+  const sim::DatasetStats by_file = sim::compute_frame_stats(
+      "file", {{(dir / "four.bin").string(), labels, (dir / "four.rings.u8").string()}}, four_columns, files);
+  const auto a = by_column.beams.by_elevation(), b = by_file.beams.by_elevation();
+  ASSERT_EQ(a.size(), 3u);  // the placeholders' id 9 went with them
+  ASSERT_EQ(b.size(), 3u);
+  for (size_t k = 0; k < 3; ++k) {
+    EXPECT_EQ(b[k].id, 2 - static_cast<int>(k));  // the ids count from the lowest ring
+    EXPECT_EQ(b[k].id, a[k].id);
+    EXPECT_EQ(b[k].returns, 300);
+    EXPECT_EQ(b[k].returns, a[k].returns);
+    EXPECT_DOUBLE_EQ(b[k].elevation_deg, a[k].elevation_deg);
+  }
+  EXPECT_NEAR(b[0].elevation_deg, 2.0, 1e-4);
+  STAL3D_EXPECT_THROWS_WITH(
+      sim::compute_frame_stats("short", {{(dir / "four.bin").string(), labels, (dir / "short.rings.u8").string()}},
+                               four_columns, files),
+      "short.rings.u8: 939 ring ids for the 940 points of");
+  STAL3D_EXPECT_THROWS_WITH(
+      sim::compute_frame_stats("none", {{(dir / "four.bin").string(), labels}}, four_columns, files),
+      "four.bin: no ring file given for it");
+  fs::remove_all(dir);
+}
+
 }  // namespace stal3d::test

@@ -360,7 +360,9 @@ TEST(SimSweep, SweepKeysAreReadAndCheckedByName) {
   EXPECT_DOUBLE_EQ(raised.sensor.origin_height(0), 0.2);
   EXPECT_DOUBLE_EQ(raised.sensor.origin_height(2), 0.2 - 2 * 0.1 / 3);
   EXPECT_EQ(off.sensor.origin_height(2), 0.0);
-  STAL3D_EXPECT_THROWS_WITH(with(R"(, "beam_origin_height": [[0, -0.2]])"), "sensor.beam_origin_height: expected [beam index, value in [0, 1]] pairs");
+  // Below the frame's origin too: a second head stacked under the first (Argoverse 2's).
+  EXPECT_DOUBLE_EQ(with(R"(, "beam_origin_height": [[0, -0.2]])").sensor.origin_height(3), -0.2);
+  STAL3D_EXPECT_THROWS_WITH(with(R"(, "beam_origin_height": [[0, -1.2]])"), "sensor.beam_origin_height: expected [beam index, value in [-1, 1]] pairs");
   EXPECT_TRUE(off.sensor.ray_drop.dark_ground);
   EXPECT_TRUE(off.sensor.beam_dropout_sectors.empty());
   const sim::DomainConfig sectors = with(R"(, "beam_dropout_sectors": [[], [], [], [[0, 0.2], [3, 0.4]], [], [], [], [[1, 0.5]]])");
