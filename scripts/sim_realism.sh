@@ -109,6 +109,21 @@ other_sensors() {
     "$bin" beam-dropout "$out/stats_real_kitti_rings.json" "$out/stats_${k}_beams.json" \
       --json "$out/beam_fit_$k.json" > "$out/beam_fit_$k.txt"
   done
+  # Pictures: each real sweep beside a simulated frame of its preset, same BEV window round the
+  # sensor (+x forward, heights coloured as the sensor sees them); the real boxes are the label
+  # files' without their class column.
+  picture_pair() {  # tag points features labels preset sensor_origin
+    local tag=$1 points=$2 features=$3 labels=$4 preset=$5 origin=$6
+    grep -v '^#' "$labels" | awk '{$1 = ""; print}' > "$out/boxes_real_$tag.txt"
+    "$bin" viz --points "$points" --features "$features" --boxes "$out/boxes_real_$tag.txt" --sensor-origin "$origin" \
+      --range -30,70,-40,40 --ppm 6 --out "results/sim_realism_sensors_real_$tag.png" > /dev/null
+    local f="$data/$preset/training"
+    "$bin" viz --points "$f/velodyne/000000.bin" --labels "$f/label_2/000000.txt" --calib "$f/calib/000000.txt" \
+      --range -30,70,-40,40 --ppm 6 --out "results/sim_realism_sensors_sim_$preset.png" > /dev/null
+  }
+  picture_pair av2 "$av2/velodyne/315973157959879000.bin" 4 "$av2/label_ego/315973157959879000.txt" argoverse2_like_urban 1.35,0,1.64
+  picture_pair sustech "$r/sustechpoints_example/derived/velodyne/000965.bin" 5 \
+    "$r/sustechpoints_example/derived/label_lidar/000965.txt" sustech_like_urban 0,0,0
   /usr/bin/python3 - "$out" "$frames" <<'PY'
 import json, os, sys, datetime
 sys.path.insert(0, "scripts/lib")
@@ -127,6 +142,12 @@ L = ["# The other real sensors beside their simulated presets (issue 24)", "",
      "frames per preset (seed 2); front view, |azimuth| <= 45 deg, as for KITTI in `results/sim_realism.md`. "
      "Real classes count under KITTI's names where they mean the same (car, REGULAR_VEHICLE -> Car).", ""]
 L += stats_table(names, stats)
+L += ["", "BEV pictures, 100 x 80 m round the sensor (+x forward, up in the picture; labelled boxes green): "
+      "the real Argoverse 2 sweep (moved from the ego frame to its upper head) and the real SUSTechPOINTS frame, "
+      "each beside frame 0 of its preset.", "",
+      "| real | simulated |", "|---|---|",
+      "| ![real Argoverse 2](sim_realism_sensors_real_av2.png) | ![argoverse2_like_urban](sim_realism_sensors_sim_argoverse2_like_urban.png) |",
+      "| ![real SUSTechPOINTS](sim_realism_sensors_real_sustech.png) | ![sustech_like_urban](sim_realism_sensors_sim_sustech_like_urban.png) |"]
 L += ["", "## Returns per firing, beam by beam", "",
       "Each beam's returns over its firings per revolution (the firing step measured from the points), with "
       "the elevation it looks at as measured from the points: real rings from the files' ring column, simulated "

@@ -436,6 +436,17 @@ add_test(NAME cli.viz_html COMMAND stal3d_cli viz --points "${STAL3D_SHARED_DATA
          --html "${CMAKE_CURRENT_BINARY_DIR}/cli_viz/000001.html")
 set_tests_properties(cli.viz_html PROPERTIES PASS_REGULAR_EXPRESSION
   "wrote [^ ]*000001.html \\(120268 points, 3 ground-truth boxes, 0 predictions, 3-D view\\)")
+# A frame in another frame than its sensor's (Argoverse 2's ego frame) is drawn round the sensor:
+# --sensor-origin moves the points and the --boxes by the same offset; KITTI labels it refuses.
+file(WRITE "${CMAKE_CURRENT_BINARY_DIR}/cli_viz/ego_box.txt" "11.35 2 1.64 4 2 1.5 0.25\n")
+add_test(NAME cli.viz_sensor_origin COMMAND sh -c "\"$0\" viz --points \"$1\" --boxes \"$2/ego_box.txt\" --sensor-origin 1.35,2,1.64 --html \"$2/ego.html\" && grep -o '\\[10\\.0,0\\.0,0\\.0,4\\.0,2\\.0,1\\.5,0\\.25\\]' \"$2/ego.html\""
+         $<TARGET_FILE:stal3d_cli> "${STAL3D_SHARED_DATA}/real/kitti_object/training/velodyne/000001.bin" "${CMAKE_CURRENT_BINARY_DIR}/cli_viz")
+set_tests_properties(cli.viz_sensor_origin PROPERTIES PASS_REGULAR_EXPRESSION "1 ground-truth boxes.*\n\\[10\\.0,0\\.0,0\\.0,4\\.0,2\\.0,1\\.5,0\\.25\\]")
+add_test(NAME cli.viz_sensor_origin_with_kitti_labels COMMAND stal3d_cli viz --points "${STAL3D_SHARED_DATA}/real/kitti_object/training/velodyne/000001.bin"
+         --labels "${STAL3D_SHARED_DATA}/real/kitti_object/training/label_2/000001.txt"
+         --calib "${STAL3D_SHARED_DATA}/real/kitti_object/training/calib/000001.txt" --sensor-origin 1,0,0)
+set_tests_properties(cli.viz_sensor_origin_with_kitti_labels PROPERTIES PASS_REGULAR_EXPRESSION
+  "--sensor-origin moves the points and --boxes of another frame")
 
 # The CLI tests that read ../shared/data/real do not run (ctest shows them "Disabled") in a clone
 # without it; the GoogleTest cases skip themselves, naming the folder (STAL3D_REQUIRE_REAL_DATA).
@@ -443,7 +454,9 @@ foreach(_real kitti_object:cli.ops_demo kitti_object:cli.dataset_stats_real nusc
               nuscenes_mini_demo:cli.dataset_stats_nuscenes_beams nuscenes_mini_demo:cli.beam_dropout_rings
               nuscenes_mini_demo:cli.beam_dropout_no_beams
               kitti_object:cli.viz_html kitti_eval_sample:cli.eval_kitti_sample
-              kitti_eval_sample:cli.eval_unknown_frame)
+              kitti_eval_sample:cli.eval_unknown_frame argoverse2_sensor:cli.dataset_stats_av2_rings
+              nuscenes_mini_demo:cli.dataset_stats_ring_file_of_another_sweep kitti_object:cli.viz_sensor_origin
+              kitti_object:cli.viz_sensor_origin_with_kitti_labels)
   string(REPLACE ":" ";" _real "${_real}")
   list(GET _real 0 _folder)
   list(GET _real 1 _test)

@@ -36,6 +36,9 @@ struct VizOptions {
   double topk = 0.2;
   std::vector<double> range;  // x_min, x_max, y_min, y_max
   std::vector<double> shift;  // added to the points before the model sees them
+  // The LiDAR in the files' frame (Argoverse 2's sweeps are in the ego frame): subtracted from the
+  // points and the --boxes, so every frame is drawn round its sensor, heights as a sensor sees them.
+  std::vector<double> sensor_origin;
   double pixels_per_metre = 8;
   std::string out = "output/viz.png";
   bool out_given = false;
@@ -108,8 +111,17 @@ at::Tensor box_lines(const std::string& path) {
   return at::tensor(flat, at::kFloat).reshape({-1, 7});
 }
 
+// Moves x, y, z of each row by -origin (points or boxes); no origin given: unchanged.
+at::Tensor from_sensor_origin(at::Tensor rows, const std::vector<double>& origin) {
+  if (origin.empty()) return rows;
+  TORCH_CHECK(origin.size() == 3, "--sensor-origin: expected x,y,z, got ", origin.size(), " values");
+  rows = rows.clone();
+  for (int k = 0; k < 3; ++k) rows.select(1, k).sub_(origin[k]);
+  return rows;
+}
+
 void run_viz(const VizOptions& o) {
-  const at::Tensor points = io::load_points_bin(o.points, o.num_features);
+  const at::Tensor points = from_sensor_origin(io::load_points_bin(o.points, o.num_features), o.sensor_origin);
   viz::BevView view;
   std::unique_ptr<trainers::CheckpointModel> m;
   if (!o.checkpoint.empty()) {
@@ -129,6 +141,9 @@ void run_viz(const VizOptions& o) {
   }
   view.pixels_per_metre = o.pixels_per_metre;
   TORCH_CHECK(o.frs == false || m, "--frs needs --checkpoint (the map comes from the model's class logits)");
+  TORCH_CHECK(o.sensor_origin.empty() || (o.labels.empty() && o.pred.empty() && !m),
+              "--sensor-origin moves the points and --boxes of another frame; KITTI --labels / --pred and a "
+              "--checkpoint's boxes are in the KITTI LiDAR frame already");
   TORCH_CHECK((o.labels.empty() && o.pred.empty()) || !o.calib.empty(),
               "--labels / --pred are KITTI camera-frame files: give --calib too");
 
@@ -146,7 +161,7 @@ void run_viz(const VizOptions& o) {
     gt_list.add(gt, names, {});
   }
   if (!o.boxes.empty()) {
-    const at::Tensor gt = box_lines(o.boxes);
+    const at::Tensor gt = from_sensor_origin(box_lines(o.boxes), o.sensor_origin);
     image.draw_boxes(gt, kGtColour, 2);
     num_gt += gt.size(0);
     gt_list.add(gt, {}, {});
@@ -232,6 +247,8 @@ void register_viz(CLI::App& app, Action* action) {
   sub->add_option("--labels", o->labels, "KITTI label file (camera frame; needs --calib), drawn green");
   sub->add_option("--calib", o->calib, "KITTI calib file");
   sub->add_option("--boxes", o->boxes, "LiDAR-frame box lines 'x y z dx dy dz heading ...', drawn green");
+  sub->add_option("--sensor-origin", o->sensor_origin, "the LiDAR's x,y,z in the files' frame (subtracted from the points and --boxes)")
+      ->delimiter(',');
   sub->add_option("--pred", o->pred, "KITTI result file (needs --calib), drawn red");
   sub->add_option("--checkpoint", o->checkpoint, "run this checkpoint on the frame, predictions drawn red");
   add_precision_option(sub, &o->precision);
