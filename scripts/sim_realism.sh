@@ -105,6 +105,9 @@ other_sensors() {
     "$bin" beam-dropout "$out/stats_real_sustech.json" "$out/stats_$k.json" \
       --json "$out/beam_fit_$k.json" > "$out/beam_fit_$k.txt"
   done
+  # Argoverse 2's two heads interleave their beams as seen from the frame's origin: paired by cones.
+  "$bin" beam-dropout "$out/stats_real_av2.json" "$out/stats_argoverse2_like_urban.json" --pair-by-cone \
+    --json "$out/beam_fit_argoverse2_like_urban.json" > "$out/beam_fit_argoverse2_like_urban.txt"
   for k in "${domains[@]}"; do
     "$bin" beam-dropout "$out/stats_real_kitti_rings.json" "$out/stats_${k}_beams.json" \
       --json "$out/beam_fit_$k.json" > "$out/beam_fit_$k.txt"
@@ -171,15 +174,20 @@ rows, sustech_fits = fit_table("real SUSTechPOINTS frame", ("lyft_like", "sustec
 L += rows
 fits.update(sustech_fits)
 # Argoverse 2's two heads: each beam's own elevation and origin from the cone fit, real lasers
-# against the preset's beams. No dropout fit: it pairs beams by the elevation seen from the frame's
-# origin, and the lower head's beams, looking lower from there, interleave with the upper head's.
+# against the preset's beams, and the dropout fit with the beams paired by those cones.
 av2_names = {"real_av2": names["real_av2"], "argoverse2_like_urban": names["argoverse2_like_urban"]}
 L += ["", "### Argoverse 2 beam by beam", "",
       "Each ring's cone, real and simulated: the real sweep's lasers 0-31 (the upper VLP-32C) lie on cones from "
       "its origin, lasers 32-63 (the lower one, upside down) from 0.11 m below it; the preset casts its two heads "
-      "from there. Rows pair beams by their own elevation (the lower head's look lower from the frame's origin). No beam-dropout fit is made for this sensor: the fit pairs beams by the elevation seen from the "
-      "frame's origin, where the two heads' beams interleave.", ""]
+      "from there. Rows pair beams by their own elevation (the lower head's look lower from the frame's origin, "
+      "where the two heads' beams interleave).", ""]
 L += cones_table(av2_names, stats, by_own=True)
+rows, av2_fits = fit_table("real Argoverse 2 sweep", ("argoverse2_like_urban",),
+                           "beams paired by their cones (`--pair-by-cone`); argoverse2_like_urban carries the fitted "
+                           "sector curves, so its column is the residual; rows in the preset's beam order, the "
+                           "lower head from beam 32")
+L += rows
+fits.update(av2_fits)
 kitti_names = {"real_kitti_rings": "real KITTI (HDL-64E, 3 frames; rings from the point order)",
                "kitti_like_beams": "simulated kitti_like", "kitti_like_urban_beams": "simulated kitti_like_urban"}
 kitti = {k: json.load(open(f"{out}/stats_{k}.json")) for k in kitti_names}

@@ -101,6 +101,7 @@ struct CalibrationFiles {
 
 struct BeamDropoutCliOptions : CalibrationFiles {
   double max_elevation_deg = -3;
+  bool pair_by_cone = false;
 };
 
 // One `dataset-stats --json` file, read for `command`.
@@ -124,7 +125,7 @@ sim::BeamStats read_beam_stats(const std::string& path) {
 
 void run_beam_dropout(const BeamDropoutCliOptions& o) {
   const sim::BeamDropoutFit f =
-      sim::fit_beam_dropout(read_beam_stats(o.real), read_beam_stats(o.sim), o.max_elevation_deg);
+      sim::fit_beam_dropout(read_beam_stats(o.real), read_beam_stats(o.sim), o.max_elevation_deg, o.pair_by_cone);
   std::cout << fmt::format("beam dropout of {} against {} (beams at or below {:g} deg measured):\n", o.sim, o.real,
                            o.max_elevation_deg)
             << sim::format_beam_dropout(f) << "sensor.beam_dropout: " << sim::beam_dropout_json(f)["beam_dropout"].dump()
@@ -240,6 +241,9 @@ void register_beam_dropout(CLI::App& app, Action* action) {
   sub->add_option("--max-elevation-deg", o->max_elevation_deg,
                   "only beams at or below this elevation are measured (higher ones miss into the sky)")
       ->capture_default_str();
+  sub->add_flag("--pair-by-cone", o->pair_by_cone,
+                "pair real and simulated beams by their cone fits (own elevation, origin height), not by elevation "
+                "rank: for heads stacked at heights far apart (Argoverse 2)");
   sub->callback([o, action] { *action = [o] { run_beam_dropout(*o); }; });
 }
 

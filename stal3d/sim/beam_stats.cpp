@@ -272,38 +272,80 @@ std::string format_beam_stats(const BeamStats& s) {
   return out;
 }
 
-BeamDropoutFit fit_beam_dropout(const BeamStats& real, const BeamStats& sim, double max_elevation_deg) {
+namespace {
+
+// Which simulated beam each real beam (both highest first as seen from the frame's origin) is
+// paired with. By rank (one head: the simulator numbers its beams by elevation), or `by_cones`, as
+// for two heads stacked at different heights whose beams interleave differently at different
+// ranges: the simulated beam nearest in own elevation and origin height (0.1 m counting as 1 deg),
+// one real beam to each.
+std::vector<size_t> pair_beams(const std::vector<BeamStats::Beam>& r, const std::vector<BeamStats::Beam>& m,
+                               bool by_cones) {
+  std::vector<size_t> pair(r.size());
+  if (!by_cones) {
+    for (size_t k = 1; k < m.size(); ++k)
+      TORCH_CHECK(m[k].id > m[k - 1].id, "beam dropout: the simulated side's beam ids do not follow the elevation (",
+                  "beam ", m[k - 1].id, " at ", m[k - 1].elevation_deg, " deg above beam ", m[k].id, "): give the ",
+                  "statistics of simulated frames taken with dataset-stats --beams-of; for a preset whose lasers sit ",
+                  "at heights far apart (two stacked heads), pair the beams by their cones (--pair-by-cone)");
+    for (size_t k = 0; k < r.size(); ++k) pair[k] = k;
+    return pair;
+  }
+  for (const auto* side : {&r, &m})
+    for (const BeamStats::Beam& b : *side)
+      TORCH_CHECK(b.has_cone(), "beam dropout: pairing by cones, but beam ", b.id, " of the ",
+                  side == &r ? "real" : "simulated", " side has no cone fit (its returns' ranges do not spread)");
+  std::vector<int> taken(m.size(), -1);
+  for (size_t i = 0; i < r.size(); ++i) {
+    double best = 1e300;
+    for (size_t j = 0; j < m.size(); ++j) {
+      const double d = std::abs(r[i].own_elevation_deg - m[j].own_elevation_deg) +
+                       10 * std::abs(r[i].origin_height - m[j].origin_height);
+      if (d < best) best = d, pair[i] = j;
+    }
+    TORCH_CHECK(taken[pair[i]] < 0, "beam dropout: real beams ", r[static_cast<size_t>(taken[pair[i]])].id, " and ",
+                r[i].id, " both lie nearest to simulated beam ", m[pair[i]].id,
+                " by their cones: the two sides are not the same sensor");
+    taken[pair[i]] = static_cast<int>(i);
+  }
+  return pair;
+}
+
+}  // namespace
+
+BeamDropoutFit fit_beam_dropout(const BeamStats& real, const BeamStats& sim, double max_elevation_deg,
+                                bool pair_by_cones) {
   const auto r = real.by_elevation(), m = sim.by_elevation();
   TORCH_CHECK(r.size() == m.size(), "beam dropout: the real frames have ", r.size(), " beams with returns, the ",
               "simulated ones ", m.size(), ": a fit needs the same sensor on both sides");
-  // The curve is over the simulator's beam index, which numbers the beams by elevation; ring ids
-  // of a real file follow the firing order instead.
-  for (size_t k = 1; k < m.size(); ++k)
-    TORCH_CHECK(m[k].id > m[k - 1].id, "beam dropout: the simulated side's beam ids do not follow the elevation (",
-                "beam ", m[k - 1].id, " at ", m[k - 1].elevation_deg, " deg above beam ", m[k].id, "): give the ",
-                "statistics of simulated frames taken with dataset-stats --beams-of, of a preset whose beam index ",
-                "follows the elevation (not one whose lasers sit at heights far apart, as two stacked heads)");
+  const std::vector<size_t> pair = pair_beams(r, m, pair_by_cones);
+  // The curve is over the simulator's beam index: rows in its order.
+  std::vector<size_t> rows(r.size());
+  for (size_t k = 0; k < rows.size(); ++k) rows[k] = k;
+  std::sort(rows.begin(), rows.end(), [&](size_t a, size_t b) { return m[pair[a]].id < m[pair[b]].id; });
   BeamDropoutFit f;
-  for (size_t k = 0; k < r.size(); ++k) {
-    const bool measured = r[k].elevation_deg <= max_elevation_deg && m[k].return_fraction > 0;
-    const double p = measured ? std::clamp(1 - r[k].return_fraction / m[k].return_fraction, 0.0, 0.99) : 0.0;
+  for (const size_t k : rows) {
+    const BeamStats::Beam& s = m[pair[k]];
+    const bool measured = r[k].elevation_deg <= max_elevation_deg && s.return_fraction > 0;
+    const double p = measured ? std::clamp(1 - r[k].return_fraction / s.return_fraction, 0.0, 0.99) : 0.0;
     f.real_fraction.push_back(r[k].return_fraction);
-    f.sim_fraction.push_back(m[k].return_fraction);
+    f.sim_fraction.push_back(s.return_fraction);
     f.real_elevation_deg.push_back(r[k].elevation_deg);
-    f.sim_elevation_deg.push_back(m[k].elevation_deg);
+    f.sim_elevation_deg.push_back(s.elevation_deg);
     f.measured.push_back(measured);
     f.dropout.push_back(p);
     // The simulator's beam index: the configured beam these simulated returns came from.
-    f.curve.points.push_back({double(m[k].id), p});
+    f.curve.points.push_back({double(s.id), p});
   }
   if (!real.sector_returns.empty() && !sim.sector_returns.empty()) {
     f.sector_curves.resize(SensorOptions::kBeamSectors);
-    for (size_t s = 0; s < f.sector_curves.size(); ++s) {
-      for (size_t k = 0; k < r.size(); ++k) {
-        const double real_f = r[k].sector_fraction[s], sim_f = m[k].sector_fraction[s];
-        const bool measured = f.measured[k] && sim_f > 0;
-        f.sector_curves[s].points.push_back(
-            {double(m[k].id), measured ? std::clamp(1 - real_f / sim_f, 0.0, 0.99) : 0.0});
+    for (size_t sector = 0; sector < f.sector_curves.size(); ++sector) {
+      for (size_t row = 0; row < rows.size(); ++row) {
+        const size_t k = rows[row];
+        const double real_f = r[k].sector_fraction[sector], sim_f = m[pair[k]].sector_fraction[sector];
+        const bool measured = f.measured[row] && sim_f > 0;
+        f.sector_curves[sector].points.push_back(
+            {double(m[pair[k]].id), measured ? std::clamp(1 - real_f / sim_f, 0.0, 0.99) : 0.0});
       }
     }
   }

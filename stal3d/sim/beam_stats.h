@@ -83,11 +83,11 @@ BeamStats beam_stats_from_json(const nlohmann::json& j, const std::string& where
 std::string format_beam_stats(const BeamStats& s);
 
 // The beam dropout that makes the simulated beams return as often as the real ones: beams matched
-// by elevation rank (same count required), dropout 1 - real / simulated fraction, clamped to
-// [0, 1). A beam above max_elevation_deg is not measured (its misses are sky, which differs
-// between scenes) and gets 0, as does a beam the simulation already loses more often than the
-// real sensor. The simulated side's beam ids must follow its elevations (as simulated frames'
-// nearest configured beams do): the curve is over the simulator's beam index.
+// by elevation rank (same count required; or by their cones, below), dropout 1 - real / simulated
+// fraction, clamped to [0, 1). A beam above max_elevation_deg is not measured (its misses are sky,
+// which differs between scenes) and gets 0, as does a beam the simulation already loses more often
+// than the real sensor. Paired by rank, the simulated side's beam ids must follow its elevations
+// (as simulated frames' nearest configured beams do): the curve is over the simulator's beam index.
 // The same per azimuth sector, where both sides counted them: `sector_curves` is
 // `sensor.beam_dropout_sectors` (a beam's loss placed where the real sensor loses it; the overall
 // curve then stays out of the preset). A sector where the simulated beam never returned gets 0.
@@ -97,7 +97,11 @@ struct BeamDropoutFit {
   PiecewiseLinear curve;  // (beam index, dropout), every beam: `sensor.beam_dropout`
   std::vector<PiecewiseLinear> sector_curves;  // kBeamSectors curves, or empty
 };
-BeamDropoutFit fit_beam_dropout(const BeamStats& real, const BeamStats& sim, double max_elevation_deg);
+// `pair_by_cones`: beams paired by their cone fits (own elevation and origin height) instead of by
+// elevation rank, for sensors whose heads sit at heights far apart (Argoverse 2's two VLP-32C):
+// seen from the frame's origin their beams interleave in an order that depends on the ranges.
+BeamDropoutFit fit_beam_dropout(const BeamStats& real, const BeamStats& sim, double max_elevation_deg,
+                                bool pair_by_cones = false);
 std::string format_beam_dropout(const BeamDropoutFit& f);
 nlohmann::json beam_dropout_json(const BeamDropoutFit& f);
 

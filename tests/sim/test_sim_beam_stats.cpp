@@ -264,6 +264,33 @@ TEST(SimBeamStats, FitRecoversTheDropoutTheSimulatorWasGiven) {
   EXPECT_GE(measured, 20);  // HDL-32E-like: most beams look down
 }
 
+// Two stacked heads (argoverse2_like_urban): seen from the frame's origin their beams interleave, so
+// pairing by rank is refused; paired by their cones the fit finds the dropout each head's beams
+// were given, the lower head's at its own beam indices (32-63).
+TEST(SimBeamStats, PairedByConesTheFitRecoversEachHeadsDropout) {
+  sim::DomainConfig plain = preset("argoverse2_like_urban"), dropping = plain;
+  dropping.sensor.beam_dropout.points = {{20, 0.0}, {26, 0.3}, {31, 0.0}, {57, 0.0}, {61, 0.5}, {63, 0.2}};
+  const sim::BeamStats with = simulated_beams(dropping, 2), without = simulated_beams(plain, 2);
+  STAL3D_EXPECT_THROWS_WITH(sim::fit_beam_dropout(with, without, -3), "pair the beams by their cones (--pair-by-cone)");
+  const sim::BeamDropoutFit fit = sim::fit_beam_dropout(with, without, -3, true);
+  ASSERT_EQ(fit.curve.points.size(), 64u);
+  const std::vector<double> elevations = plain.sensor.elevations_deg();
+  int measured = 0;
+  for (size_t b = 0; b < 64; ++b) {
+    ASSERT_EQ(fit.curve.points[b][0], double(b));  // rows in the simulator's beam order
+    if (!fit.measured[b]) continue;
+    ++measured;
+    const double p = dropping.sensor.beam_dropout.at(double(b));
+    const double n = 2 * fit.sim_fraction[b] * plain.sensor.azimuth_steps;
+    EXPECT_NEAR(fit.dropout[b], p, 5 * std::sqrt(p * (1 - p) / n) + 0.02) << "beam " << b << " at " << elevations[b];
+  }
+  EXPECT_GE(measured, 16);  // both heads' beams at or below -3 deg
+  // A side without a cone on every beam cannot be paired this way.
+  sim::BeamStats no_cones = without;
+  no_cones.cone_sums.clear();
+  STAL3D_EXPECT_THROWS_WITH(sim::fit_beam_dropout(with, no_cones, -3, true), "of the simulated side has no cone fit");
+}
+
 // Returns by azimuth sector: a beam that returns everywhere but in one sector, half of it in
 // another; the counts travel in the JSON.
 TEST(SimBeamStats, ReturnsPerFiringBySector) {
