@@ -247,7 +247,8 @@ void register_viz(CLI::App& app, Action* action) {
   sub->add_option("--labels", o->labels, "KITTI label file (camera frame; needs --calib), drawn green");
   sub->add_option("--calib", o->calib, "KITTI calib file");
   sub->add_option("--boxes", o->boxes, "LiDAR-frame box lines 'x y z dx dy dz heading ...', drawn green");
-  sub->add_option("--sensor-origin", o->sensor_origin, "the LiDAR's x,y,z in the files' frame (subtracted from the points and --boxes)")
+  sub->add_option("--sensor-origin", o->sensor_origin,
+                  "the LiDAR's x,y,z in the files' frame (subtracted from the points and --boxes)")
       ->delimiter(',');
   sub->add_option("--pred", o->pred, "KITTI result file (needs --calib), drawn red");
   sub->add_option("--checkpoint", o->checkpoint, "run this checkpoint on the frame, predictions drawn red");

@@ -130,9 +130,10 @@ void read_class_first_boxes(const std::string& path, std::vector<std::array<doub
 }  // namespace
 
 DatasetStats compute_dataset_stats(const std::string& root, const BeamSource& beams) {
-  TORCH_CHECK(beams.ring_column < 0 && !beams.ring_files, "dataset-stats: KITTI point files hold x, y, z, intensity and no ring column: ",
-              "tell real KITTI files' beams apart by their point order (--rings-from-order), simulated frames' by ",
-              "the preset's elevations (--beams-of)");
+  TORCH_CHECK(beams.ring_column < 0 && !beams.ring_files,
+              "dataset-stats: KITTI point files hold x, y, z, intensity and no ring column: tell real KITTI files' ",
+              "beams apart by their point order (--rings-from-order), simulated frames' by the preset's elevations ",
+              "(--beams-of)");
   fs::path training = fs::path(root) / "training";
   if (!fs::is_directory(training / "velodyne")) training = fs::path(root);
   TORCH_CHECK(fs::is_directory(training / "velodyne") && fs::is_directory(training / "label_2") &&

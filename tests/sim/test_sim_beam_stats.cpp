@@ -484,8 +484,8 @@ TEST(SimBeamStats, TheArgoverse2PresetLooksWhereTheRealSensorLooks) {
   for (const auto& b : real.beams.by_elevation()) (b.id < 32 ? up : down).push_back(b);
   ASSERT_EQ(up.size(), 32u);
   ASSERT_EQ(down.size(), 32u);
-  for (auto* head : {&up, &down})
-    std::sort(head->begin(), head->end(), [](const auto& a, const auto& b) { return a.own_elevation_deg > b.own_elevation_deg; });
+  const auto higher = [](const auto& a, const auto& b) { return a.own_elevation_deg > b.own_elevation_deg; };
+  for (auto* head : {&up, &down}) std::sort(head->begin(), head->end(), higher);
   const sim::SensorOptions av2 = preset("argoverse2_like_urban").sensor;
   const std::vector<double> configured = av2.elevations_deg();
   ASSERT_EQ(configured.size(), 64u);
