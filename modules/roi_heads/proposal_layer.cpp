@@ -18,6 +18,14 @@ Proposals propose(const at::Tensor& boxes_in, const at::Tensor& cls_in, const Pr
   p.roi_labels = at::zeros({b, k}, boxes.options().dtype(at::kLong));
   p.valid = at::zeros({b, k}, boxes.options().dtype(at::kBool));
   for (int64_t s = 0; s < b; ++s) {
+    // A non-finite box or logit here means the weights have gone non-finite or a size logit has
+    // overflowed exp(); NMS would only report "boxes must be finite", which does not say that.
+    const bool boxes_finite = at::isfinite(boxes[s]).all().item<bool>();
+    TORCH_CHECK(boxes_finite && at::isfinite(cls[s]).all().item<bool>(), "propose: the dense head's ",
+                boxes_finite ? "class logits" : "decoded boxes", " for frame ", s,
+                " of the batch hold a NaN or Inf: the model has diverged (non-finite weights, or a box-size "
+                "output beyond exp()'s range). Look at the loss and gradient-clipping curves of the run and "
+                "resume from an earlier checkpoint with a lower learning rate.");
     auto [score, label] = cls[s].max(1);
     const at::Tensor keep = ops::nms_rotated(boxes[s].contiguous(), score.contiguous(), o.nms_threshold,
                                              o.pre_max_size, o.post_max_size);

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 
 #include "stal3d/modules/detectors/post_processing.h"
 #include "stal3d/modules/roi_heads/proposal_layer.h"
@@ -66,6 +67,22 @@ TEST(Proposals, NmsOnTheMaxLogitAndPadding) {
   EXPECT_FLOAT_EQ(p.roi_scores[0][0].item<float>(), 3.0f);
   EXPECT_FLOAT_EQ(p.rois[0][1][0].item<float>(), 10.0f);
   EXPECT_EQ(p.roi_labels[0][2].item<int64_t>(), 0);
+}
+
+TEST(Proposals, ADivergedHeadIsNamedAsSuch) {
+  // One overflowed box size (exp of a huge logit) or one NaN logit: the error says the model
+  // diverged and which output holds it, where NMS alone would only say "boxes must be finite".
+  const at::Tensor boxes = at::tensor({0.f, 0.f, 0.f, 4.f, 2.f, 1.f, 0.f, 10.f, 0.f, 0.f, 4.f, 2.f, 1.f, 0.f})
+                               .view({1, 2, 7});
+  const at::Tensor logits = at::tensor({0.1f, 2.0f, 3.0f, -1.0f}).view({1, 2, 2});
+  EXPECT_NO_THROW(nn::propose(boxes, logits, {100, 5, 0.5}));
+  at::Tensor overflowed = boxes.clone();
+  overflowed[0][1][3] = std::numeric_limits<float>::infinity();
+  STAL3D_EXPECT_THROWS_WITH(nn::propose(overflowed, logits, {100, 5, 0.5}), "decoded boxes for frame 0");
+  STAL3D_EXPECT_THROWS_WITH(nn::propose(overflowed, logits, {100, 5, 0.5}), "the model has diverged");
+  at::Tensor nan_logits = logits.clone();
+  nan_logits[0][0][1] = std::numeric_limits<float>::quiet_NaN();
+  STAL3D_EXPECT_THROWS_WITH(nn::propose(boxes, nan_logits, {100, 5, 0.5}), "class logits for frame 0");
 }
 
 TEST(RoiSampler, ForegroundHardAndEasyBackground) {
