@@ -92,6 +92,7 @@ stal3d_add_layer(stal3d_sim EXPORT_NAME sim
     sim/scene.cpp
     sim/cross_street.cpp
     sim/road_curve.cpp
+    sim/roundabout.cpp
     sim/ray_caster.cpp
     sim/weather.cpp
     sim/sensor_model.cpp

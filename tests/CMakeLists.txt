@@ -96,6 +96,7 @@ stal3d_add_test_suite(stal3d_sim_tests
   sim/test_sim_labels.cpp
   sim/test_sim_dataset.cpp
   sim/test_sim_clutter.cpp
+  sim/test_sim_roundabout.cpp
   sim/test_sim_beam_stats.cpp
   sim/test_sim_intensity_map.cpp)
 

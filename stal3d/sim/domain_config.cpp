@@ -153,6 +153,9 @@ void read_scene(JsonObject r, SceneOptions& s) {
   s.curve_prob = r.number_in("curve_prob", s.curve_prob, 0, 1);
   // Tighter than 150 m the lanes' inner side shrinks by more than the objects' placement margin.
   read_interval(r, "curve_radius", 150, 1e5, false, " in m", s.curve_radius);
+  s.roundabout_prob = r.number_in("roundabout_prob", s.roundabout_prob, 0, 1);
+  read_interval(r, "roundabout_island_radius", 2, 30, false, " in m", s.roundabout_island_radius);
+  s.roundabout_traffic_share = r.number_in("roundabout_traffic_share", s.roundabout_traffic_share, 0, 1);
   if (r.has("clutter")) read_clutter(r.object("clutter"), s.clutter);
   r.finish();
   TORCH_CHECK(s.ego_lane < s.lanes, r.where("ego_lane"), ": expected < lanes");

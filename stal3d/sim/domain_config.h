@@ -148,6 +148,12 @@ struct SceneOptions {
   // this range (m; either way), through the sensor.
   double curve_prob = 0;
   std::array<double, 2> curve_radius{200, 800};
+  // Roundabouts: the chance that a frame without a cross street has one on the main street (ahead
+  // or behind, roundabout.h), its central island's radius (m, drawn per roundabout; the ring road
+  // is as wide as the street's lanes), and the share of the frame's cars that drive round it.
+  double roundabout_prob = 0;
+  std::array<double, 2> roundabout_island_radius{5, 10};
+  double roundabout_traffic_share = 0.3;
   ClutterOptions clutter;
 };
 

@@ -7,6 +7,7 @@
 #include "stal3d/sim/cross_street.h"
 #include "stal3d/sim/object_models.h"
 #include "stal3d/sim/road_curve.h"
+#include "stal3d/sim/roundabout.h"
 #include "stal3d/sim/street_clutter.h"
 #include "stal3d/sim/street_layout.h"
 #include "stal3d/sim/volume_scatter.h"
@@ -91,18 +92,9 @@ void add_static_clutter(const DomainConfig& cfg, const Street& st, const Ground&
     const int side = uniform(rng, 0, 1) < 0.5 ? -1 : 1;
     const double x = uniform(rng, -E, E);
     const double y = side < 0 ? st.road_right - 0.7 * st.walk_width : st.road_left + 0.7 * st.walk_width;
-    const double r = uniform(rng, 0.1, 0.25), trunk = uniform(rng, 1.8, 3.0);
     const double bottom = g.height(x, y) + s.kerb_height - 0.05;
-    scene.primitives.push_back(make_cylinder({x, y, bottom + trunk / 2}, r, trunk / 2, 0.2f, -1));
-    const double sxy = uniform(rng, 1.0, 2.5), sz = uniform(rng, 1.0, 2.0);
-    Primitive crown = make_ellipsoid({x, y, bottom + trunk + 0.7 * sz}, {sxy, sxy, sz}, uniform(rng, -kPi, kPi),
-                                     0.15f, -1);
-    if (s.clutter.volumetric_crowns) {
-      crown.reflectivity = kFoliageReflectivity;
-      crown.density = foliage_density(s.clutter, rng);
-    }
-    scene.primitives.push_back(crown);
-    occ.add({x, y, bottom + trunk / 2, 2 * r + 0.2, 2 * r + 0.2, trunk, 0});
+    const Tree tree = add_tree(s.clutter, x, y, bottom, rng, scene.primitives);
+    occ.add({x, y, bottom + tree.trunk / 2, 2 * tree.radius + 0.2, 2 * tree.radius + 0.2, tree.trunk, 0});
   }
   add_street_clutter(s, st, g, rng, scene, occ);
   if (cross) clear_cross_street(st, *cross, scene.primitives, first_clutter);
@@ -224,6 +216,16 @@ Scene generate_scene(const DomainConfig& config, std::mt19937_64& rng) {
     scene.cross_street_x = cross->x0;
     scene.cross_street_angle = cross->heading();
   }
+  // A roundabout only on a street without a cross street (and no draw for presets without them).
+  const std::optional<Roundabout> round = cross ? std::nullopt : draw_roundabout(config.scene, st, rng);
+  if (round) {
+    clear_roundabout(*round, scene.primitives, 0);
+    add_roundabout(config.scene, st, g, *round, rng, scene);
+    scene.roundabout_x = round->x;
+    scene.roundabout_y = round->y;
+    scene.roundabout_island = round->island;
+    scene.roundabout_outer = round->outer();
+  }
 
   // Per object: its class when it travels (on the roadway, not parked), else null.
   std::vector<const ClassOptions*> travelling;
@@ -233,12 +235,20 @@ Scene generate_scene(const DomainConfig& config, std::mt19937_64& rng) {
       const auto size = sample_size(c, rng);
       for (int attempt = 0; attempt < 20; ++attempt) {
         Pose pose;
+        bool on_ring = false;
         if (cross && c.name == "Car" && uniform(rng, 0, 1) < config.scene.cross_traffic_share) {
           const auto [x, y, heading] = cross_street_car_pose(st, *cross, reach, rng);
           pose = {x, y, heading, false};
+        } else if (round && c.name == "Car" && uniform(rng, 0, 1) < config.scene.roundabout_traffic_share) {
+          const auto [x, y, heading] = roundabout_car_pose(*round, rng);
+          pose = {x, y, heading, false};
+          on_ring = true;
         } else {
           pose = propose_pose(c.name, size, st, config.scene.extent, rng);
         }
+        // Nothing of the straight street inside the roundabout: it would stand on the island or
+        // cross the ring.
+        if (round && !on_ring && std::hypot(pose.x - round->x, pose.y - round->y) < round->clear() + size[0] / 2) continue;
         // No sidewalk where the cross street runs.
         if (cross && pose.raised && std::abs(cross->across(pose.x, pose.y)) < cross->road_half + cross->walk) continue;
         const double bottom = g.height(pose.x, pose.y) + (pose.raised ? config.scene.kerb_height : 0.0);

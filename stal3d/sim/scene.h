@@ -50,6 +50,10 @@ struct Scene {
   double cross_street_x = std::nan("");
   double cross_street_angle = std::nan("");
   double curve_radius = 0;  // the street's bend (road_curve.h); 0 = straight
+  // The roundabout (roundabout.h), when the scene has one, on the straight street: its centre, its
+  // island's radius and the ring road's outer radius.
+  double roundabout_x = std::nan(""), roundabout_y = std::nan("");
+  double roundabout_island = std::nan(""), roundabout_outer = std::nan("");
 };
 
 // A scene with the ground only (flat when `flat`), for sensor tests.

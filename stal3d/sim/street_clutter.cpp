@@ -230,6 +230,21 @@ void verges(const SceneOptions& s, const Street& st, const Ground& g, std::mt199
 
 }  // namespace
 
+Tree add_tree(const ClutterOptions& c, double x, double y, double bottom, std::mt19937_64& rng,
+              std::vector<Primitive>& out) {
+  const double r = uniform(rng, 0.1, 0.25), trunk = uniform(rng, 1.8, 3.0);
+  out.push_back(make_cylinder({x, y, bottom + trunk / 2}, r, trunk / 2, 0.2f, -1));
+  const double sxy = uniform(rng, 1.0, 2.5), sz = uniform(rng, 1.0, 2.0);
+  Primitive crown = make_ellipsoid({x, y, bottom + trunk + 0.7 * sz}, {sxy, sxy, sz}, uniform(rng, -kPi, kPi),
+                                   0.15f, -1);
+  if (c.volumetric_crowns) {
+    crown.reflectivity = kFoliageReflectivity;
+    crown.density = foliage_density(c, rng);
+  }
+  out.push_back(crown);
+  return {r, trunk};
+}
+
 void add_street_clutter(const SceneOptions& s, const Street& st, const Ground& g, std::mt19937_64& rng,
                         Scene& scene, Occupancy& occ) {
   const ClutterOptions& c = s.clutter;

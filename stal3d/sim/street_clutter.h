@@ -42,6 +42,15 @@ struct FacadeFace {
 void add_facade_windows(double window_fraction, double door_fraction, const FacadeFace& face, std::mt19937_64& rng,
                         std::vector<Primitive>& out);
 
+// A street tree standing at (x, y) on `bottom`: a trunk of 0.1-0.25 m radius and 1.8-3.0 m, and a
+// crown (a scattering volume when the preset's crowns are volumetric). Returns the trunk's size,
+// which the caller reserves.
+struct Tree {
+  double radius = 0, trunk = 0;
+};
+Tree add_tree(const ClutterOptions& c, double x, double y, double bottom, std::mt19937_64& rng,
+              std::vector<Primitive>& out);
+
 // A foliage extinction coefficient drawn from the preset's range.
 float foliage_density(const ClutterOptions& c, std::mt19937_64& rng);
 
