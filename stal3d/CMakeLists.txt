@@ -78,6 +78,7 @@ stal3d_add_layer(stal3d_eval EXPORT_NAME eval
     eval/box_errors.cpp
     eval/detection_counts.cpp
     eval/ap_ceiling.cpp
+    eval/bootstrap.cpp
   PUBLIC stal3d_data)
 
 # The LiDAR simulator.

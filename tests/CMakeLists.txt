@@ -85,6 +85,7 @@ stal3d_add_test_suite(stal3d_eval_tests
   eval/test_eval_io_export.cpp
   eval/test_detection_counts.cpp
   eval/test_ap_ceiling.cpp
+  eval/test_eval_bootstrap.cpp
   report/test_paper_tables.cpp)
 
 # The LiDAR domain simulator.
@@ -179,6 +180,18 @@ add_test(NAME cli.eval_kitti_sample
                  --json "${CMAKE_CURRENT_BINARY_DIR}/cli_eval_sample.json")
 set_tests_properties(cli.eval_kitti_sample PROPERTIES PASS_REGULAR_EXPRESSION
   "Car AP_R40@0.70, 0.70, 0.70:\nbbox AP:94\\.5082, 89\\.6264, 87\\.6322\nbev  AP:[0-9.]+, [0-9.]+, [0-9.]+\n3d   AP:80\\.0643, 73\\.9723, 68\\.8555")
+# The frame bootstrap of the same sample: the full-set AP first (the devkit's 3D moderate 73.97), and
+# the sample paired with itself differs by exactly 0 on every draw; --paired-with alone is refused.
+add_test(NAME cli.eval_bootstrap_paired_with_itself
+         COMMAND stal3d_cli --threads 1 eval --gt "${_eval_sample}/gt" --frames "${_eval_sample}/frame_ids.txt"
+                 --pred "${_eval_sample}/det/data" --classes Car --bootstrap 20 --bootstrap-seed 4
+                 --paired-with "${_eval_sample}/det/data")
+set_tests_properties(cli.eval_bootstrap_paired_with_itself PROPERTIES PASS_REGULAR_EXPRESSION
+  "frame bootstrap: 20 resamples of the 100 frames \\(seed 4\\), Car moderate R40.*3D 73\\.97 \\(([1-9]|0\\.[1-9]|0\\.0[1-9])[0-9.]*, .*minus --pred: BEV \\+0\\.00 \\(0\\.00, \\[\\+0\\.00, \\+0\\.00\\]\\)  3D \\+0\\.00 \\(0\\.00")
+add_test(NAME cli.eval_paired_without_bootstrap
+         COMMAND stal3d_cli eval --gt "${_eval_sample}/gt" --frames "${_eval_sample}/frame_ids.txt"
+                 --pred "${_eval_sample}/det/data" --classes Car --paired-with "${_eval_sample}/det/data")
+set_tests_properties(cli.eval_paired_without_bootstrap PROPERTIES PASS_REGULAR_EXPRESSION "--paired-with needs --bootstrap")
 # Two of those frames hold one valid moderate Car: even the labels themselves would score R40 0
 # there, and eval says so (a 100-frame set prints no ceiling: the sample's above holds enough cars).
 file(MAKE_DIRECTORY "${CMAKE_CURRENT_BINARY_DIR}/cli_eval_two")

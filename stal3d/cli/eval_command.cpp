@@ -14,6 +14,7 @@
 #include "stal3d/cli/precision_option.h"
 #include "stal3d/common/atomic_file.h"
 #include "stal3d/eval/ap_ceiling.h"
+#include "stal3d/eval/bootstrap.h"
 #include "stal3d/eval/detection_counts.h"
 #include "stal3d/eval/eval_io.h"
 #include "stal3d/eval/eval_table.h"
@@ -41,7 +42,52 @@ struct EvalCommandOptions {
   std::vector<double> counts_at;  // score thresholds
   double counts_iou = 0.5;
   double counts_max_distance = 0;  // 0 = no limit
+  // The frame bootstrap (eval/bootstrap.h): resamples, their seed, the class, and result folders
+  // evaluated on the same draws as --pred, each reported as its difference to --pred.
+  int bootstrap = 0;
+  std::uint64_t bootstrap_seed = 0;
+  std::string bootstrap_class = "Car";
+  std::vector<std::string> paired_with;
 };
+
+// The bootstrap's lines and JSON: each set's moderate R40 AP with its frame-resample spread, and
+// each paired set's difference to the first.
+nlohmann::json report_bootstrap(const EvalCommandOptions& o, const std::vector<data::FrameAnnotations>& gt,
+                                const eval::Predictions& pred, const eval::EvalOptions& options) {
+  std::vector<eval::Predictions> sets{pred};
+  for (const std::string& dir : o.paired_with) sets.push_back(eval::load_predictions(dir));
+  eval::BootstrapOptions bo;
+  bo.resamples = o.bootstrap;
+  bo.seed = o.bootstrap_seed;
+  bo.cls = o.bootstrap_class;
+  const eval::BootstrapResult r = eval::bootstrap_ap(gt, sets, options, bo);
+  std::cout << fmt::format("frame bootstrap: {} resamples of the {} frames (seed {}), {} moderate R40, strict overlaps; "
+                           "AP (sd, 95 % interval)\n",
+                           bo.resamples, r.num_frames, bo.seed, bo.cls);
+  const auto cell = [](double v, const eval::Spread& s, bool sign) {
+    return fmt::format(sign ? "{:+.2f} ({:.2f}, [{:+.2f}, {:+.2f}])" : "{:.2f} ({:.2f}, [{:.2f}, {:.2f}])", v, s.sd, s.lo,
+                       s.hi);
+  };
+  const auto spread_json = [](double v, const eval::Spread& s) {
+    return nlohmann::json{{"value", v}, {"sd", s.sd}, {"lo95", s.lo}, {"hi95", s.hi}};
+  };
+  nlohmann::json j = {{"resamples", bo.resamples}, {"seed", bo.seed}, {"class", bo.cls}, {"num_frames", r.num_frames},
+                      {"sets", nlohmann::json::array()}};
+  for (size_t k = 0; k < sets.size(); ++k) {
+    const std::string name = k == 0 ? o.pred_dir : o.paired_with[k - 1];
+    const auto sp = r.spread(k);
+    std::cout << fmt::format("  {}: BEV {}  3D {}\n", name, cell(r.ap[k][0], sp[0], false), cell(r.ap[k][1], sp[1], false));
+    nlohmann::json set = {{"pred", name}, {"bev", spread_json(r.ap[k][0], sp[0])}, {"3d", spread_json(r.ap[k][1], sp[1])}};
+    if (k > 0) {
+      const auto d = r.difference(k);
+      const auto ds = r.difference_spread(k);
+      std::cout << fmt::format("    minus --pred: BEV {}  3D {}\n", cell(d[0], ds[0], true), cell(d[1], ds[1], true));
+      set["minus_pred"] = {{"bev", spread_json(d[0], ds[0])}, {"3d", spread_json(d[1], ds[1])}};
+    }
+    j["sets"].push_back(set);
+  }
+  return j;
+}
 
 std::vector<std::string> split_list(const std::string& s) {
   std::vector<std::string> out;
@@ -108,6 +154,8 @@ void run_eval(const EvalCommandOptions& o) {
       }
     }
   }
+  TORCH_CHECK(o.paired_with.empty() || o.bootstrap > 0, "--paired-with needs --bootstrap N (the resamples)");
+  const nlohmann::json bootstrap = o.bootstrap > 0 ? report_bootstrap(o, gt, pred, options) : nlohmann::json();
   nlohmann::json counts = nlohmann::json::array();
   for (const double score : o.counts_at) {
     for (const std::string& cls : options.classes) {
@@ -123,6 +171,7 @@ void run_eval(const EvalCommandOptions& o) {
     nlohmann::json j = eval::eval_result_to_json(result);
     if (!counts.empty()) j["counts"] = counts;
     if (!ceiling.empty()) j["ap_ceiling"] = ceiling;
+    if (!bootstrap.is_null()) j["bootstrap"] = bootstrap;
     write_file_atomic(o.json_path, j.dump(2) + "\n");
     std::cout << "wrote " << o.json_path << "\n";
   }
@@ -158,6 +207,14 @@ void register_eval(CLI::App& app, Action* action) {
   sub->add_option("--counts-max-distance", options->counts_max_distance,
                   "--counts-at leaves out boxes and detections farther than this (m, BEV; 0 = none)")
       ->check(CLI::NonNegativeNumber);
+  sub->add_option("--bootstrap", options->bootstrap,
+                  "also resample the frames N times (with replacement) and give each AP's spread over them")
+      ->check(CLI::Range(1, 100000));
+  sub->add_option("--bootstrap-seed", options->bootstrap_seed, "seed of the resamples")->capture_default_str();
+  sub->add_option("--bootstrap-class", options->bootstrap_class, "class of the bootstrapped AP")->capture_default_str();
+  sub->add_option("--paired-with", options->paired_with,
+                  "result folder evaluated on the same resamples as --pred, reported as its difference to it "
+                  "(repeatable; needs --bootstrap)");
   sub->add_flag("--r11-height-quirk", options->quirk_r11_height,
                 "GT minimum height test with '<' as prclibo/kitti_eval (official: '<=')");
   sub->callback([options, action] { *action = [options] { run_eval(*options); }; });
