@@ -32,6 +32,7 @@
 #            --refreeze (take the current build's binaries instead of the frozen ones, below)
 #            --rows r1,r2 (only these rows, in the script's order, and the Stage-I rows they start
 #            from: a way to run a chosen comparison first; e.g. --rows src_cls_sf_iou__tgt_cls_sf_iou)
+#            --list (print the runs the other options select, in the order they would run, and stop)
 # Environment: STAL3D_PAPER_OUT (output/paper), STAL3D_PAPER_DATA (data/paper).
 #
 # Every run of a benchmark uses the same build: at the first start the script copies the stal3d
@@ -52,6 +53,7 @@ report_only=0
 quick=0
 refreeze=0
 rows=""
+list=0
 while (($#)); do
   case "$1" in
     --tables) tables="$2"; shift ;;
@@ -66,8 +68,9 @@ while (($#)); do
     --quick) quick=1 ;;
     --refreeze) refreeze=1 ;;
     --rows) rows="$2"; shift ;;
+    --list) list=1 ;;
     *) echo "usage: scripts/paper_tables.sh [--tables 1,2,3,4,5,6] [--tasks t1,t2] [--seeds N | --seed-list s1,s2] [--jobs J] [--threads T]" \
-            "[--fixed-thresholds] [--rows r1,r2] [--report-only] [--quick] [--refreeze]" >&2; exit 2 ;;
+            "[--fixed-thresholds] [--rows r1,r2] [--list] [--report-only] [--quick] [--refreeze]" >&2; exit 2 ;;
   esac
   shift
 done
@@ -271,7 +274,7 @@ group() {  # name task seed: one priority group of rows
       add "$t" source_only source_only.json - "$seed"
       add "$t" oracle oracle.json - "$seed"  # the closed gap and the size check need it
       if want 3 || want 5; then add "$t" st st.json source_ros "$seed"; fi
-      if want 3 || want 4 || want 6; then add "$t" st_bsal st_bsal.json source_ros "$seed"; fi
+      if want 3 || want 6; then add "$t" st_bsal st_bsal.json source_ros "$seed"; fi
       if want 1 || want 2 || want 3 || want 6; then add "$t" stal3d stal3d.json source_ros "$seed"; fi ;;
     table5)
       if want 5; then
@@ -286,15 +289,19 @@ group() {  # name task seed: one priority group of rows
         add "$t" st3d_pp st3d_pp.json source_ros "$seed"
       fi ;;
     table4)
+      # The baseline first: every weighting pairs with it, so a run cut short still has it.
       if want 4; then
-        for f in "$cfg"/table4/*.json; do add "$t" "$(basename "$f" .json)" "table4/$(basename "$f")" source_ros "$seed"; done
+        add "$t" plain_al table4/plain_al.json source_ros "$seed"
+        for f in "$cfg"/table4/*.json; do
+          [[ $(basename "$f") == plain_al.json ]] || add "$t" "$(basename "$f" .json)" "table4/$(basename "$f")" source_ros "$seed"
+        done
       fi ;;
     table6)
       if want 6; then
         for f in "$cfg"/table6/*.json; do add "$t" "$(basename "$f" .json)" "table6/$(basename "$f")" source_ros "$seed"; done
       fi ;;
     fixed)
-      if [[ $fixed == 1 ]]; then
+      if [[ $fixed == 1 ]] && want 3; then
         for r in st st_bsal stal3d; do add "$t" "${r}_fixed" "$r.json" source_ros "$seed" fixed; done
       fi ;;
   esac
@@ -343,6 +350,15 @@ if [[ -n $rows ]]; then  # keep the chosen rows and the Stage-I runs they start 
     [[ $inits == *" $t/$row/$seed "* && ",$rows," != *",$row,"* ]] && kept=("$j" "${kept[@]}")
   done
   joblist=("${kept[@]}")
+fi
+# --list: the runs this start would do, in order ("task row config init seed [variant]"), finished
+# ones included; nothing is simulated, trained or reported.
+if [[ $list == 1 ]]; then
+  for j in "${joblist[@]}"; do
+    read -r t row _ _ seed _ <<< "$j"
+    [[ -f $out/$t/$row/seed$seed/report.json ]] && echo "$j (finished)" || echo "$j"
+  done
+  exit 0
 fi
 
 # ---------------------------------------------------------------------------------------------

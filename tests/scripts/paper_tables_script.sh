@@ -5,7 +5,7 @@
 # figure is edited, as another CPU's training would give other weights). Checks the record of the
 # weights each Stage-II run started from, the reproduction check, the archive and restore, the
 # report's pairing, the backfill of a record for runs finished before it was written, and a Stage-I
-# row shared by two tasks trained once.
+# row shared by two tasks trained once, and --list's order.
 # Usage: paper_tables_script.sh SOURCE_DIR BUILD_DIR WORK_DIR
 set -euo pipefail
 src=$1 build=$2 work=$3
@@ -99,5 +99,15 @@ for f in "$work"/out/waymo_to_{lyft,nuscenes}/source_only/seed0/shared_from.txt;
   fail "a shared Source-only row has no evaluation"
 # A Stage-I row trains no Stage II, in --quick too (whose small-batch settings are Stage II's).
 ! grep -q '^adapt ' "$work"/out/waymo_to_{lyft,nuscenes}/source_only/seed0/stdout.txt || fail "a Source-only row ran Stage II"
+# 6. --list: Table 4's baseline runs before the weightings that pair with it, each after the
+# Stage-I weights it starts from; and nothing ran for the listing.
+scripts/paper_tables.sh --quick --tables 4 --seed-list 0 --list > "$work/list" 2>&1 || { cat "$work/list"; fail "--list"; }
+stage2=$(awk '$4 != "-" {print $2}' "$work/list")
+[[ $(head -n 1 <<< "$stage2") == plain_al ]] || { cat "$work/list"; fail "--list: Table 4's first Stage-II row is not plain_al"; }
+[[ $(wc -l <<< "$stage2") == $(ls "$src"/configs/experiments/paper/table4/*.json | wc -l) ]] ||
+  { cat "$work/list"; fail "--list: not every Table 4 config listed once"; }
+[[ $(awk '$2 == "source_ros" {print NR; exit}' "$work/list") -lt $(awk '$2 == "plain_al" {print NR}' "$work/list") ]] ||
+  fail "--list: plain_al before its Stage-I weights"
+[[ ! -d $work/out/waymo_to_kitti_rain/plain_al ]] || fail "--list ran something"
 rm -rf "$work"
 echo "paper_tables.sh: init records, retraining, archive, pairing and shared Stage-I rows as expected"
