@@ -94,8 +94,9 @@ lines = ["# How much of Table 4's noise is the test set's", "",
          f"spread over {resamples} paired frame resamples (`stal3d eval --bootstrap {resamples} --paired-with`: both runs on the "
          "same resampled frames). Beside them, the spread of the same difference over the seeds, which holds the test set's "
          "sampling and the training's randomness both.", ""]
-hdr = "| row | " + " | ".join(f"Δ seed {s} (frame sd)" for s in seeds) + " | seed mean ± sd | frame sd (rms) | seed sd / frame sd |"
-lines += [hdr, "|---|" + "---|" * (len(seeds) + 3)]
+hdr = ("| row | " + " | ".join(f"Δ seed {s} (frame sd)" for s in seeds) +
+       " | seed mean ± sd | frame sd (rms) | seed sd / frame sd | training sd (est.) |")
+lines += [hdr, "|---|" + "---|" * (len(seeds) + 4)]
 summary = {"resamples": resamples, "seeds": seeds, "metric": "Car AP_3D moderate R40", "base": base, "rows": [],
            "base_ap": {s: base_ap[s] for s in seeds}}
 ratios = []
@@ -117,12 +118,28 @@ for row in labels:
     if not math.isnan(ratio):
         ratios.append(ratio)
     mean = statistics.mean(ds) if ds else float("nan")
+    # Each seed redraws which val frames a run happens to get right; that part of the seed variance
+    # is about the frame bootstrap's, and a larger val set would shrink it. The rest is the training's.
+    training = math.sqrt(max(0.0, seed_sd ** 2 - frame_rms ** 2)) if len(ds) > 1 else float("nan")
     lines.append(f"| {labels[row]} | " + " | ".join(cells) +
-                 (f" | {fmt(mean)} ± {seed_sd:.2f} | {frame_rms:.2f} | {ratio:.1f} |" if len(ds) > 1 else
-                  f" | {fmt(mean)} (n = 1) | {frame_rms:.2f} | - |"))
+                 (f" | {fmt(mean)} ± {seed_sd:.2f} | {frame_rms:.2f} | {ratio:.1f} | {training:.2f} |" if len(ds) > 1 else
+                  f" | {fmt(mean)} (n = 1) | {frame_rms:.2f} | - | - |"))
     summary["rows"].append({"row": row, "label": labels[row], "per_seed": per[row], "seed_mean": mean,
                             "seed_sd": None if math.isnan(seed_sd) else seed_sd, "frame_sd_rms": frame_rms,
-                            "seed_over_frame": None if math.isnan(ratio) else ratio})
+                            "seed_over_frame": None if math.isnan(ratio) else ratio,
+                            "training_sd": None if math.isnan(training) else training})
+vals = [base_ap[s]["value"] for s in seeds]
+if len(vals) > 1:
+    b_seed = statistics.stdev(vals)
+    b_frame = math.sqrt(sum(base_ap[s]["sd"] ** 2 for s in seeds) / len(seeds))
+    b_train = math.sqrt(max(0.0, b_seed ** 2 - b_frame ** 2))
+    summary["base_seed_sd"], summary["base_frame_sd"], summary["base_training_sd"] = b_seed, b_frame, b_train
+    lines += ["", f"plain AL's own AP_3D: seed sd {b_seed:.2f}, frame sd {b_frame:.2f}, so about {b_train:.2f} from the "
+              f"training; a val split four times larger would halve the frame part and leave a seed sd near "
+              f"{math.sqrt(b_train ** 2 + (b_frame / 2) ** 2):.2f}."]
+lines += ["", "training sd (est.) = sqrt(seed sd^2 - frame sd^2): the part of a difference's seed spread that more val "
+          "frames would not remove (each seed redraws which frames a run gets right, which the frame bootstrap "
+          "measures)."]
 lines += ["", f"The APs here are scored from the runs' result files (KITTI text, scores to 4 decimals): plain AL's are within "
           f"{worst_gap:.3f} of the runs' own figures.", "", "plain AL itself, AP_3D (frame sd): " +
           ", ".join(f"seed {s} {base_ap[s]['value']:.2f} ({base_ap[s]['sd']:.2f})" for s in seeds), ""]
