@@ -36,7 +36,8 @@ std::optional<Roundabout> draw_roundabout(const SceneOptions& s, const Street& s
 // other shape that reaches into it is removed.
 void clear_roundabout(const Roundabout& r, std::vector<Primitive>& prims, size_t from);
 
-// Adds the island, its planting and the ring's sidewalk. Nothing is reserved: the scene keeps
+// Adds the island, its planting and the ring's sidewalk. Nothing is reserved (the footprints of
+// the shapes cleared out of the disc are forgotten, Occupancy::clear_disc): the scene keeps
 // every object but the ring's cars out of the disc (a square reserved round the island would keep
 // the ring's cars off its diagonals).
 void add_roundabout(const SceneOptions& s, const Street& st, const Ground& g, const Roundabout& r,

@@ -220,6 +220,7 @@ Scene generate_scene(const DomainConfig& config, std::mt19937_64& rng) {
   const std::optional<Roundabout> round = cross ? std::nullopt : draw_roundabout(config.scene, st, rng);
   if (round) {
     clear_roundabout(*round, scene.primitives, 0);
+    occ.clear_disc(round->x, round->y, round->clear());
     add_roundabout(config.scene, st, g, *round, rng, scene);
     scene.roundabout_x = round->x;
     scene.roundabout_y = round->y;

@@ -2,6 +2,9 @@
 
 #include <ATen/ATen.h>
 
+#include <algorithm>
+#include <cmath>
+
 #include "stal3d/ops/iou3d.h"
 
 namespace stal3d::sim {
@@ -34,6 +37,19 @@ bool Occupancy::free(std::array<double, 7> b, double margin) const {
   const at::Tensor taken = at::from_blob(const_cast<double*>(boxes_.data()), {n, 7}, at::kDouble);
   const at::Tensor cand = at::from_blob(b.data(), {1, 7}, at::kDouble);
   return ops::boxes_iou_bev(cand, taken).max().item<double>() <= 0.0;
+}
+
+void Occupancy::clear_disc(double x, double y, double r) {
+  std::vector<double> kept;
+  for (size_t i = 0; i + 7 <= boxes_.size(); i += 7) {
+    const double* b = &boxes_[i];
+    // The disc's centre in the box's frame, and its distance to the box's footprint.
+    const double c = std::cos(b[6]), s = std::sin(b[6]), dx = x - b[0], dy = y - b[1];
+    const double u = std::max(0.0, std::abs(c * dx + s * dy) - b[3] / 2);
+    const double v = std::max(0.0, std::abs(-s * dx + c * dy) - b[4] / 2);
+    if (std::hypot(u, v) >= r) kept.insert(kept.end(), b, b + 7);
+  }
+  boxes_ = std::move(kept);
 }
 
 }  // namespace stal3d::sim

@@ -28,6 +28,9 @@ class Occupancy {
  public:
   void add(const std::array<double, 7>& b) { boxes_.insert(boxes_.end(), b.begin(), b.end()); }
   bool free(std::array<double, 7> b, double margin) const;
+  // Forgets every footprint that reaches into the disc of radius r round (x, y): the shapes that
+  // reserved them were taken out of it (a roundabout).
+  void clear_disc(double x, double y, double r);
 
  private:
   std::vector<double> boxes_;

@@ -31,11 +31,12 @@ void bench_sim(Report& report) {
   // per ray, scattering volumes), timed since clutter is what costs.
   // The other urban presets are timed too (issue 24: every preset at 5 frames/s or more); their
   // typical figures are the real frames' in ../shared/data/real (SUSTechPOINTS 66,781, Argoverse 2's
-  // two heads 100,660 points).
+  // two heads 100,660 points). kitti_like_urban_roundabouts: kitti_like_urban with roundabouts.
   const Preset presets[] = {{"kitti_like", true, 120000},        {"kitti_like_urban", true, 120000},
                             {"waymo_like", true, 150000},        {"nuscenes_like", false, 34000},
                             {"lyft_like", false, 0},             {"nuscenes_like_urban", true, 34000},
-                            {"sustech_like_urban", true, 66781}, {"argoverse2_like_urban", true, 100660}};
+                            {"sustech_like_urban", true, 66781}, {"argoverse2_like_urban", true, 100660},
+                            {"kitti_like_urban_roundabouts", true, 120000}};
   for (const Preset& p : presets) {
     const sim::DomainConfig config = sim::load_domain_config(dir + "/" + p.name + ".json");
     const fs::path out = fs::temp_directory_path() / ("stal3d_bench_sim_" + std::string(p.name) + "_" +

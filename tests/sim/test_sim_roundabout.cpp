@@ -8,6 +8,7 @@
 #include "sim_support.h"
 #include "stal3d/sim/roundabout.h"
 #include "stal3d/sim/scene.h"
+#include "stal3d/sim/street_layout.h"
 #include "support.h"
 
 namespace stal3d::test {
@@ -70,12 +71,26 @@ TEST(SimRoundabout, TheStreetIsCutAtTheDiscsChord) {
   EXPECT_EQ(early.size(), 1u);
 }
 
+// A footprint is forgotten when any part of it reaches into the disc, turned or not.
+TEST(SimRoundabout, ClearingTheDiscForgetsTheFootprintsReachingIntoIt) {
+  sim::Occupancy occ;
+  occ.add({13, 0, 0, 4, 2, 1, 0});             // its near end 11 m from the centre: outside a 10 m disc
+  occ.add({0, 11.5, 0, 4, 2, 1, 0});           // its near side 10.5 m away: outside
+  occ.add({7, 7, 0, 4, 2, 1, kPi / 4});         // turned: its near end 9.9 - 2 = 7.9 m away: inside
+  occ.add({-10.5, 0, 0, 2, 2, 1, 0});          // 9.5 m: inside
+  occ.clear_disc(0, 0, 10);
+  EXPECT_FALSE(occ.free({13, 0, 0, 1, 1, 1, 0}, 0));
+  EXPECT_FALSE(occ.free({0, 11.5, 0, 1, 1, 1, 0}, 0));
+  EXPECT_TRUE(occ.free({7, 7, 0, 1, 1, 1, 0}, 0));
+  EXPECT_TRUE(occ.free({-10.5, 0, 0, 1, 1, 1, 0}, 0));
+}
+
 // Cars on the ring are centred in it, at least 1.2 m from its edges, and point along it
 // counter-clockwise; no other object stands in the disc; the scene records the roundabout.
 TEST(SimRoundabout, RingCarsDriveRoundTheIslandCounterClockwise) {
   const sim::DomainConfig c = with_roundabouts(1.0);
   const sim::Street st = sim::street_of(c.scene);
-  int ring_cars = 0;
+  int ring_cars = 0, off_the_street = 0;
   bool ahead = false, behind = false;
   for (std::uint64_t seed = 1; seed <= 8; ++seed) {
     std::mt19937_64 rng(seed);
@@ -100,9 +115,13 @@ TEST(SimRoundabout, RingCarsDriveRoundTheIslandCounterClockwise) {
       const double across = (dx * std::sin(o.box[6]) - dy * std::cos(o.box[6])) / d;
       EXPECT_GT(across, 0.98) << "seed " << seed << " at " << o.box[0] << ", " << o.box[1] << " heading " << o.box[6];
       ++ring_cars;
+      // Round the whole ring, its sides too, not only where the straight street's lanes run through.
+      off_the_street += std::abs(dy) > 0.7 * d;
     }
   }
   EXPECT_GT(ring_cars, 20);
+  // About half of a uniform angle (|sin| > 0.7 on 49.4 % of the circle).
+  EXPECT_GT(off_the_street, 0.3 * ring_cars) << "ring cars only where the straight street runs through";
   EXPECT_TRUE(ahead && behind);
 }
 
@@ -186,7 +205,23 @@ TEST(SimRoundabout, ThePresetKeysAreChecked) {
                             "scene.roundabout_island_radius: expected [min, max] in m with 2 <= min");
   STAL3D_EXPECT_THROWS_WITH(sim::parse_domain_config(std::string(head) + R"({"roundabout_prob": 1.5}})", "t.json"),
                             "roundabout_prob");
-  // No preset has roundabouts yet: their frames stay as they were.
+  // The opt-in preset: a roundabout in roundabout_prob of the frames without a cross street, never
+  // beside one.
+  const sim::DomainConfig with = preset("kitti_like_urban_roundabouts");
+  EXPECT_EQ(with.scene.roundabout_island_radius[0], 6);
+  int rounds = 0, plain = 0;
+  for (std::uint64_t seed = 0; seed < 300; ++seed) {
+    std::mt19937_64 rng(seed);
+    const sim::Scene s = sim::generate_scene(with, rng);
+    if (!std::isnan(s.cross_street_x)) {
+      EXPECT_TRUE(std::isnan(s.roundabout_x)) << "seed " << seed << ": a roundabout beside a cross street";
+      continue;
+    }
+    (std::isnan(s.roundabout_x) ? plain : rounds) += 1;
+  }
+  const double share = static_cast<double>(rounds) / (rounds + plain);
+  EXPECT_NEAR(share, with.scene.roundabout_prob, 0.08) << rounds << " of " << rounds + plain;
+  // The calibrated presets keep them off: their frames stay as they were.
   for (const char* name : {"kitti_like", "kitti_like_urban", "waymo_like", "nuscenes_like_urban", "argoverse2_like_urban"})
     EXPECT_EQ(preset(name).scene.roundabout_prob, 0) << name;
 }
