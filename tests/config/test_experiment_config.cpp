@@ -184,7 +184,14 @@ TEST(ExperimentConfigs, PaperRowsShareOneSettingAndOverlaysSwapTheTask) {
     EXPECT_EQ(c.adapt.pseudo_label.neg_quantile, base.adapt.pseudo_label.neg_quantile);
     EXPECT_EQ(c.adapt.pseudo_label.interval, c.name == "st3d_pp" ? 4 : 2) << "ST3D++'s own interval";
   }
-  EXPECT_EQ(stage2, 8 + 7 + 4);
+  EXPECT_EQ(stage2, 8 + 8 + 4);
+  // Table 4's FRS k 0.20 is Table 3's ST + BS-AL setting under its own name: the same config once
+  // the names and notes are set aside.
+  nlohmann::json frs = config::load_layered_json("configs/experiments/paper/table4/frs_k020.json");
+  nlohmann::json st_bsal = config::load_layered_json("configs/experiments/paper/st_bsal.json");
+  for (auto* j : {&frs, &st_bsal})
+    for (const char* key : {"name", "_about", "_base_", "_sources"}) j->erase(key);
+  EXPECT_EQ(frs, st_bsal);
   const config::ExperimentConfig ros = config::load_experiment_config("configs/experiments/paper/source_ros.json");
   const auto& ros_step = std::get<data::augment::ObjectScalingConfig>(ros.source.dataset.augmentations.steps.at(0));
   EXPECT_EQ(ros_step.scale.lo, 0.70) << "ST3D's W->K ROS range";
