@@ -30,8 +30,13 @@ bin="${STAL3D_BIN:-${STAL3D_BUILD_DIR:-build}/stal3d/stal3d}"
 runs="${STAL3D_PAPER_OUT:-output/paper}/waymo_to_kitti_rain"
 gt="${STAL3D_PAPER_DATA:-data/paper}/sim_kitti_rain"
 out=output/eval_noise
+# Table 4's rows and labels as the report has them: every row paired with the baseline.
+spec=configs/paper/paper_tables.json
 base=plain_al
-rows=(ca_beta2 ca_beta4 frs_k005 frs_k010 frs_k020 frs_k025 frs_k050)
+mapfile -t rows < <(python3 -c "
+import json, sys
+t = next(t for t in json.load(open(sys.argv[1]))['tables'] if t['id'] == 'table4')
+print('\n'.join(r['run'] for r in t['rows'] if r.get('vs') == sys.argv[2]))" "$spec" "$base")
 mkdir -p "$out" results
 
 IFS=, read -r -a seed_arr <<< "$seeds"
@@ -59,11 +64,11 @@ PY
   mv "$json.tmp" "$json"
 done
 
-python3 - "$runs" "$out" results/eval_noise "$base" "${seed_arr[@]}" <<'PY'
+python3 - "$runs" "$out" results/eval_noise "$base" "$spec" "${seed_arr[@]}" <<'PY'
 import json, math, os, statistics, sys
-runs, out, dest, base, seeds = sys.argv[1], sys.argv[2], sys.argv[3], sys.argv[4], sys.argv[5:]
-labels = {"ca_beta2": "CA beta = 2", "ca_beta4": "CA beta = 4", "frs_k005": "FRS k = 0.05", "frs_k010": "FRS k = 0.10",
-          "frs_k020": "FRS k = 0.20", "frs_k025": "FRS k = 0.25", "frs_k050": "FRS k = 0.50"}
+runs, out, dest, base, spec, seeds = sys.argv[1], sys.argv[2], sys.argv[3], sys.argv[4], sys.argv[5], sys.argv[6:]
+table4 = next(t for t in json.load(open(spec))["tables"] if t["id"] == "table4")
+labels = {r["run"]: r["label"] for r in table4["rows"] if r.get("vs") == base}
 per = {}  # row -> seed -> {"d": difference, "sd": frame sd, "lo", "hi"}
 base_ap = {}
 resamples = None

@@ -426,28 +426,6 @@ TEST(SimClutter, FacadeDoorsStandOnTheGroundInTheGroundFloorBays) {
   EXPECT_EQ(r1(), r2());
 }
 
-namespace cross_street {
-
-// The first static surface (owner < 0) along a ray and its distance, or nullptr.
-const sim::Primitive* first_static_hit(const sim::Scene& scene, sim::Vec3 o, sim::Vec3 d, double t_max, double& dist) {
-  const sim::Primitive* first = nullptr;
-  dist = t_max;
-  for (const auto& p : scene.primitives) {
-    if (p.owner >= 0) continue;
-    double t;
-    sim::Vec3 n;
-    if (sim::intersect(p, o, d, 1e-6, dist, t, n)) dist = t, first = &p;
-  }
-  return first;
-}
-
-// The distance to the first static surface along a ray, or -1.
-double first_static(const sim::Scene& scene, sim::Vec3 o, sim::Vec3 d, double t_max) {
-  double dist;
-  return first_static_hit(scene, o, d, t_max, dist) ? dist : -1;
-}
-
-}  // namespace cross_street
 
 // A face in any direction gets the bays a face along x gets, turned with it: from the same draws,
 // each part sits at the same place along the face, 3 cm out along its normal, at the same height
@@ -510,7 +488,7 @@ TEST(SimCrossStreet, CrossStreetFacadesHavePanesAndDoors) {
           // The first floor above the ground floor: pane centres 4.2 m above the blocks' ground.
           const sim::Vec3 from{o.x, o.y, ground + 4.2}, dir{sx * w.x, sx * w.y, 0};
           double dist;
-          const sim::Primitive* first = cross_street::first_static_hit(s, from, dir, 30, dist);
+          const sim::Primitive* first = first_static_hit(s, from, dir, 30, dist);
           if (!first || dist < half + walk) continue;  // a gap in the row, a tree or a sign
           const bool pane = first->reflectivity == 0.03f && first->half.y < 0.05;
           if (window == 1) {
@@ -520,7 +498,7 @@ TEST(SimCrossStreet, CrossStreetFacadesHavePanesAndDoors) {
             // Behind it, within 6 cm, the block's face.
             const sim::Vec3 behind{from.x + dir.x * (dist + 0.041), from.y + dir.y * (dist + 0.041), from.z};
             double gap;
-            const sim::Primitive* wall = cross_street::first_static_hit(s, behind, dir, 1, gap);
+            const sim::Primitive* wall = first_static_hit(s, behind, dir, 1, gap);
             ASSERT_NE(wall, nullptr);
             EXPECT_LT(gap, 0.03) << "seed " << seed << ": a pane standing off its face";
             EXPECT_GT(wall->half.x, 3.0) << "the block (8 m deep) behind the pane";
@@ -672,7 +650,6 @@ TEST(SimClutter, BadClutterAndRayDropValuesAreNamed) {
 // The checks work in the cross street's own frame: `along` its axis from where it crosses y = 0,
 // `lateral` metres across it.
 TEST(SimCrossStreet, ACrossStreetIsOpenAndLinedAndCarsDriveOnIt) {
-  using cross_street::first_static;
   sim::DomainConfig c = preset("kitti_like_urban");
   c.scene.intersection_prob = 1;
   c.scene.cross_traffic_share = 0.5;
@@ -812,7 +789,7 @@ TEST(SimRoadCurve, ABentStreetKeepsItsLanesObjectsAndOpenRoad) {
     const sim::RoadCurve curve{r};
     for (double x = -80; x <= 80; x += 4) {
       const auto p = curve.point(x, (st.road_left + st.road_right) / 2);
-      EXPECT_LT(cross_street::first_static(s, {p[0], p[1], c.sensor.ground_z + 30}, {0, 0, -1}, 40), 0)
+      EXPECT_LT(first_static(s, {p[0], p[1], c.sensor.ground_z + 30}, {0, 0, -1}, 40), 0)
           << "seed " << seed << ": something static on the road at " << x << " m";
     }
   }

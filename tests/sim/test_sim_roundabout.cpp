@@ -16,19 +16,6 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
-// The first static surface a ray meets, or -1.
-double first_static(const sim::Scene& scene, sim::Vec3 o, sim::Vec3 d, double t_max) {
-  double best = t_max;
-  bool hit = false;
-  for (const auto& p : scene.primitives) {
-    if (p.owner >= 0) continue;
-    double t;
-    sim::Vec3 n;
-    if (sim::intersect(p, o, d, 1e-6, best, t, n)) best = t, hit = true;
-  }
-  return hit ? best : -1;
-}
-
 sim::DomainConfig with_roundabouts(double traffic_share) {
   sim::DomainConfig c = preset("kitti_like_urban");
   c.scene.roundabout_prob = 1;
