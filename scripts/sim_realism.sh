@@ -223,17 +223,31 @@ if [[ $sensors_only == 1 ]]; then
 fi
 
 ls "$real/training/velodyne" | sed -n 's/\.bin$//p' > "$out/real_ids.txt"
-# A checkpoint on the real frames: detections, AP and counts, and real frame 000002 with them.
-score_on_real() {  # name checkpoint
-  echo "== $1: the model on the real KITTI frames"
+# A checkpoint on a real KITTI-layout set: detections, AP and counts, and one frame with them.
+score_on() {  # name checkpoint root ids picture_frame picture
   rm -rf "$out/real_pred_$1"
-  "$bin" --threads "$threads" infer --checkpoint "$2" --points "$real/training/velodyne" \
-    --calib "$real/training/calib" --out "$out/real_pred_$1" > /dev/null
-  "$bin" eval --gt "$real" --frames "$out/real_ids.txt" --pred "$out/real_pred_$1" --classes Car \
+  "$bin" --threads "$threads" infer --checkpoint "$2" --points "$3/training/velodyne" \
+    --calib "$3/training/calib" --out "$out/real_pred_$1" > /dev/null
+  "$bin" eval --gt "$3" --frames "$4" --pred "$out/real_pred_$1" --classes Car \
     --counts-at 0.3 "$score" 0.7 --counts-max-distance 51.2 --json "$out/real_eval_$1.json" > "$out/real_eval_$1.txt"
-  "$bin" --threads "$threads" viz --points "$real/training/velodyne/000002.bin" --labels "$real/training/label_2/000002.txt" \
-    --calib "$real/training/calib/000002.txt" --pred "$out/real_pred_$1/000002.txt" --range 0,60,-30,30 \
-    --out "results/sim_realism_real_000002_$1.png" > /dev/null
+  "$bin" --threads "$threads" viz --points "$3/training/velodyne/$5.bin" --labels "$3/training/label_2/$5.txt" \
+    --calib "$3/training/calib/$5.txt" --pred "$out/real_pred_$1/$5.txt" --range 0,60,-30,30 --out "$6" > /dev/null
+}
+score_on_real() {  # name checkpoint: on the real KITTI frames, with real frame 000002
+  echo "== $1: the model on the real KITTI frames"
+  score_on "$1" "$2" "$real" "$out/real_ids.txt" 000002 "results/sim_realism_real_000002_$1.png"
+}
+# The ceiling: the labels themselves as detections (score 1). The devkit samples its precision at
+# the recall of each detection's score, so with few labelled cars even a perfect detector's AP is
+# far below 100 (one moderate car: R40 0, R11 100 / 11).
+score_labels() {  # name root ids
+  echo "== the labels of $2 as detections: the AP a perfect detector gets on these frames"
+  rm -rf "$out/real_pred_$1" && mkdir -p "$out/real_pred_$1"
+  for f in "$2"/training/label_2/*.txt; do
+    awk '$1 != "DontCare" { print $0, 1.0 }' "$f" > "$out/real_pred_$1/$(basename "$f")"
+  done
+  "$bin" eval --gt "$2" --frames "$3" --pred "$out/real_pred_$1" --classes Car \
+    --counts-at 0.3 "$score" 0.7 --counts-max-distance 51.2 --json "$out/real_eval_$1.json" > "$out/real_eval_$1.txt"
 }
 "$bin" dataset-stats "$real" --json "$out/stats_real_kitti.json" > "$out/stats_real_kitti.txt"
 for d in "${domains[@]}"; do
@@ -279,16 +293,33 @@ fi
 score_on_real zoo_source_ros models/lite/source_ros.pt
 score_on_real sim_to_real_stal3d "$run/ckpt/adapt_final.pt"
 
-# The ceiling: the labels themselves as detections (score 1). The devkit samples its precision at
-# the recall of each detection's score, so with few labelled cars even a perfect detector's AP is
-# far below 100 (one moderate car: R40 0, R11 100 / 11).
-echo "== the labels as detections: the AP a perfect detector gets on these frames"
-rm -rf "$out/real_pred_labels" && mkdir -p "$out/real_pred_labels"
-for f in "$real"/training/label_2/*.txt; do
-  awk '$1 != "DontCare" { print $0, 1.0 }' "$f" > "$out/real_pred_labels/$(basename "$f")"
-done
-"$bin" eval --gt "$real" --frames "$out/real_ids.txt" --pred "$out/real_pred_labels" --classes Car \
-  --counts-at 0.3 "$score" 0.7 --counts-max-distance 51.2 --json "$out/real_eval_labels.json" > "$out/real_eval_labels.txt"
+score_labels labels "$real" "$out/real_ids.txt"
+
+# Part 6: the real Argoverse 2 sweep as a second real test set, for a model of its own sensor. The
+# sweep is 360 degrees and labelled all round; the lite model looks 51.2 m ahead, so the sweep is
+# imported twice, looking ahead and behind (stal3d import-frames --views 0,180), each view seen by
+# argoverse2_like_urban's synthetic camera, occlusion measured from the sweep's own points. The
+# model: the same recipe as above, on 160 labelled argoverse2_like_urban frames.
+echo "== the real Argoverse 2 sweep, ahead and behind, as KITTI frames (data/real_av2)"
+av2=$(ls -d "${STAL3D_REAL_DATA:-../shared/data/real}"/argoverse2_sensor/*/derived | head -n 1)
+rm -rf data/real_av2
+"$bin" import-frames --points "$av2"/velodyne/315973157959879000.bin --lidar-labels "$av2"/label_ego/315973157959879000.txt \
+  --intensity-scale 0.00392156862745098 --sensor-origin 1.35,0,1.64 --views 0,180 \
+  --camera-of configs/domains/argoverse2_like_urban.json --out data/real_av2
+"$bin" dataset-stats data/real_av2 --json "$out/stats_real_av2_views.json" > "$out/stats_real_av2_views.txt"
+run="$out/train_argoverse2_like_urban"
+simulate_for_run "$run" configs/domains/argoverse2_like_urban.json "$data/argoverse2_like_urban" 2 "$frames"
+[[ -f $run/report.json ]] || echo "== argoverse2_like_urban: training the lite model on its labelled frames ($run)"
+train_on_cache "$run" "$data/argoverse2_like_urban" realism_argoverse2_like_urban
+for v in 000000 000001; do echo "$v"; done > "$out/real_av2_ids.txt"
+echo "== argoverse2_like_urban: the model on the real Argoverse 2 sweep"
+score_on av2_argoverse2_like_urban "$run/ckpt/pretrain_final.pt" data/real_av2 "$out/real_av2_ids.txt" 000000 \
+  results/sim_realism_real_av2_ahead_argoverse2_like_urban.png
+"$bin" --threads "$threads" viz --points data/real_av2/training/velodyne/000001.bin \
+  --labels data/real_av2/training/label_2/000001.txt --calib data/real_av2/training/calib/000001.txt \
+  --pred "$out/real_pred_av2_argoverse2_like_urban/000001.txt" --range 0,60,-30,30 \
+  --out results/sim_realism_real_av2_behind_argoverse2_like_urban.png > /dev/null
+score_labels av2_labels data/real_av2 "$out/real_av2_ids.txt"
 
 /usr/bin/python3 - "$out" "$score" "$frames" <<'PY'
 import json, os, sys, datetime
@@ -303,6 +334,9 @@ models = {"kitti_like": "simulated kitti_like (160 labelled frames)",
           "sim_to_real_stal3d": "the same + STAL3D on the real frames as target (sim -> real task)",
           "labels": "the labels themselves (a perfect detector: the ceiling on these frames)"}
 evals = {k: json.load(open(f"{out}/real_eval_{k}.json")) for k in models}
+av2_models = {"av2_argoverse2_like_urban": "simulated argoverse2_like_urban (160 labelled frames)",
+              "av2_labels": "the labels themselves (a perfect detector: the ceiling on this sweep)"}
+av2_evals = {k: json.load(open(f"{out}/real_eval_{k}.json")) for k in av2_models}
 L = ["# The simulator judged on real LiDAR (issue 24)", "",
      f"Written by `scripts/sim_realism.sh` on {datetime.date.today()}: {frames} simulated frames per domain (seed 2), "
      "the real KITTI frames of `../shared/data/real/kitti_object`. Every number below comes from "
@@ -315,22 +349,39 @@ L += ["", "## Models trained only on simulated frames, run on the real KITTI fra
       "a false positive overlaps no labelled box, DontCare regions excuse).", "",
       "| trained on | Car AP_BEV / AP_3D @0.7 | @0.5 | found Car GT @0.5 (score 0.3 / %.1f / 0.7) | false positives per frame (0.3 / %.1f / 0.7) |" % (score, score),
       "|---|---|---|---|---|"]
-for k, e in evals.items():
-    f = e["flat"]
-    def ap(suffix):
-        return f"{f['Car_bev/moderate_R40' + suffix]:.2f} / {f['Car_3d/moderate_R40' + suffix]:.2f}"
-    counts = [c for c in e.get("counts", []) if c["class"] == "Car"]
-    found = " / ".join(f"{c['found_gt']} of {c['num_gt']}" for c in counts)
-    fp = " / ".join(f"{c['false_positives_per_frame']:.1f}" for c in counts)
-    L.append(f"| {models[k]} | {ap('')} | {ap('_loose')} | {found} | {fp} |")
+def eval_rows(models, evals):
+    rows = []
+    for k, e in evals.items():
+        f = e["flat"]
+        def ap(suffix):
+            return f"{f['Car_bev/moderate_R40' + suffix]:.2f} / {f['Car_3d/moderate_R40' + suffix]:.2f}"
+        counts = [c for c in e.get("counts", []) if c["class"] == "Car"]
+        found = " / ".join(f"{c['found_gt']} of {c['num_gt']}" for c in counts)
+        fp = " / ".join(f"{c['false_positives_per_frame']:.1f}" for c in counts)
+        rows.append(f"| {models[k]} | {ap('')} | {ap('_loose')} | {found} | {fp} |")
+    return rows
+L += eval_rows(models, evals)
 L += ["", "Pictures: `results/sim_realism_real_000002_<domain>.png` (real frame 000002, labels green, the model's detections red), "
       "`results/sim_realism_sim_<domain>.png` (a simulated frame of the domain with its labels), "
       "`results/sim_realism_oblique_crossing.png` (kitti_like_urban with a cross street at 60 degrees, 80 x 80 m).", ""]
+av2_stats = json.load(open(f"{out}/stats_real_av2_views.json"))
+L += ["## Models trained only on simulated frames, run on the real Argoverse 2 sweep", "",
+      "The sweep of `../shared/data/real/argoverse2_sensor` (two VLP-32C, Pittsburgh) imported by `stal3d import-frames` "
+      "as two KITTI frames in its upper head's frame, one looking ahead and one behind (the lite model sees 51.2 m ahead), "
+      "each seen by argoverse2_like_urban's synthetic camera; truncation from that camera, occlusion from the rays of the "
+      "sweep's own points that reach each box or end before it. REGULAR_VEHICLE is Car; buses and trucks keep their "
+      "names, so a detection on them is a false positive, as on KITTI. Columns as above.", "",
+      "| trained on | Car AP_BEV / AP_3D @0.7 | @0.5 | found Car GT @0.5 (score 0.3 / %.1f / 0.7) | false positives per frame (0.3 / %.1f / 0.7) |" % (score, score),
+      "|---|---|---|---|---|"]
+L += eval_rows(av2_models, av2_evals)
+L += ["", "Pictures: `results/sim_realism_real_av2_ahead_argoverse2_like_urban.png` and `..._behind_...` "
+      "(the two views, labels green, the model's detections red).", ""]
 # The written reading (results/sim_realism_reading.md) follows the tables.
 if os.path.exists("results/sim_realism_reading.md"):
     L += [open("results/sim_realism_reading.md").read().rstrip(), ""]
 open("results/sim_realism.md.tmp", "w").write("\n".join(L) + "\n")
-json.dump({"stats": stats, "real_eval": evals, "frames": frames, "score": score}, open("results/sim_realism.json.tmp", "w"), indent=1)
+json.dump({"stats": stats, "real_eval": evals, "real_av2_eval": av2_evals, "real_av2_stats": av2_stats,
+           "frames": frames, "score": score}, open("results/sim_realism.json.tmp", "w"), indent=1)
 os.replace("results/sim_realism.md.tmp", "results/sim_realism.md")
 os.replace("results/sim_realism.json.tmp", "results/sim_realism.json")
 PY

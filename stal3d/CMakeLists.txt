@@ -101,6 +101,8 @@ stal3d_add_layer(stal3d_sim EXPORT_NAME sim
     sim/kitti_writer.cpp
     sim/simulator.cpp
     sim/realism_stats.cpp
+    sim/lidar_frame.cpp
+    sim/frame_import.cpp
     sim/dataset_stats.cpp
     sim/beam_stats.cpp
   PUBLIC stal3d_data)
@@ -135,6 +137,7 @@ add_executable(stal3d_cli
   cli/ops_demo_command.cpp
   cli/eval_command.cpp
   cli/simulate_command.cpp
+  cli/import_command.cpp
   cli/train_command.cpp
   cli/infer_command.cpp
   cli/viz_command.cpp

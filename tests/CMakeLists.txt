@@ -99,6 +99,7 @@ stal3d_add_test_suite(stal3d_sim_tests
   sim/test_sim_clutter.cpp
   sim/test_sim_roundabout.cpp
   sim/test_sim_beam_stats.cpp
+  sim/test_sim_frame_import.cpp
   sim/test_sim_intensity_map.cpp)
 
 # STAL3D's adversarial parts, the Scale Filtering Module and DSNorm.
@@ -252,6 +253,19 @@ add_test(NAME cli.dataset_stats_av2_rings COMMAND stal3d_cli dataset-stats --nam
          --ring-files "${_av2_rings}")
 set_tests_properties(cli.dataset_stats_av2_rings PROPERTIES
   PASS_REGULAR_EXPRESSION "beams: 64 with returns, firing step 0\\.19[0-9] deg[^\n]*\n[^\n]*\n +0 +63 +24\\.[0-9]+ [^\n]* 24\\.9[0-9] +-0\\.1[01]")
+# The same sweep as a KITTI object root, looking ahead and behind: two frames of all its points and
+# all 47 boxes, REGULAR_VEHICLE read as Car (the one at 171 m holds no point, in either view).
+add_test(NAME cli.import_frames_av2_clean COMMAND ${CMAKE_COMMAND} -E rm -rf "${CMAKE_CURRENT_BINARY_DIR}/cli_av2_kitti")
+set_tests_properties(cli.import_frames_av2_clean PROPERTIES FIXTURES_SETUP cli_av2_clean)
+add_test(NAME cli.import_frames_av2 COMMAND stal3d_cli import-frames --sensor-origin 1.35,0,1.64 --views 0,180
+         --points "${_av2}/velodyne/315973157959879000.bin" --lidar-labels "${_av2}/label_ego/315973157959879000.txt"
+         --intensity-scale 0.00392156862745098 --camera-of "${CMAKE_SOURCE_DIR}/configs/domains/argoverse2_like_urban.json"
+         --out "${CMAKE_CURRENT_BINARY_DIR}/cli_av2_kitti")
+set_tests_properties(cli.import_frames_av2 PROPERTIES FIXTURES_REQUIRED cli_av2_clean FIXTURES_SETUP cli_av2_kitti
+  PASS_REGULAR_EXPRESSION "wrote 2 KITTI-layout frames \\(1 sweeps x 2 views\\)")
+add_test(NAME cli.import_frames_av2_stats COMMAND stal3d_cli dataset-stats "${CMAKE_CURRENT_BINARY_DIR}/cli_av2_kitti")
+set_tests_properties(cli.import_frames_av2_stats PROPERTIES FIXTURES_REQUIRED cli_av2_kitti PASS_REGULAR_EXPRESSION
+  "2 frames, points/frame 100660 \\+- 0.*\nCar +19\\.00 objects/frame[^\n]*, 2 with 0 points")
 add_test(NAME cli.dataset_stats_ring_file_of_another_sweep COMMAND stal3d_cli dataset-stats --name nuscenes
          --points "${_nusc}/samples/LIDAR_TOP/n015-2018-07-24-11-22-45+0800__LIDAR_TOP__1532402927647951.pcd.bin"
          --lidar-labels "${_nusc}/labels_lidar.txt" --features 5 --ring-files "${_av2_rings}")

@@ -14,6 +14,7 @@ void register_eval(CLI::App& app, Action* action);
 void register_simulate(CLI::App& app, Action* action);
 void register_dataset_stats(CLI::App& app, Action* action);
 void register_beam_dropout(CLI::App& app, Action* action);
+void register_import_frames(CLI::App& app, Action* action);
 void register_intensity_map(CLI::App& app, Action* action);
 void register_train(CLI::App& app, Action* action);
 void register_infer(CLI::App& app, Action* action);

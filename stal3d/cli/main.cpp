@@ -28,6 +28,7 @@ int main(int argc, char** argv) {
   stal3d::cli::register_simulate(app, &action);
   stal3d::cli::register_dataset_stats(app, &action);
   stal3d::cli::register_beam_dropout(app, &action);
+  stal3d::cli::register_import_frames(app, &action);
   stal3d::cli::register_intensity_map(app, &action);
   stal3d::cli::register_train(app, &action);
   stal3d::cli::register_infer(app, &action);

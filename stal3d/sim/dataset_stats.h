@@ -12,6 +12,7 @@
 #include <nlohmann/json.hpp>
 
 #include "stal3d/sim/beam_stats.h"
+#include "stal3d/sim/lidar_frame.h"
 #include "stal3d/sim/realism_stats.h"
 
 namespace stal3d::sim {
@@ -61,33 +62,11 @@ struct BeamSource {
 // velodyne files that have a label and calib file; DontCare labels are ignored.
 DatasetStats compute_dataset_stats(const std::string& root, const BeamSource& beams = {});
 
-// Frames of other layouts (nuScenes, Argoverse 2, SUSTechPOINTS as ../shared/data/real keeps
-// them): an N x `features` float32 point file and label lines "class x y z dx dy dz yaw ..." in
-// the points' frame (box centre, yaw counter-clockwise from +x; more fields may follow; '#'
-// starts a comment). The statistics are taken in the sensor's frame with +x forward, as KITTI's:
-// points and boxes are moved by -sensor_origin and turned by yaw_deg about z.
-struct LidarFrameFiles {
-  LidarFrameFiles(std::string points_file, std::string labels_file, std::string rings_file = {})
-      : points(std::move(points_file)), labels(std::move(labels_file)), rings(std::move(rings_file)) {}
-  std::string points, labels;
-  std::string rings;  // with BeamSource::ring_files: one uint8 ring id per point, in the points' order
-};
-struct LidarFrameLayout {
-  int features = 4;
-  double intensity_scale = 1;                   // multiplies column 3 (1/255 for 0..255 files)
-  std::array<double, 3> sensor_origin{0, 0, 0};  // the LiDAR in the files' frame
-  double yaw_deg = 0;
-  // Points nearer to the sensor are left out: the ego vehicle's body, and the placeholders some
-  // files keep for firings without a return (nuScenes keeps one point per firing, most within 0.5 m).
-  double min_range = 0;
-};
+// Frames of other layouts (lidar_frame.h). The statistics are taken in the sensor's frame with +x
+// forward, as KITTI's.
 // A ring column counts in the files' columns (0-based, below `features`).
 DatasetStats compute_frame_stats(const std::string& name, const std::vector<LidarFrameFiles>& frames,
                                  const LidarFrameLayout& layout, const BeamSource& beams = {});
-
-// Other datasets' class names as KITTI's where they mean the same (car, REGULAR_VEHICLE -> Car;
-// pedestrian -> Pedestrian; cyclist, BICYCLIST -> Cyclist); any other name is kept as it is.
-std::string kitti_class_name(const std::string& name);
 
 std::string format_dataset_stats(const DatasetStats& s);
 nlohmann::json dataset_stats_json(const DatasetStats& s);

@@ -46,6 +46,27 @@ double truncation(const std::array<double, 7>& b, const data::KittiCalib& calib,
   return double(outside) / total;
 }
 
+data::KittiObject label_object(const std::array<double, 7>& b, const std::string& cls, int occluded,
+                               const data::KittiCalib& calib, const data::ImageSize& image) {
+  data::KittiObject o;
+  o.type = cls;
+  auto cam = data::lidar_box_to_camera(b, calib);
+  cam[6] = wrap_angle(cam[6]);
+  o.set_camera_box(cam);
+  o.occluded = occluded;
+  // Alpha: the observation angle, ry minus the viewing direction (OpenPCDet's formula).
+  o.alpha = wrap_angle(-std::atan2(-b[1], b[0]) + o.ry);
+  if (data::in_camera_view({b[0], b[1], b[2]}, calib, image, 0.0)) {
+    o.truncated = truncation(b, calib, image.width, image.height);
+    o.bbox = data::project_camera_box(cam, calib, image);
+  } else {
+    // Behind or beside the camera (360-degree domains): no image box.
+    o.truncated = 1.0;
+    o.bbox = {0, 0, 0, 0};
+  }
+  return o;
+}
+
 FrameLabels make_labels(const DomainConfig& config, const Scene& scene, const CastResult& cast,
                         const data::KittiCalib& calib) {
   FrameLabels out;
@@ -54,25 +75,10 @@ FrameLabels make_labels(const DomainConfig& config, const Scene& scene, const Ca
     const SceneObject& obj = scene.objects[i];
     const auto& b = obj.box;
     if (std::hypot(b[0], b[1]) > config.label_range) continue;
-    const bool in_view = data::in_camera_view({b[0], b[1], b[2]}, calib, image, 0.0);
-    if (config.label_fov == LabelFov::FrontCamera && !in_view) continue;
-    data::KittiObject o;
-    o.type = obj.cls;
-    auto cam = data::lidar_box_to_camera(b, calib);
-    cam[6] = wrap_angle(cam[6]);
-    o.set_camera_box(cam);
-    o.occluded = occlusion_level(cast.expected_rays[i], cast.visible_rays[i]);
-    // Alpha: the observation angle, ry minus the viewing direction (OpenPCDet's formula).
-    o.alpha = wrap_angle(-std::atan2(-b[1], b[0]) + o.ry);
-    if (in_view) {
-      o.truncated = truncation(b, calib, config.image_width, config.image_height);
-      o.bbox = data::project_camera_box(cam, calib, image);
-    } else {
-      // Behind or beside the camera (360-degree domains): no image box.
-      o.truncated = 1.0;
-      o.bbox = {0, 0, 0, 0};
-    }
-    out.objects.push_back(o);
+    if (config.label_fov == LabelFov::FrontCamera && !data::in_camera_view({b[0], b[1], b[2]}, calib, image, 0.0))
+      continue;
+    out.objects.push_back(
+        label_object(b, obj.cls, occlusion_level(cast.expected_rays[i], cast.visible_rays[i]), calib, image));
     out.scene_index.push_back(static_cast<int>(i));
   }
   return out;

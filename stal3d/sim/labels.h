@@ -5,8 +5,10 @@
 // else first, and the 2-D box of the projected corners.
 
 #include <array>
+#include <string>
 #include <vector>
 
+#include "stal3d/data/camera_view.h"
 #include "stal3d/data/kitti_calib.h"
 #include "stal3d/data/kitti_label.h"
 #include "stal3d/sim/domain_config.h"
@@ -26,6 +28,11 @@ int occlusion_level(int expected_rays, int visible_rays);
 // Fraction of the box (sampled on a 5x5x5 grid) that lies outside the image or behind the camera.
 double truncation(const std::array<double, 7>& lidar_box, const data::KittiCalib& calib,
                   int image_width, int image_height);
+
+// The KITTI label of one box in the LiDAR frame: camera box, alpha, and within the camera's view
+// the truncation and the 2-D box of the projected corners (elsewhere truncation 1, no image box).
+data::KittiObject label_object(const std::array<double, 7>& lidar_box, const std::string& cls, int occluded,
+                               const data::KittiCalib& calib, const data::ImageSize& image);
 
 struct FrameLabels {
   std::vector<data::KittiObject> objects;
