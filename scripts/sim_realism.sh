@@ -295,31 +295,41 @@ score_on_real sim_to_real_stal3d "$run/ckpt/adapt_final.pt"
 
 score_labels labels "$real" "$out/real_ids.txt"
 
-# Part 6: the real Argoverse 2 sweep as a second real test set, for a model of its own sensor. The
-# sweep is 360 degrees and labelled all round; the lite model looks 51.2 m ahead, so the sweep is
-# imported twice, looking ahead and behind (stal3d import-frames --views 0,180), each view seen by
-# argoverse2_like_urban's synthetic camera, occlusion measured from the sweep's own points. The
-# model: the same recipe as above, on 160 labelled argoverse2_like_urban frames.
-echo "== the real Argoverse 2 sweep, ahead and behind, as KITTI frames (data/real_av2)"
-av2=$(ls -d "${STAL3D_REAL_DATA:-../shared/data/real}"/argoverse2_sensor/*/derived | head -n 1)
-rm -rf data/real_av2
-"$bin" import-frames --points "$av2"/velodyne/315973157959879000.bin --lidar-labels "$av2"/label_ego/315973157959879000.txt \
-  --intensity-scale 0.00392156862745098 --sensor-origin 1.35,0,1.64 --views 0,180 \
-  --camera-of configs/domains/argoverse2_like_urban.json --out data/real_av2
-"$bin" dataset-stats data/real_av2 --json "$out/stats_real_av2_views.json" > "$out/stats_real_av2_views.txt"
-run="$out/train_argoverse2_like_urban"
-simulate_for_run "$run" configs/domains/argoverse2_like_urban.json "$data/argoverse2_like_urban" 2 "$frames"
-[[ -f $run/report.json ]] || echo "== argoverse2_like_urban: training the lite model on its labelled frames ($run)"
-train_on_cache "$run" "$data/argoverse2_like_urban" realism_argoverse2_like_urban
-for v in 000000 000001; do echo "$v"; done > "$out/real_av2_ids.txt"
-echo "== argoverse2_like_urban: the model on the real Argoverse 2 sweep"
-score_on av2_argoverse2_like_urban "$run/ckpt/pretrain_final.pt" data/real_av2 "$out/real_av2_ids.txt" 000000 \
-  results/sim_realism_real_av2_ahead_argoverse2_like_urban.png
-"$bin" --threads "$threads" viz --points data/real_av2/training/velodyne/000001.bin \
-  --labels data/real_av2/training/label_2/000001.txt --calib data/real_av2/training/calib/000001.txt \
-  --pred "$out/real_pred_av2_argoverse2_like_urban/000001.txt" --range 0,60,-30,30 \
-  --out results/sim_realism_real_av2_behind_argoverse2_like_urban.png > /dev/null
-score_labels av2_labels data/real_av2 "$out/real_av2_ids.txt"
+# Part 6: the other real sweeps as test sets, each for a model of its own sensor. They are labelled
+# all round; the lite model looks 51.2 m ahead, so each sweep is imported twice, looking ahead and
+# behind (stal3d import-frames --views 0,180), seen by its preset's synthetic camera, occlusion
+# measured from the sweep's own points. The model: the recipe above, on 160 labelled frames of the
+# preset. Layouts as in part 5 (other_sensors).
+real_sweep() {  # name preset points labels import-options...
+  local name=$1 preset=$2 points=$3 labels=$4 run="$out/train_$2"
+  shift 4
+  echo "== the real $name sweep, ahead and behind, as KITTI frames (data/real_$name)"
+  rm -rf "data/real_$name"
+  "$bin" import-frames --points "$points" --lidar-labels "$labels" --views 0,180 \
+    --camera-of "configs/domains/$preset.json" --out "data/real_$name" "$@"
+  "$bin" dataset-stats "data/real_$name" --json "$out/stats_real_${name}_views.json" > "$out/stats_real_${name}_views.txt"
+  simulate_for_run "$run" "configs/domains/$preset.json" "$data/$preset" 2 "$frames"
+  [[ -f $run/report.json ]] || echo "== $preset: training the lite model on its labelled frames ($run)"
+  train_on_cache "$run" "$data/$preset" "realism_$preset"
+  printf '000000\n000001\n' > "$out/real_${name}_ids.txt"
+  echo "== $preset: the model on the real $name sweep"
+  score_on "${name}_$preset" "$run/ckpt/pretrain_final.pt" "data/real_$name" "$out/real_${name}_ids.txt" 000000 \
+    "results/sim_realism_real_${name}_ahead_$preset.png"
+  "$bin" --threads "$threads" viz --points "data/real_$name/training/velodyne/000001.bin" \
+    --labels "data/real_$name/training/label_2/000001.txt" --calib "data/real_$name/training/calib/000001.txt" \
+    --pred "$out/real_pred_${name}_$preset/000001.txt" --range 0,60,-30,30 \
+    --out "results/sim_realism_real_${name}_behind_$preset.png" > /dev/null
+  score_labels "${name}_labels" "data/real_$name" "$out/real_${name}_ids.txt"
+}
+r=${STAL3D_REAL_DATA:-../shared/data/real}
+av2=$(ls -d "$r"/argoverse2_sensor/*/derived | head -n 1)
+real_sweep av2 argoverse2_like_urban "$av2"/velodyne/315973157959879000.bin "$av2"/label_ego/315973157959879000.txt \
+  --intensity-scale 0.00392156862745098 --sensor-origin 1.35,0,1.64
+real_sweep nuscenes nuscenes_like_urban \
+  "$r"/nuscenes_mini_demo/samples/LIDAR_TOP/n015-2018-07-24-11-22-45+0800__LIDAR_TOP__1532402927647951.pcd.bin \
+  "$r/nuscenes_mini_demo/labels_lidar.txt" --features 5 --intensity-scale 0.00392156862745098 --yaw-deg -90 --min-range 2
+real_sweep sustech sustech_like_urban "$r/sustechpoints_example/derived/velodyne/000965.bin" \
+  "$r/sustechpoints_example/derived/label_lidar/000965.txt" --features 5 --intensity-scale 0.00392156862745098
 
 /usr/bin/python3 - "$out" "$score" "$frames" <<'PY'
 import json, os, sys, datetime
@@ -334,9 +344,15 @@ models = {"kitti_like": "simulated kitti_like (160 labelled frames)",
           "sim_to_real_stal3d": "the same + STAL3D on the real frames as target (sim -> real task)",
           "labels": "the labels themselves (a perfect detector: the ceiling on these frames)"}
 evals = {k: json.load(open(f"{out}/real_eval_{k}.json")) for k in models}
-av2_models = {"av2_argoverse2_like_urban": "simulated argoverse2_like_urban (160 labelled frames)",
-              "av2_labels": "the labels themselves (a perfect detector: the ceiling on this sweep)"}
-av2_evals = {k: json.load(open(f"{out}/real_eval_{k}.json")) for k in av2_models}
+sweeps = [("av2", "argoverse2_like_urban", "Argoverse 2 (two VLP-32C, Pittsburgh)"),
+          ("nuscenes", "nuscenes_like_urban", "nuScenes (HDL-32E, Singapore)"),
+          ("sustech", "sustech_like_urban", "SUSTechPOINTS (40 beams, Shenzhen)")]
+sweep_models, sweep_evals = {}, {}
+for name, preset, label in sweeps:
+    sweep_models[f"{name}_{preset}"] = f"real {label}: simulated {preset} (160 labelled frames)"
+    sweep_models[f"{name}_labels"] = f"real {label}: the labels themselves (the ceiling)"
+sweep_evals = {k: json.load(open(f"{out}/real_eval_{k}.json")) for k in sweep_models}
+sweep_stats = {name: json.load(open(f"{out}/stats_real_{name}_views.json")) for name, _, _ in sweeps}
 L = ["# The simulator judged on real LiDAR (issue 24)", "",
      f"Written by `scripts/sim_realism.sh` on {datetime.date.today()}: {frames} simulated frames per domain (seed 2), "
      "the real KITTI frames of `../shared/data/real/kitti_object`. Every number below comes from "
@@ -364,23 +380,24 @@ L += eval_rows(models, evals)
 L += ["", "Pictures: `results/sim_realism_real_000002_<domain>.png` (real frame 000002, labels green, the model's detections red), "
       "`results/sim_realism_sim_<domain>.png` (a simulated frame of the domain with its labels), "
       "`results/sim_realism_oblique_crossing.png` (kitti_like_urban with a cross street at 60 degrees, 80 x 80 m).", ""]
-av2_stats = json.load(open(f"{out}/stats_real_av2_views.json"))
-L += ["## Models trained only on simulated frames, run on the real Argoverse 2 sweep", "",
-      "The sweep of `../shared/data/real/argoverse2_sensor` (two VLP-32C, Pittsburgh) imported by `stal3d import-frames` "
-      "as two KITTI frames in its upper head's frame, one looking ahead and one behind (the lite model sees 51.2 m ahead), "
-      "each seen by argoverse2_like_urban's synthetic camera; truncation from that camera, occlusion from the rays of the "
-      "sweep's own points that reach each box or end before it. REGULAR_VEHICLE is Car; buses and trucks keep their "
-      "names, so a detection on them is a false positive, as on KITTI. Columns as above.", "",
-      "| trained on | Car AP_BEV / AP_3D @0.7 | @0.5 | found Car GT @0.5 (score 0.3 / %.1f / 0.7) | false positives per frame (0.3 / %.1f / 0.7) |" % (score, score),
+L += ["## Models trained only on simulated frames, run on the other real sweeps", "",
+      "The sweeps of `../shared/data/real` other than KITTI's, each imported by `stal3d import-frames` as two KITTI "
+      "frames in its sensor's frame, one looking ahead and one behind (the lite model sees 51.2 m ahead), each seen by "
+      "its preset's synthetic camera; truncation from that camera, occlusion from the rays of the sweep's own points "
+      "that reach each box or end before it. Car is REGULAR_VEHICLE / car / Car; buses and trucks keep their names, so "
+      "a detection on them is a false positive, as on KITTI. Each model is the recipe above on 160 labelled frames of "
+      "the sweep's own preset. The counts take every labelled Car within 51.2 m of the sensor in either view, ahead "
+      "of it or not. Columns as above.", "",
+      "| sweep: trained on | Car AP_BEV / AP_3D @0.7 | @0.5 | found Car GT @0.5 (score 0.3 / %.1f / 0.7) | false positives per frame (0.3 / %.1f / 0.7) |" % (score, score),
       "|---|---|---|---|---|"]
-L += eval_rows(av2_models, av2_evals)
-L += ["", "Pictures: `results/sim_realism_real_av2_ahead_argoverse2_like_urban.png` and `..._behind_...` "
+L += eval_rows(sweep_models, sweep_evals)
+L += ["", "Pictures: `results/sim_realism_real_<sweep>_ahead_<preset>.png` and `..._behind_...` "
       "(the two views, labels green, the model's detections red).", ""]
 # The written reading (results/sim_realism_reading.md) follows the tables.
 if os.path.exists("results/sim_realism_reading.md"):
     L += [open("results/sim_realism_reading.md").read().rstrip(), ""]
 open("results/sim_realism.md.tmp", "w").write("\n".join(L) + "\n")
-json.dump({"stats": stats, "real_eval": evals, "real_av2_eval": av2_evals, "real_av2_stats": av2_stats,
+json.dump({"stats": stats, "real_eval": evals, "real_sweep_eval": sweep_evals, "real_sweep_stats": sweep_stats,
            "frames": frames, "score": score}, open("results/sim_realism.json.tmp", "w"), indent=1)
 os.replace("results/sim_realism.md.tmp", "results/sim_realism.md")
 os.replace("results/sim_realism.json.tmp", "results/sim_realism.json")
