@@ -4,7 +4,9 @@
 # plain AL's are scored on the same frame resamples of the KITTI-like-rain val split (stal3d eval
 # --bootstrap --paired-with: a paired frame bootstrap), so each seed's difference gets the spread
 # that the 412 val frames alone give it. Beside it, the spread of the same difference over the
-# seeds: what the training adds. Writes results/eval_noise.{md,json}.
+# seeds: what the training adds. Then the rows x seeds of Table 4 split two ways: how much of one
+# run's variance is its start (the Stage-I weights, removed by pairing) and how much its own training,
+# and how many paired seeds that leaves a 3 AP_3D effect needing. Writes results/eval_noise.{md,json}.
 #
 # Needs Table 4's runs with their predictions (scripts/paper_tables.sh --tables 4: output/paper;
 # an archived run has none). About 10 minutes on one core for 200 resamples.
@@ -153,6 +155,45 @@ if ratios:
     lines.append(f"The seeds spread the differences {lo:.1f} to {hi:.1f} times as much as the val frames' sampling does "
                  "(a ratio near 1 would mean the test set's sampling is all of it; well above 1, the training's own "
                  "randomness dominates, and more val frames alone cannot bring the spread down).")
+
+# Where a single run's variance sits: Table 4's runs as a rows x starts table (every row of a seed
+# starts from that seed's Stage-I weights), split two ways without interaction. The start's part is
+# what pairing removes; the residual is one run's own training noise, which every paired difference
+# carries twice (its row's and the baseline's).
+grid_rows = [base] + list(labels)
+grid_seeds = [s for s in seeds if all(os.path.exists(f"{runs}/{r}/seed{s}/report.json") for r in grid_rows)]
+if len(grid_seeds) > 1:
+    ap = {(r, s): json.load(open(f"{runs}/{r}/seed{s}/report.json"))["final"]["ap"]["Car"]["3d"]
+          for r in grid_rows for s in grid_seeds}
+    grand = statistics.mean(ap.values())
+    seed_mean = {s: statistics.mean(ap[r, s] for r in grid_rows) for s in grid_seeds}
+    row_mean = {r: statistics.mean(ap[r, s] for s in grid_seeds) for r in grid_rows}
+    resid = [ap[r, s] - seed_mean[s] - row_mean[r] + grand for r in grid_rows for s in grid_seeds]
+    resid_sd = math.sqrt(sum(v * v for v in resid) / ((len(grid_rows) - 1) * (len(grid_seeds) - 1)))
+    start_sd = statistics.stdev(seed_mean.values())
+    row_sd = statistics.stdev(row_mean.values())
+    noise_row_sd = resid_sd / math.sqrt(len(grid_seeds))
+    diff_sd = math.sqrt(2) * resid_sd
+    effect = 3.0
+    need = math.ceil((2 * diff_sd / effect) ** 2)
+    summary["two_way"] = {"rows": grid_rows, "seeds": grid_seeds, "start_sd": start_sd, "row_means_sd": row_sd,
+                          "residual_sd": resid_sd, "row_means_sd_from_noise": noise_row_sd,
+                          "paired_difference_sd": diff_sd, "seeds_for_3_ap_at_2_sd": need}
+    lines += ["", "## Where one run's variance sits (Table 4's runs, rows x starts)", "",
+              f"The {len(grid_rows)} rows x {len(grid_seeds)} seeds of Table 4 (each seed's rows start from that seed's "
+              "Stage-I weights), final Car AP_3D from the runs' reports, split two ways without interaction:", "",
+              "| part | sd (AP_3D) |", "|---|---|",
+              f"| the start (sd of the seeds' means over the rows) | {start_sd:.2f} |",
+              f"| the rows (sd of the rows' means over the seeds) | {row_sd:.2f} |",
+              f"| the rows' means if the rows were all alike (residual / sqrt({len(grid_seeds)})) | {noise_row_sd:.2f} |",
+              f"| one run's own training noise (the residual) | {resid_sd:.2f} |",
+              f"| a paired difference's noise (sqrt(2) x the residual) | {diff_sd:.2f} |", "",
+              f"Pairing removes the start's part. What is left, {diff_sd:.2f} AP_3D per paired seed, means a difference "
+              f"of {effect:.0f} AP_3D (Table 4's effects in the paper are 1-3.5) is two standard errors from zero only "
+              f"with about {need} paired seeds per row. "
+              + ("The rows' means spread no more than the training noise alone would make them: on these seeds no "
+                 "weighting is told apart from another." if row_sd <= noise_row_sd else
+                 "The rows' means spread more than the training noise alone would make them.")]
 os.makedirs(os.path.dirname(dest), exist_ok=True)
 for ext, text in ((".md", "\n".join(lines) + "\n"), (".json", json.dumps(summary, indent=2) + "\n")):
     with open(dest + ext + ".tmp", "w") as f:
