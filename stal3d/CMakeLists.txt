@@ -138,6 +138,7 @@ add_executable(stal3d_cli
   cli/eval_command.cpp
   cli/simulate_command.cpp
   cli/import_command.cpp
+  cli/lidar_frame_options.cpp
   cli/train_command.cpp
   cli/infer_command.cpp
   cli/viz_command.cpp

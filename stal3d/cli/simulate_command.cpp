@@ -12,6 +12,7 @@
 #include <memory>
 
 #include "stal3d/cli/commands.h"
+#include "stal3d/cli/lidar_frame_options.h"
 #include "stal3d/common/atomic_file.h"
 #include "stal3d/sim/beam_stats.h"
 #include "stal3d/sim/dataset_stats.h"
@@ -40,11 +41,9 @@ void run_simulate(const SimulateCliOptions& o) {
                            s.written ? double(s.points) / s.written : 0.0);
 }
 
-struct StatsCliOptions {
+struct StatsCliOptions : LidarFrameCliOptions {
   std::string root, json, name;
-  std::vector<std::string> points, labels, rings;
-  sim::LidarFrameLayout layout;
-  std::vector<double> origin;
+  std::vector<std::string> rings;
   int ring_column = -1;
   bool rings_from_order = false;
   std::string beams_of;  // a domain preset whose beams the frames come from
@@ -71,13 +70,7 @@ void run_dataset_stats(const StatsCliOptions& o) {
   sim::DatasetStats s;
   if (o.root.empty()) {
     TORCH_CHECK(!o.points.empty(), "dataset-stats: give a KITTI root, or frames with --points and --lidar-labels");
-    TORCH_CHECK(o.points.size() == o.labels.size(), "dataset-stats: ", o.points.size(), " --points but ",
-                o.labels.size(), " --lidar-labels (one label file per point file)");
-    sim::LidarFrameLayout layout = o.layout;
-    if (!o.origin.empty()) {
-      TORCH_CHECK(o.origin.size() == 3, "dataset-stats: --sensor-origin expects x,y,z, got ", o.origin.size(), " values");
-      layout.sensor_origin = {o.origin[0], o.origin[1], o.origin[2]};
-    }
+    const sim::LidarFrameLayout layout = lidar_frame_layout(o, "dataset-stats");
     std::vector<sim::LidarFrameFiles> frames;
     TORCH_CHECK(o.rings.empty() || o.rings.size() == o.points.size(), "dataset-stats: ", o.points.size(),
                 " --points but ", o.rings.size(), " --ring-files (one ring file per point file)");
@@ -199,20 +192,7 @@ void register_dataset_stats(CLI::App& app, Action* action) {
   sub->add_option("root", o->root, "KITTI object root (holds training/) or its training/ folder");
   sub->add_option("--json", o->json, "also write the statistics as JSON");
   // Frames of other layouts (nuScenes, Argoverse 2, SUSTechPOINTS samples).
-  sub->add_option("--points", o->points, "instead of a KITTI root: float32 point files, N x --features");
-  sub->add_option("--lidar-labels", o->labels,
-                  "one per --points: lines 'class x y z dx dy dz yaw ...' in the points' frame (box centre)");
-  sub->add_option("--features", o->layout.features, "float32 columns per point (x, y, z, intensity, ...)")
-      ->capture_default_str();
-  sub->add_option("--intensity-scale", o->layout.intensity_scale, "multiplies the intensity (1/255 for 0..255)")
-      ->capture_default_str();
-  sub->add_option("--sensor-origin", o->origin, "the LiDAR's x,y,z in the files' frame (subtracted)")->delimiter(',');
-  sub->add_option("--yaw-deg", o->layout.yaw_deg, "then turn points and boxes about z so that +x is forward")
-      ->capture_default_str();
-  sub->add_option("--min-range", o->layout.min_range,
-                  "with --points: leave out points nearer to the sensor (ego body, no-return placeholders)")
-      ->check(CLI::NonNegativeNumber)
-      ->capture_default_str();
+  add_lidar_frame_options(sub, *o, "instead of a KITTI root: float32 point files, N x --features");
   sub->add_option("--name", o->name, "name of these frames in the output");
   // Per-beam statistics (returns per firing, measured elevations).
   sub->add_option("--ring-column", o->ring_column, "with --points: the column (0-based) holding each point's ring id")
