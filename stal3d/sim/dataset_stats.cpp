@@ -5,9 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cctype>
 #include <filesystem>
-#include <fstream>
 
 #include "stal3d/common/string_printf.h"
 #include "stal3d/data/kitti_calib.h"

@@ -17,7 +17,7 @@ namespace stal3d::sim {
 
 BoxRays box_rays(const std::array<double, 7>& b, const at::Tensor& points) {
   TORCH_CHECK(points.dim() == 2 && points.size(1) >= 3, "box_rays: points must be [N, >= 3], got ", points.sizes());
-  const at::Tensor p = points.slice(1, 0, 3).to(at::kDouble).contiguous();
+  const at::Tensor p = points.slice(1, 0, 3).to(at::kDouble).contiguous();  // no copy if it is so already
   const double* xyz = p.data_ptr<double>();
   const double c = std::cos(b[6]), s = std::sin(b[6]);
   const double half[3] = {b[3] / 2, b[4] / 2, b[5] / 2};
@@ -58,8 +58,10 @@ KittiFrame kitti_frame_of(const LidarFrame& frame, const data::KittiCalib& calib
   KittiFrame out;
   const at::Tensor xyzi = frame.points.slice(1, 0, 4).to(at::kFloat).contiguous();
   out.xyzi.assign(xyzi.data_ptr<float>(), xyzi.data_ptr<float>() + xyzi.numel());
+  // One contiguous copy of the coordinates for every box, not one per box.
+  const at::Tensor xyz = frame.points.slice(1, 0, 3).to(at::kDouble).contiguous();
   for (size_t k = 0; k < frame.boxes.size(); ++k) {
-    const BoxRays rays = box_rays(frame.boxes[k], frame.points);
+    const BoxRays rays = box_rays(frame.boxes[k], xyz);
     out.labels.push_back(label_object(frame.boxes[k], frame.names[k],
                                       occlusion_level(rays.visible + rays.blocked, rays.visible), calib, image));
   }
