@@ -9,6 +9,11 @@ file(RELATIVE_PATH _stal3d_bin_to_lib "/${CMAKE_INSTALL_BINDIR}" "/${CMAKE_INSTA
 get_property(_stal3d_layers GLOBAL PROPERTY STAL3D_LAYER_TARGETS)
 set_target_properties(stal3d_ops ${_stal3d_layers} PROPERTIES INSTALL_RPATH "$ORIGIN")
 set_target_properties(stal3d_cli PROPERTIES INSTALL_RPATH "$ORIGIN/${_stal3d_bin_to_lib}")
+# In the build tree the same holds for a copy: the experiment scripts copy the CLI and its libraries
+# into one folder (scripts/lib/freeze_binaries.sh) and run that copy for hours while the tree is
+# rebuilt. $ORIGIN ahead of the build folders makes the copy load its own libraries when it is run
+# by hand without LD_LIBRARY_PATH, not rebuilt ones it no longer matches (a crash, not an error).
+set_target_properties(stal3d_ops ${_stal3d_layers} stal3d_cli PROPERTIES BUILD_RPATH "$ORIGIN")
 
 # The trainer's stages (trainers/stage) are its internals: trainer.h is their interface, and no
 # installed header includes them.

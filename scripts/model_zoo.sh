@@ -12,11 +12,11 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 scripts/setup.sh
+source scripts/lib/freeze_binaries.sh  # copy_build_binaries
 build="${STAL3D_BUILD_DIR:-build}"
 frozen=output/zoo/bin
 rm -rf "$frozen.tmp"
-mkdir -p "$frozen.tmp"
-cp "$build/stal3d/stal3d" "$build"/lib/libstal3d_*.so.* "$build"/ops/libstal3d_ops.so.* "$frozen.tmp/"
+copy_build_binaries "$build" "$frozen.tmp"
 rm -rf "$frozen"
 mv "$frozen.tmp" "$frozen"
 export LD_LIBRARY_PATH="$frozen${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"  # before the build tree's RUNPATH

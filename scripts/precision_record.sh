@@ -29,12 +29,12 @@ done
 seed_list=$(seq 0 $((seeds - 1)))
 
 scripts/setup.sh
+source scripts/lib/freeze_binaries.sh  # copy_build_binaries
 build="${STAL3D_BUILD_DIR:-build}"
 frozen=output/precision/bin
 if [[ ! -x $frozen/stal3d ]]; then
   rm -rf "$frozen.tmp"
-  mkdir -p "$frozen.tmp"
-  cp "$build/stal3d/stal3d" "$build"/lib/libstal3d_*.so.* "$build"/ops/libstal3d_ops.so.* "$frozen.tmp/"
+  copy_build_binaries "$build" "$frozen.tmp"
   mv "$frozen.tmp" "$frozen"
 fi
 export LD_LIBRARY_PATH="$frozen${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"  # before the build tree's RUNPATH

@@ -438,6 +438,13 @@ add_test(NAME scripts.sim_cache
                  ${CMAKE_CURRENT_BINARY_DIR}/sim_cache_script)
 set_tests_properties(scripts.sim_cache PROPERTIES TIMEOUT 120)
 
+# scripts/lib/freeze_binaries.sh's copy of the CLI and its libraries runs by hand (LD_LIBRARY_PATH
+# unset) on its own libraries: the build's RUNPATH starts with $ORIGIN (cmake/Stal3dInstall.cmake).
+add_test(NAME scripts.frozen_binaries
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/scripts/frozen_binaries_script.sh ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}
+                 ${CMAKE_CURRENT_BINARY_DIR}/frozen_binaries_script ${STAL3D_SHARED_DATA})
+set_tests_properties(scripts.frozen_binaries PROPERTIES TIMEOUT 120)
+
 # The set-up refuses to start a build on a disk without room for it, and says how much is free.
 add_test(NAME scripts.setup_refuses_full_disk COMMAND bash ${CMAKE_SOURCE_DIR}/scripts/setup.sh)
 set_tests_properties(scripts.setup_refuses_full_disk PROPERTIES

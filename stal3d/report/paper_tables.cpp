@@ -269,10 +269,16 @@ nlohmann::json collect_paper_tables(const nlohmann::json& spec, const std::strin
       Row row;
       row.label = r.require<std::string>("label");
       row.run = r.require<std::string>("run");
-      row.paper = r.require<std::vector<double>>("paper");
-      TORCH_CHECK(row.paper.size() == 2, r.path(), ".paper: expected [AP_BEV, AP_3D], got ", row.paper.size(),
-                  " values");
+      // A row the paper does not have (the adaptation rows' Stage-I start, say) has no "paper" and
+      // takes part in no comparison: a verdict is the sign of the paper's difference.
+      if (r.has("paper")) {
+        row.paper = r.require<std::vector<double>>("paper");
+        TORCH_CHECK(row.paper.size() == 2, r.path(), ".paper: expected [AP_BEV, AP_3D], got ", row.paper.size(),
+                    " values");
+      }
       row.vs = r.get<std::string>("vs", "");
+      TORCH_CHECK(row.vs.empty() || !row.paper.empty(), r.path(),
+                  ".vs: a row without a paper figure cannot be compared (a verdict needs the paper's difference)");
       r.finish();
       nlohmann::json miss = nlohmann::json::array();
       row.seeds = load_seeds(runs_root + "/" + task + "/" + row.run, task_seeds[task], cls, which, miss);
@@ -299,8 +305,13 @@ nlohmann::json collect_paper_tables(const nlohmann::json& spec, const std::strin
     };
     for (const Row& r : rows) {
       const auto [bev, d3] = means(r);
-      nlohmann::json j = {{"label", r.label}, {"run", r.run}, {"paper", {{"bev", r.paper[0]}, {"3d", r.paper[1]}}},
-                          {"bev", summary_json(bev)}, {"3d", summary_json(d3)}, {"seeds", nlohmann::json::array()}};
+      const bool has_paper = !r.paper.empty();
+      nlohmann::json j = {{"label", r.label},
+                          {"run", r.run},
+                          {"paper", has_paper ? nlohmann::json{{"bev", r.paper[0]}, {"3d", r.paper[1]}} : nlohmann::json()},
+                          {"bev", summary_json(bev)},
+                          {"3d", summary_json(d3)},
+                          {"seeds", nlohmann::json::array()}};
       std::vector<double> compute_s;
       for (const SeedRun& s : r.seeds) {
         nlohmann::json one = {{"seed", s.seed}, {"bev", s.figure.bev}, {"3d", s.figure.d3}, {"compute", s.compute}};
@@ -311,9 +322,11 @@ nlohmann::json collect_paper_tables(const nlohmann::json& spec, const std::strin
         diagnostics[task + "/" + r.run]["seed" + std::to_string(s.seed)] = s.diagnostics;
       }
       j["compute_s"] = summary_json(summarize(compute_s));
-      if (d3.n > 0) j["minus_paper"] = {{"bev", bev.mean - r.paper[0]}, {"3d", d3.mean - r.paper[1]}};
+      if (d3.n > 0 && has_paper) j["minus_paper"] = {{"bev", bev.mean - r.paper[0]}, {"3d", d3.mean - r.paper[1]}};
       if (!r.vs.empty()) {
         const Row& ref = find(r.vs, table["id"].get<std::string>() + " row " + r.label);
+        TORCH_CHECK(!ref.paper.empty(), table["id"].get<std::string>(), " row ", r.label, ": its vs '", r.vs,
+                    "' has no paper figure, so it cannot be compared with");
         nlohmann::json vs = {{"run", r.vs}, {"label", ref.label}};
         std::map<uint64_t, double> a[2], b[2];
         std::vector<uint64_t> unpaired;
@@ -438,8 +451,10 @@ std::string paper_tables_markdown(const nlohmann::json& t, const std::string& re
     md += gap ? "---|" : "";
     md += "---|\n";
     for (const auto& r : table["rows"]) {
-      md += fmt::format("| {} | {:.2f} / {:.2f} | {} | {} | {} | {} |", r["label"].get<std::string>(),
-                        r["paper"]["bev"].get<double>(), r["paper"]["3d"].get<double>(), pm(r["bev"]), pm(r["3d"]),
+      const std::string paper = r["paper"].is_null() ? std::string("-")
+                                                      : fmt::format("{:.2f} / {:.2f}", r["paper"]["bev"].get<double>(),
+                                                                    r["paper"]["3d"].get<double>());
+      md += fmt::format("| {} | {} | {} | {} | {} | {} |", r["label"].get<std::string>(), paper, pm(r["bev"]), pm(r["3d"]),
                         r["3d"]["n"].get<int64_t>(),
                         r.contains("minus_paper") ? fmt::format("{:+.2f}", r["minus_paper"]["3d"].get<double>()) : "-");
       if (r.contains("vs")) {

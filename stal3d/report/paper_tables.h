@@ -1,6 +1,8 @@
 #pragma once
 // The paper-table report (`stal3d paper-tables`, scripts/paper_tables.sh): for every table of a
-// spec (configs/paper/paper_tables.json: the paper's rows, their run names and the paper's figures),
+// spec (configs/paper/paper_tables.json: the paper's rows, their run names and the paper's figures;
+// a row of ours the paper lacks, such as the adaptation rows' Stage-I start, has no figure and no
+// comparison),
 // the runs' final AP over seeds (mean +- sample std), the difference to the paper's figure, the
 // per-seed paired difference against the row it is compared with in the paper, a verdict, the
 // compute, and per-run diagnostics from metrics.jsonl (pseudo-label rounds, the memory bank's

@@ -65,6 +65,7 @@ TEST(PaperTables, TablesFromRunFolders) {
     write_run(t / "source_only" / ("seed" + std::to_string(s)), 30 + s, src[s], 60);
     write_run(t / "oracle" / ("seed" + std::to_string(s)), 60 + s, ora[s], 120);
     write_run(t / "st" / ("seed" + std::to_string(s)), 40 + s, st[s], 180 + 60 * s);
+    write_run(t / "ros" / ("seed" + std::to_string(s)), 50, 14 + 2 * s, 60);
   }
   // Seed 2 of "stal3d" has not run.
   write_run(t / "stal3d" / "seed0", 45, 25, 240);
@@ -89,10 +90,16 @@ TEST(PaperTables, TablesFromRunFolders) {
                 "rows": [{"label": "Source only", "run": "source_only", "paper": [67.64, 27.48]},
                          {"label": "ST", "run": "st", "paper": [78.67, 62.60], "vs": "source_only"},
                          {"label": "STAL3D", "run": "stal3d", "paper": [82.26, 69.78], "vs": "st"},
-                         {"label": "Oracle", "run": "oracle", "paper": [83.29, 73.45]}]}]})");
+                         {"label": "Oracle", "run": "oracle", "paper": [83.29, 73.45]},
+                         {"label": "ROS start", "run": "ros"}]}]})");
   const json out = report::collect_paper_tables(spec, root.string());
   const json& rows = out["tables"][0]["rows"];
-  ASSERT_EQ(rows.size(), 4u);
+  ASSERT_EQ(rows.size(), 5u);
+  // A row the paper lacks: our figure and its closed gap ((16 - 11) / 30), no paper figure or difference.
+  EXPECT_TRUE(rows[4]["paper"].is_null());
+  EXPECT_FALSE(rows[4].contains("minus_paper"));
+  EXPECT_DOUBLE_EQ(rows[4]["3d"]["mean"].get<double>(), 16);
+  EXPECT_NEAR(rows[4]["closed_gap"]["3d"].get<double>(), 5.0 / 30 * 100, 1e-9);
   EXPECT_DOUBLE_EQ(rows[1]["3d"]["mean"].get<double>(), 65.0 / 3);
   EXPECT_NEAR(rows[1]["3d"]["sd"].get<double>(), std::sqrt(((20 - 65.0 / 3) * (20 - 65.0 / 3) +
                                                            (23 - 65.0 / 3) * (23 - 65.0 / 3) +
@@ -123,6 +130,8 @@ TEST(PaperTables, TablesFromRunFolders) {
   EXPECT_NE(md.find("| ST | 78.67 / 62.60 |"), std::string::npos) << md;
   EXPECT_NE(md.find("21.67 ± 1.53"), std::string::npos) << md;
   EXPECT_NE(md.find("Oracle - Source-only: +30.00 AP_3D"), std::string::npos) << md;
+  EXPECT_NE(md.find("| ROS start | - | 50.00 ± 0.00 | 16.00 ± 2.00 | 3 | - | | | | | | | +16.7 % |"), std::string::npos)
+      << md;
   EXPECT_NE(md.find("## Not run yet"), std::string::npos);
 
   // Bad specs name the key.
@@ -135,6 +144,15 @@ TEST(PaperTables, TablesFromRunFolders) {
   bad = spec;
   bad["tables"][0]["rows"][0]["paper"] = json::array({1.0});
   STAL3D_EXPECT_THROWS_WITH(report::collect_paper_tables(bad, root.string()), "rows[0].paper: expected [AP_BEV, AP_3D]");
+  // A row without a paper figure compares with nothing, and nothing compares with it.
+  bad = spec;
+  bad["tables"][0]["rows"][4]["vs"] = "source_only";
+  STAL3D_EXPECT_THROWS_WITH(report::collect_paper_tables(bad, root.string()),
+                            "rows[4].vs: a row without a paper figure cannot be compared");
+  bad = spec;
+  bad["tables"][0]["rows"][2]["vs"] = "ros";
+  STAL3D_EXPECT_THROWS_WITH(report::collect_paper_tables(bad, root.string()),
+                            "row STAL3D: its vs 'ros' has no paper figure");
   fs::remove_all(root);
 }
 
