@@ -24,11 +24,7 @@ for f in "$copy"/stal3d "$copy"/libstal3d_*.so.*; do
 done
 ((n >= 10)) || fail "only $n of our libraries seen in ldd's output: is the copy complete?"
 
-"$copy/stal3d" --version | grep -q '^stal3d [0-9]' || fail "the copied stal3d --version failed"
-sample=$shared/real/kitti_eval_sample
-if [[ -n $shared && -f $sample/frame_ids.txt ]]; then
-  "$copy/stal3d" --threads 1 eval --gt "$sample/gt" --frames "$sample/frame_ids.txt" \
-    --pred "$sample/det/data" --classes Car | grep -q 'Car AP_R40@0.70' || fail "the copied stal3d eval failed"
-fi
+cmake -DCLI="$copy/stal3d" -DWHAT=frozen -DSHARED_DATA="$shared" -P "$src/tests/cmake/run_check_installed_cli.cmake" ||
+  fail "the copied stal3d did not run"
 echo "frozen binaries: $n library loads from the copy"
 rm -rf "$work"
