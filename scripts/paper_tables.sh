@@ -265,7 +265,12 @@ PY
 # (results/paper_tables.md).
 main=waymo_to_kitti_rain
 joblist=()
-add() { task_wanted "$1" && joblist+=("$*") || true; }
+add() {  # a job is listed once, by the first group that needs it
+  task_wanted "$1" || return 0
+  local j
+  for j in "${joblist[@]}"; do [[ $j == "$*" ]] && return 0; done
+  joblist+=("$*")
+}
 group() {  # name task seed: one priority group of rows
   local g=$1 t=$2 seed=$3
   case "$g" in
@@ -274,7 +279,9 @@ group() {  # name task seed: one priority group of rows
       add "$t" source_only source_only.json - "$seed"
       add "$t" oracle oracle.json - "$seed"  # the closed gap and the size check need it
       if want 3 || want 5; then add "$t" st st.json source_ros "$seed"; fi
-      if want 3 || want 6; then add "$t" st_bsal st_bsal.json source_ros "$seed"; fi
+      # ST + BS-AL is Table 4's FRS k 0.20 run (st_bsal.json under its own name): Tables 3, 4 and 6
+      # read one run, so every row of them starts from the same Stage-I weights (add lists it once).
+      if want 3 || want 6; then add "$t" frs_k020 table4/frs_k020.json source_ros "$seed"; fi
       if want 1 || want 2 || want 3 || want 6; then add "$t" stal3d stal3d.json source_ros "$seed"; fi ;;
     table5)
       if want 5; then

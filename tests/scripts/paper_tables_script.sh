@@ -5,7 +5,7 @@
 # figure is edited, as another CPU's training would give other weights). Checks the record of the
 # weights each Stage-II run started from, the reproduction check, the archive and restore, the
 # report's pairing, the backfill of a record for runs finished before it was written, and a Stage-I
-# row shared by two tasks trained once, and --list's order.
+# row shared by two tasks trained once, and --list's order (a run two tables read listed once).
 # Usage: paper_tables_script.sh SOURCE_DIR BUILD_DIR WORK_DIR
 set -euo pipefail
 src=$1 build=$2 work=$3
@@ -109,5 +109,11 @@ stage2=$(awk '$4 != "-" {print $2}' "$work/list")
 [[ $(awk '$2 == "source_ros" {print NR; exit}' "$work/list") -lt $(awk '$2 == "plain_al" {print NR}' "$work/list") ]] ||
   fail "--list: plain_al before its Stage-I weights"
 [[ ! -d $work/out/waymo_to_kitti_rain/plain_al ]] || fail "--list ran something"
+# Tables 3, 4 and 6 read one ST + BS-AL run (frs_k020): it is listed once, with Table 3's rows.
+scripts/paper_tables.sh --quick --tables 3,4,6 --seed-list 0 --list > "$work/list" 2>&1 || { cat "$work/list"; fail "--list"; }
+[[ $(awk '$2 == "frs_k020"' "$work/list" | wc -l) == 1 ]] || { cat "$work/list"; fail "--list: frs_k020 not listed exactly once"; }
+[[ $(awk '$2 == "frs_k020" {print NR}' "$work/list") -lt $(awk '$2 == "plain_al" {print NR}' "$work/list") ]] ||
+  { cat "$work/list"; fail "--list: Table 3's ST + BS-AL not with Table 3's rows"; }
+! awk '{print $2}' "$work/list" | grep -qx st_bsal || { cat "$work/list"; fail "--list: st_bsal still runs"; }
 rm -rf "$work"
 echo "paper_tables.sh: init records, retraining, archive, pairing and shared Stage-I rows as expected"
