@@ -15,6 +15,7 @@
 #include "stal3d/common/atomic_file.h"
 #include "stal3d/eval/ap_ceiling.h"
 #include "stal3d/eval/bootstrap.h"
+#include "stal3d/eval/box_errors.h"
 #include "stal3d/eval/detection_counts.h"
 #include "stal3d/eval/eval_io.h"
 #include "stal3d/eval/eval_table.h"
@@ -167,8 +168,22 @@ void run_eval(const EvalCommandOptions& o) {
       counts.push_back(eval::detection_counts_json(c));
     }
   }
+  // How far the found boxes are off, apart from AP: the sizes, and the centre height that a 3-D IoU
+  // of 0.7 is most sensitive to.
+  const nlohmann::json boxes = eval::matched_box_errors(gt, pred, options.classes);
+  for (const std::string& cls : options.classes) {
+    const nlohmann::json& b = boxes[cls];
+    std::cout << fmt::format("{}: {} of {} ground-truth boxes matched at BEV IoU 0.5", cls, b["matched"].get<int64_t>(),
+                             b["num_gt"].get<int64_t>());
+    if (b.contains("dl"))
+      std::cout << fmt::format("; pred - gt: dl {:+.3f} dw {:+.3f} dh {:+.3f} m, centre height {:+.3f} m (mean |.| {:.3f})",
+                               b["dl"].get<double>(), b["dw"].get<double>(), b["dh"].get<double>(),
+                               b["dz"].get<double>(), b["abs_dz"].get<double>());
+    std::cout << "\n";
+  }
   if (!o.json_path.empty()) {
     nlohmann::json j = eval::eval_result_to_json(result);
+    j["boxes"] = boxes;
     if (!counts.empty()) j["counts"] = counts;
     if (!ceiling.empty()) j["ap_ceiling"] = ceiling;
     if (!bootstrap.is_null()) j["bootstrap"] = bootstrap;

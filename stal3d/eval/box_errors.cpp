@@ -27,7 +27,7 @@ at::Tensor bev_boxes(const std::vector<const data::KittiObject*>& objects) {
 
 struct Sums {
   int64_t num_gt = 0, matched = 0;
-  double d[3] = {0, 0, 0}, a[3] = {0, 0, 0}, centre = 0;
+  double d[3] = {0, 0, 0}, a[3] = {0, 0, 0}, centre = 0, dz = 0, abs_dz = 0;
 };
 
 }  // namespace
@@ -68,6 +68,9 @@ nlohmann::json matched_box_errors(const std::vector<data::FrameAnnotations>& gt,
         ++s.matched;
         for (int k = 0; k < 3; ++k) s.d[k] += diff[k], s.a[k] += std::abs(diff[k]);
         s.centre += std::hypot(a.x - b.x, a.z - b.z);
+        // KITTI's location is the bottom centre in the camera frame (y down): the box centre sits h / 2 above it.
+        const double dz = (a.h / 2 - a.y) - (b.h / 2 - b.y);
+        s.dz += dz, s.abs_dz += std::abs(dz);
       }
     }
   }
@@ -83,6 +86,8 @@ nlohmann::json matched_box_errors(const std::vector<data::FrameAnnotations>& gt,
         j[std::string("abs_d") + names[k]] = s.a[k] / n;
       }
       j["centre"] = s.centre / n;
+      j["dz"] = s.dz / n;
+      j["abs_dz"] = s.abs_dz / n;
     }
     out[classes[c]] = j;
   }

@@ -5,7 +5,10 @@
 // ground-truth box of highest BEV IoU, if that IoU reaches `min_bev_iou` (0.5: a box that found
 // its object, even with a biased size). Both sets are KITTI camera-frame objects, as evaluated.
 //   {"Car": {"num_gt": G, "matched": M, "dl": .., "dw": .., "dh": ..,           mean signed (pred - gt), m
-//            "abs_dl": .., "abs_dw": .., "abs_dh": .., "centre": ..}, ...}     mean |.|, BEV centre distance
+//            "abs_dl": .., "abs_dw": .., "abs_dh": .., "centre": ..,          mean |.|, BEV centre distance
+//            "dz": .., "abs_dz": ..}, ...}       the box centre's height, pred - gt (up positive), and its |.|
+// The height matters apart from the footprint: at 3-D IoU 0.7 a car whose footprint is right by
+// BEV IoU 0.85 (a car 1.5 m tall) is missed once its centre is about 0.16 m too high or low.
 // A class without matches has counts only.
 
 #include <nlohmann/json.hpp>

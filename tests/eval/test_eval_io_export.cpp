@@ -243,6 +243,7 @@ TEST(MatchedBoxErrors, GreedyByScoreOnBevIouWithHandComputedErrors) {
   EXPECT_NEAR(e["Car"]["dh"].get<double>(), 0.1, 1e-9);
   EXPECT_NEAR(e["Car"]["abs_dl"].get<double>(), 0.4, 1e-9);
   EXPECT_NEAR(e["Car"]["centre"].get<double>(), 0.2, 1e-9);
+  EXPECT_NEAR(e["Car"]["dz"].get<double>(), 0.05, 1e-9) << "on the same ground, 0.1 m taller: centre 0.05 m higher";
   EXPECT_EQ(e["Pedestrian"]["num_gt"], 1);
   EXPECT_EQ(e["Pedestrian"]["matched"], 0);
   EXPECT_FALSE(e["Pedestrian"].contains("dl"));
@@ -251,6 +252,25 @@ TEST(MatchedBoxErrors, GreedyByScoreOnBevIouWithHandComputedErrors) {
   EXPECT_EQ(loose["Car"]["matched"], 2);
   EXPECT_NEAR(loose["Car"]["dl"].get<double>(), 0.2, 1e-9) << "mean of 0.4 and 0";
   STAL3D_EXPECT_THROWS_WITH(eval::matched_box_errors({f}, p, {"Car"}, 0.0), "min_bev_iou must be in (0, 1]");
+}
+
+TEST(MatchedBoxErrors, CentreHeightIsUpPositiveInTheCameraFrame) {
+  data::FrameAnnotations f;
+  f.frame_id = "000002";
+  f.objects = {camera_object("Car", 0, 10, 4.0, 1.6, 1.5, 0, 1), camera_object("Car", 6, 20, 4.0, 1.6, 1.5, 0, 1)};
+  eval::Predictions p;
+  // Camera y points down: a bottom at y 1.3 instead of 1.6 lifts the first box by 0.3 m; the second
+  // sits 0.3 m low. Their signed errors cancel, their sizes are exact.
+  p["000002"] = {camera_object("Car", 0, 10, 4.0, 1.6, 1.5, 0, 0.9), camera_object("Car", 6, 20, 4.0, 1.6, 1.5, 0, 0.8)};
+  p["000002"][0].y = 1.3;
+  p["000002"][1].y = 1.9;
+  const nlohmann::json e = eval::matched_box_errors({f}, p, {"Car"});
+  ASSERT_EQ(e["Car"]["matched"], 2) << "the footprints are exact: the height does not take part in the match";
+  EXPECT_NEAR(e["Car"]["dz"].get<double>(), 0.0, 1e-9);
+  EXPECT_NEAR(e["Car"]["abs_dz"].get<double>(), 0.3, 1e-9);
+  EXPECT_NEAR(e["Car"]["dh"].get<double>(), 0.0, 1e-9);
+  p["000002"].pop_back();
+  EXPECT_NEAR(eval::matched_box_errors({f}, p, {"Car"})["Car"]["dz"].get<double>(), 0.3, 1e-9) << "lifted: positive";
 }
 
 }  // namespace

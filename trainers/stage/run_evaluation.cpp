@@ -46,6 +46,8 @@ void TrainingRun::evaluate_here(const std::string& name, const std::string& stag
   for (const auto& [cls, v] : r.boxes.items()) {
     for (const char* k : {"dl", "dw", "dh"})
       if (v.contains(k)) entry[std::string(kSizePrefix) + cls + "_" + k] = v[k];
+    for (const char* k : {"dz", "abs_dz"})
+      if (v.contains(k)) entry[std::string(kCentrePrefix) + cls + "_" + k] = v[k];
   }
   entry["time/eval_s"] = seconds_since(start);
   // The first val frame, the same at every evaluation: its picture shows how the model changes.
