@@ -181,6 +181,12 @@ add_test(NAME cli.eval_kitti_sample
                  --json "${CMAKE_CURRENT_BINARY_DIR}/cli_eval_sample.json")
 set_tests_properties(cli.eval_kitti_sample PROPERTIES PASS_REGULAR_EXPRESSION
   "Car AP_R40@0.70, 0.70, 0.70:\nbbox AP:94\\.5082, 89\\.6264, 87\\.6322\nbev  AP:[0-9.]+, [0-9.]+, [0-9.]+\n3d   AP:80\\.0643, 73\\.9723, 68\\.8555")
+# The same run says how far its matched boxes are off (the numbers: eval.MatchedBoxErrors).
+add_test(NAME cli.eval_reports_box_errors
+         COMMAND stal3d_cli --threads 1 eval --gt "${_eval_sample}/gt" --frames "${_eval_sample}/frame_ids.txt"
+                 --pred "${_eval_sample}/det/data" --classes Car)
+set_tests_properties(cli.eval_reports_box_errors PROPERTIES PASS_REGULAR_EXPRESSION
+  "Car: [1-9][0-9]* of [1-9][0-9]* ground-truth boxes matched at BEV IoU 0\\.5; pred - gt: dl [-+][0-9.]+ dw [-+][0-9.]+ dh [-+][0-9.]+ m, centre height [-+][0-9.]+ m \\(mean \\|\\.\\| [0-9.]+\\)")
 # The frame bootstrap of the same sample: the full-set AP first (the devkit's 3D moderate 73.97), and
 # the sample paired with itself differs by exactly 0 on every draw; --paired-with alone is refused.
 add_test(NAME cli.eval_bootstrap_paired_with_itself
@@ -430,6 +436,13 @@ add_test(NAME scripts.paper_tables
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/scripts/paper_tables_script.sh ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}
                  ${CMAKE_CURRENT_BINARY_DIR}/paper_tables_script)
 set_tests_properties(scripts.paper_tables PROPERTIES LABELS slow TIMEOUT 600)
+
+# scripts/schedule_pilot.sh's summary of hand-made runs: finals, paired differences, late swing and
+# the centre height error through `stal3d eval`; its refusals.
+add_test(NAME scripts.schedule_pilot
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/scripts/schedule_pilot_script.sh ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}
+                 ${CMAKE_CURRENT_BINARY_DIR}/schedule_pilot_script)
+set_tests_properties(scripts.schedule_pilot PROPERTIES TIMEOUT 120)
 
 # scripts/lib/sim_cache.sh with the real simulator: a cache folder follows an edit of its preset and
 # the model trained on its old frames is forgotten.
