@@ -21,6 +21,10 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
+# All in one function, which bash reads whole before it runs: editing this file while a pilot of
+# hours runs changes nothing in it.
+main() {
+
 rows=st epochs=30 seeds=0,1,2 jobs=2 threads=1 report_only=0
 while (($#)); do
   case "$1" in
@@ -220,3 +224,6 @@ with open(stem + ".md.tmp", "w") as f:
 os.replace(stem + ".md.tmp", stem + ".md")
 print(f"wrote {stem}.md and {stem}.json")
 PY
+}
+main "$@"
+exit
