@@ -172,8 +172,18 @@ for row in rows:
     for k in seeds:
         per["benchmark"][k] = trajectory(os.path.join(bench, row, f"seed{k}"), os.path.join(archive, row, f"seed{k}"))
         per["pilot"][k] = trajectory(os.path.join(pilot, row, f"seed{k}"), os.path.join(pilot, row, f"seed{k}"))
-    entry = {"seeds": {}, "final": {}, "paired_final_3d": None}
-    md += [f"## {row}", "", "| seed | schedule | AP_3D at each evaluation (epoch: AP) | final AP_BEV / AP_3D | "
+    entry = {"seeds": {}, "final": {}, "paired_final_3d": None, "start": {}}
+    for k in seeds:
+        rep = os.path.join(bench, "source_ros", f"seed{k}", "report.json")
+        if os.path.exists(rep):
+            ap = json.load(open(rep))["final"]["ap"]["Car"]
+            entry["start"][str(k)] = {"bev": ap["bev"], "3d": ap["3d"]}
+    if entry["start"]:
+        md += [f"## {row}", "", "Start (Source w/ ROS, the weights both schedules begin from), AP_BEV / AP_3D: " +
+               ", ".join(f"seed {k} {v['bev']:.2f} / {v['3d']:.2f}" for k, v in entry["start"].items()) + ".", ""]
+    else:
+        md += [f"## {row}", ""]
+    md += ["| seed | schedule | AP_3D at each evaluation (epoch: AP) | final AP_BEV / AP_3D | "
            "mean late swing of AP_3D | centre height mean abs error, first -> final (m) |", "|---|---|---|---|---|---|"]
     for k in seeds:
         for sched in ("benchmark", "pilot"):

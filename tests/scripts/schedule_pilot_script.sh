@@ -34,6 +34,8 @@ PY
 t=$bench/waymo_to_kitti_rain
 write_run "$t/st/seed0" 2:10 4:14 6:12 8:16 10:20 12:18
 write_run "$t/st/seed1" 2:20 4:18 6:22 8:26 10:24 12:30
+mkdir -p "$t/source_ros/seed0"  # seed 0's start; seed 1 has none on disk
+echo '{"final": {"ap": {"Car": {"bev": 50.5, "3d": 25.25}}}}' > "$t/source_ros/seed0/report.json"
 write_run "$pilot/ep6/st/seed0" 2:15 4:21 6:24
 write_run "$pilot/ep6/st/seed1" 2:25 4:33 6:28
 
@@ -76,6 +78,9 @@ assert ev[1]["abs_dz"] is None, "an evaluation without predictions has no centre
 PY
 grep -q "| 0 | pilot (6 ep) | 2: 15.0 4: 21.0 6: 24.0 | 54.00 / 24.00 | 3.00 | 0.300 -> 0.100 |" \
   "$work/results/schedule_pilot_ep6.md" || fail "the trajectory row: $(grep '| 0 | pilot' "$work/results/schedule_pilot_ep6.md")"
+
+grep -q "^Start (Source w/ ROS, the weights both schedules begin from), AP_BEV / AP_3D: seed 0 50.50 / 25.25\.$" \
+  "$work/results/schedule_pilot_ep6.md" || fail "the start line: $(grep '^Start' "$work/results/schedule_pilot_ep6.md")"
 
 # Refusals name what was wrong.
 out=$(scripts/schedule_pilot.sh --epochs 0 --report-only 2>&1) && fail "--epochs 0 accepted"
