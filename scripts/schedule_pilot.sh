@@ -221,6 +221,22 @@ for row in rows:
                f" (mean {statistics.mean(paired):+.2f})."]
     md.append("")
     result["rows"][row] = entry
+# Over every evaluation whose predictions are on disk: does AP_3D follow the centre height error?
+points = [(e["abs_dz"], e["3d"], e["bev"]) for row in result["rows"].values() for sd in row["seeds"].values()
+          for sched in sd.values() for e in sched["evals"] if e["abs_dz"] is not None]
+def pearson(a, b):
+    ma, mb = statistics.mean(a), statistics.mean(b)
+    sab = sum((x - ma) * (y - mb) for x, y in zip(a, b))
+    saa, sbb = sum((x - ma) ** 2 for x in a), sum((y - mb) ** 2 for y in b)
+    return sab / math.sqrt(saa * sbb) if saa > 0 and sbb > 0 else None
+result["centre_height_vs_ap"] = {"n": len(points)}
+if len(points) >= 3:
+    r3 = pearson([p[0] for p in points], [p[1] for p in points])
+    rb = pearson([p[0] for p in points], [p[2] for p in points])
+    result["centre_height_vs_ap"].update({"r_3d": r3, "r_bev": rb})
+    fmt = lambda r: "-" if r is None else f"{r:+.2f}"
+    md += [f"Over the {len(points)} evaluations with predictions on disk, the correlation of the centre height's "
+           f"mean |error| with AP_3D is {fmt(r3)}, with AP_BEV {fmt(rb)}.", ""]
 md += ["Late swing: the mean |change| of AP_3D between consecutive evaluations (2 epochs apart) in the last "
        "third of the schedule: how far the figure a run ends on could have been from the one two epochs "
        "earlier. Centre height error: `stal3d eval` on the predictions of the evaluation (matched at BEV IoU "

@@ -44,9 +44,10 @@ write_run "$pilot/ep6/st/seed1" 2:25 4:33 6:28
 echo 000000 > "$data/sim_kitti_rain/ImageSets/val.txt"
 car="0.00 0 -1.57 600.00 170.00 700.00 250.00 1.50 1.60 4.00 0.00"
 echo "Car $car 1.60 15.00 0.00" > "$data/sim_kitti_rain/training/label_2/000000.txt"
-for e in adapt_epoch_2:1.30 final:1.70; do
-  mkdir -p "$pilot/ep6/st/seed0/eval/${e%%:*}/data"
-  echo "Car $car ${e##*:} 15.00 0.00 0.9" > "$pilot/ep6/st/seed0/eval/${e%%:*}/data/000000.txt"
+# Seed 1's final predictions 0.2 m too high.
+for e in seed0/eval/adapt_epoch_2:1.30 seed0/eval/final:1.70 seed1/eval/final:1.40; do
+  mkdir -p "$pilot/ep6/st/${e%%:*}/data"
+  echo "Car $car ${e##*:} 15.00 0.00 0.9" > "$pilot/ep6/st/${e%%:*}/data/000000.txt"
 done
 
 scripts/schedule_pilot.sh --rows st --epochs 6 --seed-list 0,1 --report-only > "$work/log" 2>&1 ||
@@ -75,6 +76,13 @@ ev = st["seeds"]["0"]["pilot"]["evals"]
 near(ev[0]["abs_dz"], 0.3, "centre height at epoch 2")
 near(ev[-1]["abs_dz"], 0.1, "centre height at the end")
 assert ev[1]["abs_dz"] is None, "an evaluation without predictions has no centre height error"
+# (|dz|, AP_3D) = (0.3, 15), (0.1, 24), (0.2, 28): Sxy = 0.1 * -22/3 - 0.1 * 5/3 = -0.9, Sxx = 0.02,
+# Syy = 798 / 9, r = -0.9 / sqrt(0.02 * 798 / 9) = -0.6758.
+c = json.load(open(sys.argv[1]))["centre_height_vs_ap"]
+assert c["n"] == 3, c
+if abs(c["r_3d"] + 0.67580) > 1e-4:
+    sys.exit(f"r_3d {c['r_3d']}")
+near(c["r_bev"], c["r_3d"], "r_bev (AP_BEV = AP_3D + 30)")
 PY
 grep -q "| 0 | pilot (6 ep) | 2: 15.0 4: 21.0 6: 24.0 | 54.00 / 24.00 | 3.00 | 0.300 -> 0.100 |" \
   "$work/results/schedule_pilot_ep6.md" || fail "the trajectory row: $(grep '| 0 | pilot' "$work/results/schedule_pilot_ep6.md")"
