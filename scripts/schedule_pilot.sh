@@ -229,14 +229,26 @@ def pearson(a, b):
     sab = sum((x - ma) * (y - mb) for x, y in zip(a, b))
     saa, sbb = sum((x - ma) ** 2 for x in a), sum((y - mb) ** 2 for y in b)
     return sab / math.sqrt(saa * sbb) if saa > 0 and sbb > 0 else None
-result["centre_height_vs_ap"] = {"n": len(points)}
+# Within a run too: each run's evaluations as deviations from that run's own means, pooled (runs
+# with fewer than 3 such evaluations left out), so a row's level does not make the correlation.
+within = []
+for row in result["rows"].values():
+    for sd in row["seeds"].values():
+        for sched in sd.values():
+            pts = [(e["abs_dz"], e["3d"]) for e in sched["evals"] if e["abs_dz"] is not None]
+            if len(pts) >= 3:
+                mx, my = statistics.mean(p[0] for p in pts), statistics.mean(p[1] for p in pts)
+                within += [(x - mx, y - my) for x, y in pts]
+result["centre_height_vs_ap"] = {"n": len(points), "n_within_runs": len(within)}
 if len(points) >= 3:
     r3 = pearson([p[0] for p in points], [p[1] for p in points])
     rb = pearson([p[0] for p in points], [p[2] for p in points])
-    result["centre_height_vs_ap"].update({"r_3d": r3, "r_bev": rb})
+    rw = pearson([p[0] for p in within], [p[1] for p in within]) if len(within) >= 3 else None
+    result["centre_height_vs_ap"].update({"r_3d": r3, "r_bev": rb, "r_3d_within_runs": rw})
     fmt = lambda r: "-" if r is None else f"{r:+.2f}"
     md += [f"Over the {len(points)} evaluations with predictions on disk, the correlation of the centre height's "
-           f"mean |error| with AP_3D is {fmt(r3)}, with AP_BEV {fmt(rb)}.", ""]
+           f"mean |error| with AP_3D is {fmt(r3)}, with AP_BEV {fmt(rb)}; within runs (each run's evaluations "
+           f"about its own means, {len(within)} of them) with AP_3D {fmt(rw)}.", ""]
 md += ["Late swing: the mean |change| of AP_3D between consecutive evaluations (2 epochs apart) in the last "
        "third of the schedule: how far the figure a run ends on could have been from the one two epochs "
        "earlier. Centre height error: `stal3d eval` on the predictions of the evaluation (matched at BEV IoU "

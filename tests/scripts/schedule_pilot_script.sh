@@ -44,8 +44,8 @@ write_run "$pilot/ep6/st/seed1" 2:25 4:33 6:28
 echo 000000 > "$data/sim_kitti_rain/ImageSets/val.txt"
 car="0.00 0 -1.57 600.00 170.00 700.00 250.00 1.50 1.60 4.00 0.00"
 echo "Car $car 1.60 15.00 0.00" > "$data/sim_kitti_rain/training/label_2/000000.txt"
-# Seed 1's final predictions 0.2 m too high.
-for e in seed0/eval/adapt_epoch_2:1.30 seed0/eval/final:1.70 seed1/eval/final:1.40; do
+# Seed 0's epoch-4 predictions exact, seed 1's final ones 0.2 m too high.
+for e in seed0/eval/adapt_epoch_2:1.30 seed0/eval/adapt_epoch_4:1.60 seed0/eval/final:1.70 seed1/eval/final:1.40; do
   mkdir -p "$pilot/ep6/st/${e%%:*}/data"
   echo "Car $car ${e##*:} 15.00 0.00 0.9" > "$pilot/ep6/st/${e%%:*}/data/000000.txt"
 done
@@ -75,13 +75,15 @@ near(p["late_swing_3d"], 4.0, "pilot swing")                  # epochs 4, 6: |24
 ev = st["seeds"]["0"]["pilot"]["evals"]
 near(ev[0]["abs_dz"], 0.3, "centre height at epoch 2")
 near(ev[-1]["abs_dz"], 0.1, "centre height at the end")
-assert ev[1]["abs_dz"] is None, "an evaluation without predictions has no centre height error"
-# (|dz|, AP_3D) = (0.3, 15), (0.1, 24), (0.2, 28): Sxy = 0.1 * -22/3 - 0.1 * 5/3 = -0.9, Sxx = 0.02,
-# Syy = 798 / 9, r = -0.9 / sqrt(0.02 * 798 / 9) = -0.6758.
+near(ev[1]["abs_dz"], 0.0, "centre height at epoch 4")
+assert st["seeds"]["1"]["pilot"]["evals"][0]["abs_dz"] is None, "an evaluation without predictions has no error"
+# All four (|dz|, AP_3D): (0.3, 15), (0.0, 21), (0.1, 24), (0.2, 28): Sxy = -0.7, Sxx = 0.05, Syy = 90,
+# r = -0.7 / sqrt(4.5) = -0.32998. Within runs only seed 0's pilot has three: (0.3, 15), (0.0, 21),
+# (0.1, 24) about (2/15, 20): Sxy = -1.1, Sxx = 42 / 900, Syy = 42, r = -1.1 / 1.4 = -0.78571.
 c = json.load(open(sys.argv[1]))["centre_height_vs_ap"]
-assert c["n"] == 3, c
-if abs(c["r_3d"] + 0.67580) > 1e-4:
-    sys.exit(f"r_3d {c['r_3d']}")
+assert c["n"] == 4 and c["n_within_runs"] == 3, c
+if abs(c["r_3d"] + 0.32998) > 1e-4 or abs(c["r_3d_within_runs"] + 0.78571) > 1e-4:
+    sys.exit(f"correlations {c}")
 near(c["r_bev"], c["r_3d"], "r_bev (AP_BEV = AP_3D + 30)")
 PY
 grep -q "| 0 | pilot (6 ep) | 2: 15.0 4: 21.0 6: 24.0 | 54.00 / 24.00 | 3.00 | 0.300 -> 0.100 |" \
