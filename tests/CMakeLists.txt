@@ -186,7 +186,7 @@ add_test(NAME cli.eval_reports_box_errors
          COMMAND stal3d_cli --threads 1 eval --gt "${_eval_sample}/gt" --frames "${_eval_sample}/frame_ids.txt"
                  --pred "${_eval_sample}/det/data" --classes Car)
 set_tests_properties(cli.eval_reports_box_errors PROPERTIES PASS_REGULAR_EXPRESSION
-  "Car: [1-9][0-9]* of [1-9][0-9]* ground-truth boxes matched at BEV IoU 0\\.5; pred - gt: dl [-+][0-9.]+ dw [-+][0-9.]+ dh [-+][0-9.]+ m, centre height [-+][0-9.]+ m \\(mean \\|\\.\\| [0-9.]+\\)")
+  "Car: [1-9][0-9]* of [1-9][0-9]* ground-truth boxes matched at BEV IoU 0\\.5; pred - gt: dl [-+][0-9.]+ dw [-+][0-9.]+ dh [-+][0-9.]+ m, centre height [-+][0-9.]+ m \\(mean \\|\\.\\| [0-9.]+\\); [0-9]+ of [1-9][0-9]* footprints at BEV IoU >= 0\\.7 miss 3-D IoU 0\\.7 by their height")
 # The frame bootstrap of the same sample: the full-set AP first (the devkit's 3D moderate 73.97), and
 # the sample paired with itself differs by exactly 0 on every draw; --paired-with alone is refused.
 add_test(NAME cli.eval_bootstrap_paired_with_itself

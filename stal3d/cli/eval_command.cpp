@@ -179,6 +179,9 @@ void run_eval(const EvalCommandOptions& o) {
       std::cout << fmt::format("; pred - gt: dl {:+.3f} dw {:+.3f} dh {:+.3f} m, centre height {:+.3f} m (mean |.| {:.3f})",
                                b["dl"].get<double>(), b["dw"].get<double>(), b["dh"].get<double>(),
                                b["dz"].get<double>(), b["abs_dz"].get<double>());
+    if (b.contains("vertical_miss_share"))
+      std::cout << fmt::format("; {} of {} footprints at BEV IoU >= 0.7 miss 3-D IoU 0.7 by their height",
+                               b["vertical_miss"].get<int64_t>(), b["footprint_07"].get<int64_t>());
     std::cout << "\n";
   }
   if (!o.json_path.empty()) {

@@ -25,9 +25,18 @@ at::Tensor bev_boxes(const std::vector<const data::KittiObject*>& objects) {
   return t;
 }
 
+// The pair's 3-D IoU, the boxes in the camera's x-z plane as above and their centre heights up.
+double box_iou_3d(const data::KittiObject& a, const data::KittiObject& b) {
+  auto box = [](const data::KittiObject& o) {
+    return at::tensor({o.x, o.z, o.h / 2 - o.y, o.l, o.w, o.h, -o.ry}, at::kDouble).reshape({1, 7});
+  };
+  return ops::boxes_iou_3d(box(a), box(b)).item<double>();
+}
+
 struct Sums {
   int64_t num_gt = 0, matched = 0;
   double d[3] = {0, 0, 0}, a[3] = {0, 0, 0}, centre = 0, dz = 0, abs_dz = 0;
+  int64_t footprint_07 = 0, vertical_miss = 0;
 };
 
 }  // namespace
@@ -71,6 +80,12 @@ nlohmann::json matched_box_errors(const std::vector<data::FrameAnnotations>& gt,
         // KITTI's location is the bottom centre in the camera frame (y down): the box centre sits h / 2 above it.
         const double dz = (a.h / 2 - a.y) - (b.h / 2 - b.y);
         s.dz += dz, s.abs_dz += std::abs(dz);
+        // A footprint good enough for 3-D IoU 0.7 (BEV IoU >= 0.7) that still misses it in 3-D misses
+        // by its vertical extent alone: 3-D IoU = BEV IoU when the heights coincide.
+        if (best_iou >= 0.7) {
+          ++s.footprint_07;
+          if (box_iou_3d(a, b) < 0.7) ++s.vertical_miss;
+        }
       }
     }
   }
@@ -88,6 +103,9 @@ nlohmann::json matched_box_errors(const std::vector<data::FrameAnnotations>& gt,
       j["centre"] = s.centre / n;
       j["dz"] = s.dz / n;
       j["abs_dz"] = s.abs_dz / n;
+      j["footprint_07"] = s.footprint_07;
+      j["vertical_miss"] = s.vertical_miss;
+      if (s.footprint_07 > 0) j["vertical_miss_share"] = static_cast<double>(s.vertical_miss) / s.footprint_07;
     }
     out[classes[c]] = j;
   }

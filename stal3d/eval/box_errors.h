@@ -6,7 +6,10 @@
 // its object, even with a biased size). Both sets are KITTI camera-frame objects, as evaluated.
 //   {"Car": {"num_gt": G, "matched": M, "dl": .., "dw": .., "dh": ..,           mean signed (pred - gt), m
 //            "abs_dl": .., "abs_dw": .., "abs_dh": .., "centre": ..,          mean |.|, BEV centre distance
-//            "dz": .., "abs_dz": ..}, ...}       the box centre's height, pred - gt (up positive), and its |.|
+//            "dz": .., "abs_dz": ..,            the box centre's height, pred - gt (up positive), and its |.|
+//            "footprint_07": F, "vertical_miss": V, "vertical_miss_share": V / F}, ...}
+// F: matches whose footprint reaches BEV IoU 0.7; V: those of them below 3-D IoU 0.7, which only
+// their vertical extent (height, centre height) can cause.
 // The height matters apart from the footprint: at 3-D IoU 0.7 a car whose footprint is right by
 // BEV IoU 0.85 (a car 1.5 m tall) is missed once its centre is about 0.16 m too high or low.
 // A class without matches has counts only.

@@ -269,6 +269,15 @@ TEST(MatchedBoxErrors, CentreHeightIsUpPositiveInTheCameraFrame) {
   EXPECT_NEAR(e["Car"]["dz"].get<double>(), 0.0, 1e-9);
   EXPECT_NEAR(e["Car"]["abs_dz"].get<double>(), 0.3, 1e-9);
   EXPECT_NEAR(e["Car"]["dh"].get<double>(), 0.0, 1e-9);
+  // Exact footprints (BEV IoU 1), 0.3 m off a 1.5 m box: 3-D IoU 1.2 / 1.8 = 0.67, both miss 0.7.
+  EXPECT_EQ(e["Car"]["footprint_07"], 2);
+  EXPECT_EQ(e["Car"]["vertical_miss"], 2);
+  // 0.1 m off: 1.4 / 1.6 = 0.875, a hit.
+  p["000002"][0].y = 1.5;
+  const nlohmann::json one_miss = eval::matched_box_errors({f}, p, {"Car"});
+  EXPECT_EQ(one_miss["Car"]["vertical_miss"], 1);
+  EXPECT_NEAR(one_miss["Car"]["vertical_miss_share"].get<double>(), 0.5, 1e-12);
+  p["000002"][0].y = 1.3;
   p["000002"].pop_back();
   EXPECT_NEAR(eval::matched_box_errors({f}, p, {"Car"})["Car"]["dz"].get<double>(), 0.3, 1e-9) << "lifted: positive";
 }
