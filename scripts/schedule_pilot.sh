@@ -134,7 +134,7 @@ def centre(run_dir, name):
     if not os.path.exists(p):
         return None
     b = json.load(open(p)).get("boxes", {}).get("Car", {})
-    return b.get("abs_dz")
+    return b.get("abs_dz"), b.get("vertical_miss_share")
 
 def trajectory(run_dir, archived):
     recs = records(run_dir, archived)
@@ -145,8 +145,10 @@ def trajectory(run_dir, archived):
         return None
     out = []
     for r in evals:
+        c = centre(run_dir, r["name"])
         out.append({"epoch": r["epoch"], "name": r["name"], "bev": r["ap/Car_bev_moderate_r40"],
-                    "3d": r["ap/Car_3d_moderate_r40"], "abs_dz": centre(run_dir, r["name"])})
+                    "3d": r["ap/Car_3d_moderate_r40"], "abs_dz": None if c is None else c[0],
+                    "vertical_miss_share": None if c is None else c[1]})
     return out
 
 def summary(v):
@@ -184,21 +186,24 @@ for row in rows:
     else:
         md += [f"## {row}", ""]
     md += ["| seed | schedule | AP_3D at each evaluation (epoch: AP) | final AP_BEV / AP_3D | "
-           "mean late swing of AP_3D | centre height mean abs error, first -> final (m) |", "|---|---|---|---|---|---|"]
+           "mean late swing of AP_3D | centre height mean abs error, first -> final (m) | "
+           "vertical misses, first -> final |", "|---|---|---|---|---|---|---|"]
     for k in seeds:
         for sched in ("benchmark", "pilot"):
             t = per[sched][k]
             if t is None:
-                md.append(f"| {k} | {sched} | not run | | | |")
+                md.append(f"| {k} | {sched} | not run | | | | |")
                 continue
             f = t[-1]
             dz = [e["abs_dz"] for e in t if e["abs_dz"] is not None]
+            vm = [e["vertical_miss_share"] for e in t if e["vertical_miss_share"] is not None]
             entry["seeds"].setdefault(str(k), {})[sched] = {"evals": t, "late_swing_3d": late_swing(t)}
             traj = " ".join(f"{e['epoch']}: {e['3d']:.1f}" for e in t)
             sw = late_swing(t)
             md.append(f"| {k} | {sched} ({t[-1]['epoch']} ep) | {traj} | {f['bev']:.2f} / {f['3d']:.2f} | "
                       f"{'-' if sw is None else f'{sw:.2f}'} | "
-                      f"{'-' if not dz else f'{dz[0]:.3f} -> {dz[-1]:.3f}'} |")
+                      f"{'-' if not dz else f'{dz[0]:.3f} -> {dz[-1]:.3f}'} | "
+                      f"{'-' if not vm else f'{vm[0]:.0%} -> {vm[-1]:.0%}'} |")
     for sched in ("benchmark", "pilot"):
         v3 = [per[sched][k][-1]["3d"] for k in seeds if per[sched][k]]
         vb = [per[sched][k][-1]["bev"] for k in seeds if per[sched][k]]
@@ -231,24 +236,31 @@ def pearson(a, b):
     return sab / math.sqrt(saa * sbb) if saa > 0 and sbb > 0 else None
 # Within a run too: each run's evaluations as deviations from that run's own means, pooled (runs
 # with fewer than 3 such evaluations left out), so a row's level does not make the correlation.
-within = []
-for row in result["rows"].values():
-    for sd in row["seeds"].values():
-        for sched in sd.values():
-            pts = [(e["abs_dz"], e["3d"]) for e in sched["evals"] if e["abs_dz"] is not None]
-            if len(pts) >= 3:
-                mx, my = statistics.mean(p[0] for p in pts), statistics.mean(p[1] for p in pts)
-                within += [(x - mx, y - my) for x, y in pts]
+def within_runs(key):
+    out = []
+    for row in result["rows"].values():
+        for sd in row["seeds"].values():
+            for sched in sd.values():
+                pts = [(e[key], e["3d"]) for e in sched["evals"] if e[key] is not None]
+                if len(pts) >= 3:
+                    mx, my = statistics.mean(p[0] for p in pts), statistics.mean(p[1] for p in pts)
+                    out += [(x - mx, y - my) for x, y in pts]
+    return out
+within, within_vm = within_runs("abs_dz"), within_runs("vertical_miss_share")
 result["centre_height_vs_ap"] = {"n": len(points), "n_within_runs": len(within)}
+fmt = lambda r: "-" if r is None else f"{r:+.2f}"
 if len(points) >= 3:
     r3 = pearson([p[0] for p in points], [p[1] for p in points])
     rb = pearson([p[0] for p in points], [p[2] for p in points])
     rw = pearson([p[0] for p in within], [p[1] for p in within]) if len(within) >= 3 else None
-    result["centre_height_vs_ap"].update({"r_3d": r3, "r_bev": rb, "r_3d_within_runs": rw})
-    fmt = lambda r: "-" if r is None else f"{r:+.2f}"
+    rv = pearson([p[0] for p in within_vm], [p[1] for p in within_vm]) if len(within_vm) >= 3 else None
+    result["centre_height_vs_ap"].update({"r_3d": r3, "r_bev": rb, "r_3d_within_runs": rw,
+                                          "vertical_miss_share_r_3d_within_runs": rv})
     md += [f"Over the {len(points)} evaluations with predictions on disk, the correlation of the centre height's "
            f"mean |error| with AP_3D is {fmt(r3)}, with AP_BEV {fmt(rb)}; within runs (each run's evaluations "
-           f"about its own means, {len(within)} of them) with AP_3D {fmt(rw)}.", ""]
+           f"about its own means, {len(within)} of them) with AP_3D {fmt(rw)}. The share of vertical misses "
+           f"(matches whose footprint reaches BEV IoU 0.7 and whose 3-D IoU does not, which only the height can "
+           f"cause) correlates with AP_3D within runs by {fmt(rv)}.", ""]
 md += ["Late swing: the mean |change| of AP_3D between consecutive evaluations (2 epochs apart) in the last "
        "third of the schedule: how far the figure a run ends on could have been from the one two epochs "
        "earlier. Centre height error: `stal3d eval` on the predictions of the evaluation (matched at BEV IoU "

@@ -85,8 +85,14 @@ assert c["n"] == 4 and c["n_within_runs"] == 3, c
 if abs(c["r_3d"] + 0.32998) > 1e-4 or abs(c["r_3d_within_runs"] + 0.78571) > 1e-4:
     sys.exit(f"correlations {c}")
 near(c["r_bev"], c["r_3d"], "r_bev (AP_BEV = AP_3D + 30)")
+# Vertical misses: the exact footprint 0.3 m off misses 3-D IoU 0.7 (1.2 / 1.8), 0.1 m off does not
+# (1.4 / 1.6): seed 0's shares 1, 0, 0 against AP_3D 15, 21, 24: Sxy = -5, Sxx = 2/3, Syy = 42,
+# r = -5 / sqrt(28) = -0.94491.
+assert [e["vertical_miss_share"] for e in ev] == [1.0, 0.0, 0.0], [e["vertical_miss_share"] for e in ev]
+if abs(c["vertical_miss_share_r_3d_within_runs"] + 0.94491) > 1e-4:
+    sys.exit(f"vertical miss correlation {c}")
 PY
-grep -q "| 0 | pilot (6 ep) | 2: 15.0 4: 21.0 6: 24.0 | 54.00 / 24.00 | 3.00 | 0.300 -> 0.100 |" \
+grep -q "| 0 | pilot (6 ep) | 2: 15.0 4: 21.0 6: 24.0 | 54.00 / 24.00 | 3.00 | 0.300 -> 0.100 | 100% -> 0% |" \
   "$work/results/schedule_pilot_ep6.md" || fail "the trajectory row: $(grep '| 0 | pilot' "$work/results/schedule_pilot_ep6.md")"
 
 grep -q "^Start (Source w/ ROS, the weights both schedules begin from), AP_BEV / AP_3D: seed 0 50.50 / 25.25\.$" \
