@@ -169,5 +169,19 @@ TEST(LinePlot, PlotMetricsWritesOnePngPerCurveWithData) {
   fs::remove_all(dir);
 }
 
+TEST(LinePlot, PlotMetricsDrawsTheVerticalFitApartFromTheSizes) {
+  const std::string dir = temp_dir("metrics_centre");
+  {
+    trainers::MetricsLog log(dir + "/metrics.jsonl");
+    for (int64_t epoch = 2; epoch <= 6; epoch += 2)
+      log.append({{"kind", "eval"}, {"epoch", epoch}, {"step", 10 * epoch}, {"round", epoch / 2},
+                  {"centre/Car_abs_dz", 0.2 - 0.01 * epoch}, {"centre/Car_vertical_miss_share", 0.5 - 0.02 * epoch}});
+  }
+  const auto written = trainers::plot_metrics(dir + "/metrics.jsonl", dir + "/plots");
+  ASSERT_EQ(written.size(), 1u) << "only the vertical fit has data (no ap/ or size/ values)";
+  EXPECT_EQ(fs::path(written[0]).filename(), "centre_error.png");
+  fs::remove_all(dir);
+}
+
 }  // namespace
 }  // namespace stal3d::test

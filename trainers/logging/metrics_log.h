@@ -4,7 +4,8 @@
 //   {"kind": "step",  "step": 120, "epoch": 3, "lr": 0.0012, "loss/cls": 0.31, "loss/loc": 0.8, ...}
 //   {"kind": "round", "round": 2, "step": 400, "epoch": 2, "pseudo/positive": 812, "pseudo/ignored": 140, ...}
 //   {"kind": "eval",  "round": 2, "step": 400, "epoch": 2, "ap/Car_3d_moderate_r40": 61.2,
-//                     "size/Car_dl": 0.31, ..., "centre/Car_dz": -0.05, "centre/Car_abs_dz": 0.16}
+//                     "size/Car_dl": 0.31, ..., "centre/Car_dz": -0.05, "centre/Car_abs_dz": 0.16,
+//                     "centre/Car_vertical_miss_share": 0.4}
 //   {"kind": "epoch", "epoch": 3, "step": 600, "diag/clip_fraction": 0.1, "diag/src/adv": 0.69, ...}
 // Round records also carry "pl_quality/" (precision / recall of the fresh labels and of the bank).
 // plot_metrics (metrics_plots.h) draws the "loss/" terms of step records against "step", the
@@ -24,7 +25,7 @@ inline constexpr const char* kApPrefix = "ap/";
 inline constexpr const char* kPseudoPrefix = "pseudo/";
 inline constexpr const char* kQualityPrefix = "pl_quality/";
 inline constexpr const char* kSizePrefix = "size/";
-inline constexpr const char* kCentrePrefix = "centre/";  // the matched boxes' centre height error
+inline constexpr const char* kCentrePrefix = "centre/";  // the matched boxes' vertical fit (eval/box_errors.h)
 inline constexpr const char* kDiagPrefix = "diag/";
 
 class MetricsLog {

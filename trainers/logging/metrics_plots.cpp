@@ -67,7 +67,8 @@ std::vector<std::string> plot_metrics(const std::string& metrics_path, const std
       {"size_error.png", "eval", kSizePrefix, "epoch", "round", "Mean size error of matched detections",
        "pred - gt (m)"},
       {"centre_error.png", "eval", kCentrePrefix, "epoch", "round",
-       "Centre height error of matched detections (signed and mean |.|)", "pred - gt (m)"},
+       "Vertical fit of matched detections: centre height error (m), share of vertical misses",
+       "m / fraction"},
       {"diagnostics.png", "epoch", kDiagPrefix, "epoch", "step",
        "Epoch means: clipping share, domain accuracy, adversarial and detection terms", "value"},
   };

@@ -46,7 +46,7 @@ void TrainingRun::evaluate_here(const std::string& name, const std::string& stag
   for (const auto& [cls, v] : r.boxes.items()) {
     for (const char* k : {"dl", "dw", "dh"})
       if (v.contains(k)) entry[std::string(kSizePrefix) + cls + "_" + k] = v[k];
-    for (const char* k : {"dz", "abs_dz"})
+    for (const char* k : {"dz", "abs_dz", "vertical_miss_share"})
       if (v.contains(k)) entry[std::string(kCentrePrefix) + cls + "_" + k] = v[k];
   }
   entry["time/eval_s"] = seconds_since(start);
