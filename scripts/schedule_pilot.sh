@@ -128,7 +128,7 @@ def records(run_dir, archived):
                 return [json.loads(l) for l in f if l.strip()]
     return None
 
-def centre(run_dir, name):
+def vertical_fit(run_dir, name):
     tag = run_dir.replace("/", "_") + "_" + name
     p = os.path.join(boxes, tag + ".json")
     if not os.path.exists(p):
@@ -145,7 +145,7 @@ def trajectory(run_dir, archived):
         return None
     out = []
     for r in evals:
-        c = centre(run_dir, r["name"])
+        c = vertical_fit(run_dir, r["name"])
         out.append({"epoch": r["epoch"], "name": r["name"], "bev": r["ap/Car_bev_moderate_r40"],
                     "3d": r["ap/Car_3d_moderate_r40"], "abs_dz": None if c is None else c[0],
                     "vertical_miss_share": None if c is None else c[1]})
@@ -197,9 +197,9 @@ for row in rows:
             f = t[-1]
             dz = [e["abs_dz"] for e in t if e["abs_dz"] is not None]
             vm = [e["vertical_miss_share"] for e in t if e["vertical_miss_share"] is not None]
-            entry["seeds"].setdefault(str(k), {})[sched] = {"evals": t, "late_swing_3d": late_swing(t)}
-            traj = " ".join(f"{e['epoch']}: {e['3d']:.1f}" for e in t)
             sw = late_swing(t)
+            entry["seeds"].setdefault(str(k), {})[sched] = {"evals": t, "late_swing_3d": sw}
+            traj = " ".join(f"{e['epoch']}: {e['3d']:.1f}" for e in t)
             md.append(f"| {k} | {sched} ({t[-1]['epoch']} ep) | {traj} | {f['bev']:.2f} / {f['3d']:.2f} | "
                       f"{'-' if sw is None else f'{sw:.2f}'} | "
                       f"{'-' if not dz else f'{dz[0]:.3f} -> {dz[-1]:.3f}'} | "
@@ -207,7 +207,7 @@ for row in rows:
     for sched in ("benchmark", "pilot"):
         v3 = [per[sched][k][-1]["3d"] for k in seeds if per[sched][k]]
         vb = [per[sched][k][-1]["bev"] for k in seeds if per[sched][k]]
-        sw = [s for s in (late_swing(per[sched][k]) for k in seeds if per[sched][k]) if s is not None]
+        sw = [s for s in (entry["seeds"][str(k)][sched]["late_swing_3d"] for k in seeds if per[sched][k]) if s is not None]
         entry["final"][sched] = {"3d": summary(v3), "bev": summary(vb),
                                  "late_swing_3d": statistics.mean(sw) if sw else None}
     paired = [per["pilot"][k][-1]["3d"] - per["benchmark"][k][-1]["3d"] for k in seeds if per["pilot"][k] and per["benchmark"][k]]

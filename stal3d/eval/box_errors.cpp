@@ -12,25 +12,19 @@
 namespace stal3d::eval {
 namespace {
 
-// The BEV footprint in the camera's x-z plane: length along the heading (cos ry, -sin ry), width
-// across it. The same map for both sets, so the overlaps are the footprints' own.
-at::Tensor bev_boxes(const std::vector<const data::KittiObject*>& objects) {
+// Camera-frame objects as (x, y, z, dx, dy, dz, heading) boxes for the IoU ops: the footprint in
+// the camera's x-z plane (length along the heading (cos ry, -sin ry), width across it) and the
+// centre height up (KITTI's location is the bottom centre, camera y points down). The BEV IoU reads
+// the footprint alone; the 3-D IoU adds the vertical extent.
+at::Tensor camera_boxes(const std::vector<const data::KittiObject*>& objects) {
   at::Tensor t = at::zeros({static_cast<int64_t>(objects.size()), 7}, at::kFloat);
+  float* out = t.data_ptr<float>();
   for (size_t i = 0; i < objects.size(); ++i) {
     const data::KittiObject& o = *objects[i];
-    const float row[7] = {static_cast<float>(o.x), static_cast<float>(o.z), 0.f, static_cast<float>(o.l),
-                          static_cast<float>(o.w), 1.f, static_cast<float>(-o.ry)};
-    for (int k = 0; k < 7; ++k) t[static_cast<int64_t>(i)][k] = row[k];
+    const double row[7] = {o.x, o.z, o.h / 2 - o.y, o.l, o.w, o.h, -o.ry};
+    for (int k = 0; k < 7; ++k) out[i * 7 + k] = static_cast<float>(row[k]);
   }
   return t;
-}
-
-// The pair's 3-D IoU, the boxes in the camera's x-z plane as above and their centre heights up.
-double box_iou_3d(const data::KittiObject& a, const data::KittiObject& b) {
-  auto box = [](const data::KittiObject& o) {
-    return at::tensor({o.x, o.z, o.h / 2 - o.y, o.l, o.w, o.h, -o.ry}, at::kDouble).reshape({1, 7});
-  };
-  return ops::boxes_iou_3d(box(a), box(b)).item<double>();
 }
 
 struct Sums {
@@ -58,8 +52,10 @@ nlohmann::json matched_box_errors(const std::vector<data::FrameAnnotations>& gt,
       sums[c].num_gt += static_cast<int64_t>(g.size());
       if (g.empty() || p.empty()) continue;
       std::stable_sort(p.begin(), p.end(), [](const auto* a, const auto* b) { return a->score > b->score; });
-      const at::Tensor iou = ops::boxes_iou_bev(bev_boxes(p), bev_boxes(g)).to(at::kDouble).contiguous();
+      const at::Tensor pb = camera_boxes(p), gb = camera_boxes(g);
+      const at::Tensor iou = ops::boxes_iou_bev(pb, gb).to(at::kDouble).contiguous();
       const double* v = iou.data_ptr<double>();
+      at::Tensor iou3d;  // computed once per frame and class, when a footprint first reaches 0.7
       std::vector<bool> taken(g.size(), false);
       for (size_t i = 0; i < p.size(); ++i) {
         int64_t best = -1;
@@ -84,7 +80,8 @@ nlohmann::json matched_box_errors(const std::vector<data::FrameAnnotations>& gt,
         // by its vertical extent alone: 3-D IoU = BEV IoU when the heights coincide.
         if (best_iou >= 0.7) {
           ++s.footprint_07;
-          if (box_iou_3d(a, b) < 0.7) ++s.vertical_miss;
+          if (!iou3d.defined()) iou3d = ops::boxes_iou_3d(pb, gb).to(at::kDouble).contiguous();
+          if (iou3d.data_ptr<double>()[i * g.size() + static_cast<size_t>(best)] < 0.7) ++s.vertical_miss;
         }
       }
     }
