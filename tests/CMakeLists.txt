@@ -444,6 +444,13 @@ add_test(NAME scripts.schedule_pilot
                  ${CMAKE_CURRENT_BINARY_DIR}/schedule_pilot_script)
 set_tests_properties(scripts.schedule_pilot PROPERTIES TIMEOUT 120)
 
+# scripts/variant_pilot.sh's summary of hand-made runs: finals, paired differences, minutes and the
+# final models' vertical fit through the build's eval; its refusals.
+add_test(NAME scripts.variant_pilot
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/scripts/variant_pilot_script.sh ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}
+                 ${CMAKE_CURRENT_BINARY_DIR}/variant_pilot_script)
+set_tests_properties(scripts.variant_pilot PROPERTIES TIMEOUT 120)
+
 # scripts/lib/sim_cache.sh with the real simulator: a cache folder follows an edit of its preset and
 # the model trained on its old frames is forgotten.
 add_test(NAME scripts.sim_cache

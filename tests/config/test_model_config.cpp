@@ -43,6 +43,33 @@ TEST(ModelConfig, DaKittiAndLiteConfigsBuildTheirDetectors) {
   EXPECT_EQ(out.spatial_features_2d.sizes(), (at::IntArrayRef{1, 128, 32, 32}));
 }
 
+// The variant pilot's finer-height model (scripts/variant_pilot.sh) must differ from the benchmark
+// model in the voxel height alone, or its pilot would compare more than one change.
+TEST(ModelConfig, TheFinerHeightBenchModelDiffersInTheVoxelHeightAlone) {
+  auto bench = io::load_json_file(config_path("second_iou_bench.json"));
+  auto z01 = io::load_json_file(config_path("second_iou_bench_z01.json"));
+  EXPECT_EQ(bench["voxel_size"], nlohmann::json::parse("[0.1, 0.1, 0.2]"));
+  EXPECT_EQ(z01["voxel_size"], nlohmann::json::parse("[0.1, 0.1, 0.1]"));
+  for (const char* key : {"name", "_comment", "voxel_size"}) {
+    bench.erase(key);
+    z01.erase(key);
+  }
+  EXPECT_EQ(bench, z01);
+
+  nn::SecondIoU coarse(config::load_model_config(config_path("second_iou_bench.json")).model);
+  nn::SecondIoU fine(config::load_model_config(config_path("second_iou_bench_z01.json")).model);
+  // 4.8 m of height: 24 cells against 48. The sparse shape has one more; the strided convs take
+  // 25 -> 13 -> 7 -> 3 -> 1 and 49 -> 25 -> 13 -> 6 -> 2 (conv4 pads no height, conv_out k 3 s 2).
+  EXPECT_EQ(coarse->grid_size(), (std::vector<int64_t>{512, 512, 24}));
+  EXPECT_EQ(fine->grid_size(), (std::vector<int64_t>{512, 512, 48}));
+  EXPECT_EQ(coarse->backbone_3d->output_shape(), (std::vector<int64_t>{1, 64, 64}));
+  EXPECT_EQ(fine->backbone_3d->output_shape(), (std::vector<int64_t>{2, 64, 64}));
+  // Height compression stacks the remaining cells into channels: 32 x 1 against 32 x 2.
+  EXPECT_EQ(coarse->map_to_bev->output_channels(), 32);
+  EXPECT_EQ(fine->map_to_bev->output_channels(), 64);
+  EXPECT_EQ(fine->dense_head->anchors.size(0), coarse->dense_head->anchors.size(0));
+}
+
 nlohmann::json minimal() {
   return nlohmann::json::parse(R"({
     "point_features": 3, "voxel_size": [0.2, 0.2, 0.2], "point_cloud_range": [0, -25.6, -2, 51.2, 25.6, 2.8],

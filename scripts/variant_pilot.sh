@@ -1,0 +1,249 @@
+#!/usr/bin/env bash
+# Would another setting make the benchmark's runs stabler (issue 18: the headline's seed sd must be
+# at most 2 AP_3D)? The benchmark's AP_3D noise is the boxes' vertical fit: the share of matches
+# whose footprint reaches BEV IoU 0.7 and whose 3-D IoU does not follows AP_3D within runs at -0.91
+# (results/schedule_pilot_ep30.md). This pilot trains rows of the main task (simulated
+# Waymo -> KITTI-rain) again with a variant: config overrides (`--set key=value`, as `stal3d train`
+# takes them: another model, a longer Stage I), with the benchmark's frozen binary and configs, so a
+# pilot run differs from its benchmark run in those overrides alone. Stage-I rows train from
+# scratch; a Stage-II row starts from the variant's own Stage-I weights of its seed (so list those
+# rows too). Then, for the variant and the benchmark, each seed's final Car AP_BEV / AP_3D (moderate
+# R40), the final predictions' vertical fit from the build's `stal3d eval` (vertical misses, centre
+# height error), mean +- sd over the seeds, the paired variant - benchmark differences, and the
+# minutes each run took. Writes results/variant_pilot_<variant>.{md,json}; the pilot runs' reports
+# and metrics go to results/variant_pilot/<variant>/<row>/seed<k>/. Resumable: a finished run is
+# kept, a killed one goes on from its last checkpoint; a variant's overrides are kept in
+# <out>/<variant>/overrides.txt and a second start with other ones is refused.
+#
+# Environment: STAL3D_PAPER_OUT / STAL3D_PAPER_DATA / STAL3D_PAPER_ARCHIVE (the benchmark's, as
+# scripts/paper_tables.sh), STAL3D_PILOT_OUT (output/variant_pilot), STAL3D_PILOT_RESULTS (results).
+# Source w/ ROS with 0.1 m tall voxels (--set model=configs/models/second_iou_bench_z01.json): about
+# 12 minutes per seed on one core.
+#
+#   scripts/variant_pilot.sh --variant NAME --set key=value [--set ...] [--rows source_ros]
+#                            [--seed-list 0,1,2] [--jobs 2] [--threads 1] [--report-only]
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+# All in one function, which bash reads whole before it runs: editing this file while a pilot runs
+# changes nothing in it.
+main() {
+
+variant="" sets=() rows=source_ros seeds=0,1,2 jobs=2 threads=1 report_only=0
+while (($#)); do
+  case "$1" in
+    --variant) variant="$2"; shift ;;
+    --set) sets+=("$2"); shift ;;
+    --rows) rows="$2"; shift ;;
+    --seed-list) seeds="$2"; shift ;;
+    --jobs) jobs="$2"; shift ;;
+    --threads) threads="$2"; shift ;;
+    --report-only) report_only=1 ;;
+    *) echo "usage: scripts/variant_pilot.sh --variant NAME --set key=value [--set ...] [--rows r1,r2]" \
+            "[--seed-list s1,s2] [--jobs J] [--threads T] [--report-only]" >&2; exit 2 ;;
+  esac
+  shift
+done
+[[ $variant =~ ^[A-Za-z0-9_.-]+$ ]] ||
+  { echo "variant_pilot: --variant must be a name of letters, digits, '_', '.' or '-', got '$variant'" >&2; exit 2; }
+for kv in "${sets[@]}"; do
+  [[ $kv == ?*=?* ]] || { echo "variant_pilot: --set '$kv': expected key=value" >&2; exit 2; }
+  [[ $kv != seed=* && $kv != adapt.init_checkpoint=* ]] ||
+    { echo "variant_pilot: --set '$kv': the pilot sets the seed and the start itself" >&2; exit 2; }
+done
+task=waymo_to_kitti_rain
+bench="${STAL3D_PAPER_OUT:-output/paper}"
+data="${STAL3D_PAPER_DATA:-data/paper}"
+cfg=configs/experiments/paper
+results="${STAL3D_PILOT_RESULTS:-results}"
+out="${STAL3D_PILOT_OUT:-output/variant_pilot}/$variant"
+record="$results/variant_pilot/$variant"
+archive="${STAL3D_PAPER_ARCHIVE:-results/paper_runs}"
+frozen="$bench/bin/stal3d"
+eval_bin="${STAL3D_BUILD_DIR:-build}/stal3d/stal3d"
+[[ -x $frozen ]] || { echo "variant_pilot: $frozen missing: the benchmark's binary (run scripts/paper_tables.sh first)" >&2; exit 1; }
+[[ -x $eval_bin ]] || scripts/setup.sh
+IFS=, read -r -a row_arr <<< "$rows"
+IFS=, read -r -a seed_arr <<< "$seeds"
+config_of() { local r=$1 d; for d in "" table4/ table6/; do [[ -f $cfg/$d$r.json ]] && { echo "$cfg/$d$r.json"; return; }; done; }
+# The Stage-I row a row starts from, as in scripts/paper_tables.sh; - for a Stage-I row.
+init_of() {
+  case "$1" in
+    source_ros|source_only|oracle|sn) echo - ;;
+    f_al|rg_al) echo source_only ;;
+    *) echo source_ros ;;
+  esac
+}
+for r in "${row_arr[@]}"; do
+  [[ -n $(config_of "$r") ]] || { echo "variant_pilot: no config for row '$r' in $cfg" >&2; exit 2; }
+  i=$(init_of "$r")
+  [[ $i == - || ",$rows," == *",$i,"* ]] ||
+    { echo "variant_pilot: row '$r' starts from the pilot's own '$i' weights: add $i to --rows" >&2; exit 2; }
+done
+
+run_one() {  # row seed
+  local r=$1 k=$2 dir="$out/$1/seed$2" init
+  [[ -f $dir/report.json ]] && return 0
+  init=$(init_of "$r")
+  local args=(--set "seed=$k")
+  for kv in "${sets[@]}"; do args+=(--set "$kv"); done
+  if [[ $init != - ]]; then
+    local w="$out/$init/seed$k/ckpt/pretrain_final.pt"
+    [[ -f $w ]] || { echo "variant_pilot: $w missing (its Stage-I run failed)" >&2; return 1; }
+    args+=(--set "adapt.init_checkpoint=$w")
+  fi
+  mkdir -p "$dir"
+  local resume=()
+  [[ -f $dir/ckpt/latest.txt ]] && resume=(--resume)
+  flock -n "$dir/.lock" "$frozen" --threads "$threads" train --config "$(config_of "$r")" --output "$dir" --no-progress \
+    --overlay "$cfg/tasks/$task.json" --set "source.set.root=$data/sim_waymo" --set "target.set.root=$data/sim_kitti_rain" \
+    "${args[@]}" "${resume[@]}" >> "$dir/stdout.txt" 2>&1
+}
+
+run_all() {  # "row seed" jobs
+  local start j r k
+  start=$(date +%s)
+  for j in "$@"; do
+    while (($(jobs -rp | wc -l) >= jobs)); do wait -n || true; done
+    read -r r k <<< "$j"
+    ( if run_one "$r" "$k" && [[ -f $out/$r/seed$k/report.json ]]; then s=ok; else s="FAILED (see $out/$r/seed$k/stdout.txt)"; fi
+      echo "   $r/seed$k: $s after $(($(date +%s) - start)) s" ) &
+  done
+  wait
+}
+
+# The overrides that make the variant, one per line: a resumed pilot must not mix two variants.
+overrides=$(printf '%s\n' "${sets[@]}")
+if ((!report_only)); then
+  ((${#sets[@]})) || { echo "variant_pilot: no --set given: the variant would be the benchmark itself" >&2; exit 2; }
+  mkdir -p "$out"
+  if [[ -f $out/overrides.txt ]]; then
+    [[ $(cat "$out/overrides.txt") == "$overrides" ]] ||
+      { echo "variant_pilot: $out was started with other overrides ($(paste -sd ' ' "$out/overrides.txt")):" \
+             "give the variant another name" >&2; exit 2; }
+  else
+    printf '%s\n' "$overrides" > "$out/overrides.txt"
+  fi
+  first=() second=()
+  for r in "${row_arr[@]}"; do for k in "${seed_arr[@]}"; do
+    [[ -f $out/$r/seed$k/report.json ]] && continue
+    if [[ $(init_of "$r") == - ]]; then first+=("$r $k"); else second+=("$r $k"); fi
+  done; done
+  echo "== variant $variant: $((${#first[@]} + ${#second[@]})) pilot run(s) to do, $jobs at a time, $threads thread(s) each"
+  ((${#first[@]})) && run_all "${first[@]}"
+  ((${#second[@]})) && run_all "${second[@]}"
+  for r in "${row_arr[@]}"; do for k in "${seed_arr[@]}"; do
+    d="$out/$r/seed$k"
+    [[ -f $d/report.json ]] || continue
+    mkdir -p "$record/$r/seed$k"
+    cp "$d/report.json" "$record/$r/seed$k/"
+    cp "$out/overrides.txt" "$record/"
+    gzip -9 -c "$d/metrics.jsonl" > "$record/$r/seed$k/metrics.jsonl.gz"
+    head -n 1 "$bench/bin/REVISION" > "$record/$r/seed$k/REVISION"
+  done; done
+fi
+
+# The vertical fit of each final model, pilot and benchmark, from its predictions on disk.
+boxes="$out/box_errors"
+mkdir -p "$boxes" "$results"
+for r in "${row_arr[@]}"; do for k in "${seed_arr[@]}"; do
+  for side in variant benchmark; do
+    if [[ $side == variant ]]; then run="$out/$r/seed$k"; else run="$bench/$task/$r/seed$k"; fi
+    [[ -f $run/report.json ]] || continue
+    e=$(python3 -c 'import json, sys; print(json.load(open(sys.argv[1]))["final"]["name"])' "$run/report.json")
+    [[ -d $run/eval/$e/data && ! -f $boxes/${side}_${r}_seed$k.json ]] || continue
+    "$eval_bin" --threads "$threads" eval --gt "$data/sim_kitti_rain" --split val --pred "$run/eval/$e/data" \
+      --classes Car --json "$boxes/${side}_${r}_seed$k.json" > /dev/null
+  done
+done; done
+
+[[ -f $out/overrides.txt ]] && overrides=$(cat "$out/overrides.txt")
+python3 - "$variant" "$overrides" "$bench/$task" "$out" "$boxes" "$archive/$task" "$results/variant_pilot_$variant" \
+  "$rows" "$seeds" <<'PY'
+import json, os, statistics, sys
+variant, overrides, bench, pilot, boxes, archive, stem, rows, seeds = sys.argv[1:]
+overrides = [o for o in overrides.split("\n") if o]
+rows, seeds = rows.split(","), [int(s) for s in seeds.split(",")]
+
+def final(side, row, k):
+    run = os.path.join(pilot if side == "variant" else bench, row, f"seed{k}")
+    places = [run] + ([os.path.join(archive, row, f"seed{k}")] if side == "benchmark" else [])
+    rep = next((os.path.join(p, "report.json") for p in places if os.path.exists(os.path.join(p, "report.json"))), None)
+    if rep is None:
+        return None
+    r = json.load(open(rep))
+    car = r["final"]["ap"]["Car"]
+    out = {"bev": car["bev"], "3d": car["3d"], "minutes": r.get("compute", {}).get("total_s", 0) / 60,
+           "vertical_miss_share": None, "abs_dz": None, "footprint_07": None, "vertical_miss": None}
+    bx = os.path.join(boxes, f"{side}_{row}_seed{k}.json")
+    if os.path.exists(bx):
+        b = json.load(open(bx))["boxes"]["Car"]
+        for key in ("vertical_miss_share", "abs_dz", "footprint_07", "vertical_miss"):
+            out[key] = b.get(key)
+    return out
+
+def summary(v):
+    v = [x for x in v if x is not None]
+    return {"n": len(v), "mean": statistics.mean(v) if v else None, "sd": statistics.stdev(v) if len(v) > 1 else None}
+
+def ms(s, pct=False, digits=2):
+    if not s["n"]:
+        return "-"
+    f = (lambda x: f"{100 * x:.1f} %") if pct else (lambda x: f"{x:.{digits}f}")
+    return f(s["mean"]) + ("" if s["sd"] is None else f" ± {f(s['sd'])}") + f" (n={s['n']})"
+
+result = {"task": "waymo_to_kitti_rain", "class": "Car", "variant": variant, "overrides": overrides, "rows": {}}
+sets = " ".join(f"--set {o}" for o in overrides)
+md = [f"# The benchmark's rows in a variant: {variant} (issue 18: a stabler vertical fit?)", "",
+      f"Written by `scripts/variant_pilot.sh --variant {variant} {sets} --rows {','.join(rows)} --seed-list "
+      f"{','.join(map(str, seeds))}`. Simulated Waymo -> KITTI-rain, Car moderate R40 on the 412 val frames, "
+      "the final model of each run. A pilot run uses the benchmark's frozen binary and configs with the overrides "
+      f"{', '.join(f'`{o}`' for o in overrides) or '(none recorded)'} and nothing else changed; its Stage-II rows "
+      "start from the variant's own Stage-I weights of the same seed. Vertical misses: the matches whose footprint "
+      "reaches BEV IoU 0.7 and whose 3-D IoU stays below 0.7, which only the height or the centre height can cause "
+      "(`stal3d eval`); centre height: mean |error| of the matches at BEV IoU 0.5.", ""]
+for row in rows:
+    per = {side: {k: final(side, row, k) for k in seeds} for side in ("benchmark", "variant")}
+    md += [f"## {row}", "", "| seed | run | AP_BEV | AP_3D | vertical misses | centre height mean abs error (m) | minutes |",
+           "|---|---|---|---|---|---|---|"]
+    entry = {"seeds": {str(k): {side: per[side][k] for side in per} for k in seeds}, "summary": {}, "paired": {}}
+    for k in seeds:
+        for side in ("benchmark", "variant"):
+            f = per[side][k]
+            if f is None:
+                md.append(f"| {k} | {side} | not run | | | | |")
+                continue
+            vm = "-" if f["vertical_miss_share"] is None else \
+                f"{100 * f['vertical_miss_share']:.1f} % ({f['vertical_miss']} of {f['footprint_07']})"
+            dz = "-" if f["abs_dz"] is None else f"{f['abs_dz']:.3f}"
+            md.append(f"| {k} | {side} | {f['bev']:.2f} | {f['3d']:.2f} | {vm} | {dz} | {f['minutes']:.1f} |")
+    md += ["", "| run | AP_BEV mean ± sd | AP_3D mean ± sd | vertical misses mean ± sd | centre height mean ± sd (m) | minutes per seed |",
+           "|---|---|---|---|---|---|"]
+    for side in ("benchmark", "variant"):
+        got = [per[side][k] for k in seeds if per[side][k]]
+        s = {key: summary([g[key] for g in got]) for key in ("bev", "3d", "vertical_miss_share", "abs_dz", "minutes")}
+        entry["summary"][side] = s
+        md.append(f"| {side} | {ms(s['bev'])} | {ms(s['3d'])} | {ms(s['vertical_miss_share'], pct=True)} | "
+                  f"{ms(s['abs_dz'], digits=3)} | {ms(s['minutes'], digits=1)} |")
+    both = [k for k in seeds if per["variant"][k] and per["benchmark"][k]]
+    for key in ("3d", "bev", "vertical_miss_share"):
+        d = [per["variant"][k][key] - per["benchmark"][k][key] for k in both
+             if per["variant"][k][key] is not None and per["benchmark"][k][key] is not None]
+        entry["paired"][key] = {"diffs": d, **summary(d)}
+    p3 = entry["paired"]["3d"]["diffs"]
+    if p3:
+        md += ["", f"Paired AP_3D, variant - benchmark: {', '.join(f'{d:+.2f}' for d in p3)} (mean {statistics.mean(p3):+.2f})."]
+    md.append("")
+    result["rows"][row] = entry
+tmp = stem + ".json.tmp"
+with open(tmp, "w") as f:
+    json.dump(result, f, indent=2)
+os.replace(tmp, stem + ".json")
+with open(stem + ".md.tmp", "w") as f:
+    f.write("\n".join(md) + "\n")
+os.replace(stem + ".md.tmp", stem + ".md")
+print(f"wrote {stem}.md and {stem}.json")
+PY
+}
+main "$@"
+exit

@@ -1,0 +1,104 @@
+#!/usr/bin/env bash
+# scripts/variant_pilot.sh's summary on hand-made runs (no training): two seeds of Source w/ ROS in
+# the "benchmark" and in a variant (another model), whose reports give the finals, the mean +- sd over
+# the seeds, the paired differences and the minutes by hand; each final model's predictions of one
+# car on disk give its vertical fit through the build's `stal3d eval`. Also the refusals of bad
+# arguments.
+# Usage: variant_pilot_script.sh SOURCE_DIR BUILD_DIR WORK_DIR
+set -euo pipefail
+src=$1 build=$2 work=$3
+fail() { echo "FAIL: $*" >&2; exit 1; }
+rm -rf "$work"
+bench=$work/bench pilot=$work/pilot data=$work/data
+mkdir -p "$bench/bin" "$data/sim_kitti_rain/ImageSets" "$data/sim_kitti_rain/training/label_2"
+printf '#!/bin/sh\nexit 1\n' > "$bench/bin/stal3d" && chmod +x "$bench/bin/stal3d"  # --report-only trains nothing
+export STAL3D_PAPER_OUT=$bench STAL3D_PAPER_DATA=$data STAL3D_PAPER_ARCHIVE=$work/archive
+export STAL3D_PILOT_OUT=$pilot STAL3D_PILOT_RESULTS=$work/results STAL3D_BUILD_DIR=$build
+cd "$src"
+variant=(--variant z01 --set model=configs/models/second_iou_bench_z01.json)
+
+# One real car (camera y points down: the centre height is -y).
+echo 000000 > "$data/sim_kitti_rain/ImageSets/val.txt"
+car="0.00 0 -1.57 600.00 170.00 700.00 250.00 1.50 1.60 4.00 0.00"
+echo "Car $car 1.60 15.00 0.00" > "$data/sim_kitti_rain/training/label_2/000000.txt"
+
+# A Stage-I run: its report (Car AP_BEV / AP_3D, total seconds) and its final predictions of the car
+# at camera y (the footprint exact).
+write_run() {  # folder bev 3d seconds y
+  mkdir -p "$1/eval/pretrain_final/data"
+  printf '{"final": {"name": "pretrain_final", "ap": {"Car": {"bev": %s, "3d": %s}}}, "compute": {"total_s": %s}}\n' \
+    "$2" "$3" "$4" > "$1/report.json"
+  echo "Car $car $5 15.00 0.00 0.9" > "$1/eval/pretrain_final/data/000000.txt"
+}
+t=$bench/waymo_to_kitti_rain
+write_run "$t/source_ros/seed0" 50 30 600 1.90   # 0.3 m too low: 3-D IoU 1.2 / 1.8, a vertical miss
+write_run "$t/source_ros/seed1" 54 36 720 1.60   # exact
+p=$pilot/z01
+write_run "$p/source_ros/seed0" 52 33 660 1.70   # 0.1 m too low: 1.4 / 1.6 = 0.875, no miss
+write_run "$p/source_ros/seed1" 56 35 780 1.45   # 0.15 m too high: 1.35 / 1.65 = 0.818, no miss
+echo model=configs/models/second_iou_bench_z01.json > "$p/overrides.txt"
+
+scripts/variant_pilot.sh "${variant[@]}" --rows source_ros --seed-list 0,1 --report-only > "$work/log" 2>&1 ||
+  { cat "$work/log"; fail "variant_pilot.sh --report-only"; }
+j=$work/results/variant_pilot_z01.json
+md=$work/results/variant_pilot_z01.md
+[[ -f $j && -f $md ]] || fail "no report: $(cat "$work/log")"
+python3 - "$j" <<'PY' || fail "summary"
+import json, math, sys
+row = json.load(open(sys.argv[1]))["rows"]["source_ros"]
+def near(a, b, what):
+    if a is None or abs(a - b) > 1e-6:
+        sys.exit(f"{what}: {a}, expected {b}")
+b, p = row["summary"]["benchmark"], row["summary"]["variant"]
+near(b["3d"]["mean"], 33.0, "benchmark AP_3D mean")          # (30 + 36) / 2
+near(b["3d"]["sd"], math.sqrt(18.0), "benchmark AP_3D sd")    # sample sd of 30, 36
+near(p["3d"]["mean"], 34.0, "pilot AP_3D mean")
+near(p["3d"]["sd"], math.sqrt(2.0), "pilot AP_3D sd")
+near(p["bev"]["mean"], 54.0, "pilot AP_BEV mean")
+near(b["minutes"]["mean"], 11.0, "benchmark minutes")         # (600 + 720) / 2 s
+assert row["paired"]["3d"]["diffs"] == [3.0, -1.0], row["paired"]["3d"]
+near(b["vertical_miss_share"]["mean"], 0.5, "benchmark vertical misses")  # 1 of 1, 0 of 1
+near(p["vertical_miss_share"]["mean"], 0.0, "pilot vertical misses")
+assert row["paired"]["vertical_miss_share"]["diffs"] == [-1.0, 0.0], row["paired"]["vertical_miss_share"]
+s = row["seeds"]
+near(s["0"]["benchmark"]["abs_dz"], 0.3, "benchmark seed 0 centre height")
+near(s["1"]["variant"]["abs_dz"], 0.15, "pilot seed 1 centre height")
+assert s["0"]["benchmark"]["footprint_07"] == 1 and s["0"]["benchmark"]["vertical_miss"] == 1, s["0"]["benchmark"]
+PY
+grep -q "^| 0 | benchmark | 50.00 | 30.00 | 100.0 % (1 of 1) | 0.300 | 10.0 |$" "$md" ||
+  fail "the seed row: $(grep '^| 0 | benchmark' "$md")"
+grep -q "^Paired AP_3D, variant - benchmark: +3.00, -1.00 (mean +1.00).$" "$md" || fail "the paired line: $(grep '^Paired' "$md")"
+
+# A seed the pilot has not run is shown as such, and stays out of the pairs.
+scripts/variant_pilot.sh "${variant[@]}" --rows source_ros --seed-list 0,1,2 --report-only > "$work/log" 2>&1 ||
+  { cat "$work/log"; fail "a seed not run"; }
+grep -q "^| 2 | variant | not run |" "$md" || fail "seed 2 not shown as not run"
+python3 -c 'import json, sys; r = json.load(open(sys.argv[1]))["rows"]["source_ros"]; assert r["paired"]["3d"]["n"] == 2, r["paired"]' "$j" ||
+  fail "seed 2 paired"
+
+grep -q 'with the overrides `model=configs/models/second_iou_bench_z01.json` and nothing else' "$md" ||
+  fail "the overrides are not named in the report"
+python3 -c 'import json, sys; assert json.load(open(sys.argv[1]))["overrides"] == ["model=configs/models/second_iou_bench_z01.json"]' "$j" ||
+  fail "the overrides in the JSON"
+
+# Refusals name what was wrong.
+run() { scripts/variant_pilot.sh "$@" 2>&1; }
+out=$(run --set model=x --report-only) && fail "ran without --variant"
+grep -q "variant must be a name" <<< "$out" || fail "no --variant: $out"
+out=$(run --variant z01 --set model --report-only) && fail "a --set without a value accepted"
+grep -q "set 'model': expected key=value" <<< "$out" || fail "bad --set: $out"
+out=$(run --variant z01 --set seed=4 --report-only) && fail "a seed override accepted"
+grep -q "sets the seed and the start itself" <<< "$out" || fail "seed override: $out"
+out=$(run --variant z01 --rows source_ros --seed-list 0) && fail "a variant without overrides trained"
+grep -q "no --set given" <<< "$out" || fail "no overrides: $out"
+out=$(run --variant z01 --set pretrain.epochs=24 --rows source_ros --seed-list 0) && fail "a variant resumed with other overrides"
+grep -q "was started with other overrides (model=configs/models/second_iou_bench_z01.json): give the variant another name" <<< "$out" ||
+  fail "other overrides: $out"
+out=$(run "${variant[@]}" --rows nope --report-only) && fail "an unknown row accepted"
+grep -q "no config for row 'nope'" <<< "$out" || fail "unknown row: $out"
+out=$(run "${variant[@]}" --rows st --report-only) && fail "ST without its start accepted"
+grep -q "row 'st' starts from the pilot's own 'source_ros' weights" <<< "$out" || fail "ST without its start: $out"
+rm "$bench/bin/stal3d"
+out=$(run "${variant[@]}" --report-only) && fail "ran without the benchmark's binary"
+grep -q "the benchmark's binary" <<< "$out" || fail "no binary: $out"
+echo "variant_pilot script: ok"
