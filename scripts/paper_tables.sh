@@ -37,7 +37,8 @@
 #
 # Every run of a benchmark uses the same build: at the first start the script copies the stal3d
 # binary and its libraries into <out>/bin (with the git revision they were built from) and runs
-# those, so rebuilding the tree while the benchmark runs changes nothing in it.
+# those, so rebuilding the tree while the benchmark runs changes nothing in it. The report alone is
+# written by the build's binary, which only reads the runs.
 set -euo pipefail
 [[ ${STAL3D_PRIVATE_COPY:-} == "$0" ]] && lib=$STAL3D_PRIVATE_REPO/scripts/lib || lib=$(dirname "$0")/lib
 source "$lib/private_copy.sh"  # runs a private copy of this script (an edit meanwhile is safe)
@@ -546,5 +547,11 @@ fi
 
 reading=()
 [[ -f results/paper_tables_reading.md && $quick == 0 ]] && reading=(--reading results/paper_tables_reading.md)
-"$bin" paper-tables --spec configs/paper/paper_tables.json --runs "$out" --out "$report" "${reading[@]}" > /dev/null
+# The report comes from the build, not from the frozen copy: it only reads the runs, and what a newer
+# report says (the paired t verdict) must not wait for a refreeze, which would change the binary
+# that trains. Without LD_LIBRARY_PATH, which points at the frozen libraries.
+report_bin="${STAL3D_BUILD_DIR:-build}/stal3d/stal3d"
+[[ -x $report_bin ]] || report_bin=$bin
+env -u LD_LIBRARY_PATH "$report_bin" paper-tables --spec configs/paper/paper_tables.json --runs "$out" --out "$report" \
+  "${reading[@]}" > /dev/null
 echo "report: $report.md / $report.json"

@@ -121,6 +121,7 @@ stal3d_add_layer(stal3d_config EXPORT_NAME config
 stal3d_add_layer(stal3d_report EXPORT_NAME report
   SOURCES
     report/paper_tables.cpp
+    report/student_t.cpp
   PUBLIC stal3d_train
   PRIVATE fmt::fmt)
 # fmt's FMT_SHARED would make the shared precompiled header unusable for this one file.

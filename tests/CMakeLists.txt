@@ -86,7 +86,8 @@ stal3d_add_test_suite(stal3d_eval_tests
   eval/test_detection_counts.cpp
   eval/test_ap_ceiling.cpp
   eval/test_eval_bootstrap.cpp
-  report/test_paper_tables.cpp)
+  report/test_paper_tables.cpp
+  report/test_student_t.cpp)
 
 # The LiDAR domain simulator.
 stal3d_add_test_suite(stal3d_sim_tests

@@ -12,6 +12,7 @@
 #include <set>
 
 #include "stal3d/io/json_reader.h"
+#include "stal3d/report/student_t.h"
 #include "stal3d/trainers/logging/metrics_log.h"
 
 namespace stal3d::report {
@@ -55,13 +56,13 @@ PairedDiff paired_difference(const std::map<uint64_t, double>& row, const std::m
     d.push_back(value - ref->second);
   }
   p.diff = summarize(d);
-  if (p.diff.n < 2) {
-    p.verdict = Verdict::kNoData;
-  } else if (std::abs(p.diff.mean) > p.diff.max - p.diff.min) {
-    p.verdict = (p.diff.mean > 0) == (paper_diff > 0) ? Verdict::kAgrees : Verdict::kContradicts;
-  } else {
-    p.verdict = Verdict::kUndecided;
-  }
+  if (p.diff.n < 2) return p;
+  const Verdict sign = (p.diff.mean > 0) == (paper_diff > 0) ? Verdict::kAgrees : Verdict::kContradicts;
+  const double n = static_cast<double>(p.diff.n);
+  p.verdict = std::abs(p.diff.mean) > p.diff.max - p.diff.min ? sign : Verdict::kUndecided;
+  p.t_verdict = std::abs(p.diff.mean) > student_t_critical(0.90, p.diff.n - 1) * p.diff.sd / std::sqrt(n)
+                    ? sign
+                    : Verdict::kUndecided;
   return p;
 }
 
@@ -224,6 +225,9 @@ nlohmann::json collect_paper_tables(const nlohmann::json& spec, const std::strin
                         {"setting", root.get<std::vector<std::string>>("setting", {})},
                         {"verdict_rule", "decisive when |mean paired difference| > its spread (max - min) over >= 2 "
                                          "seeds; agrees / contradicts = same / opposite sign as the paper's"},
+                        {"verdict_rule_t90", "decisive when the two-sided 90 % paired t interval of the mean "
+                                             "difference excludes 0, |mean| > t(0.90, n - 1) sd / sqrt(n); the "
+                                             "rule for n > 3 seeds, where the range rule grows stricter with n"},
                         {"tables", nlohmann::json::array()},
                         {"missing", nlohmann::json::array()}};
   const std::string cls = out["class"];
@@ -345,7 +349,8 @@ nlohmann::json collect_paper_tables(const nlohmann::json& spec, const std::strin
           const double paper_diff = r.paper[m] - ref.paper[m];
           const PairedDiff p = paired_difference(a[m], b[m], paper_diff);
           vs[m == 0 ? "bev" : "3d"] = {{"paper_diff", paper_diff}, {"diff", summary_json(p.diff)},
-                                        {"seeds", p.seeds}, {"verdict", verdict_name(p.verdict)}};
+                                        {"seeds", p.seeds}, {"verdict", verdict_name(p.verdict)},
+                                        {"verdict_t90", verdict_name(p.t_verdict)}};
         }
         // Seeds both rows ran but from different Stage-I weights (see pair_seed).
         vs["unpaired_seeds"] = unpaired;
@@ -438,7 +443,10 @@ std::string paper_tables_markdown(const nlohmann::json& t, const std::string& re
     for (const auto& line : t["setting"]) md += "- " + line.get<std::string>() + "\n";
     md += "\n";
   }
-  md += "Verdict rule: " + t["verdict_rule"].get<std::string>() + ".\n\n";
+  md += "Verdict rule: " + t["verdict_rule"].get<std::string>() + ".";
+  if (t.contains("verdict_rule_t90"))
+    md += " Paired t verdict, shown as \"(t: ...)\" where it differs: " + t["verdict_rule_t90"].get<std::string>() + ".";
+  md += "\n\n";
   if (!reading.empty()) md += reading + (reading.back() == '\n' ? "\n" : "\n\n");
   for (const auto& table : t["tables"]) {
     md += "## " + table["title"].get<std::string>() + "\n\n";
@@ -466,9 +474,13 @@ std::string paper_tables_markdown(const nlohmann::json& t, const std::string& re
           return fmt::format("{:+.2f} ± {:.2f} [{:+.2f}, {:+.2f}]", d["mean"].get<double>(), d["sd"].get<double>(),
                              d["min"].get<double>(), d["max"].get<double>());
         };
+        // The t verdict only where it differs from the range rule's, so most cells read as before.
+        auto verdict = [](const nlohmann::json& v) {
+          const std::string range = v["verdict"], t = v.value("verdict_t90", range);
+          return t == range ? range : range + " (t: " + t + ")";
+        };
         md += fmt::format(" {} | {} | {:+.2f} | {} | {} | {} |", r["vs"]["label"].get<std::string>(), diff(v3),
-                          v3["paper_diff"].get<double>(), v3["verdict"].get<std::string>(), diff(vb),
-                          vb["verdict"].get<std::string>());
+                          v3["paper_diff"].get<double>(), verdict(v3), diff(vb), verdict(vb));
       } else {
         md += " | | | | | |";
       }

@@ -18,7 +18,11 @@
 // Verdict rule, the same for every comparison: with n >= 2 paired seeds, the difference is decisive
 // when |mean| exceeds the spread (max - min) of the per-seed differences (for n = 3 about a 90 %
 // paired t-test); it "agrees" with the paper when its sign is the paper's, "contradicts" otherwise,
-// and is "undecided" when not decisive.
+// and is "undecided" when not decisive. Beside it, the paired t verdict: decisive when the two-sided
+// 90 % t interval of the mean excludes 0, |mean| > t(0.90, n - 1) sd / sqrt(n). At n = 3 the two
+// nearly coincide (the range of three values is at least 1.73 sd, the t bound 1.69 sd); the range
+// rule grows stricter as seeds are added (the range grows with n), the t rule does not, so the t
+// verdict is the one for n > 3 (and is far stricter at n = 2: 4.46 sd against at least 1.41).
 
 #include <nlohmann/json.hpp>
 
@@ -41,7 +45,8 @@ const char* verdict_name(Verdict v);
 struct PairedDiff {
   Summary diff;                  // row - reference over the seeds both have
   std::vector<uint64_t> seeds;   // those seeds
-  Verdict verdict = Verdict::kNoData;
+  Verdict verdict = Verdict::kNoData;    // the range rule
+  Verdict t_verdict = Verdict::kNoData;  // the paired t rule (90 %, two-sided)
 };
 // `paper_diff`: the paper's row - reference (its sign is what "agrees" means).
 PairedDiff paired_difference(const std::map<uint64_t, double>& row, const std::map<uint64_t, double>& reference,

@@ -40,6 +40,38 @@ TEST(PaperTables, SummaryAndPairedDifferences) {
   p = report::paired_difference({{0, 5}, {7, 1}}, ref, 1.0);
   EXPECT_EQ(p.seeds, (std::vector<uint64_t>{0}));
   EXPECT_EQ(p.verdict, report::Verdict::kNoData);
+  EXPECT_EQ(p.t_verdict, report::Verdict::kNoData);
+}
+
+TEST(PaperTables, PairedTVerdictBesideTheRangeRule) {
+  const std::map<uint64_t, double> zero{{0, 0}, {1, 0}, {2, 0}};
+  // d = 2, 2.5, 3: sd 0.5, t bound 2.920 * 0.5 / sqrt(3) = 0.84 < 2.5: both rules decide.
+  auto p = report::paired_difference({{0, 2}, {1, 2.5}, {2, 3}}, zero, 1.0);
+  EXPECT_EQ(p.verdict, report::Verdict::kAgrees);
+  EXPECT_EQ(p.t_verdict, report::Verdict::kAgrees);
+  // d = 1.95, 1.95, 4.95: two equal values give the smallest range for an sd (range 3 = sqrt(3) sd,
+  // sd sqrt(3)); the mean 2.95 is inside the range, beyond the t bound 2.920 * sqrt(3) / sqrt(3) = 2.92.
+  p = report::paired_difference({{0, 1.95}, {1, 1.95}, {2, 4.95}}, zero, -1.0);
+  EXPECT_EQ(p.verdict, report::Verdict::kUndecided);
+  EXPECT_EQ(p.t_verdict, report::Verdict::kContradicts);
+  // n = 2, d = 1, 2: the mean 1.5 beyond the range 1, but the t bound is 6.314 * 0.707 / sqrt(2) = 3.16.
+  p = report::paired_difference({{0, 1}, {1, 2}}, zero, 1.0);
+  EXPECT_EQ(p.verdict, report::Verdict::kAgrees);
+  EXPECT_EQ(p.t_verdict, report::Verdict::kUndecided);
+  // n = 9, five seeds at -1 and four at 7 (mean 2.56, sd 4.22): the range 8 swallows the mean, the t
+  // bound 1.860 * 4.22 / 3 = 2.61 just does too; one more seed at 7 (n = 10: mean 3.0, sd 4.22, bound
+  // 1.833 * 4.22 / sqrt(10) = 2.44) decides under t while the range still does not.
+  std::map<uint64_t, double> d9, zero10;
+  for (uint64_t k = 0; k < 10; ++k) zero10[k] = 0;
+  for (uint64_t k = 0; k < 9; ++k) d9[k] = k < 5 ? -1 : 7;
+  p = report::paired_difference(d9, zero10, 1.0);
+  EXPECT_EQ(p.diff.n, 9);
+  EXPECT_EQ(p.verdict, report::Verdict::kUndecided);
+  EXPECT_EQ(p.t_verdict, report::Verdict::kUndecided);
+  d9[9] = 7;
+  p = report::paired_difference(d9, zero10, 1.0);
+  EXPECT_EQ(p.verdict, report::Verdict::kUndecided);
+  EXPECT_EQ(p.t_verdict, report::Verdict::kAgrees);
 }
 
 void write(const fs::path& p, const std::string& text) {
@@ -114,6 +146,10 @@ TEST(PaperTables, TablesFromRunFolders) {
   EXPECT_EQ(rows[2]["vs"]["3d"]["seeds"], json({0, 1}));
   EXPECT_EQ(rows[2]["vs"]["3d"]["verdict"], "undecided");
   EXPECT_EQ(rows[2]["3d"]["n"], 2);
+  // The paired t verdict beside it: ST's sd 0.58 gives a bound of 2.920 * 0.58 / sqrt(3) = 0.97;
+  // STAL3D's 5, 1 one of 6.314 * 2.83 / sqrt(2) = 12.6.
+  EXPECT_EQ(rows[1]["vs"]["3d"]["verdict_t90"], "agrees");
+  EXPECT_EQ(rows[2]["vs"]["3d"]["verdict_t90"], "undecided");
   // Closed gap of ST's mean 3-D AP: (65/3 - 11) / (41 - 11).
   EXPECT_NEAR(rows[1]["closed_gap"]["3d"].get<double>(), (65.0 / 3 - 11) / 30 * 100, 1e-9);
   EXPECT_NEAR(out["tables"][0]["oracle_minus_source_only_3d"].get<double>(), 30, 1e-12);
@@ -133,6 +169,14 @@ TEST(PaperTables, TablesFromRunFolders) {
   EXPECT_NE(md.find("| ROS start | - | 50.00 ± 0.00 | 16.00 ± 2.00 | 3 | - | | | | | | | +16.7 % |"), std::string::npos)
       << md;
   EXPECT_NE(md.find("## Not run yet"), std::string::npos);
+  EXPECT_NE(md.find("Paired t verdict, shown as \"(t: ...)\" where it differs: decisive when the two-sided 90 %"),
+            std::string::npos) << md;
+  // Both rules agree on every comparison here, so no cell carries the t verdict ...
+  for (const char* t : {"(t: agrees)", "(t: contradicts)", "(t: undecided)"}) EXPECT_EQ(md.find(t), std::string::npos) << md;
+  // ... and a cell where they part shows both.
+  json parted = out;
+  parted["tables"][0]["rows"][2]["vs"]["3d"]["verdict_t90"] = "contradicts";
+  EXPECT_NE(report::paper_tables_markdown(parted, "").find("| undecided (t: contradicts) |"), std::string::npos);
 
   // Bad specs name the key.
   json bad = spec;
