@@ -85,7 +85,9 @@ run_one() {  # row seed
   local r=$1 k=$2 dir="$out/$1/seed$2" init
   [[ -f $dir/report.json ]] && return 0
   init=$(init_of "$r")
-  local args=(--set "seed=$k")
+  local args=(--set "source.set.root=$data/sim_waymo" --set "target.set.root=$data/sim_kitti_rain" --set "seed=$k")
+  # The oracle trains on the target's labelled train split (as scripts/paper_tables.sh runs it).
+  [[ $r == oracle ]] && args+=(--set "source.dataset=configs/datasets/kitti_like.json" --set "source.set.root=$data/sim_kitti_rain")
   for kv in "${sets[@]}"; do args+=(--set "$kv"); done
   if [[ $init != - ]]; then
     local w="$out/$init/seed$k/ckpt/pretrain_final.pt"
@@ -96,8 +98,7 @@ run_one() {  # row seed
   local resume=()
   [[ -f $dir/ckpt/latest.txt ]] && resume=(--resume)
   flock -n "$dir/.lock" "$frozen" --threads "$threads" train --config "$(config_of "$r")" --output "$dir" --no-progress \
-    --overlay "$cfg/tasks/$task.json" --set "source.set.root=$data/sim_waymo" --set "target.set.root=$data/sim_kitti_rain" \
-    "${args[@]}" "${resume[@]}" >> "$dir/stdout.txt" 2>&1
+    --overlay "$cfg/tasks/$task.json" "${args[@]}" "${resume[@]}" >> "$dir/stdout.txt" 2>&1
 }
 
 run_all() {  # "row seed" jobs

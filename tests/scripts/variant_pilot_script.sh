@@ -81,6 +81,41 @@ grep -q 'with the overrides `model=configs/models/second_iou_bench_z01.json` and
 python3 -c 'import json, sys; assert json.load(open(sys.argv[1]))["overrides"] == ["model=configs/models/second_iou_bench_z01.json"]' "$j" ||
   fail "the overrides in the JSON"
 
+# Training, with a stand-in for the frozen binary that records its arguments and leaves what a
+# finished run leaves: the Stage-I rows run first, the oracle on the target's labelled split, and
+# ST from the variant's own Source w/ ROS weights of its seed.
+mv "$bench/bin/stal3d" "$bench/bin/stal3d.refuse"
+cat > "$bench/bin/stal3d" <<'SH'
+#!/bin/sh
+out="" prev=""
+for a in "$@"; do [ "$prev" = "--output" ] && out=$a; prev=$a; done
+printf '%s\n' "$@" > "$out/args.txt"
+mkdir -p "$out/ckpt"
+: > "$out/ckpt/pretrain_final.pt"
+echo '{"kind": "eval"}' > "$out/metrics.jsonl"
+echo '{"final": {"name": "final", "ap": {"Car": {"bev": 1, "3d": 2}}}, "compute": {"total_s": 60}}' > "$out/report.json"
+SH
+chmod +x "$bench/bin/stal3d"
+echo "test build" > "$bench/bin/REVISION"
+scripts/variant_pilot.sh --variant v2 --set model=configs/models/second_iou_bench_z01.json --set pretrain.epochs=3 \
+  --rows st,oracle,source_ros --seed-list 0 --jobs 1 > "$work/log" 2>&1 || { cat "$work/log"; fail "training"; }
+v2=$pilot/v2
+last_of() { grep "^$2=" "$v2/$1/seed0/args.txt" | tail -n 1; }  # the value the last --set gives
+[[ $(last_of source_ros source.set.root) == "source.set.root=$data/sim_waymo" ]] || fail "source_ros's source: $(cat "$v2/source_ros/seed0/args.txt")"
+[[ $(last_of oracle source.set.root) == "source.set.root=$data/sim_kitti_rain" ]] || fail "the oracle's source: $(cat "$v2/oracle/seed0/args.txt")"
+[[ $(last_of oracle source.dataset) == "source.dataset=configs/datasets/kitti_like.json" ]] || fail "the oracle's dataset"
+[[ $(last_of st adapt.init_checkpoint) == "adapt.init_checkpoint=$v2/source_ros/seed0/ckpt/pretrain_final.pt" ]] ||
+  fail "ST's start: $(cat "$v2/st/seed0/args.txt")"
+for r in source_ros oracle st; do
+  [[ $(last_of $r model) == model=configs/models/second_iou_bench_z01.json && $(last_of $r pretrain.epochs) == pretrain.epochs=3 &&
+     $(last_of $r seed) == seed=0 ]] || fail "$r's overrides: $(cat "$v2/$r/seed0/args.txt")"
+  [[ -f $work/results/variant_pilot/v2/$r/seed0/report.json && -f $work/results/variant_pilot/v2/$r/seed0/metrics.jsonl.gz ]] ||
+    fail "$r's record"
+done
+[[ $(cat "$work/results/variant_pilot/v2/overrides.txt") == $'model=configs/models/second_iou_bench_z01.json\npretrain.epochs=3' ]] ||
+  fail "the recorded overrides: $(cat "$work/results/variant_pilot/v2/overrides.txt")"
+mv "$bench/bin/stal3d.refuse" "$bench/bin/stal3d"
+
 # Refusals name what was wrong.
 run() { scripts/variant_pilot.sh "$@" 2>&1; }
 out=$(run --set model=x --report-only) && fail "ran without --variant"
