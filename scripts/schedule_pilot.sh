@@ -56,23 +56,19 @@ eval_bin="${STAL3D_BUILD_DIR:-build}/stal3d/stal3d"
 # and the evaluations below need the build's, which know the centre height error.
 IFS=, read -r -a row_arr <<< "$rows"
 IFS=, read -r -a seed_arr <<< "$seeds"
+source scripts/lib/pilot_runs.sh
 for r in "${row_arr[@]}"; do
-  [[ -f $cfg/$r.json || -f $cfg/table4/$r.json || -f $cfg/table6/$r.json ]] ||
-    { echo "schedule_pilot: no config for row '$r' in $cfg" >&2; exit 2; }
+  [[ -n $(pilot_config_of "$cfg" "$r") ]] || { echo "schedule_pilot: no config for row '$r' in $cfg" >&2; exit 2; }
 done
-config_of() { local r=$1 d; for d in "" table4/ table6/; do [[ -f $cfg/$d$r.json ]] && { echo "$cfg/$d$r.json"; return; }; done; }
 
 run_one() {  # row seed
   local r=$1 k=$2 dir="$out/$1/seed$2"
   [[ -f $dir/report.json ]] && return 0
   local init="$bench/$task/source_ros/seed$k/ckpt/pretrain_final.pt"
   [[ -f $init ]] || { echo "schedule_pilot: $init missing (scripts/paper_tables.sh --tables 3 --tasks $task --seed-list $k)" >&2; return 1; }
-  mkdir -p "$dir"
-  local resume=()
-  [[ -f $dir/ckpt/latest.txt ]] && resume=(--resume)
-  flock -n "$dir/.lock" "$frozen" --threads "$threads" train --config "$(config_of "$r")" --output "$dir" --no-progress \
+  pilot_train "$frozen" "$threads" "$(pilot_config_of "$cfg" "$r")" "$dir" \
     --overlay "$cfg/tasks/$task.json" --set "source.set.root=$data/sim_waymo" --set "target.set.root=$data/sim_kitti_rain" \
-    --set "seed=$k" --set "adapt.epochs=$epochs" --set "adapt.init_checkpoint=$init" "${resume[@]}" >> "$dir/stdout.txt" 2>&1
+    --set "seed=$k" --set "adapt.epochs=$epochs" --set "adapt.init_checkpoint=$init"
 }
 
 if ((!report_only)); then
@@ -81,21 +77,9 @@ if ((!report_only)); then
     [[ -f $out/$r/seed$k/report.json ]] || todo+=("$r $k")
   done; done
   echo "== $((${#todo[@]})) pilot run(s) to do, $jobs at a time, $threads thread(s) each, adapt.epochs $epochs"
-  start=$(date +%s) done_n=0
-  for j in "${todo[@]}"; do
-    while (($(jobs -rp | wc -l) >= jobs)); do wait -n || true; done
-    read -r r k <<< "$j"
-    ( if run_one "$r" "$k" && [[ -f $out/$r/seed$k/report.json ]]; then s=ok; else s="FAILED (see $out/$r/seed$k/stdout.txt)"; fi
-      echo "   $r/seed$k: $s after $(($(date +%s) - start)) s" ) &
-  done
-  wait
+  ((${#todo[@]})) && pilot_run_all "$out" "$jobs" run_one "${todo[@]}"
   for r in "${row_arr[@]}"; do for k in "${seed_arr[@]}"; do
-    d="$out/$r/seed$k"
-    [[ -f $d/report.json ]] || continue
-    mkdir -p "$record/$r/seed$k"
-    cp "$d/report.json" "$record/$r/seed$k/"
-    gzip -9 -c "$d/metrics.jsonl" > "$record/$r/seed$k/metrics.jsonl.gz"
-    head -n 1 "$bench/bin/REVISION" > "$record/$r/seed$k/REVISION"
+    pilot_record "$out" "$record" "$bench/bin/REVISION" "$r" "$k"
   done; done
 fi
 

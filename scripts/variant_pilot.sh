@@ -65,7 +65,7 @@ eval_bin="${STAL3D_BUILD_DIR:-build}/stal3d/stal3d"
 [[ -x $eval_bin ]] || scripts/setup.sh
 IFS=, read -r -a row_arr <<< "$rows"
 IFS=, read -r -a seed_arr <<< "$seeds"
-config_of() { local r=$1 d; for d in "" table4/ table6/; do [[ -f $cfg/$d$r.json ]] && { echo "$cfg/$d$r.json"; return; }; done; }
+source scripts/lib/pilot_runs.sh
 # The Stage-I row a row starts from, as in scripts/paper_tables.sh; - for a Stage-I row.
 init_of() {
   case "$1" in
@@ -75,7 +75,7 @@ init_of() {
   esac
 }
 for r in "${row_arr[@]}"; do
-  [[ -n $(config_of "$r") ]] || { echo "variant_pilot: no config for row '$r' in $cfg" >&2; exit 2; }
+  [[ -n $(pilot_config_of "$cfg" "$r") ]] || { echo "variant_pilot: no config for row '$r' in $cfg" >&2; exit 2; }
   i=$(init_of "$r")
   [[ $i == - || ",$rows," == *",$i,"* ]] ||
     { echo "variant_pilot: row '$r' starts from the pilot's own '$i' weights: add $i to --rows" >&2; exit 2; }
@@ -94,23 +94,7 @@ run_one() {  # row seed
     [[ -f $w ]] || { echo "variant_pilot: $w missing (its Stage-I run failed)" >&2; return 1; }
     args+=(--set "adapt.init_checkpoint=$w")
   fi
-  mkdir -p "$dir"
-  local resume=()
-  [[ -f $dir/ckpt/latest.txt ]] && resume=(--resume)
-  flock -n "$dir/.lock" "$frozen" --threads "$threads" train --config "$(config_of "$r")" --output "$dir" --no-progress \
-    --overlay "$cfg/tasks/$task.json" "${args[@]}" "${resume[@]}" >> "$dir/stdout.txt" 2>&1
-}
-
-run_all() {  # "row seed" jobs
-  local start j r k
-  start=$(date +%s)
-  for j in "$@"; do
-    while (($(jobs -rp | wc -l) >= jobs)); do wait -n || true; done
-    read -r r k <<< "$j"
-    ( if run_one "$r" "$k" && [[ -f $out/$r/seed$k/report.json ]]; then s=ok; else s="FAILED (see $out/$r/seed$k/stdout.txt)"; fi
-      echo "   $r/seed$k: $s after $(($(date +%s) - start)) s" ) &
-  done
-  wait
+  pilot_train "$frozen" "$threads" "$(pilot_config_of "$cfg" "$r")" "$dir" --overlay "$cfg/tasks/$task.json" "${args[@]}"
 }
 
 # The overrides that make the variant, one per line: a resumed pilot must not mix two variants.
@@ -131,17 +115,12 @@ if ((!report_only)); then
     if [[ $(init_of "$r") == - ]]; then first+=("$r $k"); else second+=("$r $k"); fi
   done; done
   echo "== variant $variant: $((${#first[@]} + ${#second[@]})) pilot run(s) to do, $jobs at a time, $threads thread(s) each"
-  ((${#first[@]})) && run_all "${first[@]}"
-  ((${#second[@]})) && run_all "${second[@]}"
+  ((${#first[@]})) && pilot_run_all "$out" "$jobs" run_one "${first[@]}"
+  ((${#second[@]})) && pilot_run_all "$out" "$jobs" run_one "${second[@]}"
   for r in "${row_arr[@]}"; do for k in "${seed_arr[@]}"; do
-    d="$out/$r/seed$k"
-    [[ -f $d/report.json ]] || continue
-    mkdir -p "$record/$r/seed$k"
-    cp "$d/report.json" "$record/$r/seed$k/"
-    cp "$out/overrides.txt" "$record/"
-    gzip -9 -c "$d/metrics.jsonl" > "$record/$r/seed$k/metrics.jsonl.gz"
-    head -n 1 "$bench/bin/REVISION" > "$record/$r/seed$k/REVISION"
+    pilot_record "$out" "$record" "$bench/bin/REVISION" "$r" "$k"
   done; done
+  if [[ -d $record ]]; then cp "$out/overrides.txt" "$record/"; fi
 fi
 
 # The vertical fit of each final model, pilot and benchmark, from its predictions on disk.
