@@ -225,5 +225,6 @@ os.replace(stem + ".md.tmp", stem + ".md")
 print(f"wrote {stem}.md and {stem}.json")
 PY
 }
-main "$@"
-exit
+# On one line: bash reads the file on from where it stopped once main returns, and an edit made
+# meanwhile would put that place in the middle of another line.
+main "$@"; exit
