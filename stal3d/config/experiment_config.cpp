@@ -3,6 +3,7 @@
 #include <c10/util/Exception.h>
 
 #include <filesystem>
+#include <limits>
 
 #include "stal3d/config/config_loader.h"
 #include "stal3d/io/json_reader.h"
@@ -119,6 +120,8 @@ ExperimentConfig parse_experiment_config(const nlohmann::json& json, const std::
   c.tag = root.get<std::string>("tag", c.tag);
   c.description = root.get<std::string>("description", "");
   c.seed = static_cast<uint64_t>(root.get<int64_t>("seed", 0));
+  if (root.has("data_seed"))
+    c.data_seed = static_cast<uint64_t>(root.integer_in("data_seed", 0, 0, std::numeric_limits<int64_t>::max()));
   c.num_workers = root.get<int64_t>("num_workers", c.num_workers);
   c.log_every = root.get<int64_t>("log_every", c.log_every);
   // The run's arithmetic for training, evaluation and pseudo-labelling; the model file stays

@@ -106,7 +106,14 @@ struct ExperimentConfig {
   std::string name;
   std::string tag = "default";
   std::string description;
+  // The weights' seed: initial weights (detector and methods) and the training forward's draws
+  // (RoI sampling, dropout).
   uint64_t seed = 0;
+  // The data streams' seed: batch order, augmentation draws and point shuffles of both stages.
+  // Unset, the seed. Apart from it, one can vary the data with the weights fixed and the other
+  // way round, to see which of the two a figure's spread over seeds comes from.
+  std::optional<uint64_t> data_seed;
+  uint64_t data_stream_seed() const { return data_seed.value_or(seed); }
   int64_t num_workers = 1;  // loader threads
   int64_t log_every = 10;   // steps between log lines when stdout is not a terminal
   std::string model_path;

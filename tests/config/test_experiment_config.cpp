@@ -151,6 +151,21 @@ TEST(ExperimentConfigs, PrecisionReachesTheModelOptions) {
   }
 }
 
+// The data streams' seed is the seed unless given; a negative one is refused by name.
+TEST(ExperimentConfigs, TheDataSeedDefaultsToTheSeedAndIsCheckedByName) {
+  const InSourceDir in_source;
+  const std::string f = "configs/experiments/stal3d.json";
+  const config::ExperimentConfig plain = config::load_experiment_config(f, {"seed=5"});
+  EXPECT_FALSE(plain.data_seed.has_value());
+  EXPECT_EQ(plain.data_stream_seed(), 5u);
+  const config::ExperimentConfig split = config::load_experiment_config(f, {"seed=5", "data_seed=9"});
+  EXPECT_EQ(split.seed, 5u);
+  EXPECT_EQ(split.data_stream_seed(), 9u);
+  EXPECT_EQ(config::load_experiment_config(f, {"seed=5", "data_seed=0"}).data_stream_seed(), 0u);
+  STAL3D_EXPECT_THROWS_WITH(config::load_experiment_config(f, {"data_seed=-1"}), "data_seed: expected an integer in [0,");
+  STAL3D_EXPECT_THROWS_WITH(config::load_experiment_config(f, {"data_seed=one"}), "data_seed");
+}
+
 // The paper benchmark's rows share one setting: the Stage-II schedule, optimizer and
 // pseudo-label rule come from one base, ROS stays in Stage I, and every task overlay turns any row
 // into that task.

@@ -348,6 +348,70 @@ TEST(TrainerRun, AMethodOfTheEmbeddingCodeJoinsStageTwo) {
   EXPECT_LT(std::abs(probe->p.item<double>()), 3.0) << "its parameter is in the optimizer";
 }
 
+// Records what Stage II feeds it: each pass's frames, and for source batches the sum of their
+// (augmented) labels, which no model changes; target labels are pseudo-labels, so only their frames.
+class StreamProbe : public trainers::AdaptationMethod {
+ public:
+  std::string name() const override { return "stream_probe"; }
+  trainers::MethodLoss loss(const trainers::DomainPass& pass) override {
+    std::string line = pass.target ? "tgt" : "src";
+    for (const std::string& f : pass.batch.frame_ids) line += " " + f;
+    if (!pass.target) line += " boxes " + std::to_string(pass.batch.gt_boxes.sum().item<double>());
+    seen.push_back(line);
+    return {};
+  }
+  std::vector<std::string> seen;
+};
+
+struct StreamRun {
+  std::vector<std::string> stage_two;  // StreamProbe's lines
+  std::vector<at::Tensor> stage_one;   // the Stage-I weights
+};
+
+StreamRun run_for_streams(const std::string& name, std::vector<std::string> seeds) {
+  const std::string out = fresh_dir(name);
+  std::vector<std::string> extra = short_stal3d();
+  extra.insert(extra.end(), seeds.begin(), seeds.end());
+  const config::ExperimentConfig cfg = experiment("stal3d", extra);
+  trainers::TrainerOptions o = options(out);
+  auto probe = std::make_shared<StreamProbe*>(nullptr);
+  o.extra_methods = [probe](const config::ExperimentConfig&) {
+    trainers::AdaptationMethods m;
+    m.push_back(std::make_unique<StreamProbe>());
+    *probe = static_cast<StreamProbe*>(m.back().get());
+    return m;
+  };
+  trainers::Trainer trainer(cfg, o);
+  trainer.run();
+  StreamRun r;
+  r.stage_two = (*probe)->seen;
+  r.stage_one = final_weights(cfg, out + "/ckpt/pretrain_final.pt");
+  return r;
+}
+
+bool same_weights(const std::vector<at::Tensor>& a, const std::vector<at::Tensor>& b) {
+  if (a.size() != b.size()) return false;
+  for (size_t i = 0; i < a.size(); ++i)
+    if (!a[i].equal(b[i])) return false;
+  return true;
+}
+
+// `seed` draws the weights, `data_seed` the batches: two runs with one data seed see the same frames
+// in the same order with the same augmentations whatever their seeds, another data seed changes
+// them in both stages, and without a data seed the seed is the data seed.
+TEST(TrainerRun, TheDataSeedAloneDrawsTheBatches) {
+  const StreamRun a = run_for_streams("streams_a", {"seed=0", "data_seed=7"});
+  const StreamRun b = run_for_streams("streams_b", {"seed=1", "data_seed=7"});
+  const StreamRun c = run_for_streams("streams_c", {"seed=0", "data_seed=8"});
+  const StreamRun d = run_for_streams("streams_d", {"seed=7"});
+  ASSERT_EQ(a.stage_two.size(), 2u * 2u * 2u);  // 2 epochs of 2 steps, a source and a target pass each
+  EXPECT_EQ(a.stage_two, b.stage_two) << "the weights' seed changed the data";
+  EXPECT_NE(a.stage_two, c.stage_two) << "Stage II ignored the data seed";
+  EXPECT_EQ(a.stage_two, d.stage_two) << "without data_seed, the seed draws the data";
+  EXPECT_FALSE(same_weights(a.stage_one, b.stage_one)) << "the seed no longer draws the weights";
+  EXPECT_FALSE(same_weights(a.stage_one, c.stage_one)) << "Stage I ignored the data seed";
+}
+
 TEST(TrainerRun, NonFiniteLossStopsNamingTheStepAndKeepsTheLastCheckpoint) {
   const std::string out = fresh_dir("nan");
   // A source weight beyond float range turns the (float32) source terms into inf at the first step of Stage II.

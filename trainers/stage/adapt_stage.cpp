@@ -36,7 +36,7 @@ AdaptData open_adapt_data(TrainingRun& r) {
   lo.batch_size = a.batch_size;
   lo.shuffle = true;
   lo.num_workers = r.cfg.num_workers;
-  lo.seed = r.cfg.seed + 1000003;  // the adaptation stage draws its own batches
+  lo.seed = r.cfg.data_stream_seed() + 1000003;  // the adaptation stage draws its own batches
   lo.voxels = config::voxel_grid(r.cfg.model, true);
   lo.shuffle_points = true;
   r.replicas.shard(lo);

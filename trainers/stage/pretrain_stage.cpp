@@ -16,7 +16,7 @@ void pretrain(TrainingRun& r, bool resume) {
   lo.augment = !augment->empty();
   lo.drop_last = r.source_train->size() >= p.batch_size * r.replicas.world();
   lo.num_workers = r.cfg.num_workers;
-  lo.seed = r.cfg.seed;
+  lo.seed = r.cfg.data_stream_seed();
   lo.voxels = config::voxel_grid(r.cfg.model, true);
   lo.shuffle_points = true;
   r.replicas.shard(lo);

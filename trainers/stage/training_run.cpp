@@ -29,9 +29,10 @@ void TrainingRun::prepare() {
   const std::string out = opt.output_dir.empty() ? "output/" + cfg.name + "/" + cfg.tag : opt.output_dir;
   if (replicas.distributed()) {
     // Everything below must agree on every rank, whatever each was told.
-    const std::vector<double> mine = {static_cast<double>(opt.resume), static_cast<double>(cfg.seed)};
+    const std::vector<double> mine = {static_cast<double>(opt.resume), static_cast<double>(cfg.seed),
+                                      static_cast<double>(cfg.data_stream_seed())};
     TORCH_CHECK(replicas.group().max(mine) == replicas.group().min(mine),
-                "distributed: the ranks disagree on --resume or the seed");
+                "distributed: the ranks disagree on --resume, the seed or the data seed");
   }
   folder = std::make_unique<RunFolder>(out, is_main(), opt.resume, cfg.resolved);
   checkpoints = std::make_unique<CheckpointSet>(*folder, replicas);
