@@ -62,8 +62,9 @@ case "$row" in
   f_al|rg_al) init=source_only ;;
   *) init=source_ros ;;
 esac
-start="$bench/$task/$init/seed$start_seed/ckpt/pretrain_final.pt"
-[[ -f $start ]] || { echo "seed_split_pilot: $start missing: the benchmark's $init weights of seed $start_seed" >&2; exit 1; }
+# (Not named "start": pilot_run_all has a local of that name, and run_one, which it calls, would see it.)
+start_ckpt="$bench/$task/$init/seed$start_seed/ckpt/pretrain_final.pt"
+[[ -f $start_ckpt ]] || { echo "seed_split_pilot: $start_ckpt missing: the benchmark's $init weights of seed $start_seed" >&2; exit 1; }
 IFS=, read -r -a pair_arr <<< "$pairs"
 
 run_one() {  # row "<seed>_data<data>"
@@ -71,7 +72,7 @@ run_one() {  # row "<seed>_data<data>"
   [[ -f $dir/report.json ]] && return 0
   pilot_train "$bin" "$threads" "$config" "$dir" --overlay "$cfg/tasks/$task.json" \
     --set "source.set.root=$data/sim_waymo" --set "target.set.root=$data/sim_kitti_rain" \
-    --set "seed=$k" --set "data_seed=$d" --set "adapt.init_checkpoint=$start"
+    --set "seed=$k" --set "data_seed=$d" --set "adapt.init_checkpoint=$start_ckpt"
 }
 
 if ((!report_only)); then
