@@ -55,7 +55,7 @@ out="${STAL3D_PILOT_OUT:-output/seed_split_pilot}/$row/start$start_seed"
 record="$results/seed_split_pilot/$row/start$start_seed"
 archive="${STAL3D_PAPER_ARCHIVE:-results/paper_runs}"
 source scripts/lib/pilot_runs.sh
-config=$(pilot_config_of "$cfg" "$row")
+config=$(pilot_config_of "$cfg" "$row" || true)
 [[ -n $config ]] || { echo "seed_split_pilot: no config for row '$row' in $cfg" >&2; exit 2; }
 case "$row" in
   source_ros|source_only|oracle|sn) echo "seed_split_pilot: '$row' is a Stage-I row: it has no start to hold fixed" >&2; exit 2 ;;

@@ -452,6 +452,13 @@ add_test(NAME scripts.variant_pilot
                  ${CMAKE_CURRENT_BINARY_DIR}/variant_pilot_script)
 set_tests_properties(scripts.variant_pilot PROPERTIES TIMEOUT 120)
 
+# scripts/seed_split_pilot.sh's summary of hand-made (seed, data_seed) runs from one start: the two
+# arms' spread, the benchmark's, the repeated pair; training with a stand-in; its refusals.
+add_test(NAME scripts.seed_split_pilot
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/scripts/seed_split_pilot_script.sh ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}
+                 ${CMAKE_CURRENT_BINARY_DIR}/seed_split_pilot_script)
+set_tests_properties(scripts.seed_split_pilot PROPERTIES TIMEOUT 120)
+
 # scripts/lib/sim_cache.sh with the real simulator: a cache folder follows an edit of its preset and
 # the model trained on its old frames is forgotten.
 add_test(NAME scripts.sim_cache
