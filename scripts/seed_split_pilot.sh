@@ -57,11 +57,8 @@ archive="${STAL3D_PAPER_ARCHIVE:-results/paper_runs}"
 source scripts/lib/pilot_runs.sh
 config=$(pilot_config_of "$cfg" "$row" || true)
 [[ -n $config ]] || { echo "seed_split_pilot: no config for row '$row' in $cfg" >&2; exit 2; }
-case "$row" in
-  source_ros|source_only|oracle|sn) echo "seed_split_pilot: '$row' is a Stage-I row: it has no start to hold fixed" >&2; exit 2 ;;
-  f_al|rg_al) init=source_only ;;
-  *) init=source_ros ;;
-esac
+init=$(pilot_init_of "$row")
+[[ $init != - ]] || { echo "seed_split_pilot: '$row' is a Stage-I row: it has no start to hold fixed" >&2; exit 2; }
 # (Not named "start": pilot_run_all has a local of that name, and run_one, which it calls, would see it.)
 start_ckpt="$bench/$task/$init/seed$start_seed/ckpt/pretrain_final.pt"
 [[ -f $start_ckpt ]] || { echo "seed_split_pilot: $start_ckpt missing: the benchmark's $init weights of seed $start_seed" >&2; exit 1; }

@@ -66,17 +66,9 @@ eval_bin="${STAL3D_BUILD_DIR:-build}/stal3d/stal3d"
 IFS=, read -r -a row_arr <<< "$rows"
 IFS=, read -r -a seed_arr <<< "$seeds"
 source scripts/lib/pilot_runs.sh
-# The Stage-I row a row starts from, as in scripts/paper_tables.sh; - for a Stage-I row.
-init_of() {
-  case "$1" in
-    source_ros|source_only|oracle|sn) echo - ;;
-    f_al|rg_al) echo source_only ;;
-    *) echo source_ros ;;
-  esac
-}
 for r in "${row_arr[@]}"; do
   [[ -n $(pilot_config_of "$cfg" "$r") ]] || { echo "variant_pilot: no config for row '$r' in $cfg" >&2; exit 2; }
-  i=$(init_of "$r")
+  i=$(pilot_init_of "$r")
   [[ $i == - || ",$rows," == *",$i,"* ]] ||
     { echo "variant_pilot: row '$r' starts from the pilot's own '$i' weights: add $i to --rows" >&2; exit 2; }
 done
@@ -84,7 +76,7 @@ done
 run_one() {  # row seed
   local r=$1 k=$2 dir="$out/$1/seed$2" init
   [[ -f $dir/report.json ]] && return 0
-  init=$(init_of "$r")
+  init=$(pilot_init_of "$r")
   local args=(--set "source.set.root=$data/sim_waymo" --set "target.set.root=$data/sim_kitti_rain" --set "seed=$k")
   # The oracle trains on the target's labelled train split (as scripts/paper_tables.sh runs it).
   [[ $r == oracle ]] && args+=(--set "source.dataset=configs/datasets/kitti_like.json" --set "source.set.root=$data/sim_kitti_rain")
@@ -112,7 +104,7 @@ if ((!report_only)); then
   first=() second=()
   for r in "${row_arr[@]}"; do for k in "${seed_arr[@]}"; do
     [[ -f $out/$r/seed$k/report.json ]] && continue
-    if [[ $(init_of "$r") == - ]]; then first+=("$r $k"); else second+=("$r $k"); fi
+    if [[ $(pilot_init_of "$r") == - ]]; then first+=("$r $k"); else second+=("$r $k"); fi
   done; done
   echo "== variant $variant: $((${#first[@]} + ${#second[@]})) pilot run(s) to do, $jobs at a time, $threads thread(s) each"
   ((${#first[@]})) && pilot_run_all "$out" "$jobs" run_one "${first[@]}"

@@ -1,4 +1,4 @@
-# Sourced by the pilot scripts (schedule_pilot.sh, variant_pilot.sh), which train rows of the
+# Sourced by the pilot scripts (schedule_pilot.sh, variant_pilot.sh, seed_split_pilot.sh), which train rows of the
 # benchmark's main task again with the benchmark's frozen binary, one run folder per row and seed
 # (<out>/<row>/seed<k>), and keep each finished run's record in results/.
 
@@ -6,6 +6,16 @@
 pilot_config_of() {
   local d
   for d in "" table4/ table6/; do [[ -f $1/$d$2.json ]] && { echo "$1/$d$2.json"; return; }; done
+}
+
+# pilot_init_of ROW: the Stage-I row a row of the main task starts from, as scripts/paper_tables.sh
+# starts it; - for a Stage-I row.
+pilot_init_of() {
+  case "$1" in
+    source_ros|source_only|oracle|sn) echo - ;;
+    f_al|rg_al) echo source_only ;;
+    *) echo source_ros ;;
+  esac
 }
 
 # pilot_train BIN THREADS CONFIG DIR ARGS...: one run into DIR, going on from its last checkpoint
