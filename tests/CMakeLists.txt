@@ -382,6 +382,11 @@ add_test(NAME cli.compare_bad_gap_class COMMAND stal3d_cli compare --run "a=${_c
 set_tests_properties(cli.compare_bad_gap_class PROPERTIES
   PASS_REGULAR_EXPRESSION "--gap-class Truck: not a class of the runs" FIXTURES_REQUIRED cli_train)
 
+# --curves: each run's AP at every evaluation (JSON and PNG); refusals by name.
+add_test(NAME cli.compare_curves
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/scripts/compare_curves_script.sh $<TARGET_FILE:stal3d_cli>
+                 ${CMAKE_CURRENT_BINARY_DIR}/compare_curves)
+
 # `stal3d export` (the model zoo's files): the exported weights evaluate to the run's own AP, and
 # `compare` reads the evaluation folder beside run folders.
 add_test(NAME cli.export COMMAND stal3d_cli export --checkpoint "${_cli_run}/ckpt/pretrain_final.pt"

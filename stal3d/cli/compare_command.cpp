@@ -3,6 +3,9 @@
 // and an oracle run. Written as Markdown and JSON; the final model of each run by default, or the
 // best evaluation (selected with target labels, as the ST3D code bases select; the table says so).
 // A --run folder may also be an evaluation folder of `stal3d eval --config --checkpoint --out`.
+// --curves draws each run's AP at every evaluation of its metrics.jsonl, against the optimizer step:
+// whether two runs part early and stay apart, or cross until the last evaluation, the final table
+// cannot tell.
 
 #include <c10/util/Exception.h>
 #include <fmt/format.h>
@@ -18,6 +21,8 @@
 #include "stal3d/common/atomic_file.h"
 #include "stal3d/io/json_reader.h"
 #include "stal3d/eval/closed_gap.h"
+#include "stal3d/trainers/logging/metrics_log.h"
+#include "stal3d/viz/line_plot.h"
 
 namespace stal3d::cli {
 namespace {
@@ -29,12 +34,31 @@ struct CompareOptions {
   std::string gap_class = "mean";  // the AP the closed gap is computed on: a class name or the mean
   std::string out;
   std::string title = "AP_BEV / AP_3D (moderate, R40) on the target val split";
+  std::string curves;                              // PNG of the AP at every evaluation
+  std::string curve_class, curve_metric = "3d";    // class: default the gap class
 };
 
 struct Run {
   std::string name, dir;
   nlohmann::json ap;  // {"Car": {"bev", "3d"}, ..., "mean": {...}}
 };
+
+// The run's AP of one class ("mean" too) and metric at each evaluation record of its metrics.jsonl,
+// against the optimizer step the record was made at.
+viz::PlotSeries ap_curve(const Run& run, const std::string& cls, const std::string& metric) {
+  const std::string path = run.dir + "/metrics.jsonl";
+  TORCH_CHECK(std::filesystem::exists(path), "--curves: run ", run.name, ": ", path,
+              " missing (an evaluation folder has no curve)");
+  const std::string key = "ap/" + cls + "_" + metric + "_moderate_r40";
+  viz::PlotSeries s{run.name, {}, {}};
+  for (const nlohmann::json& r : trainers::read_metrics(path)) {
+    if (r.value("kind", "") != "eval" || !r.contains(key)) continue;
+    s.x.push_back(r.value("step", 0.0));
+    s.y.push_back(r[key].get<double>());
+  }
+  TORCH_CHECK(!s.x.empty(), "--curves: run ", run.name, ": ", path, " has no evaluation with ", key);
+  return s;
+}
 
 void run_compare(const CompareOptions& o) {
   TORCH_CHECK(!o.runs.empty(), "compare: give at least one --run name=dir");
@@ -124,6 +148,28 @@ void run_compare(const CompareOptions& o) {
     }
     out["closed_gap_of"] = o.gap_class;
   }
+  if (!o.curves.empty()) {
+    TORCH_CHECK(o.curve_metric == "bev" || o.curve_metric == "3d", "--curve-metric: expected bev or 3d, got ",
+                o.curve_metric);
+    const std::string cls = o.curve_class.empty() ? o.gap_class : o.curve_class;
+    std::vector<viz::PlotSeries> series;
+    for (const Run& r : runs) series.push_back(ap_curve(r, cls, o.curve_metric));
+    viz::LinePlotOptions po;
+    po.title = cls + (o.curve_metric == "3d" ? " AP_3D" : " AP_BEV") + " (moderate, R40) at each evaluation";
+    po.x_label = "optimizer step";
+    po.y_label = "AP";
+    const std::filesystem::path p(o.curves);
+    if (p.has_parent_path()) std::filesystem::create_directories(p.parent_path());
+    viz::write_line_plot(o.curves, series, po);
+    for (const viz::PlotSeries& c : series) {
+      nlohmann::json points = nlohmann::json::array();
+      for (size_t i = 0; i < c.x.size(); ++i) points.push_back({c.x[i], c.y[i]});
+      out["curves"][c.name] = points;
+    }
+    out["curves_of"] = {{"class", cls}, {"metric", o.curve_metric}, {"png", o.curves}};
+    md += "\nCurves: " + o.curves + " (" + cls + " AP_" + (o.curve_metric == "3d" ? "3D" : "BEV") +
+          " at each evaluation against the optimizer step).\n";
+  }
   std::cout << md;
   if (!o.out.empty()) {
     const std::filesystem::path p(o.out);
@@ -147,6 +193,9 @@ void register_compare(CLI::App& app, Action* action) {
       ->capture_default_str();
   sub->add_option("--title", o->title, "table title")->capture_default_str();
   sub->add_option("--out", o->out, "write <out>.md and <out>.json");
+  sub->add_option("--curves", o->curves, "write a PNG of each run's AP at every evaluation (from its metrics.jsonl)");
+  sub->add_option("--curve-class", o->curve_class, "the class the curves show (default: --gap-class)");
+  sub->add_option("--curve-metric", o->curve_metric, "bev or 3d")->capture_default_str();
   sub->callback([o, action] { *action = [o] { run_compare(*o); }; });
 }
 
