@@ -89,6 +89,21 @@ if ((!report_only)); then
 fi
 
 mkdir -p "$results"
+# The runs' Car AP_3D at every evaluation, the benchmark's seeds beside them (`stal3d compare --curves`).
+eval_bin="${STAL3D_BUILD_DIR:-build}/stal3d/stal3d"
+curves=()
+for p in "${pair_arr[@]}"; do
+  k="${p%%:*}_data${p##*:}"
+  [[ -f $out/$row/seed$k/metrics.jsonl ]] && curves+=(--run "seed${k}=$out/$row/seed$k")
+done
+for k in 0 1 2; do
+  [[ -f $bench/$task/$row/seed$k/metrics.jsonl ]] && curves+=(--run "benchmark seed$k=$bench/$task/$row/seed$k")
+done
+rm -f "$results/seed_split_pilot_$row.png"
+if ((${#curves[@]})) && [[ -x $eval_bin ]]; then
+  env -u LD_LIBRARY_PATH "$eval_bin" compare "${curves[@]}" --curves "$results/seed_split_pilot_$row.png" \
+    --curve-class Car > /dev/null || echo "seed_split_pilot: no curves (stal3d compare failed)" >&2
+fi
 python3 - "$row" "$init" "$start_seed" "$pairs" "$bench/$task" "$archive/$task" "$out" "$record" \
   "$results/seed_split_pilot_$row" <<'PY'
 import gzip, json, os, statistics, sys
@@ -164,6 +179,8 @@ for name, s in arms.items():
 if same and repeat:
     md += ["", f"The pair ({start_seed}, {start_seed}) repeats the benchmark's run of seed {start_seed}: AP_3D "
                f"{same['3d']:.2f} here, {repeat['3d']:.2f} there (AP_BEV {same['bev']:.2f} and {repeat['bev']:.2f})."]
+if os.path.exists(stem + ".png"):
+    md += ["", f"Curves: `{stem}.png` (Car AP_3D at each evaluation, the benchmark's seeds beside the pilot's runs)."]
 md.append("")
 result = {"task": "waymo_to_kitti_rain", "class": "Car", "row": row, "start": {"row": init, "seed": start_seed},
           "runs": [{"seed": k, "data_seed": d, **(runs[(k, d)] or {"missing": True})} for k, d in pairs],

@@ -22,8 +22,8 @@ write_run() {  # folder bev 3d seconds [curve ...]
   local dir=$1 bev=$2 d3=$3 s=$4 e=2
   shift 4
   mkdir -p "$dir"
-  printf '{"final": {"name": "final", "ap": {"Car": {"bev": %s, "3d": %s}}}, "compute": {"total_s": %s}}\n' \
-    "$bev" "$d3" "$s" > "$dir/report.json"
+  printf '{"final": {"name": "final", "ap": {"Car": {"bev": %s, "3d": %s}, "mean": {"bev": %s, "3d": %s}}}, "compute": {"total_s": %s}}\n' \
+    "$bev" "$d3" "$bev" "$d3" "$s" > "$dir/report.json"
   : > "$dir/metrics.jsonl"
   echo '{"kind": "eval", "stage": "pretrain", "epoch": 12, "ap/Car_3d_moderate_r40": 99}' >> "$dir/metrics.jsonl"
   for a in "$@"; do
@@ -75,6 +75,9 @@ grep -q "^| 0 | 0 | 50.00 | 30.00 | 10.0, 20.5 | 20.0 |$" "$md" || fail "the run
 grep -q "^| 3 | 0 | not run |" "$md" || fail "a pair not run: $(grep '^| 3 | 0' "$md")"
 grep -q "^| data streams vary (seed fixed) | 30.00 ± 4.00 (n=3) | 8.00 |$" "$md" || fail "the data arm: $(grep '^| data' "$md")"
 grep -q "AP_3D 30.00 here, 30.00 there" "$md" || fail "the repeated pair: $(grep 'repeats' "$md")"
+# The curves: the pilot's runs and the benchmark's seeds, by name.
+[[ -f $work/results/seed_split_pilot_frs_k020.png ]] || fail "no curves picture"
+grep -q "^Curves: \`$work/results/seed_split_pilot_frs_k020.png\`" "$md" || fail "the curves line: $(grep Curves "$md")"
 
 # Training, with a stand-in for the frozen build binary that records its arguments and leaves what
 # a finished run leaves.
