@@ -88,9 +88,15 @@ if ((!report_only)); then
   done
 fi
 
-mkdir -p "$results"
-# The runs' Car AP_3D at every evaluation, the benchmark's seeds beside them (`stal3d compare --curves`).
 eval_bin="${STAL3D_BUILD_DIR:-build}/stal3d/stal3d"
+[[ -x $eval_bin ]] || scripts/setup.sh
+mkdir -p "$results" "$out/box_errors"
+# Each run's vertical fit, from its final predictions on disk (the benchmark's restored runs kept none).
+for p in "${pair_arr[@]}"; do
+  k="${p%%:*}_data${p##*:}"
+  pilot_box_errors "$eval_bin" "$threads" "$data/sim_kitti_rain" "$out/$row/seed$k" "$out/box_errors/seed$k.json"
+done
+# The runs' Car AP_3D at every evaluation, the benchmark's seeds beside them (`stal3d compare --curves`).
 curves=()
 for p in "${pair_arr[@]}"; do
   k="${p%%:*}_data${p##*:}"
@@ -105,9 +111,9 @@ if ((${#curves[@]})) && [[ -x $eval_bin ]]; then
     --curve-class Car > /dev/null || echo "seed_split_pilot: no curves (stal3d compare failed)" >&2
 fi
 python3 - "$row" "$init" "$start_seed" "$pairs" "$bench/$task" "$archive/$task" "$out" "$record" \
-  "$results/seed_split_pilot_$row" <<'PY'
+  "$results/seed_split_pilot_$row" "$out/box_errors" <<'PY'
 import gzip, json, os, statistics, sys
-row, init, start_seed, pairs, bench, archive, pilot, record, stem = sys.argv[1:]
+row, init, start_seed, pairs, bench, archive, pilot, record, stem, boxes = sys.argv[1:]
 start_seed = int(start_seed)
 pairs = [tuple(int(x) for x in p.split(":")) for p in pairs.split(",")]
 
@@ -130,7 +136,12 @@ def open_records(places):
 
 def pilot_run(k, d):
     name = f"seed{k}_data{d}"
-    return open_records([os.path.join(pilot, row, name), os.path.join(record, row, name)])
+    got = open_records([os.path.join(pilot, row, name), os.path.join(record, row, name)])
+    bx = os.path.join(boxes, f"{name}.json")
+    if got and os.path.exists(bx):
+        b = json.load(open(bx))["boxes"]["Car"]
+        got.update({key: b.get(key) for key in ("vertical_miss_share", "vertical_miss", "footprint_07", "abs_dz", "dz")})
+    return got
 
 def bench_run(k):
     return open_records([os.path.join(bench, row, f"seed{k}"), os.path.join(archive, row, f"seed{k}")])
@@ -165,13 +176,17 @@ md = [f"# Where Stage II's spread over seeds comes from: {row} (issue 18)", "",
       f"{start_seed}; `seed` draws the Stage-II weights' draws (the domain classifier's initial weights, the IoU "
       "stage's RoI sampling), `data_seed` the data streams (batch order, augmentations, point shuffles). The runs use "
       "the build's binary frozen at the pilot's start (REVISION in the records); the benchmark's runs its own.", "",
-      "| seed | data_seed | AP_BEV | AP_3D | AP_3D after Stage-II epochs 2, 4, ... | minutes |", "|---|---|---|---|---|---|"]
+      "| seed | data_seed | AP_BEV | AP_3D | AP_3D after Stage-II epochs 2, 4, ... | vertical misses | "
+      "centre height error, mean / mean abs (m) | minutes |", "|---|---|---|---|---|---|---|---|"]
 for (k, d), r in runs.items():
     if r is None:
-        md.append(f"| {k} | {d} | not run | | | |")
+        md.append(f"| {k} | {d} | not run | | | | | |")
         continue
     curve = ", ".join(f"{a:.1f}" for _, a in r["curve_3d"])
-    md.append(f"| {k} | {d} | {r['bev']:.2f} | {r['3d']:.2f} | {curve} | {r['minutes']:.1f} |")
+    vm = "-" if r.get("vertical_miss_share") is None else \
+        f"{100 * r['vertical_miss_share']:.1f} % ({r['vertical_miss']} of {r['footprint_07']})"
+    dz = "-" if r.get("abs_dz") is None else f"{r['dz']:+.3f} / {r['abs_dz']:.3f}"
+    md.append(f"| {k} | {d} | {r['bev']:.2f} | {r['3d']:.2f} | {curve} | {vm} | {dz} | {r['minutes']:.1f} |")
 md += ["", "| what varies | AP_3D mean ± sd | range |", "|---|---|---|"]
 for name, s in arms.items():
     rng = "-" if s["range"] is None else f"{s['range']:.2f}"

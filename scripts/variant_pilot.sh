@@ -121,11 +121,7 @@ mkdir -p "$boxes" "$results"
 for r in "${row_arr[@]}"; do for k in "${seed_arr[@]}"; do
   for side in variant benchmark; do
     if [[ $side == variant ]]; then run="$out/$r/seed$k"; else run="$bench/$task/$r/seed$k"; fi
-    [[ -f $run/report.json ]] || continue
-    e=$(python3 -c 'import json, sys; print(json.load(open(sys.argv[1]))["final"]["name"])' "$run/report.json")
-    [[ -d $run/eval/$e/data && ! -f $boxes/${side}_${r}_seed$k.json ]] || continue
-    "$eval_bin" --threads "$threads" eval --gt "$data/sim_kitti_rain" --split val --pred "$run/eval/$e/data" \
-      --classes Car --json "$boxes/${side}_${r}_seed$k.json" > /dev/null
+    pilot_box_errors "$eval_bin" "$threads" "$data/sim_kitti_rain" "$run" "$boxes/${side}_${r}_seed$k.json"
   done
 done; done
 

@@ -54,3 +54,15 @@ pilot_record() {
   gzip -9 -c "$d/metrics.jsonl" > "$rec/metrics.jsonl.gz"
   head -n 1 "$3" > "$rec/REVISION"
 }
+
+# pilot_box_errors EVAL_BIN THREADS GT RUN JSON: the vertical fit of RUN's final model (`stal3d eval`
+# of its final predictions on GT's val split, Car) into JSON; nothing when JSON exists or the run
+# kept no predictions.
+pilot_box_errors() {
+  local bin=$1 threads=$2 gt=$3 run=$4 json=$5 e
+  [[ -f $run/report.json && ! -f $json ]] || return 0
+  e=$(python3 -c 'import json, sys; print(json.load(open(sys.argv[1]))["final"]["name"])' "$run/report.json")
+  [[ -d $run/eval/$e/data ]] || return 0
+  env -u LD_LIBRARY_PATH "$bin" --threads "$threads" eval --gt "$gt" --split val --pred "$run/eval/$e/data" \
+    --classes Car --json "$json" > /dev/null
+}

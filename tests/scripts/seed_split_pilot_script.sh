@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # scripts/seed_split_pilot.sh on hand-made runs (no training): a grid of (seed, data_seed) runs of
-# FRS k 0.20 from one start, whose reports and evaluation records give each run's final and curve,
+# FRS k 0.20 from one start, whose reports and evaluation records give each run's final and curve
+# (and, from one car's predictions through the build's `stal3d eval`, two runs' vertical fit),
 # the two arms' mean +- sd and range, the benchmark's spread and the repeated pair, all by hand.
 # Then training with a stand-in binary (the seeds, the start and the records), and the refusals.
 # Usage: seed_split_pilot_script.sh SOURCE_DIR BUILD_DIR WORK_DIR
@@ -31,6 +32,16 @@ write_run() {  # folder bev 3d seconds [curve ...]
     e=$((e + 2))
   done
 }
+# One real car (camera y points down: the centre height is -y), and a run's final prediction of it at
+# camera y (the footprint exact).
+mkdir -p "$data/sim_kitti_rain/ImageSets" "$data/sim_kitti_rain/training/label_2"
+echo 000000 > "$data/sim_kitti_rain/ImageSets/val.txt"
+car="0.00 0 -1.57 600.00 170.00 700.00 250.00 1.50 1.60 4.00 0.00"
+echo "Car $car 1.60 15.00 0.00" > "$data/sim_kitti_rain/training/label_2/000000.txt"
+predict() {  # folder y
+  mkdir -p "$1/eval/final/data"
+  echo "Car $car $2 15.00 0.00 0.9" > "$1/eval/final/data/000000.txt"
+}
 write_run "$t/frs_k020/seed0" 50 30 1500 20 30
 write_run "$t/frs_k020/seed1" 52 24 1500
 write_run "$t/frs_k020/seed2" 51 36 1500
@@ -40,6 +51,8 @@ write_run "$p/seed0_data1" 53 34 1260
 write_run "$p/seed0_data2" 49 26 1320
 write_run "$p/seed1_data0" 50 31 1200
 write_run "$p/seed2_data0" 50 29 1200
+predict "$p/seed0_data0" 1.90   # 0.3 m too low: 3-D IoU 1.2 / 1.8, a vertical miss
+predict "$p/seed0_data1" 1.45   # 0.15 m too high: 1.35 / 1.65 = 0.818, no miss
 
 scripts/seed_split_pilot.sh --pairs 0:0,0:1,0:2,1:0,2:0,3:0 --report-only > "$work/log" 2>&1 ||
   { cat "$work/log"; fail "seed_split_pilot.sh --report-only"; }
@@ -71,7 +84,9 @@ assert runs[(0, 0)]["curve_3d"] == [[2, 10], [4, 20.5]], runs[(0, 0)]["curve_3d"
 near(runs[(0, 2)]["minutes"], 22.0, "minutes")
 assert r["start"] == {"row": "source_ros", "seed": 0}, r["start"]
 PY
-grep -q "^| 0 | 0 | 50.00 | 30.00 | 10.0, 20.5 | 20.0 |$" "$md" || fail "the run row: $(grep '^| 0 | 0 ' "$md")"
+grep -q "^| 0 | 0 | 50.00 | 30.00 | 10.0, 20.5 | 100.0 % (1 of 1) | -0.300 / 0.300 | 20.0 |$" "$md" ||
+  fail "the run row: $(grep '^| 0 | 0 ' "$md")"
+grep -q "^| 0 | 1 | 53.00 | 34.00 |  | 0.0 % (0 of 1) | +0.150 / 0.150 | 21.0 |$" "$md" || fail "the second row: $(grep '^| 0 | 1 ' "$md")"
 grep -q "^| 3 | 0 | not run |" "$md" || fail "a pair not run: $(grep '^| 3 | 0' "$md")"
 grep -q "^| data streams vary (seed fixed) | 30.00 ± 4.00 (n=3) | 8.00 |$" "$md" || fail "the data arm: $(grep '^| data' "$md")"
 grep -q "AP_3D 30.00 here, 30.00 there" "$md" || fail "the repeated pair: $(grep 'repeats' "$md")"
