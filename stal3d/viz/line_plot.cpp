@@ -20,6 +20,15 @@ constexpr Rgb kGrid{225, 225, 225};
 constexpr Rgb kPalette[] = {{0, 114, 178},  {213, 94, 0},  {0, 158, 115}, {204, 121, 167},
                             {230, 159, 0},  {86, 180, 233}, {120, 120, 120}, {160, 40, 40}};
 
+constexpr size_t kPaletteSize = sizeof kPalette / sizeof kPalette[0];
+
+// Past the palette, its colours again at 60 % of their brightness for each round through it.
+Rgb series_colour(size_t k) {
+  const double f = std::pow(0.6, static_cast<double>(k / kPaletteSize));
+  const Rgb& c = kPalette[k % kPaletteSize];
+  return {static_cast<uint8_t>(c[0] * f), static_cast<uint8_t>(c[1] * f), static_cast<uint8_t>(c[2] * f)};
+}
+
 class Canvas {
  public:
   explicit Canvas(RgbImage& img) : img_(img) {}
@@ -206,7 +215,7 @@ LinePlot render_line_plot(const std::vector<PlotSeries>& series, const LinePlotO
   // Series: line segments between consecutive finite points, markers when there are few points.
   const int marker = std::max(2, o.line_thickness + 1);
   for (size_t k = 0; k < series.size(); ++k) {
-    const Rgb colour = kPalette[k % (sizeof kPalette / sizeof kPalette[0])];
+    const Rgb colour = series_colour(k);
     p.colours.push_back(colour);
     const PlotSeries& ser = series[k];
     bool have_prev = false;

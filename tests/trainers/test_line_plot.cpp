@@ -144,6 +144,21 @@ TEST(LinePlot, SeriesAreDrawnWhereTheirPointsAre) {
   fs::remove_all(dir);
 }
 
+// Twenty series (a grid of pilot runs beside a benchmark's seeds) get twenty colours: past the
+// palette's eight, its colours come back darker, each series' own, and its line is drawn in it.
+TEST(LinePlot, ManySeriesKeepDistinctColours) {
+  std::vector<PlotSeries> series;
+  for (int k = 0; k < 20; ++k) series.push_back({"run" + std::to_string(k), {0, 1}, {double(k), double(k)}});
+  const viz::LinePlot plot = viz::render_line_plot(series);
+  ASSERT_EQ(plot.colours.size(), 20u);
+  for (size_t a = 0; a < 20; ++a)
+    for (size_t b = a + 1; b < 20; ++b) EXPECT_NE(plot.colours[a], plot.colours[b]) << a << " and " << b;
+  // The ninth is the first one's colour, darker.
+  for (int c = 0; c < 3; ++c) EXPECT_LE(plot.colours[8][c], plot.colours[0][c]);
+  const auto mid = plot.to_pixel(0.5, 9.0);
+  EXPECT_EQ(plot.image.at(static_cast<int>(std::lround(mid[0])), static_cast<int>(std::lround(mid[1]))), plot.colours[9]);
+}
+
 TEST(LinePlot, PlotMetricsWritesOnePngPerCurveWithData) {
   const std::string dir = temp_dir("metrics");
   {
