@@ -103,6 +103,8 @@ for p in "${pair_arr[@]}"; do
   [[ -f $out/$row/seed$k/metrics.jsonl ]] && curves+=(--run "seed${k}=$out/$row/seed$k")
 done
 for k in 0 1 2; do
+  # The start's own seed is the pair (S, S) again, drawn already.
+  [[ $k == "$start_seed" && -f $out/$row/seed${k}_data$k/metrics.jsonl ]] && continue
   [[ -f $bench/$task/$row/seed$k/metrics.jsonl ]] && curves+=(--run "benchmark seed$k=$bench/$task/$row/seed$k")
 done
 rm -f "$results/seed_split_pilot_$row.png"
