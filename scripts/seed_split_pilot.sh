@@ -63,6 +63,9 @@ init=$(pilot_init_of "$row")
 start_ckpt="$bench/$task/$init/seed$start_seed/ckpt/pretrain_final.pt"
 [[ -f $start_ckpt ]] || { echo "seed_split_pilot: $start_ckpt missing: the benchmark's $init weights of seed $start_seed" >&2; exit 1; }
 IFS=, read -r -a pair_arr <<< "$pairs"
+# Each pair's run folder name under <out>/<row>/seed...: "<seed>_data<data_seed>".
+names=()
+for p in "${pair_arr[@]}"; do names+=("${p%%:*}_data${p##*:}"); done
 
 run_one() {  # row "<seed>_data<data>"
   local k=${2%%_data*} d=${2##*_data} dir="$out/$1/seed$2"
@@ -77,29 +80,24 @@ if ((!report_only)); then
   source scripts/lib/freeze_binaries.sh
   use_frozen_binaries "$out"
   todo=()
-  for p in "${pair_arr[@]}"; do
-    k="${p%%:*}_data${p##*:}"
+  for k in "${names[@]}"; do
     [[ -f $out/$row/seed$k/report.json ]] || todo+=("$row $k")
   done
   echo "== $row from $init seed $start_seed: ${#todo[@]} run(s) to do, $jobs at a time, $threads thread(s) each"
   ((${#todo[@]})) && pilot_run_all "$out" "$jobs" run_one "${todo[@]}"
-  for p in "${pair_arr[@]}"; do
-    pilot_record "$out" "$record" "$out/bin/REVISION" "$row" "${p%%:*}_data${p##*:}"
-  done
+  for k in "${names[@]}"; do pilot_record "$out" "$record" "$out/bin/REVISION" "$row" "$k"; done
 fi
 
 eval_bin="${STAL3D_BUILD_DIR:-build}/stal3d/stal3d"
 [[ -x $eval_bin ]] || scripts/setup.sh
 mkdir -p "$results" "$out/box_errors"
 # Each run's vertical fit, from its final predictions on disk (the benchmark's restored runs kept none).
-for p in "${pair_arr[@]}"; do
-  k="${p%%:*}_data${p##*:}"
+for k in "${names[@]}"; do
   pilot_box_errors "$eval_bin" "$threads" "$data/sim_kitti_rain" "$out/$row/seed$k" "$out/box_errors/seed$k.json"
 done
 # The runs' Car AP_3D at every evaluation, the benchmark's seeds beside them (`stal3d compare --curves`).
 curves=()
-for p in "${pair_arr[@]}"; do
-  k="${p%%:*}_data${p##*:}"
+for k in "${names[@]}"; do
   [[ -f $out/$row/seed$k/metrics.jsonl ]] && curves+=(--run "seed${k}=$out/$row/seed$k")
 done
 for k in 0 1 2; do
