@@ -374,17 +374,17 @@ StreamRun run_for_streams(const std::string& name, std::vector<std::string> seed
   extra.insert(extra.end(), seeds.begin(), seeds.end());
   const config::ExperimentConfig cfg = experiment("stal3d", extra);
   trainers::TrainerOptions o = options(out);
-  auto probe = std::make_shared<StreamProbe*>(nullptr);
-  o.extra_methods = [probe](const config::ExperimentConfig&) {
+  StreamProbe* probe = nullptr;
+  o.extra_methods = [&probe](const config::ExperimentConfig&) {
     trainers::AdaptationMethods m;
     m.push_back(std::make_unique<StreamProbe>());
-    *probe = static_cast<StreamProbe*>(m.back().get());
+    probe = static_cast<StreamProbe*>(m.back().get());
     return m;
   };
   trainers::Trainer trainer(cfg, o);
   trainer.run();
   StreamRun r;
-  r.stage_two = (*probe)->seen;
+  r.stage_two = probe->seen;
   r.stage_one = final_weights(cfg, out + "/ckpt/pretrain_final.pt");
   return r;
 }
