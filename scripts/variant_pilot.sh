@@ -7,10 +7,12 @@
 # takes them: another model, a longer Stage I), with the benchmark's frozen binary and configs, so a
 # pilot run differs from its benchmark run in those overrides alone. Stage-I rows train from
 # scratch; a Stage-II row starts from the variant's own Stage-I weights of its seed (so list those
-# rows too). Then, for the variant and the benchmark, each seed's final Car AP_BEV / AP_3D (moderate
-# R40), the final predictions' vertical fit from the build's `stal3d eval` (vertical misses, centre
-# height error), mean +- sd over the seeds, the paired variant - benchmark differences, and the
-# minutes each run took. Writes results/variant_pilot_<variant>.{md,json}; the pilot runs' reports
+# rows too), or with `--start-from benchmark` from the benchmark's Stage-I weights of its seed, for a
+# variant that leaves Stage I as it is (more target frames, a Stage-II setting). Then, for the
+# variant and the benchmark, each seed's final Car AP_BEV / AP_3D (moderate R40), the final
+# predictions' vertical fit from the build's `stal3d eval` (vertical misses, centre height error),
+# a Stage-II run's last pseudo-label bank (Car precision / recall against the labels), mean +- sd
+# over the seeds, the paired variant - benchmark differences, and the minutes each run took. Writes results/variant_pilot_<variant>.{md,json}; the pilot runs' reports
 # and metrics go to results/variant_pilot/<variant>/<row>/seed<k>/. Resumable: a finished run is
 # kept, a killed one goes on from its last checkpoint; a variant's overrides are kept in
 # <out>/<variant>/overrides.txt and a second start with other ones is refused.
@@ -20,8 +22,11 @@
 # Source w/ ROS with 0.1 m tall voxels (--set model=configs/models/second_iou_bench_z01.json): about
 # 12 minutes per seed on one core.
 #
+# A variant with another target folder (`--set target.set.root=DIR`) is evaluated on DIR's val split.
+#
 #   scripts/variant_pilot.sh --variant NAME --set key=value [--set ...] [--rows source_ros]
-#                            [--seed-list 0,1,2] [--jobs 2] [--threads 1] [--report-only]
+#                            [--seed-list 0,1,2] [--start-from variant|benchmark] [--jobs 2]
+#                            [--threads 1] [--report-only]
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -29,23 +34,26 @@ cd "$(dirname "$0")/.."
 # changes nothing in it.
 main() {
 
-variant="" sets=() rows=source_ros seeds=0,1,2 jobs=2 threads=1 report_only=0
+variant="" sets=() rows=source_ros seeds=0,1,2 start_from=variant start_given=0 jobs=2 threads=1 report_only=0
 while (($#)); do
   case "$1" in
     --variant) variant="$2"; shift ;;
     --set) sets+=("$2"); shift ;;
     --rows) rows="$2"; shift ;;
     --seed-list) seeds="$2"; shift ;;
+    --start-from) start_from="$2" start_given=1; shift ;;
     --jobs) jobs="$2"; shift ;;
     --threads) threads="$2"; shift ;;
     --report-only) report_only=1 ;;
     *) echo "usage: scripts/variant_pilot.sh --variant NAME --set key=value [--set ...] [--rows r1,r2]" \
-            "[--seed-list s1,s2] [--jobs J] [--threads T] [--report-only]" >&2; exit 2 ;;
+            "[--seed-list s1,s2] [--start-from variant|benchmark] [--jobs J] [--threads T] [--report-only]" >&2; exit 2 ;;
   esac
   shift
 done
 [[ $variant =~ ^[A-Za-z0-9_.-]+$ ]] ||
   { echo "variant_pilot: --variant must be a name of letters, digits, '_', '.' or '-', got '$variant'" >&2; exit 2; }
+[[ $start_from == variant || $start_from == benchmark ]] ||
+  { echo "variant_pilot: --start-from must be 'variant' or 'benchmark', got '$start_from'" >&2; exit 2; }
 for kv in "${sets[@]}"; do
   [[ $kv == ?*=?* ]] || { echo "variant_pilot: --set '$kv': expected key=value" >&2; exit 2; }
   [[ $kv != seed=* && $kv != adapt.init_checkpoint=* ]] ||
@@ -60,6 +68,12 @@ out="${STAL3D_PILOT_OUT:-output/variant_pilot}/$variant"
 record="$results/variant_pilot/$variant"
 archive="${STAL3D_PAPER_ARCHIVE:-results/paper_runs}"
 frozen="$bench/bin/stal3d"
+# A report of a variant's runs reads how they were started.
+if ((!start_given)) && [[ -f $out/start_from.txt ]]; then start_from=$(cat "$out/start_from.txt"); fi
+# The val split each side is judged on: the benchmark's target, and the variant's own where it names one.
+bench_gt="$data/sim_kitti_rain" variant_gt="$data/sim_kitti_rain"
+target_of() { local kv; for kv in "$@"; do [[ $kv == target.set.root=* ]] && variant_gt=${kv#target.set.root=}; done; :; }
+target_of "${sets[@]}"
 eval_bin="${STAL3D_BUILD_DIR:-build}/stal3d/stal3d"
 [[ -x $frozen ]] || { echo "variant_pilot: $frozen missing: the benchmark's binary (run scripts/paper_tables.sh first)" >&2; exit 1; }
 [[ -x $eval_bin ]] || scripts/setup.sh
@@ -69,7 +83,7 @@ source scripts/lib/pilot_runs.sh
 for r in "${row_arr[@]}"; do
   [[ -n $(pilot_config_of "$cfg" "$r") ]] || { echo "variant_pilot: no config for row '$r' in $cfg" >&2; exit 2; }
   i=$(pilot_init_of "$r")
-  [[ $i == - || ",$rows," == *",$i,"* ]] ||
+  [[ $i == - || $start_from == benchmark || ",$rows," == *",$i,"* ]] ||
     { echo "variant_pilot: row '$r' starts from the pilot's own '$i' weights: add $i to --rows" >&2; exit 2; }
 done
 
@@ -83,7 +97,8 @@ run_one() {  # row seed
   for kv in "${sets[@]}"; do args+=(--set "$kv"); done
   if [[ $init != - ]]; then
     local w="$out/$init/seed$k/ckpt/pretrain_final.pt"
-    [[ -f $w ]] || { echo "variant_pilot: $w missing (its Stage-I run failed)" >&2; return 1; }
+    [[ $start_from == benchmark ]] && w="$bench/$task/$init/seed$k/ckpt/pretrain_final.pt"
+    [[ -f $w ]] || { echo "variant_pilot: $w missing (its Stage-I run failed or was not kept)" >&2; return 1; }
     args+=(--set "adapt.init_checkpoint=$w")
   fi
   pilot_train "$frozen" "$threads" "$(pilot_config_of "$cfg" "$r")" "$dir" --overlay "$cfg/tasks/$task.json" "${args[@]}"
@@ -101,6 +116,10 @@ if ((!report_only)); then
   else
     printf '%s\n' "$overrides" > "$out/overrides.txt"
   fi
+  if [[ -f $out/start_from.txt && $(cat "$out/start_from.txt") != "$start_from" ]]; then
+    echo "variant_pilot: $out was started with --start-from $(cat "$out/start_from.txt"): give the variant another name" >&2; exit 2
+  fi
+  echo "$start_from" > "$out/start_from.txt"
   first=() second=()
   for r in "${row_arr[@]}"; do for k in "${seed_arr[@]}"; do
     [[ -f $out/$r/seed$k/report.json ]] && continue
@@ -112,24 +131,42 @@ if ((!report_only)); then
   for r in "${row_arr[@]}"; do for k in "${seed_arr[@]}"; do
     pilot_record "$out" "$record" "$bench/bin/REVISION" "$r" "$k"
   done; done
-  if [[ -d $record ]]; then cp "$out/overrides.txt" "$record/"; fi
+  if [[ -d $record ]]; then cp "$out/overrides.txt" "$out/start_from.txt" "$record/"; fi
 fi
+
+[[ -f $out/overrides.txt ]] && { overrides=$(cat "$out/overrides.txt"); mapfile -t recorded < "$out/overrides.txt"; target_of "${recorded[@]}"; }
 
 # The vertical fit of each final model, pilot and benchmark, from its predictions on disk.
 boxes="$out/box_errors"
 mkdir -p "$boxes" "$results"
 for r in "${row_arr[@]}"; do for k in "${seed_arr[@]}"; do
   for side in variant benchmark; do
-    if [[ $side == variant ]]; then run="$out/$r/seed$k"; else run="$bench/$task/$r/seed$k"; fi
-    pilot_box_errors "$eval_bin" "$threads" "$data/sim_kitti_rain" "$run" "$boxes/${side}_${r}_seed$k.json"
+    if [[ $side == variant ]]; then run="$out/$r/seed$k" gt=$variant_gt; else run="$bench/$task/$r/seed$k" gt=$bench_gt; fi
+    pilot_box_errors "$eval_bin" "$threads" "$gt" "$run" "$boxes/${side}_${r}_seed$k.json"
   done
 done; done
 
-[[ -f $out/overrides.txt ]] && overrides=$(cat "$out/overrides.txt")
+# Each Stage-II row's Car AP_3D at every evaluation, variant and benchmark seeds together
+# (`stal3d compare --curves`): results/variant_pilot_<variant>_<row>.png.
+for r in "${row_arr[@]}"; do
+  [[ $(pilot_init_of "$r") != - ]] || continue
+  curves=()
+  for k in "${seed_arr[@]}"; do
+    [[ -f $out/$r/seed$k/metrics.jsonl ]] && curves+=(--run "variant seed$k=$out/$r/seed$k")
+    [[ -f $bench/$task/$r/seed$k/metrics.jsonl ]] && curves+=(--run "benchmark seed$k=$bench/$task/$r/seed$k")
+  done
+  png="$results/variant_pilot_${variant}_$r.png"
+  rm -f "$png"
+  if ((${#curves[@]})); then
+    env -u LD_LIBRARY_PATH "$eval_bin" compare "${curves[@]}" --curves "$png" --curve-class Car > /dev/null ||
+      echo "variant_pilot: no curves for $r (stal3d compare failed)" >&2
+  fi
+done
+
 python3 - "$variant" "$overrides" "$bench/$task" "$out" "$boxes" "$archive/$task" "$results/variant_pilot_$variant" \
-  "$rows" "$seeds" <<'PY'
-import json, os, statistics, sys
-variant, overrides, bench, pilot, boxes, archive, stem, rows, seeds = sys.argv[1:]
+  "$rows" "$seeds" "$start_from" "$bench_gt" "$variant_gt" <<'PY'
+import gzip, json, os, statistics, sys
+variant, overrides, bench, pilot, boxes, archive, stem, rows, seeds, start_from, bench_gt, variant_gt = sys.argv[1:]
 overrides = [o for o in overrides.split("\n") if o]
 rows, seeds = rows.split(","), [int(s) for s in seeds.split(",")]
 
@@ -142,7 +179,18 @@ def final(side, row, k):
     r = json.load(open(rep))
     car = r["final"]["ap"]["Car"]
     out = {"bev": car["bev"], "3d": car["3d"], "minutes": r.get("compute", {}).get("total_s", 0) / 60,
-           "vertical_miss_share": None, "abs_dz": None, "footprint_07": None, "vertical_miss": None}
+           "vertical_miss_share": None, "abs_dz": None, "footprint_07": None, "vertical_miss": None,
+           "bank_precision": None, "bank_recall": None}
+    # The last pseudo-label round's Car bank against the target's labels (Stage-II runs keep it).
+    steps = next((p for p in (os.path.join(q, n) for q in places for n in ("metrics.jsonl", "metrics.jsonl.gz"))
+                  if os.path.exists(p)), None)
+    if steps:
+        with (gzip.open(steps, "rt") if steps.endswith(".gz") else open(steps)) as f:
+            rounds = [json.loads(l) for l in f if '"round"' in l]
+        rounds = [x for x in rounds if x.get("kind") == "round"]
+        if rounds:
+            q = rounds[-1]["details"]["quality"]["Car"]
+            out["bank_precision"], out["bank_recall"] = q["precision"], q["recall"]
     bx = os.path.join(boxes, f"{side}_{row}_seed{k}.json")
     if os.path.exists(bx):
         b = json.load(open(bx))["boxes"]["Car"]
@@ -162,45 +210,71 @@ def ms(s, pct=False, digits=2):
 
 result = {"task": "waymo_to_kitti_rain", "class": "Car", "variant": variant, "overrides": overrides, "rows": {}}
 sets = " ".join(f"--set {o}" for o in overrides)
-md = [f"# The benchmark's rows in a variant: {variant} (issue 18: a stabler vertical fit?)", "",
+def val_frames(root):
+    path = os.path.join(root, "ImageSets", "val.txt")
+    return sum(1 for line in open(path) if line.strip()) if os.path.exists(path) else None
+
+def same_val(a, b):
+    paths = [os.path.join(r, "ImageSets", "val.txt") for r in (a, b)]
+    return all(os.path.exists(p) for p in paths) and open(paths[0]).read() == open(paths[1]).read()
+
+result["start_from"] = start_from
+result["val"] = {"benchmark": {"root": bench_gt, "frames": val_frames(bench_gt)},
+                 "variant": {"root": variant_gt, "frames": val_frames(variant_gt)}}
+if variant_gt == bench_gt:
+    val = f"on the target's {val_frames(bench_gt)} val frames"
+elif same_val(bench_gt, variant_gt):
+    val = (f"on the {val_frames(bench_gt)} val frames of each side's target, the same frame ids in both "
+           f"(`{bench_gt}`, `{variant_gt}`)")
+else:
+    val = (f"on each side's own val split: the benchmark's {val_frames(bench_gt)} frames of `{bench_gt}`, the "
+           f"variant's {val_frames(variant_gt)} of `{variant_gt}`")
+start = ("from the benchmark's Stage-I weights of the same seed, so each pair shares its start" if start_from == "benchmark"
+         else "from the variant's own Stage-I weights of the same seed")
+md = [f"# The benchmark's rows in a variant: {variant} (issue 18: stabler runs?)", "",
       f"Written by `scripts/variant_pilot.sh --variant {variant} {sets} --rows {','.join(rows)} --seed-list "
-      f"{','.join(map(str, seeds))}`. Simulated Waymo -> KITTI-rain, Car moderate R40 on the 412 val frames, "
+      f"{','.join(map(str, seeds))}" + (" --start-from benchmark" if start_from == "benchmark" else "") +
+      f"`. Simulated Waymo -> KITTI-rain, Car moderate R40 {val}, "
       "the final model of each run. A pilot run uses the benchmark's frozen binary and configs with the overrides "
       f"{', '.join(f'`{o}`' for o in overrides) or '(none recorded)'} and nothing else changed; its Stage-II rows "
-      "start from the variant's own Stage-I weights of the same seed. Vertical misses: the matches whose footprint "
+      f"start {start}. Vertical misses: the matches whose footprint "
       "reaches BEV IoU 0.7 and whose 3-D IoU stays below 0.7, which only the height or the centre height can cause "
       "(`stal3d eval`); centre height: mean |error| of the matches at BEV IoU 0.5.", ""]
 for row in rows:
     per = {side: {k: final(side, row, k) for k in seeds} for side in ("benchmark", "variant")}
-    md += [f"## {row}", "", "| seed | run | AP_BEV | AP_3D | vertical misses | centre height mean abs error (m) | minutes |",
-           "|---|---|---|---|---|---|---|"]
+    md += [f"## {row}", "", "| seed | run | AP_BEV | AP_3D | vertical misses | centre height mean abs error (m) | "
+           "last bank Car precision / recall | minutes |", "|---|---|---|---|---|---|---|---|"]
     entry = {"seeds": {str(k): {side: per[side][k] for side in per} for k in seeds}, "summary": {}, "paired": {}}
     for k in seeds:
         for side in ("benchmark", "variant"):
             f = per[side][k]
             if f is None:
-                md.append(f"| {k} | {side} | not run | | | | |")
+                md.append(f"| {k} | {side} | not run | | | | | |")
                 continue
             vm = "-" if f["vertical_miss_share"] is None else \
                 f"{100 * f['vertical_miss_share']:.1f} % ({f['vertical_miss']} of {f['footprint_07']})"
             dz = "-" if f["abs_dz"] is None else f"{f['abs_dz']:.3f}"
-            md.append(f"| {k} | {side} | {f['bev']:.2f} | {f['3d']:.2f} | {vm} | {dz} | {f['minutes']:.1f} |")
-    md += ["", "| run | AP_BEV mean ± sd | AP_3D mean ± sd | vertical misses mean ± sd | centre height mean ± sd (m) | minutes per seed |",
-           "|---|---|---|---|---|---|"]
+            bank = "-" if f["bank_precision"] is None else f"{f['bank_precision']:.3f} / {f['bank_recall']:.3f}"
+            md.append(f"| {k} | {side} | {f['bev']:.2f} | {f['3d']:.2f} | {vm} | {dz} | {bank} | {f['minutes']:.1f} |")
+    md += ["", "| run | AP_BEV mean ± sd | AP_3D mean ± sd | vertical misses mean ± sd | centre height mean ± sd (m) | "
+           "last bank Car precision mean ± sd | minutes per seed |", "|---|---|---|---|---|---|---|"]
     for side in ("benchmark", "variant"):
         got = [per[side][k] for k in seeds if per[side][k]]
-        s = {key: summary([g[key] for g in got]) for key in ("bev", "3d", "vertical_miss_share", "abs_dz", "minutes")}
+        s = {key: summary([g[key] for g in got])
+             for key in ("bev", "3d", "vertical_miss_share", "abs_dz", "bank_precision", "bank_recall", "minutes")}
         entry["summary"][side] = s
         md.append(f"| {side} | {ms(s['bev'])} | {ms(s['3d'])} | {ms(s['vertical_miss_share'], pct=True)} | "
-                  f"{ms(s['abs_dz'], digits=3)} | {ms(s['minutes'], digits=1)} |")
+                  f"{ms(s['abs_dz'], digits=3)} | {ms(s['bank_precision'], digits=3)} | {ms(s['minutes'], digits=1)} |")
     both = [k for k in seeds if per["variant"][k] and per["benchmark"][k]]
-    for key in ("3d", "bev", "vertical_miss_share"):
+    for key in ("3d", "bev", "vertical_miss_share", "bank_precision"):
         d = [per["variant"][k][key] - per["benchmark"][k][key] for k in both
              if per["variant"][k][key] is not None and per["benchmark"][k][key] is not None]
         entry["paired"][key] = {"diffs": d, **summary(d)}
     p3 = entry["paired"]["3d"]["diffs"]
     if p3:
         md += ["", f"Paired AP_3D, variant - benchmark: {', '.join(f'{d:+.2f}' for d in p3)} (mean {statistics.mean(p3):+.2f})."]
+    if os.path.exists(f"{stem}_{row}.png"):
+        md += ["", f"Car AP_3D at every evaluation, each seed's variant and benchmark runs: `{os.path.basename(stem)}_{row}.png`."]
     md.append("")
     result["rows"][row] = entry
 tmp = stem + ".json.tmp"

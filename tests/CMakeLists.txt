@@ -457,6 +457,13 @@ add_test(NAME scripts.variant_pilot
                  ${CMAKE_CURRENT_BINARY_DIR}/variant_pilot_script)
 set_tests_properties(scripts.variant_pilot PROPERTIES TIMEOUT 120)
 
+# scripts/grow_target.sh with the real simulator: a target grown from 10 to 16 frames keeps its frames
+# and its val split; a source frame the simulator does not repeat is refused.
+add_test(NAME scripts.grow_target
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/scripts/grow_target_script.sh ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}
+                 ${CMAKE_CURRENT_BINARY_DIR}/grow_target_script)
+set_tests_properties(scripts.grow_target PROPERTIES TIMEOUT 120)
+
 # scripts/seed_split_pilot.sh's summary of hand-made (seed, data_seed) runs from one start: the two
 # arms' spread, the benchmark's, the repeated pair; training with a stand-in; its refusals.
 add_test(NAME scripts.seed_split_pilot

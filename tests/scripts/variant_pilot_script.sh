@@ -65,7 +65,7 @@ near(s["0"]["benchmark"]["abs_dz"], 0.3, "benchmark seed 0 centre height")
 near(s["1"]["variant"]["abs_dz"], 0.15, "pilot seed 1 centre height")
 assert s["0"]["benchmark"]["footprint_07"] == 1 and s["0"]["benchmark"]["vertical_miss"] == 1, s["0"]["benchmark"]
 PY
-grep -q "^| 0 | benchmark | 50.00 | 30.00 | 100.0 % (1 of 1) | 0.300 | 10.0 |$" "$md" ||
+grep -q "^| 0 | benchmark | 50.00 | 30.00 | 100.0 % (1 of 1) | 0.300 | - | 10.0 |$" "$md" ||
   fail "the seed row: $(grep '^| 0 | benchmark' "$md")"
 grep -q "^Paired AP_3D, variant - benchmark: +3.00, -1.00 (mean +1.00).$" "$md" || fail "the paired line: $(grep '^Paired' "$md")"
 
@@ -114,12 +114,80 @@ for r in source_ros oracle st; do
 done
 [[ $(cat "$work/results/variant_pilot/v2/overrides.txt") == $'model=configs/models/second_iou_bench_z01.json\npretrain.epochs=3' ]] ||
   fail "the recorded overrides: $(cat "$work/results/variant_pilot/v2/overrides.txt")"
+
+# --start-from benchmark: a Stage-II row starts from the benchmark's Stage-I weights of its seed, with
+# no Stage-I row of the variant's own; the choice is recorded, and a report reads it back.
+mkdir -p "$t/source_ros/seed0/ckpt" && : > "$t/source_ros/seed0/ckpt/pretrain_final.pt"
+scripts/variant_pilot.sh --variant v3 --set "target.set.root=$data/other" --start-from benchmark --rows st --seed-list 0,1 \
+  --jobs 1 > "$work/log" 2>&1
+v3=$pilot/v3
+[[ $(grep '^adapt.init_checkpoint=' "$v3/st/seed0/args.txt" | tail -n 1) == "adapt.init_checkpoint=$t/source_ros/seed0/ckpt/pretrain_final.pt" ]] ||
+  fail "ST's start from the benchmark: $(cat "$v3/st/seed0/args.txt")"
+[[ $(grep '^target.set.root=' "$v3/st/seed0/args.txt" | tail -n 1) == "target.set.root=$data/other" ]] || fail "the variant's target"
+[[ ! -d $v3/source_ros ]] || fail "a Stage-I row was trained for --start-from benchmark"
+[[ ! -f $v3/st/seed1/report.json ]] || fail "seed 1 trained without its benchmark weights"
+grep -q "st/seed1: FAILED" "$work/log" || fail "seed 1's failure is not reported: $(cat "$work/log")"
+grep -q "$t/source_ros/seed1/ckpt/pretrain_final.pt missing" "$work/log" ||
+  fail "the missing benchmark weights are not named: $(cat "$work/log")"
+[[ $(cat "$work/results/variant_pilot/v3/start_from.txt") == benchmark ]] || fail "the recorded start"
+out=$(scripts/variant_pilot.sh --variant v3 --set "target.set.root=$data/other" --start-from variant --rows source_ros,st \
+      --seed-list 0 2>&1) && fail "a variant resumed with another start"
+grep -q "was started with --start-from benchmark" <<< "$out" || fail "another start: $out"
 mv "$bench/bin/stal3d.refuse" "$bench/bin/stal3d"
+
+# A variant with a target of its own is judged on that target's val split: the car 0.3 m lower there
+# makes the variant's prediction at camera y 1.90 exact, where the benchmark's labels would call it a
+# vertical miss. The report names both folders and the start it read back.
+mkdir -p "$data/other/ImageSets" "$data/other/training/label_2" "$pilot/v4"
+cp "$data/sim_kitti_rain/ImageSets/val.txt" "$data/other/ImageSets/"
+echo "Car $car 1.90 15.00 0.00" > "$data/other/training/label_2/000000.txt"
+write_run "$pilot/v4/source_ros/seed0" 52 33 660 1.90
+write_run "$t/source_ros/seed0" 50 30 600 1.90
+# The last round's Car bank: the variant's from its own step records, the benchmark's from the
+# archive's gzipped ones (its run folder keeps none).
+round() { printf '{"kind": "round", "details": {"quality": {"Car": {"precision": %s, "recall": %s}}}}\n' "$1" "$2"; }
+{ round 0.5 0.25; echo '{"kind": "step"}'; round 0.4 0.3; } > "$pilot/v4/source_ros/seed0/metrics.jsonl"
+mkdir -p "$work/archive/waymo_to_kitti_rain/source_ros/seed0"
+{ round 0.2 0.1; round 0.25 0.125; } | gzip > "$work/archive/waymo_to_kitti_rain/source_ros/seed0/metrics.jsonl.gz"
+echo "target.set.root=$data/other" > "$pilot/v4/overrides.txt"
+echo benchmark > "$pilot/v4/start_from.txt"
+# A Stage-II row gets its curves, variant and benchmark seeds in one PNG; a Stage-I row none.
+# (`stal3d compare` reads the mean AP beside the classes, as a real report holds it.)
+with_mean() { python3 -c 'import json, sys; r = json.load(open(sys.argv[1])); r["final"]["ap"]["mean"] = r["final"]["ap"]["Car"]; json.dump(r, open(sys.argv[1], "w"))' "$1/report.json"; }
+ev() { printf '{"kind": "eval", "step": %s, "epoch": %s, "stage": "adapt", "ap/Car_3d_moderate_r40": %s}\n' "$@"; }
+write_run "$pilot/v4/st/seed0" 50 31 600 1.90 && with_mean "$pilot/v4/st/seed0" && { ev 10 2 20; ev 20 4 31; } > "$pilot/v4/st/seed0/metrics.jsonl"
+write_run "$t/st/seed0" 50 28 600 1.90 && with_mean "$t/st/seed0" && { ev 10 2 25; ev 20 4 28; } > "$t/st/seed0/metrics.jsonl"
+scripts/variant_pilot.sh --variant v4 --rows source_ros,st --seed-list 0 --report-only > "$work/log" 2>&1 ||
+  { cat "$work/log"; fail "the report of a variant with its own target"; }
+python3 - "$work/results/variant_pilot_v4.json" "$data" <<'PY' || fail "the variant's own target"
+import json, sys
+r = json.load(open(sys.argv[1]))
+s = r["rows"]["source_ros"]["seeds"]["0"]
+assert s["variant"]["vertical_miss"] == 0 and s["variant"]["footprint_07"] == 1, s["variant"]
+assert s["variant"]["abs_dz"] < 1e-6, s["variant"]
+assert s["benchmark"]["vertical_miss"] == 1, s["benchmark"]   # the same prediction on the benchmark's own labels
+assert r["start_from"] == "benchmark", r["start_from"]
+assert (s["variant"]["bank_precision"], s["variant"]["bank_recall"]) == (0.4, 0.3), s["variant"]
+assert (s["benchmark"]["bank_precision"], s["benchmark"]["bank_recall"]) == (0.25, 0.125), s["benchmark"]
+assert r["rows"]["source_ros"]["paired"]["bank_precision"]["diffs"] == [0.4 - 0.25], r["rows"]["source_ros"]["paired"]
+assert r["val"]["variant"] == {"root": sys.argv[2] + "/other", "frames": 1}, r["val"]
+PY
+grep -qF "the same frame ids in both (\`$data/sim_kitti_rain\`, \`$data/other\`)" "$work/results/variant_pilot_v4.md" ||
+  fail "the val splits are not named: $(sed -n 3p "$work/results/variant_pilot_v4.md")"
+grep -q "start from the benchmark's Stage-I weights of the same seed" "$work/results/variant_pilot_v4.md" || fail "the start is not named"
+grep -q "^| 0 | variant | 52.00 | 33.00 | 0.0 % (0 of 1) | 0.000 | 0.400 / 0.300 | 11.0 |$" "$work/results/variant_pilot_v4.md" ||
+  fail "the variant's row: $(grep '^| 0 | variant' "$work/results/variant_pilot_v4.md")"
+grep -qF -- "--start-from benchmark\`" "$work/results/variant_pilot_v4.md" || fail "the command lacks --start-from"
+[[ $(head -c 4 "$work/results/variant_pilot_v4_st.png" | od -An -tx1 | tr -d ' \n') == 89504e47 ]] || fail "no PNG of ST's curves"
+[[ ! -e $work/results/variant_pilot_v4_source_ros.png ]] || fail "curves of a Stage-I row"
+grep -qF 'variant_pilot_v4_st.png' "$work/results/variant_pilot_v4.md" || fail "the curves are not named in the report"
 
 # Refusals name what was wrong.
 run() { scripts/variant_pilot.sh "$@" 2>&1; }
 out=$(run --set model=x --report-only) && fail "ran without --variant"
 grep -q "variant must be a name" <<< "$out" || fail "no --variant: $out"
+out=$(run --variant z01 --set model=x --start-from scratch --report-only) && fail "an unknown start accepted"
+grep -q "start-from must be 'variant' or 'benchmark', got 'scratch'" <<< "$out" || fail "unknown start: $out"
 out=$(run --variant z01 --set model --report-only) && fail "a --set without a value accepted"
 grep -q "set 'model': expected key=value" <<< "$out" || fail "bad --set: $out"
 out=$(run --variant z01 --set seed=4 --report-only) && fail "a seed override accepted"
