@@ -382,6 +382,10 @@ add_test(NAME cli.compare_bad_gap_class COMMAND stal3d_cli compare --run "a=${_c
 set_tests_properties(cli.compare_bad_gap_class PROPERTIES
   PASS_REGULAR_EXPRESSION "--gap-class Truck: not a class of the runs" FIXTURES_REQUIRED cli_train)
 
+add_test(NAME cli.compare_run_without_mean COMMAND stal3d_cli compare --run "model=${_cmp}/model" --run "bare=${_cmp}/no_mean")
+set_tests_properties(cli.compare_run_without_mean PROPERTIES
+  PASS_REGULAR_EXPRESSION "--run bare=.*no_mean: its AP has no numeric 'mean' bev / 3d figures")
+
 # --curves: each run's AP at every evaluation (JSON and PNG); refusals by name.
 add_test(NAME cli.compare_curves
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/scripts/compare_curves_script.sh $<TARGET_FILE:stal3d_cli>

@@ -97,6 +97,15 @@ void run_compare(const CompareOptions& o) {
   std::vector<std::string> classes;
   for (const auto& [k, v] : runs.front().ap.items())
     if (k != "mean") classes.push_back(k);
+  // The table reads each class of the first run, and the mean, from every run: a run that lacks one
+  // is named here rather than failing inside the JSON library.
+  for (const Run& r : runs)
+    for (const std::string& c : [&] { auto all = classes; all.push_back("mean"); return all; }()) {
+      const bool ok = r.ap.contains(c) && r.ap[c].is_object() && r.ap[c].contains("bev") && r.ap[c]["bev"].is_number() &&
+                      r.ap[c].contains("3d") && r.ap[c]["3d"].is_number();
+      TORCH_CHECK(ok, "--run ", r.name, "=", r.dir, ": its AP has no numeric '", c,
+                  "' bev / 3d figures (every run needs the classes of the first run and their mean)");
+    }
 
   TORCH_CHECK(o.gap_class == "mean" || runs.front().ap.contains(o.gap_class), "--gap-class ", o.gap_class,
               ": not a class of the runs (expected mean or one of their classes)");
