@@ -105,11 +105,7 @@ for k in 0 1 2; do
   [[ $k == "$start_seed" && -f $out/$row/seed${k}_data$k/metrics.jsonl ]] && continue
   [[ -f $bench/$task/$row/seed$k/metrics.jsonl ]] && curves+=(--run "benchmark seed$k=$bench/$task/$row/seed$k")
 done
-rm -f "$results/seed_split_pilot_$row.png"
-if ((${#curves[@]})) && [[ -x $eval_bin ]]; then
-  env -u LD_LIBRARY_PATH "$eval_bin" compare "${curves[@]}" --curves "$results/seed_split_pilot_$row.png" \
-    --curve-class Car > /dev/null || echo "seed_split_pilot: no curves (stal3d compare failed)" >&2
-fi
+pilot_curves "$eval_bin" "$results/seed_split_pilot_$row.png" seed_split_pilot "${curves[@]}"
 python3 - "$row" "$init" "$start_seed" "$pairs" "$bench/$task" "$archive/$task" "$out" "$record" \
   "$results/seed_split_pilot_$row" "$out/box_errors" <<'PY'
 import gzip, json, os, statistics, sys

@@ -70,10 +70,6 @@ archive="${STAL3D_PAPER_ARCHIVE:-results/paper_runs}"
 frozen="$bench/bin/stal3d"
 # A report of a variant's runs reads how they were started.
 if ((!start_given)) && [[ -f $out/start_from.txt ]]; then start_from=$(cat "$out/start_from.txt"); fi
-# The val split each side is judged on: the benchmark's target, and the variant's own where it names one.
-bench_gt="$data/sim_kitti_rain" variant_gt="$data/sim_kitti_rain"
-target_of() { local kv; for kv in "$@"; do [[ $kv == target.set.root=* ]] && variant_gt=${kv#target.set.root=}; done; :; }
-target_of "${sets[@]}"
 eval_bin="${STAL3D_BUILD_DIR:-build}/stal3d/stal3d"
 [[ -x $frozen ]] || { echo "variant_pilot: $frozen missing: the benchmark's binary (run scripts/paper_tables.sh first)" >&2; exit 1; }
 [[ -x $eval_bin ]] || scripts/setup.sh
@@ -134,7 +130,12 @@ if ((!report_only)); then
   if [[ -d $record ]]; then cp "$out/overrides.txt" "$out/start_from.txt" "$record/"; fi
 fi
 
-[[ -f $out/overrides.txt ]] && { overrides=$(cat "$out/overrides.txt"); mapfile -t recorded < "$out/overrides.txt"; target_of "${recorded[@]}"; }
+# The overrides the variant's runs were made with (a report alone reads them back), and the val split
+# each side is judged on: the benchmark's target, and the variant's own where it names one.
+recorded=("${sets[@]}")
+[[ -f $out/overrides.txt ]] && { overrides=$(cat "$out/overrides.txt"); mapfile -t recorded < "$out/overrides.txt"; }
+bench_gt="$data/sim_kitti_rain" variant_gt="$data/sim_kitti_rain"
+for kv in "${recorded[@]}"; do [[ $kv == target.set.root=* ]] && variant_gt=${kv#target.set.root=}; done
 
 # The vertical fit of each final model, pilot and benchmark, from its predictions on disk.
 boxes="$out/box_errors"
@@ -155,12 +156,7 @@ for r in "${row_arr[@]}"; do
     [[ -f $out/$r/seed$k/metrics.jsonl ]] && curves+=(--run "variant seed$k=$out/$r/seed$k")
     [[ -f $bench/$task/$r/seed$k/metrics.jsonl ]] && curves+=(--run "benchmark seed$k=$bench/$task/$r/seed$k")
   done
-  png="$results/variant_pilot_${variant}_$r.png"
-  rm -f "$png"
-  if ((${#curves[@]})); then
-    env -u LD_LIBRARY_PATH "$eval_bin" compare "${curves[@]}" --curves "$png" --curve-class Car > /dev/null ||
-      echo "variant_pilot: no curves for $r (stal3d compare failed)" >&2
-  fi
+  pilot_curves "$eval_bin" "$results/variant_pilot_${variant}_$r.png" variant_pilot "${curves[@]}"
 done
 
 python3 - "$variant" "$overrides" "$bench/$task" "$out" "$boxes" "$archive/$task" "$results/variant_pilot_$variant" \

@@ -66,3 +66,14 @@ pilot_box_errors() {
   env -u LD_LIBRARY_PATH "$bin" --threads "$threads" eval --gt "$gt" --split val --pred "$run/eval/$e/data" \
     --classes Car --json "$json" > /dev/null
 }
+
+# pilot_curves BIN PNG NAME --run name=dir ...: the runs' Car AP_3D at every evaluation into PNG
+# (`stal3d compare --curves`); no picture when no run is given or compare fails (NAME says so).
+pilot_curves() {
+  local bin=$1 png=$2 name=$3
+  shift 3
+  rm -f "$png"
+  (($#)) || return 0
+  env -u LD_LIBRARY_PATH "$bin" compare "$@" --curves "$png" --curve-class Car > /dev/null ||
+    echo "$name: no curves in $png (stal3d compare failed)" >&2
+}
