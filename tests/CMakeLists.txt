@@ -475,6 +475,13 @@ add_test(NAME scripts.seed_split_pilot
                  ${CMAKE_CURRENT_BINARY_DIR}/seed_split_pilot_script)
 set_tests_properties(scripts.seed_split_pilot PROPERTIES TIMEOUT 120)
 
+# scripts/diag/bank_rounds.py on hand-made round records: fresh and bank true positives per round,
+# the later rounds against round 0, a task folder walked, its refusals.
+add_test(NAME scripts.bank_rounds
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/scripts/bank_rounds_script.sh ${CMAKE_SOURCE_DIR}
+                 ${CMAKE_CURRENT_BINARY_DIR}/bank_rounds_script)
+set_tests_properties(scripts.bank_rounds PROPERTIES TIMEOUT 120)
+
 # scripts/lib/sim_cache.sh with the real simulator: a cache folder follows an edit of its preset and
 # the model trained on its old frames is forgotten.
 add_test(NAME scripts.sim_cache
