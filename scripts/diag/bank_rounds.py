@@ -12,6 +12,9 @@ the fresh round's labels and the bank after the merge, both scored against the t
 line per run setting the fresh rounds' true positives against round 0's. The question it answers:
 would a merge that lets the newer boxes win (instead of the higher score) give the bank more right
 boxes? Only where a later round's fresh labels hold more true positives than round 0's.
+Where a run has its report.json (and init_report.json, the Stage-I evaluation it started from), the
+final AP_3D of the class (moderate) is set beside the last round's fresh true positives as a share of
+round 0's, with their Pearson correlation over the runs.
 Markdown goes to stdout or --md FILE; --json FILE writes the same figures (files atomically).
 """
 import gzip
@@ -85,11 +88,31 @@ def read_rounds(run, cls):
     return path, rounds
 
 
+def final_ap(path, cls):
+    """The class's final AP_3D in a run's report.json / init_report.json, None where it has none."""
+    if not os.path.exists(path):
+        return None
+    try:
+        return float(json.load(open(path))["final"]["ap"][cls]["3d"])
+    except (KeyError, TypeError, ValueError, json.JSONDecodeError) as e:
+        fail(f"{path}: expected final.ap.{cls}.3d, a number ({type(e).__name__}: {e})")
+
+
+def pearson(x, y):
+    if len(x) < 3:
+        return None
+    mx, my = sum(x) / len(x), sum(y) / len(y)
+    sxy = sum((a - mx) * (b - my) for a, b in zip(x, y))
+    sxx, syy = sum((a - mx) ** 2 for a in x), sum((b - my) ** 2 for b in y)
+    return sxy / (sxx * syy) ** 0.5 if sxx > 0 and syy > 0 else None
+
+
 def summary(rounds):
     tp0 = rounds[0]["fresh"]["tp"]
     later = [r["fresh"]["tp"] for r in rounds[1:]]
     return {"round0_tp": tp0, "later_fresh_tp": later, "later_fresh_tp_max": max(later) if later else None,
             "later_fresh_tp_mean_share": sum(later) / len(later) / tp0 if later and tp0 else None,
+            "last_fresh_tp_share": later[-1] / tp0 if later and tp0 else None,
             "later_rounds_above_round0": sum(t > tp0 for t in later),
             "last_bank_tp": rounds[-1]["bank"]["tp"], "last_bank_positive": rounds[-1]["bank"]["positive"],
             "last_bank_precision": rounds[-1]["bank"]["precision"]}
@@ -125,6 +148,8 @@ def main(argv):
     for name, run in runs:
         path, rounds = read_rounds(run, cls)
         s = summary(rounds)
+        s["final_ap3d"] = final_ap(os.path.join(run, "report.json"), cls)
+        s["start_ap3d"] = final_ap(os.path.join(run, "init_report.json"), cls)
         result["runs"][name] = {"metrics": path, "rounds": rounds, "summary": s}
         md += [f"## {name}", "", "| round | epoch | fresh tp / positives | fresh precision | bank tp / positives | "
                "bank precision | bank recall | matched | replaced | added | removed |", "|---|---|---|---|---|---|---|---|---|---|---|"]
@@ -135,8 +160,9 @@ def main(argv):
                       f"{m['replaced']} | {m['added']} | {m['removed']} |")
         md.append("")
     md += ["## Fresh true positives against round 0's", "",
-           "| run | round 0 tp | later rounds' fresh tp | rounds above round 0 | last bank tp / positives (precision) |",
-           "|---|---|---|---|---|"]
+           "| run | round 0 tp | later rounds' fresh tp | rounds above round 0 | last round's share of round 0 | "
+           "last bank tp / positives (precision) | start AP_3D | final AP_3D |",
+           "|---|---|---|---|---|---|---|---|"]
     above = later_rounds = later_above = 0
     shares = []
     for name, entry in result["runs"].items():
@@ -145,9 +171,12 @@ def main(argv):
         later_rounds += len(s["later_fresh_tp"])
         later_above += s["later_rounds_above_round0"]
         shares += [t / s["round0_tp"] for t in s["later_fresh_tp"] if s["round0_tp"]]
+        num = lambda v, f: "-" if v is None else f.format(v)
         md.append(f"| {name} | {s['round0_tp']} | {', '.join(map(str, s['later_fresh_tp'])) or '-'} | "
-                  f"{s['later_rounds_above_round0']} of {len(s['later_fresh_tp'])} | {s['last_bank_tp']} / "
-                  f"{s['last_bank_positive']} ({s['last_bank_precision']:.3f}) |")
+                  f"{s['later_rounds_above_round0']} of {len(s['later_fresh_tp'])} | "
+                  f"{num(s['last_fresh_tp_share'], '{:.2f}')} | {s['last_bank_tp']} / "
+                  f"{s['last_bank_positive']} ({s['last_bank_precision']:.3f}) | {num(s['start_ap3d'], '{:.2f}')} | "
+                  f"{num(s['final_ap3d'], '{:.2f}')} |")
     shares.sort()
     median = (shares[(len(shares) - 1) // 2] + shares[len(shares) // 2]) / 2 if shares else None
     result["overall"] = {"runs": len(runs), "runs_with_a_later_round_above_round0": above,
@@ -157,6 +186,23 @@ def main(argv):
            f"later rounds above round 0: {later_above} of {later_rounds}"
            + ("" if median is None else f"; a later round's fresh true positives, as a share of round 0's: "
               f"median {100 * median:.0f} %") + "."]
+    ends = [e["summary"] for e in result["runs"].values()
+            if e["summary"]["last_fresh_tp_share"] is not None and e["summary"]["final_ap3d"] is not None]
+    gains = [e for e in ends if e["start_ap3d"] is not None]
+    result["overall"].update({
+        "runs_with_final": len(ends),
+        "pearson_last_share_final_ap3d": pearson([e["last_fresh_tp_share"] for e in ends], [e["final_ap3d"] for e in ends]),
+        "runs_with_start": len(gains),
+        "pearson_last_share_gain_over_start": pearson([e["last_fresh_tp_share"] for e in gains],
+                                                      [e["final_ap3d"] - e["start_ap3d"] for e in gains]),
+        "runs_above_start": sum(e["final_ap3d"] > e["start_ap3d"] for e in gains)})
+    o = result["overall"]
+    if o["pearson_last_share_final_ap3d"] is not None:
+        md.append(f"The last round's fresh true positives as a share of round 0's against the final {cls} AP_3D: "
+                  f"Pearson r {o['pearson_last_share_final_ap3d']:.2f} over {len(ends)} runs.")
+    if o["pearson_last_share_gain_over_start"] is not None:
+        md.append(f"Against the final AP_3D minus the start's: r {o['pearson_last_share_gain_over_start']:.2f} over "
+                  f"{len(gains)} runs, of which {o['runs_above_start']} end above their start.")
     write(opts["--md"], "\n".join(md) + "\n")
     if opts["--json"]:
         write(opts["--json"], json.dumps(result, indent=2) + "\n")
