@@ -107,6 +107,29 @@ def pearson(x, y):
     return sxy / (sxx * syy) ** 0.5 if sxx > 0 and syy > 0 else None
 
 
+def median_of(values):
+    v = sorted(values)
+    return (v[(len(v) - 1) // 2] + v[len(v) // 2]) / 2 if v else None
+
+
+def by_row(runs):
+    """The runs grouped by their name without its last part (row/seed3 -> row), in order of appearance."""
+    groups = {}
+    for name, entry in runs.items():
+        groups.setdefault(name.rsplit("/", 1)[0] if "/" in name else name, []).append(entry["summary"])
+    out = {}
+    for row, ss in groups.items():
+        later = [t / s["round0_tp"] for s in ss for t in s["later_fresh_tp"] if s["round0_tp"]]
+        last = [s["last_fresh_tp_share"] for s in ss if s["last_fresh_tp_share"] is not None]
+        finals = [s["final_ap3d"] for s in ss if s["final_ap3d"] is not None]
+        out[row] = {"runs": len(ss), "later_rounds": sum(len(s["later_fresh_tp"]) for s in ss),
+                    "later_rounds_above_round0": sum(s["later_rounds_above_round0"] for s in ss),
+                    "later_share_median": median_of(later),
+                    "last_share_mean": sum(last) / len(last) if last else None,
+                    "final_ap3d_mean": sum(finals) / len(finals) if finals else None}
+    return out
+
+
 def summary(rounds):
     tp0 = rounds[0]["fresh"]["tp"]
     later = [r["fresh"]["tp"] for r in rounds[1:]]
@@ -177,8 +200,7 @@ def main(argv):
                   f"{num(s['last_fresh_tp_share'], '{:.2f}')} | {s['last_bank_tp']} / "
                   f"{s['last_bank_positive']} ({s['last_bank_precision']:.3f}) | {num(s['start_ap3d'], '{:.2f}')} | "
                   f"{num(s['final_ap3d'], '{:.2f}')} |")
-    shares.sort()
-    median = (shares[(len(shares) - 1) // 2] + shares[len(shares) // 2]) / 2 if shares else None
+    median = median_of(shares)
     result["overall"] = {"runs": len(runs), "runs_with_a_later_round_above_round0": above,
                          "later_rounds": later_rounds, "later_rounds_above_round0": later_above,
                          "later_fresh_tp_share_of_round0_median": median}
@@ -203,6 +225,16 @@ def main(argv):
     if o["pearson_last_share_gain_over_start"] is not None:
         md.append(f"Against the final AP_3D minus the start's: r {o['pearson_last_share_gain_over_start']:.2f} over "
                   f"{len(gains)} runs, of which {o['runs_above_start']} end above their start.")
+    rows = by_row(result["runs"])
+    result["rows"] = rows
+    pct = lambda v: "-" if v is None else f"{100 * v:.0f} %"
+    md += ["", "## By row (the runs' names without their last part)", "",
+           "| row | runs | later rounds above round 0 | a later round's share of round 0, median | "
+           "the last round's share, mean | final AP_3D, mean |", "|---|---|---|---|---|---|"]
+    for row, g in rows.items():
+        md.append(f"| {row} | {g['runs']} | {g['later_rounds_above_round0']} of {g['later_rounds']} | "
+                  f"{pct(g['later_share_median'])} | {pct(g['last_share_mean'])} | "
+                  f"{'-' if g['final_ap3d_mean'] is None else format(g['final_ap3d_mean'], '.2f')} |")
     write(opts["--md"], "\n".join(md) + "\n")
     if opts["--json"]:
         write(opts["--json"], json.dumps(result, indent=2) + "\n")

@@ -54,6 +54,10 @@ assert abs(o["later_fresh_tp_share_of_round0_median"] - 0.8) < 1e-9, o
 assert abs(o["pearson_last_share_final_ap3d"] - 0.9972) < 1e-3, o
 assert abs(o["pearson_last_share_gain_over_start"] - 0.9762) < 1e-3 and o["runs_above_start"] == 2, o
 assert r["runs"]["bench/st/seed0"]["rounds"][1]["merge"]["replaced"] == 4
+g = r["rows"]["bench/st"]
+assert list(r["rows"]) == ["bench/st"] and g["runs"] == 3 and g["later_rounds"] == 5, r["rows"]
+assert abs(g["later_share_median"] - 0.8) < 1e-9 and abs(g["last_share_mean"] - 2.3 / 3) < 1e-9, g
+assert abs(g["final_ap3d_mean"] - 80 / 3) < 1e-9, g
 PY
 grep -qF "| 1 | 2 | 12 / 24 | 0.500 | 12 / 30 | 0.400 | 0.500 | 5 | 4 | 3 | 1 |" "$work/out.md" || fail "round table row"
 grep -qF "| bench/st/seed0 | 10 | 12, 8 | 1 of 2 | 0.80 | 12 / 33 (0.364) | 25.00 | 30.00 |" "$work/out.md" || fail "summary row"
@@ -61,6 +65,8 @@ grep -qF "Pearson r 1.00 over 3 runs" "$work/out.md" || fail "correlation with t
 grep -qF "r 0.98 over 3 runs, of which 2 end above their start" "$work/out.md" || fail "correlation with the gain"
 grep -qF "1 of 3; later rounds above round 0: 1 of 5;" "$work/out.md" || fail "overall line"
 grep -qF "median 80 %" "$work/out.md" || fail "median share"
+# By row: the three runs of bench/st; last shares 0.8, 0.5 and 1.0 (mean 77 %), finals 30, 10, 40.
+grep -qF "| bench/st | 3 | 1 of 5 | 80 % | 77 % | 26.67 |" "$work/out.md" || fail "by-row line"
 [[ ! -e $work/out.md.tmp && ! -e $work/out.json.tmp ]] || fail "temporary files left"
 # A named run, on stdout.
 python3 "$tool" one="$task/st/seed10" | grep -qF "| one | 20 | 15, 20 | 0 of 2 | 1.00 | 20 / 50 (0.400) | 30.00 | 40.00 |" ||
