@@ -32,11 +32,6 @@ def metrics_of(run):
                  if os.path.exists(os.path.join(run, n))), None)
 
 
-def has_rounds(path):
-    with (gzip.open(path, "rt") if path.endswith(".gz") else open(path)) as f:
-        return any('"kind": "round"' in line or '"kind":"round"' in line for line in f)
-
-
 def runs_under(spec):
     prefix, root = spec.split("=", 1) if "=" in spec else ("", spec)
     if not os.path.isdir(root):
@@ -48,9 +43,8 @@ def runs_under(spec):
         seeds = [d for d in os.listdir(os.path.join(root, row)) if d.startswith("seed") and d[4:].isdigit()]
         for seed in sorted(seeds, key=lambda d: int(d[4:])):
             run = os.path.join(root, row, seed)
-            path = metrics_of(run)
-            if path and has_rounds(path):
-                found.append((f"{prefix + '/' if prefix else ''}{row}/{seed}", run))
+            if metrics_of(run):
+                found.append((f"{prefix + '/' if prefix else ''}{row}/{seed}", run, spec))
     if not found:
         fail(f"--under {spec}: no <row>/seed<k> run with pseudo-label rounds in {root}")
     return found
@@ -82,8 +76,6 @@ def read_rounds(run, cls):
             except KeyError as e:
                 fail(f"{path}:{n}: round record without {e.args[0]!r} for class {cls} "
                      "(expected details.fresh_quality and details.quality per class)")
-    if not rounds:
-        fail(f"{path}: no pseudo-label round recorded (a Stage-I run?)")
     rounds.sort(key=lambda r: r["round"])
     return path, rounds
 
@@ -157,7 +149,7 @@ def main(argv):
             continue
         if "=" not in a or a.startswith("="):
             fail(f"'{a}': expected NAME=RUN_DIR")
-        runs.append(tuple(a.split("=", 1)))
+        runs.append((*a.split("=", 1), None))
         i += 1
     if not runs:
         fail("no run given (usage: bank_rounds.py [--class Car] [--md FILE] [--json FILE] [--under DIR] NAME=RUN_DIR ...)")
@@ -168,8 +160,17 @@ def main(argv):
           "Written by `scripts/diag/bank_rounds.py " + " ".join(argv) + "`.",
           "Fresh: the round's own labels; bank: after the merge. tp / positives / precision against the target's "
           "labels.", ""]
-    for name, run in runs:
+    # A folder walked with --under may hold Stage-I runs (no rounds): those are left out; a run named
+    # on its own must have rounds, and so must at least one run of each --under folder.
+    kept_under = {}
+    for name, run, spec in runs:
         path, rounds = read_rounds(run, cls)
+        if spec is not None:
+            kept_under[spec] = kept_under.get(spec, 0) + bool(rounds)
+        if not rounds:
+            if spec is None:
+                fail(f"{path}: no pseudo-label round recorded (a Stage-I run?)")
+            continue
         s = summary(rounds)
         s["final_ap3d"] = final_ap(os.path.join(run, "report.json"), cls)
         s["start_ap3d"] = final_ap(os.path.join(run, "init_report.json"), cls)
@@ -182,6 +183,9 @@ def main(argv):
                       f"{b['tp']} / {b['positive']} | {b['precision']:.3f} | {b['recall']:.3f} | {m['matched']} | "
                       f"{m['replaced']} | {m['added']} | {m['removed']} |")
         md.append("")
+    for spec, kept in kept_under.items():
+        if not kept:
+            fail(f"--under {spec}: no <row>/seed<k> run with pseudo-label rounds (Stage-I runs only)")
     md += ["## Fresh true positives against round 0's", "",
            "| run | round 0 tp | later rounds' fresh tp | rounds above round 0 | last round's share of round 0 | "
            "last bank tp / positives (precision) | start AP_3D | final AP_3D |",
@@ -201,10 +205,10 @@ def main(argv):
                   f"{s['last_bank_positive']} ({s['last_bank_precision']:.3f}) | {num(s['start_ap3d'], '{:.2f}')} | "
                   f"{num(s['final_ap3d'], '{:.2f}')} |")
     median = median_of(shares)
-    result["overall"] = {"runs": len(runs), "runs_with_a_later_round_above_round0": above,
+    result["overall"] = {"runs": len(result["runs"]), "runs_with_a_later_round_above_round0": above,
                          "later_rounds": later_rounds, "later_rounds_above_round0": later_above,
                          "later_fresh_tp_share_of_round0_median": median}
-    md += ["", f"Runs with a later fresh round holding more true positives than round 0: {above} of {len(runs)}; "
+    md += ["", f"Runs with a later fresh round holding more true positives than round 0: {above} of {len(result['runs'])}; "
            f"later rounds above round 0: {later_above} of {later_rounds}"
            + ("" if median is None else f"; a later round's fresh true positives, as a share of round 0's: "
               f"median {100 * median:.0f} %") + "."]
